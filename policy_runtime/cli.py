@@ -1,0 +1,36 @@
+"""Command line of the runtime side (``navstudy runtime``, ``navstudy sim``, ...).
+
+Each command lives in its own module with ``configure(parser)`` and ``run(args) -> int``; a module
+is imported only when its command is used or help is asked for, and keeps torch imports inside
+``run`` so that ``--help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+COMMANDS: dict[str, tuple[str, str]] = {
+    "runtime": ("policy_runtime.node.command", "run the policy runtime node that drives a robot"),
+    "sim": ("policy_runtime.sim.command", "run the simulated robot, people and sensors"),
+}
+
+
+def build_parser(prog: str = "navstudy") -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description="navstudy runtime-side commands")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, (module_name, help_text) in COMMANDS.items():
+        module = importlib.import_module(module_name)
+        command = sub.add_parser(name, help=help_text, description=module.__doc__)
+        module.configure(command)
+        command.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None, prog: str = "navstudy") -> int:
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(prog)
+    args = parser.parse_args(args_list)
+    return int(args._run(args) or 0)

@@ -1,0 +1,274 @@
+"""The study control plane: zenoh keys and JSON messages between the service and the runtime.
+
+Everything here is plain data (pydantic, no torch, no zenoh), so that the service can import it
+without pulling the model in. Every message carries ``"v": 1``; a peer that receives another
+version or a malformed body answers with an error reply instead of guessing.
+
+Keys live under ``navstudy/<robot_id>/``:
+
+=============  ===================  ==========================================================
+key            kind                 body
+=============  ===================  ==========================================================
+runtime        liveliness token     (none) - the runtime is up
+planner        queryable            :class:`PlannerRequest` -> :class:`PlannerAck` | :class:`ErrorReply`
+trial          queryable            :class:`TrialRequest` -> :class:`TrialReply` | :class:`ErrorReply`
+estop          queryable            :class:`EstopRequest` -> :class:`EstopReply` | :class:`ErrorReply`
+status         publication ~5 Hz    :class:`RuntimeStatus`
+events         publication          :class:`TrialEnded` | :class:`SafetyStop` | :class:`PlannerSwitched`
+sim/scenario   queryable (sim)      :class:`ScenarioRequest` -> :class:`ScenarioReply` | :class:`ErrorReply`
+sim/metrics    publication (sim)    :class:`TrialMetrics`
+=============  ===================  ==========================================================
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+
+VERSION = 1
+ROBOT_ID_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
+
+PLANNER_KINDS = ("learned", "classical", "external", "idle")
+SCENARIOS = ("one_person", "two_person")
+APPROACHES = {"one_person": ("frontal",), "two_person": ("direct", "diverge", "one_side")}
+TRIAL_END_REASONS = ("goal_reached", "stopped", "timeout", "estop", "fault", "runtime_lost")
+
+
+class ProtocolError(ValueError):
+    """A control-plane payload that is not valid JSON or does not match its message schema."""
+
+
+def key(robot_id: str, leaf: str) -> str:
+    """The zenoh key ``navstudy/<robot_id>/<leaf>``."""
+    return f"navstudy/{robot_id}/{leaf}"
+
+
+class Keys:
+    """All control-plane keys of one robot, so both sides spell them the same way."""
+
+    def __init__(self, robot_id: str) -> None:
+        self.robot_id = robot_id
+        self.runtime = key(robot_id, "runtime")
+        self.planner = key(robot_id, "planner")
+        self.trial = key(robot_id, "trial")
+        self.estop = key(robot_id, "estop")
+        self.status = key(robot_id, "status")
+        self.events = key(robot_id, "events")
+        self.sim_scenario = key(robot_id, "sim/scenario")
+        self.sim_metrics = key(robot_id, "sim/metrics")
+
+
+class Message(BaseModel):
+    """Base of every control-plane message: versioned, strict, unknown fields refused."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    v: Literal[1] = VERSION
+
+    def to_bytes(self) -> bytes:
+        return self.model_dump_json().encode()
+
+
+# --- planner switching ---------------------------------------------------------------------
+
+
+class PlannerRequest(Message):
+    planner: str = Field(min_length=1, max_length=64)
+
+
+class PlannerAck(Message):
+    ok: Literal[True] = True
+    active: str
+    checkpoint_sha256: str | None = None
+    switched_at: float
+    untrained: bool = False
+
+
+class ErrorReply(Message):
+    ok: Literal[False] = False
+    error: str
+
+
+class PlannerInfo(BaseModel):
+    """One planner the runtime hosts, as listed in its status."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    name: str
+    kind: Literal["learned", "classical", "external", "idle"]
+    available: bool
+    reason: str | None = None
+    checkpoint_sha256: str | None = None
+
+
+# --- trials --------------------------------------------------------------------------------
+
+
+class TrialStart(Message):
+    action: Literal["start"] = "start"
+    trial_id: str = Field(min_length=1, max_length=64)
+    goal_distance_m: float = Field(gt=0.0, le=50.0)
+    timeout_s: float = Field(default=60.0, gt=0.0, le=600.0)
+
+
+class TrialStop(Message):
+    action: Literal["stop"] = "stop"
+    trial_id: str = Field(min_length=1, max_length=64)
+    reason: str = "stopped"
+
+
+TrialRequest = Annotated[TrialStart | TrialStop, Field(discriminator="action")]
+
+
+class Point2(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    x: float
+    y: float
+
+
+class TrialReply(Message):
+    ok: Literal[True] = True
+    trial_id: str
+    state: Literal["running", "stopped"]
+    goal: Point2 | None = None
+
+
+# --- emergency stop ------------------------------------------------------------------------
+
+
+class EstopRequest(Message):
+    engage: bool
+
+
+class EstopReply(Message):
+    ok: Literal[True] = True
+    engaged: bool
+    at: float
+
+
+# --- publications --------------------------------------------------------------------------
+
+
+class RuntimeStatus(Message):
+    robot_id: str
+    state: Literal["idle", "driving", "estopped", "faulted"]
+    active: str
+    planners: list[PlannerInfo]
+    trial_id: str | None = None
+    sensor_age_s: dict[str, float | None]
+    cmd_rate_hz: float
+    safety_stops: int
+    nearest_obstacle_m: float | None = None
+    malformed: dict[str, int]
+    estop: bool
+    time: float
+
+
+class Telemetry(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    duration_s: float
+    path_length_m: float
+    nearest_obstacle_m: float | None = None
+    safety_stops: int
+    planner: str
+    checkpoint_sha256: str | None = None
+
+
+class TrialEnded(Message):
+    event: Literal["trial_ended"] = "trial_ended"
+    trial_id: str
+    reason: Literal["goal_reached", "stopped", "timeout", "estop", "fault", "runtime_lost"]
+    detail: str | None = None
+    telemetry: Telemetry
+    time: float
+
+
+class SafetyStop(Message):
+    event: Literal["safety_stop"] = "safety_stop"
+    rule: Literal["obstacle", "watchdog", "estop", "fault"]
+    detail: str
+    trial_id: str | None = None
+    time: float
+
+
+class PlannerSwitched(Message):
+    event: Literal["planner_switched"] = "planner_switched"
+    previous: str
+    active: str
+    checkpoint_sha256: str | None = None
+    time: float
+
+
+Event = Annotated[TrialEnded | SafetyStop | PlannerSwitched, Field(discriminator="event")]
+
+
+# --- simulator -----------------------------------------------------------------------------
+
+
+class ScenarioLoad(Message):
+    action: Literal["load"] = "load"
+    scenario: Literal["one_person", "two_person"]
+    approach: Literal["frontal", "direct", "diverge", "one_side"]
+    seed: int = 0
+
+
+class ScenarioReset(Message):
+    action: Literal["reset"] = "reset"
+
+
+ScenarioRequest = Annotated[ScenarioLoad | ScenarioReset, Field(discriminator="action")]
+
+
+class ScenarioReply(Message):
+    ok: Literal[True] = True
+    scenario: str | None = None
+    approach: str | None = None
+    seed: int | None = None
+
+
+class TrialMetrics(Message):
+    """Ground truth of one trial, measured by the simulator (never by the robot)."""
+
+    trial_id: str
+    scenario: str | None = None
+    approach: str | None = None
+    min_person_distance_m: float | None = None
+    time_intimate_s: float
+    time_personal_s: float
+    collisions: int
+    time_to_goal_s: float | None = None
+    path_length_m: float
+    path_irregularity_rad: float
+    mean_abs_jerk: float
+    goal_reached: bool
+
+
+_ADAPTERS: dict[Any, TypeAdapter[Any]] = {}
+
+
+def decode(payload: bytes | bytearray | memoryview | str, schema: Any) -> Any:
+    """Parse a JSON payload into ``schema`` (a message class or a discriminated union).
+
+    Raises :class:`ProtocolError` naming the offending field, so that a queryable can reply with
+    a useful error and keep running.
+    """
+    adapter = _ADAPTERS.get(schema)
+    if adapter is None:
+        adapter = _ADAPTERS[schema] = TypeAdapter(schema)
+    try:
+        text = payload if isinstance(payload, str) else bytes(payload).decode("utf-8")
+        data = json.loads(text)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ProtocolError(f"payload is not JSON: {exc}") from exc
+    if isinstance(data, dict) and data.get("v") != VERSION:
+        raise ProtocolError(f"v: must be {VERSION}, got {data.get('v')!r}")
+    try:
+        return adapter.validate_python(data)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(part) for part in first["loc"]) or "(body)"
+        raise ProtocolError(f"{where}: {first['msg']}") from exc
+
+
+def encode(message: Message) -> bytes:
+    return message.to_bytes()

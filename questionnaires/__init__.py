@@ -1,0 +1,29 @@
+"""Questionnaire instruments: YAML files, their validation, and scoring with reverse-coding.
+
+This package imports nothing else of navstudy, so that the service, the analysis and an analyst's
+laptop all score a response the same way.
+"""
+
+from questionnaires.instrument import (
+    Instrument,
+    InstrumentError,
+    Item,
+    Scale,
+    ScoredItem,
+    available_instruments,
+    load_instrument,
+    load_instrument_file,
+    parse_instrument,
+)
+
+__all__ = [
+    "Instrument",
+    "InstrumentError",
+    "Item",
+    "Scale",
+    "ScoredItem",
+    "available_instruments",
+    "load_instrument",
+    "load_instrument_file",
+    "parse_instrument",
+]
