@@ -4,20 +4,16 @@ Everything here is plain data (pydantic, no torch, no zenoh), so that the servic
 without pulling the model in. Every message carries ``"v": 1``; a peer that receives another
 version or a malformed body answers with an error reply instead of guessing.
 
-Keys live under ``navstudy/<robot_id>/``:
+Keys live under ``navstudy/<robot_id>/`` (requests -> replies; errors are :class:`ErrorReply`):
 
-=============  ===================  ==========================================================
-key            kind                 body
-=============  ===================  ==========================================================
-runtime        liveliness token     (none) - the runtime is up
-planner        queryable            :class:`PlannerRequest` -> :class:`PlannerAck` | :class:`ErrorReply`
-trial          queryable            :class:`TrialRequest` -> :class:`TrialReply` | :class:`ErrorReply`
-estop          queryable            :class:`EstopRequest` -> :class:`EstopReply` | :class:`ErrorReply`
-status         publication ~5 Hz    :class:`RuntimeStatus`
-events         publication          :class:`TrialEnded` | :class:`SafetyStop` | :class:`PlannerSwitched`
-sim/scenario   queryable (sim)      :class:`ScenarioRequest` -> :class:`ScenarioReply` | :class:`ErrorReply`
-sim/metrics    publication (sim)    :class:`TrialMetrics`
-=============  ===================  ==========================================================
+- ``runtime``: liveliness token, the runtime is up;
+- ``planner``: queryable, :class:`PlannerRequest` -> :class:`PlannerAck`;
+- ``trial``: queryable, :class:`TrialStart` / :class:`TrialStop` -> :class:`TrialReply`;
+- ``estop``: queryable, :class:`EstopRequest` -> :class:`EstopReply`;
+- ``status``: publication at ~5 Hz, :class:`RuntimeStatus`;
+- ``events``: publication, :class:`TrialEnded`, :class:`SafetyStop`, :class:`PlannerSwitched`;
+- ``sim/scenario``: queryable (simulator), :class:`ScenarioLoad` / :class:`ScenarioReset`;
+- ``sim/metrics``: publication (simulator), :class:`TrialMetrics`.
 """
 
 from __future__ import annotations

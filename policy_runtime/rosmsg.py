@@ -63,7 +63,7 @@ class Odom:
 
 @dataclass(frozen=True)
 class Image:
-    """A compressed camera frame: ``format`` as ROS writes it (``jpeg``, ``png``, ``rgb8; jpeg``)."""
+    """A compressed camera frame; ``format`` as ROS writes it (``jpeg``, ``rgb8; jpeg``)."""
 
     stamp: float
     frame_id: str
@@ -130,7 +130,7 @@ def decode_twist(raw: bytes) -> tuple[float, float]:
 def encode_pointcloud2(
     points: np.ndarray, stamp: float, frame_id: str = "velodyne", *, extra_intensity: bool = True
 ) -> bytes:
-    """An unorganised cloud (height 1) of float32 x, y, z (and intensity), as a VLP-16 driver sends."""
+    """An unorganised cloud (height 1) of float32 x, y, z, intensity, as a VLP-16 driver sends."""
     xyz = np.asarray(points, dtype=np.float32)
     if xyz.ndim != 2 or xyz.shape[1] < 3:
         raise ValueError(f"points must have shape (N, >=3), got {xyz.shape}")
