@@ -11,7 +11,8 @@ Keys live under ``navstudy/<robot_id>/`` (requests -> replies; errors are :class
 - ``trial``: queryable, :class:`TrialStart` / :class:`TrialStop` -> :class:`TrialReply`;
 - ``estop``: queryable, :class:`EstopRequest` -> :class:`EstopReply`;
 - ``status``: publication at ~5 Hz, :class:`RuntimeStatus`;
-- ``events``: publication, :class:`TrialEnded`, :class:`SafetyStop`, :class:`PlannerSwitched`;
+- ``events``: publication, :class:`TrialStarted`, :class:`TrialEnded`, :class:`SafetyStop`,
+  :class:`PlannerSwitched`;
 - ``sim/scenario``: queryable (simulator), :class:`ScenarioLoad` / :class:`ScenarioReset`;
 - ``sim/metrics``: publication (simulator), :class:`TrialMetrics`.
 """
@@ -170,6 +171,16 @@ class Telemetry(BaseModel):
     checkpoint_sha256: str | None = None
 
 
+class TrialStarted(Message):
+    """Sent once a trial's goal is fixed, so the simulator can measure the trial from its start."""
+
+    event: Literal["trial_started"] = "trial_started"
+    trial_id: str
+    planner: str
+    goal: Point2
+    time: float
+
+
 class TrialEnded(Message):
     event: Literal["trial_ended"] = "trial_ended"
     trial_id: str
@@ -195,7 +206,9 @@ class PlannerSwitched(Message):
     time: float
 
 
-Event = Annotated[TrialEnded | SafetyStop | PlannerSwitched, Field(discriminator="event")]
+Event = Annotated[
+    TrialStarted | TrialEnded | SafetyStop | PlannerSwitched, Field(discriminator="event")
+]
 
 
 # --- simulator -----------------------------------------------------------------------------
