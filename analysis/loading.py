@@ -1,0 +1,380 @@
+"""Reading and validating the tidy export, from a CSV file or a data frame.
+
+An export that silently lost or mangled rows would bias every number downstream, so anything that
+contradicts the contract or the instrument is refused with the line (CSV) or row (data frame) and
+the column at fault, and gaps that the analysis can live with (a participant without data for a
+scenario or a planner, an incomplete response) become warnings that the report prints.
+
+The CSV path is the fast one: pandas' C parser with explicit dtypes (categories for ids, int64 for
+values). Only when that parse fails does a second, slower read as text find the cell to blame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis.tidy import COLUMNS, TidyData, display_order
+from questionnaires import Instrument, InstrumentError, load_instrument
+
+ID_COLUMNS = (
+    "study",
+    "participant",
+    "session",
+    "trial",
+    "scenario",
+    "approach",
+    "planner",
+    "instrument",
+    "item",
+    "submitted_at",
+)
+INTEGER_COLUMNS = ("repetition", "raw", "coded")
+_TRUE = frozenset({"true", "t", "1", "yes"})
+_FALSE = frozenset({"false", "f", "0", "no"})
+_MAX_EXAMPLES = 8
+
+RowName = Callable[[int], str]
+
+
+class TidyDataError(ValueError):
+    """The export breaks the contract; ``row`` and ``column`` say where (either may be None)."""
+
+    def __init__(self, message: str, *, row: str | None = None, column: str | None = None) -> None:
+        where = ", ".join(part for part in (row, f"column {column!r}" if column else None) if part)
+        super().__init__(f"{where}: {message}" if where else message)
+        self.row = row
+        self.column = column
+
+
+def load(
+    source: str | Path | pd.DataFrame | TidyData,
+    instrument: str | Instrument | None = None,
+    planners: Sequence[str] | None = None,
+) -> TidyData:
+    """Read and validate a tidy export (a CSV path or a data frame with the contract's columns).
+
+    ``instrument`` (an id, a YAML path or an :class:`Instrument`) defaults to the one the export
+    names; ``planners`` both restricts the allowed planners and fixes their order, which otherwise
+    follows their first appearance in the data.
+    """
+    if isinstance(source, TidyData):
+        return source
+    if isinstance(source, pd.DataFrame):
+        _require_columns(list(source.columns), "the data frame")
+        row_name = _frame_rows(source)
+        frame = _coerce(source.loc[:, list(COLUMNS)].reset_index(drop=True), row_name)
+        return _validate(frame, row_name, "data frame", instrument, planners)
+    return _validate(_read_csv(Path(source)), _csv_lines, str(source), instrument, planners)
+
+
+def _csv_lines(position: int) -> str:
+    return f"line {position + 2}"
+
+
+def _frame_rows(frame: pd.DataFrame) -> RowName:
+    index = frame.index
+    return lambda position: f"row {index[position]!r}"
+
+
+def _require_columns(present: list[str], what: str) -> None:
+    missing = [c for c in COLUMNS if c not in present]
+    if missing:
+        raise TidyDataError(
+            f"is missing from {what} (a tidy export has the columns {', '.join(COLUMNS)})",
+            column=missing[0],
+        )
+
+
+def _read_csv(path: Path) -> pd.DataFrame:
+    if not path.is_file():
+        raise TidyDataError(f"no such file: {path}")
+    try:
+        header = pd.read_csv(path, nrows=0)
+    except pd.errors.EmptyDataError as exc:
+        raise TidyDataError(f"{path} is empty: expected a header line") from exc
+    _require_columns(list(header.columns), str(path))
+    dtypes: dict[str, str] = {c: "category" for c in (*ID_COLUMNS, "reversed")}
+    try:
+        frame = pd.read_csv(
+            path, usecols=list(COLUMNS), dtype={**dtypes, **dict.fromkeys(INTEGER_COLUMNS, "int64")}
+        )
+    except (ValueError, OverflowError):
+        # A blank or non-integer value: read those columns as text so that _coerce can say where.
+        frame = pd.read_csv(
+            path, usecols=list(COLUMNS), dtype={**dtypes, **dict.fromkeys(INTEGER_COLUMNS, str)}
+        )
+    return _coerce(frame[list(COLUMNS)], _csv_lines)
+
+
+def _first(mask: np.ndarray | pd.Series) -> int:
+    return int(np.flatnonzero(np.asarray(mask))[0])
+
+
+def _coerce(frame: pd.DataFrame, row_name: RowName) -> pd.DataFrame:
+    """Give every column its analysis dtype, refusing blanks and values of the wrong kind."""
+    out = {}
+    for column in ID_COLUMNS:
+        values = frame[column]
+        if not isinstance(values.dtype, pd.CategoricalDtype):
+            values = values.astype("category")
+        if values.cat.categories.dtype != object and values.cat.categories.dtype != "str":
+            values = values.cat.rename_categories(values.cat.categories.astype(str))
+        blank = values.isna()
+        if column != "submitted_at" and blank.any():
+            raise TidyDataError("is empty", row=row_name(_first(blank)), column=column)
+        out[column] = values
+    for column in INTEGER_COLUMNS:
+        out[column] = _integers(frame[column], column, row_name)
+    out["reversed"] = _booleans(frame["reversed"], row_name)
+    return pd.DataFrame(out)[list(COLUMNS)]
+
+
+def _integers(values: pd.Series, column: str, row_name: RowName) -> pd.Series:
+    if values.dtype == np.int64:
+        return values
+    if values.dtype == bool:
+        raise TidyDataError("must hold integers, not true/false", row=row_name(0), column=column)
+    numbers = pd.to_numeric(values, errors="coerce")
+    bad = numbers.isna().to_numpy()
+    if bad.any():
+        position = _first(bad)
+        shown = values.iloc[position]
+        rule = "is empty" if pd.isna(shown) else f"must be an integer, got {shown!r}"
+        raise TidyDataError(rule, row=row_name(position), column=column)
+    fractional = (numbers != np.round(numbers)).to_numpy()
+    if fractional.any():
+        position = _first(fractional)
+        raise TidyDataError(
+            f"must be an integer, got {values.iloc[position]!r}",
+            row=row_name(position),
+            column=column,
+        )
+    return numbers.astype(np.int64)
+
+
+def _booleans(values: pd.Series, row_name: RowName) -> pd.Series:
+    if values.dtype == bool:
+        return values
+    if values.isna().any():
+        raise TidyDataError("is empty", row=row_name(_first(values.isna())), column="reversed")
+    categories = values.astype("category")
+    mapping = {}
+    for category in categories.cat.categories:
+        text = str(category).strip().lower()
+        if text not in _TRUE | _FALSE:
+            position = _first(categories == category)
+            raise TidyDataError(
+                f"must be true or false, got {category!r}",
+                row=row_name(position),
+                column="reversed",
+            )
+        mapping[category] = text in _TRUE
+    return categories.map(mapping).astype(bool)
+
+
+def _resolve_instrument(
+    frame: pd.DataFrame, instrument: str | Instrument | None, row_name: RowName
+) -> Instrument:
+    ids = frame["instrument"]
+    if instrument is None:
+        first = str(ids.iloc[0]) if len(ids) else ""
+        other = (ids != first).to_numpy()
+        if other.any():
+            position = _first(other)
+            raise TidyDataError(
+                f"names instrument {ids.iloc[position]!r} but earlier rows name {first!r}: "
+                "analyse one instrument at a time",
+                row=row_name(position),
+                column="instrument",
+            )
+        instrument = first
+    if isinstance(instrument, str):
+        try:
+            instrument = load_instrument(instrument)
+        except InstrumentError as exc:
+            raise TidyDataError(str(exc), column="instrument") from exc
+    wrong = (ids != instrument.id).to_numpy()
+    if wrong.any():
+        position = _first(wrong)
+        raise TidyDataError(
+            f"names instrument {ids.iloc[position]!r}, not {instrument.id!r}",
+            row=row_name(position),
+            column="instrument",
+        )
+    return instrument
+
+
+def _check_items(frame: pd.DataFrame, instrument: Instrument, row_name: RowName) -> None:
+    """Unknown items, values off the scale, and a reversed/coded pair that disagrees."""
+    items = frame["item"]
+    known = set(instrument.item_ids)
+    unknown = [c for c in items.cat.categories if c not in known]
+    if unknown:
+        position = _first(items.isin(unknown))
+        raise TidyDataError(
+            f"{items.iloc[position]!r} is not an item of instrument {instrument.id!r} "
+            f"(items: {', '.join(instrument.item_ids)})",
+            row=row_name(position),
+            column="item",
+        )
+    low, high = instrument.scale.min, instrument.scale.max
+    for column in ("raw", "coded"):
+        values = frame[column].to_numpy()
+        off = (values < low) | (values > high)
+        if off.any():
+            position = _first(off)
+            raise TidyDataError(
+                f"{values[position]} is outside the scale {low}..{high} of {instrument.id!r}",
+                row=row_name(position),
+                column=column,
+            )
+    flags = {item.id: item.reversed for item in instrument.items}
+    expected_reversed = items.map(flags).astype(bool).to_numpy()
+    reversed_ = frame["reversed"].to_numpy()
+    disagree = expected_reversed != reversed_
+    if disagree.any():
+        position = _first(disagree)
+        raise TidyDataError(
+            f"says reversed={bool(reversed_[position])} but item {items.iloc[position]!r} of "
+            f"{instrument.id!r} has reversed={bool(expected_reversed[position])}",
+            row=row_name(position),
+            column="reversed",
+        )
+    raw = frame["raw"].to_numpy()
+    expected = np.where(expected_reversed, low + high - raw, raw)
+    miscoded = expected != frame["coded"].to_numpy()
+    if miscoded.any():
+        position = _first(miscoded)
+        raise TidyDataError(
+            f"is {frame['coded'].iloc[position]} but raw {raw[position]} of item "
+            f"{items.iloc[position]!r} codes to {expected[position]}",
+            row=row_name(position),
+            column="coded",
+        )
+
+
+def _check_duplicates(frame: pd.DataFrame, row_name: RowName) -> None:
+    duplicated = frame.duplicated(["study", "trial", "item"]).to_numpy()
+    if duplicated.any():
+        position = _first(duplicated)
+        raise TidyDataError(
+            f"trial {frame['trial'].iloc[position]!r} answers item "
+            f"{frame['item'].iloc[position]!r} a second time",
+            row=row_name(position),
+            column="item",
+        )
+
+
+def _planner_order(
+    frame: pd.DataFrame, planners: Sequence[str] | None, row_name: RowName
+) -> tuple[list[str], list[str]]:
+    seen = [str(p) for p in frame["planner"].unique()]
+    if planners is None:
+        return seen, []
+    allowed = [str(p) for p in planners]
+    unknown = ~frame["planner"].isin(allowed).to_numpy()
+    if unknown.any():
+        position = _first(unknown)
+        raise TidyDataError(
+            f"{frame['planner'].iloc[position]!r} is not one of the planners {', '.join(allowed)}",
+            row=row_name(position),
+            column="planner",
+        )
+    unused = [p for p in allowed if p not in seen]
+    warnings = [f"planner {p!r} is listed but has no responses." for p in unused]
+    return [p for p in allowed if p in seen], warnings
+
+
+def _examples(labels: list[str]) -> str:
+    shown = ", ".join(labels[:_MAX_EXAMPLES])
+    more = len(labels) - _MAX_EXAMPLES
+    return f"{shown} and {more} more" if more > 0 else shown
+
+
+def _coverage_warnings(
+    frame: pd.DataFrame, instrument: Instrument, planners: list[str], scenarios: list[str]
+) -> list[str]:
+    """Gaps that shrink n somewhere: they are allowed, but the report must say so."""
+    warnings: list[str] = []
+    counts = (
+        frame.groupby(["scenario", "participant", "planner"], observed=True)
+        .size()
+        .unstack("planner", fill_value=0)
+        .reindex(columns=planners, fill_value=0)
+    )
+    participants = [str(p) for p in frame["participant"].unique()]
+    for scenario in scenarios:
+        in_scenario = counts.xs(scenario, level="scenario") if scenario in counts.index else None
+        have = set() if in_scenario is None else {str(p) for p in in_scenario.index}
+        absent = [p for p in participants if p not in have]
+        if absent:
+            warnings.append(
+                f"scenario {scenario!r}: no data for participant(s) {_examples(absent)}; "
+                "they are not counted in that scenario's n."
+            )
+        if in_scenario is None:
+            continue
+        for planner in planners:
+            lacking = [str(p) for p in in_scenario.index[in_scenario[planner] == 0]]
+            if lacking:
+                warnings.append(
+                    f"scenario {scenario!r}: participant(s) {_examples(lacking)} have no trials "
+                    f"with planner {planner!r}; they are left out of the within-subject "
+                    "intervals and the paired tests that need that planner."
+                )
+    n_items = len(instrument.item_ids)
+    per_cell = frame.groupby(["scenario", "planner", "participant"], observed=True)[
+        "item"
+    ].nunique()
+    short = per_cell[per_cell < n_items]
+    if len(short):
+        labels = [f"{p} ({s}, {pl})" for s, pl, p in short.index]
+        warnings.append(
+            f"{len(short)} participant x scenario x planner cell(s) lack some of the "
+            f"{n_items} items ({_examples(labels)}); they have no composite score."
+        )
+    unanswered = [i for i in instrument.item_ids if i not in set(frame["item"].unique())]
+    if unanswered:
+        warnings.append(f"item(s) {', '.join(unanswered)} have no responses at all.")
+    return warnings
+
+
+def _validate(
+    frame: pd.DataFrame,
+    row_name: RowName,
+    source: str,
+    instrument: str | Instrument | None,
+    planners: Sequence[str] | None,
+) -> TidyData:
+    if frame.empty:
+        raise TidyDataError(f"{source} holds no responses")
+    studies = frame["study"]
+    other_study = (studies != studies.iloc[0]).to_numpy()
+    if other_study.any():
+        position = _first(other_study)
+        raise TidyDataError(
+            f"is study {studies.iloc[position]!r} but earlier rows are {studies.iloc[0]!r}: "
+            "analyse one study at a time",
+            row=row_name(position),
+            column="study",
+        )
+    resolved = _resolve_instrument(frame, instrument, row_name)
+    _check_items(frame, resolved, row_name)
+    _check_duplicates(frame, row_name)
+    planner_order, warnings = _planner_order(frame, planners, row_name)
+    scenarios = display_order([str(s) for s in frame["scenario"].unique()])
+    warnings += _coverage_warnings(frame, resolved, planner_order, scenarios)
+    for column in ("scenario", "planner", "item"):
+        frame[column] = frame[column].cat.remove_unused_categories()
+    return TidyData(
+        frame=frame,
+        instrument=resolved,
+        planners=tuple(planner_order),
+        scenarios=tuple(scenarios),
+        warnings=warnings,
+        source=source,
+    )
