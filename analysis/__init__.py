@@ -1,0 +1,50 @@
+"""Tidy export in; summaries, statistics, figures, a report and exports out.
+
+The one input is the tidy export (one row per item response, :data:`COLUMNS`), from the live
+database or a CSV copied to a laptop. Everything here is plain pandas/scipy; matplotlib is only
+imported when a figure is drawn, so the service can import this package cheaply.
+
+Typical use::
+
+    data = analysis.load("export.csv")
+    analysis.summarize(data)            # summary.csv as a DataFrame
+    analysis.compare(data)              # tests.csv
+    analysis.run_analysis("export.csv", "results/")   # every file at once
+"""
+
+from analysis.comparisons import compare, holm, kendalls_w, rank_biserial
+from analysis.exports import codebook, codebook_dict, dataset_description, write_parquet
+from analysis.loading import TidyDataError, load
+from analysis.pipeline import AnalysisResult, run_analysis
+from analysis.plotting import ERROR_BARS, FIGURES, FORMATS, plot, render_figure
+from analysis.reliability import cronbach_alpha, reliability
+from analysis.summary import summarize
+from analysis.synthetic import synthetic_export
+from analysis.tidy import COLUMNS, COMPOSITE, TidyData
+
+__all__ = [
+    "COLUMNS",
+    "COMPOSITE",
+    "ERROR_BARS",
+    "FIGURES",
+    "FORMATS",
+    "AnalysisResult",
+    "TidyData",
+    "TidyDataError",
+    "codebook",
+    "codebook_dict",
+    "compare",
+    "cronbach_alpha",
+    "dataset_description",
+    "holm",
+    "kendalls_w",
+    "load",
+    "plot",
+    "rank_biserial",
+    "reliability",
+    "render_figure",
+    "run_analysis",
+    "summarize",
+    "synthetic_export",
+    "write_parquet",
+]

@@ -1,0 +1,81 @@
+"""``navstudy analyze EXPORT.csv --out DIR``: the analysis from a shell.
+
+``configure`` and ``run`` let the ``navstudy`` console script mount this as a sub-command;
+``main`` makes ``python -m analysis`` the same command on a laptop without the service. Bad input
+ends with one line on stderr and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import pandas as pd
+
+from analysis.loading import TidyDataError
+from analysis.pipeline import run_analysis
+from analysis.plotting import ERROR_BARS
+from questionnaires import InstrumentError
+
+EXIT_BAD_INPUT = 2
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``analyze`` to ``parser``."""
+    parser.add_argument("export", type=Path, help="tidy export CSV (one row per item response)")
+    parser.add_argument("--out", type=Path, required=True, help="folder for the results")
+    parser.add_argument(
+        "--error-bar",
+        choices=list(ERROR_BARS),
+        default="ci95",
+        help="error bars in the figures (default: ci95, the t-based 95%% interval)",
+    )
+    parser.add_argument(
+        "--points",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="overlay participant points (default: only while n <= 60)",
+    )
+    parser.add_argument(
+        "--planners",
+        type=lambda text: [p.strip() for p in text.split(",") if p.strip()],
+        default=None,
+        help="comma-separated planners: the allowed ones, in display order",
+    )
+    parser.add_argument(
+        "--instrument", default=None, help="instrument id or YAML file (default: the export's)"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the analysis for parsed arguments; print the files written; return the exit status."""
+    try:
+        result = run_analysis(
+            args.export,
+            args.out,
+            error_bar=args.error_bar,
+            points=args.points,
+            instrument=args.instrument,
+            planners=args.planners,
+            progress=not args.quiet,
+        )
+    except (TidyDataError, InstrumentError, pd.errors.ParserError, OSError) as exc:
+        print(f"navstudy analyze: error: {args.export}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    for warning in result.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    for path in result.files:
+        print(path)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="navstudy analyze",
+        description="Summary, tests, reliability, figures and a report from a tidy export.",
+    )
+    configure(parser)
+    return run(parser.parse_args(argv))

@@ -1,0 +1,344 @@
+"""The paper's figure (a panel per scenario, the items on the x axis, a bar per planner) and a
+composite-score figure, as PNG (150 dpi), SVG and PDF files or as bytes for the service.
+
+Figures are built on :class:`matplotlib.figure.Figure` without pyplot, so no global backend or
+figure registry is touched: the service can render from several threads, and ``import analysis``
+does not pay for matplotlib until a figure is drawn. Planner colours come from the colour-blind
+safe petroff10 cycle (Okabe-Ito where matplotlib lacks it) and follow the planner order, so a
+planner has the same colour in every panel and every figure.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+import textwrap
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pandas as pd
+
+from analysis.summary import SUMMARY_COLUMNS, summarize
+from analysis.tidy import COMPOSITE, TidyData, display_order, scenario_display_name
+from questionnaires import Instrument
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+ERROR_BARS: dict[str, str] = {
+    "sem": "±1 SEM",
+    "ci95": "95% CI (t)",
+    "within_ci95": "95% within-subject CI (Cousineau-Morey)",
+    "sd": "±1 SD",
+}
+FORMATS = ("png", "svg", "pdf")
+FIGURES = ("per_question", "composite")
+DPI = 150
+AUTO_POINTS_MAX_N = 60
+"""With ``points=None`` participant points are drawn only up to this n, where they stay legible."""
+OKABE_ITO = ["#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442", "#000000"]
+_METADATA = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
+
+
+def planner_colours(planners: Sequence[str]) -> dict[str, str]:
+    """A fixed colour per planner, by position in the planner order."""
+    from matplotlib import style
+
+    cycle = style.library.get("petroff10", {}).get("axes.prop_cycle")
+    colours = cycle.by_key()["color"] if cycle is not None else OKABE_ITO
+    return {p: colours[i % len(colours)] for i, p in enumerate(planners)}
+
+
+@dataclass(frozen=True)
+class PlotInput:
+    """What a figure needs, from a TidyData (with participant points) or a summary table."""
+
+    summary: pd.DataFrame
+    means: pd.DataFrame | None
+    planners: list[str]
+    scenarios: list[str]
+    items: list[str]
+    labels: list[str]
+    scale: tuple[int, int] | None
+
+
+def short_label(item_id: str, text: str, reversed_: bool) -> str:
+    """``q2*`` and the item's text, shortened and wrapped to fit under a group of bars."""
+    short = textwrap.shorten(text.rstrip("."), width=40, placeholder="…")
+    return f"{item_id}{'*' if reversed_ else ''}\n" + textwrap.fill(short, width=14)
+
+
+def plot_input(
+    source: TidyData | pd.DataFrame,
+    instrument: Instrument | None = None,
+    summary: pd.DataFrame | None = None,
+) -> PlotInput:
+    """Normalise the accepted sources; a bare summary table has no participant points."""
+    if isinstance(source, TidyData):
+        table = summarize(source) if summary is None else summary
+        means, instrument = source.means, source.instrument
+        planners, scenarios = list(source.planners), list(source.scenarios)
+    else:
+        missing = [c for c in SUMMARY_COLUMNS[:-1] if c not in source.columns]
+        if missing:
+            raise ValueError(f"not a summary table: column {missing[0]!r} is missing")
+        table, means = source, None
+        planners = list(pd.unique(source["planner"].astype(str)))
+        scenarios = display_order(list(pd.unique(source["scenario"].astype(str))))
+    present = [i for i in pd.unique(table["item"].astype(str)) if i != COMPOSITE]
+    if instrument is not None:
+        items = [i for i in instrument.item_ids if i in present]
+        labels = [
+            short_label(i.id, i.text, i.reversed) for i in instrument.items if i.id in present
+        ]
+        scale = (instrument.scale.min, instrument.scale.max)
+    else:
+        items, labels, scale = present, present, None
+    return PlotInput(table, means, planners, scenarios, items, labels, scale)
+
+
+def interval(rows: pd.DataFrame, error_bar: str) -> tuple[np.ndarray, np.ndarray]:
+    """The lower and upper end of the chosen error bar for summary rows."""
+    mean = rows["mean"].to_numpy(dtype=float)
+    if error_bar in ("sem", "sd"):
+        spread = rows[error_bar].to_numpy(dtype=float)
+        return mean - spread, mean + spread
+    return (
+        rows[f"{error_bar}_low"].to_numpy(dtype=float),
+        rows[f"{error_bar}_high"].to_numpy(dtype=float),
+    )
+
+
+def _gid(*parts: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", "-".join(parts))
+
+
+def _draw_group(
+    ax: Axes,
+    inp: PlotInput,
+    scenarios: list[str],
+    items: list[str],
+    error_bar: str,
+    points: bool,
+    colours: dict[str, str],
+) -> dict[str, list[int]]:
+    """Bars for every (scenario, item) slot along the x axis; returns each planner's n values."""
+    table = inp.summary.assign(scenario=inp.summary["scenario"].astype(str))
+    table = table.assign(item=table["item"].astype(str), planner=table["planner"].astype(str))
+    table = table.set_index(["scenario", "item", "planner"])
+    slots = [(s, i) for s in scenarios for i in items]
+    width = 0.8 / len(inp.planners)
+    rng = np.random.default_rng(0)
+    values = {}
+    if points and inp.means is not None:
+        chosen = inp.means[inp.means["scenario"].isin(scenarios) & inp.means["item"].isin(items)]
+        groups = chosen.groupby(["scenario", "planner", "item"], observed=True)["value"]
+        values = {tuple(map(str, key)): group.to_numpy() for key, group in groups}
+    bottom = inp.scale[0] if inp.scale else 0
+    ns: dict[str, list[int]] = {}
+    for j, planner in enumerate(inp.planners):
+        keys = [(s, i, planner) for s, i in slots]
+        rows = table.reindex(keys)
+        x = np.arange(len(slots)) + (j - (len(inp.planners) - 1) / 2) * width
+        mean = rows["mean"].to_numpy(dtype=float)
+        bars = ax.bar(
+            x,
+            mean - bottom,
+            bottom=bottom,
+            width=width * 0.92,
+            color=colours[planner],
+            edgecolor="#333333",
+            linewidth=0.5,
+            label=planner,
+            zorder=2,
+        )
+        for patch, (scenario, item) in zip(bars.patches, slots, strict=True):
+            patch.set_gid(_gid("bar", scenario, planner, item))
+        low, high = interval(rows, error_bar)
+        ax.errorbar(
+            x,
+            (low + high) / 2,
+            yerr=(high - low) / 2,
+            fmt="none",
+            ecolor="#111111",
+            elinewidth=0.9,
+            capsize=2.5,
+            zorder=4,
+        )
+        for position, (scenario, item) in zip(x, slots, strict=True):
+            dots = values.get((scenario, planner, item))
+            if dots is None:
+                continue
+            jitter = rng.uniform(-0.28, 0.28, len(dots)) * width
+            ax.scatter(
+                position + jitter,
+                dots,
+                s=7,
+                color="#222222",
+                alpha=0.55,
+                linewidths=0,
+                zorder=3,
+            )
+        ns[planner] = [int(n) for n in rows["n"].fillna(0)]
+    return ns
+
+
+def _style_axis(ax: Axes, inp: PlotInput, tick_labels: list[str]) -> None:
+    ax.set_xticks(np.arange(len(tick_labels)), tick_labels, fontsize=7)
+    ax.tick_params(axis="x", length=0)
+    ax.spines[["top", "right"]].set_visible(False)
+    ax.grid(axis="y", color="#dddddd", linewidth=0.6, zorder=0)
+    ax.set_axisbelow(True)
+    if inp.scale:
+        ax.set_yticks(range(inp.scale[0], inp.scale[1] + 1))
+
+
+def _legend(ax: Axes, ns: dict[str, list[int]], title: str) -> None:
+    handles, planners = ax.get_legend_handles_labels()
+    labels = []
+    for planner in planners:
+        distinct = sorted(set(ns[planner]) - {0}, reverse=True) or [0]
+        labels.append(f"{planner} (n={'/'.join(map(str, distinct))})")
+    ax.legend(
+        handles,
+        labels,
+        title=title,
+        loc="lower center",
+        bbox_to_anchor=(0.5, 1.0),
+        ncol=len(labels),
+        frameon=False,
+        fontsize=7.5,
+        title_fontproperties={"weight": "bold", "size": 9},
+        handlelength=1.2,
+        columnspacing=1.0,
+    )
+
+
+def _caption(error_bar: str, points: bool, what: str) -> str:
+    dots = " Dots: participant means." if points else ""
+    return (
+        f"{what}: mean of participant means of the coded ratings (higher is better; * reverse-"
+        f"coded item). Error bars: {ERROR_BARS[error_bar]}.{dots} n counts participants."
+    )
+
+
+def _resolve_points(inp: PlotInput, points: bool | None) -> bool:
+    if inp.means is None:
+        return False
+    if points is None:
+        return int(inp.summary["n"].max()) <= AUTO_POINTS_MAX_N
+    return points
+
+
+def _finish_y(axes: list[Axes], inp: PlotInput, error_bar: str) -> None:
+    _, high = interval(inp.summary, error_bar)
+    top = np.nanmax([np.nanmax(high, initial=0), inp.summary["mean"].max()])
+    if inp.scale:
+        axes[0].set_ylim(inp.scale[0], max(inp.scale[1], top) + 0.15)
+    axes[0].set_ylabel("Rating (coded)")
+
+
+def per_question_figure(
+    inp: PlotInput, error_bar: str = "ci95", points: bool | None = None
+) -> Figure:
+    """A panel per scenario (paper order), the items on the x axis, a bar per planner."""
+    from matplotlib.figure import Figure
+
+    _check_error_bar(error_bar)
+    draw_points = _resolve_points(inp, points)
+    colours = planner_colours(inp.planners)
+    width = 4.3 * len(inp.scenarios) + 0.6
+    figure = Figure(figsize=(width, 4.4), layout="constrained")
+    axes = list(figure.subplots(1, len(inp.scenarios), sharey=True, squeeze=False)[0])
+    for ax, scenario in zip(axes, inp.scenarios, strict=True):
+        ns = _draw_group(ax, inp, [scenario], inp.items, error_bar, draw_points, colours)
+        _style_axis(ax, inp, inp.labels)
+        _legend(ax, ns, scenario_display_name(scenario))
+    _finish_y(axes, inp, error_bar)
+    figure.supxlabel(
+        textwrap.fill(_caption(error_bar, draw_points, "Bars"), width=int(width * 14)), fontsize=7.5
+    )
+    return figure
+
+
+def composite_figure(inp: PlotInput, error_bar: str = "ci95", points: bool | None = None) -> Figure:
+    """The composite score (mean of the coded items) per scenario, a bar per planner."""
+    from matplotlib.figure import Figure
+
+    _check_error_bar(error_bar)
+    draw_points = _resolve_points(inp, points)
+    colours = planner_colours(inp.planners)
+    figure = Figure(figsize=(1.6 * len(inp.scenarios) + 2.4, 4.0), layout="constrained")
+    ax = figure.subplots()
+    ns = _draw_group(ax, inp, inp.scenarios, [COMPOSITE], error_bar, draw_points, colours)
+    _style_axis(ax, inp, [scenario_display_name(s) for s in inp.scenarios])
+    ax.tick_params(axis="x", labelsize=9)
+    _legend(ax, ns, "Composite score")
+    _finish_y([ax], inp, error_bar)
+    caption = _caption(error_bar, draw_points, "Composite (mean of the items)")
+    figure.supxlabel(textwrap.fill(caption, width=70), fontsize=7)
+    return figure
+
+
+def _check_error_bar(error_bar: str) -> None:
+    if error_bar not in ERROR_BARS:
+        raise ValueError(f"error_bar must be one of {', '.join(ERROR_BARS)}, got {error_bar!r}")
+
+
+def _build(inp: PlotInput, figure: str, error_bar: str, points: bool | None) -> Figure:
+    if figure == "per_question":
+        return per_question_figure(inp, error_bar, points)
+    if figure == "composite":
+        return composite_figure(inp, error_bar, points)
+    raise ValueError(f"figure must be one of {', '.join(FIGURES)}, got {figure!r}")
+
+
+def render_figure(
+    source: TidyData | pd.DataFrame,
+    figure: str = "per_question",
+    fmt: str = "png",
+    error_bar: str = "ci95",
+    points: bool | None = None,
+    instrument: Instrument | None = None,
+) -> bytes:
+    """One figure as PNG, SVG or PDF bytes: what the service sends for a study's download."""
+    if fmt not in FORMATS:
+        raise ValueError(f"fmt must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    drawn = _build(plot_input(source, instrument), figure, error_bar, points)
+    buffer = io.BytesIO()
+    drawn.savefig(buffer, format=fmt, dpi=DPI, metadata=_METADATA[fmt])
+    return buffer.getvalue()
+
+
+def plot(
+    source: TidyData | pd.DataFrame,
+    out_dir: str | Path,
+    error_bar: str = "ci95",
+    points: bool | None = None,
+    formats: Sequence[str] = FORMATS,
+    instrument: Instrument | None = None,
+    summary: pd.DataFrame | None = None,
+) -> list[Path]:
+    """Write ``per_question.*`` and ``composite.*`` into ``out_dir``; returns the files written.
+
+    ``source`` is a TidyData (participant points available) or a summary table (give
+    ``instrument`` for item texts and the scale). ``points=None`` draws points up to n = 60.
+    """
+    bad = [f for f in formats if f not in FORMATS]
+    if bad:
+        raise ValueError(f"formats must be among {', '.join(FORMATS)}, got {bad[0]!r}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    inp = plot_input(source, instrument, summary)
+    written = []
+    for name in FIGURES:
+        drawn = _build(inp, name, error_bar, points)
+        for fmt in formats:
+            path = out / f"{name}.{fmt}"
+            drawn.savefig(path, format=fmt, dpi=DPI, metadata=_METADATA[fmt])
+            written.append(path)
+    return written

@@ -1,0 +1,128 @@
+"""``report.md``: the figure, the tables and every data warning, readable as plain text.
+
+Markdown is what an analyst can read in a terminal, diff in git and paste into a paper draft; the
+tables are aligned pipe tables so they stay legible without rendering.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import pandas as pd
+
+from analysis.plotting import ERROR_BARS
+from analysis.reliability import UNIT
+from analysis.tidy import COMPOSITE, TidyData, scenario_display_name
+
+
+def _cell(value: object, digits: int) -> str:
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "–"
+        if digits and abs(value) < 10 ** (-digits) and value != 0:
+            return f"{value:.1e}"
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def markdown_table(table: pd.DataFrame, digits: int = 2) -> str:
+    """An aligned pipe table; NaN shows as an en dash, tiny p-values in scientific notation."""
+    header = [str(c) for c in table.columns]
+    body = [[_cell(v, digits) for v in row] for row in table.itertuples(index=False)]
+    widths = [
+        max(len(h), *(len(r[i]) for r in body)) if body else len(h) for i, h in enumerate(header)
+    ]
+    lines = [
+        "| " + " | ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)) + " |",
+        "|" + "|".join("-" * (w + 2) for w in widths) + "|",
+    ]
+    lines += [
+        "| " + " | ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) + " |"
+        for row in body
+    ]
+    return "\n".join(lines)
+
+
+def _items_section(data: TidyData) -> list[str]:
+    scale = data.instrument.scale
+    lines = [
+        f"Instrument `{data.instrument.id}` v{data.instrument.version}, scale "
+        f"{scale.min}..{scale.max}; * marks a reverse-coded item (coded = "
+        f"{scale.min} + {scale.max} - raw). `{COMPOSITE}` is the mean of the coded items.",
+        "",
+    ]
+    lines += [
+        f"- {item.id}{'*' if item.reversed else ''}: {item.text}" for item in data.instrument.items
+    ]
+    return lines
+
+
+def write_report(
+    out_dir: str | Path,
+    data: TidyData,
+    summary: pd.DataFrame,
+    tests: pd.DataFrame,
+    reliability: pd.DataFrame,
+    error_bar: str,
+    figures: Sequence[Path] = (),
+) -> Path:
+    """Write ``report.md`` next to the figures and tables it describes."""
+    out = Path(out_dir)
+    names = {path.name for path in figures}
+    lines = [
+        "# Study analysis",
+        "",
+        f"Source: `{data.source}`; study `{data.frame['study'].iloc[0]}`; "
+        f"{data.n_participants} participants; {len(data.frame)} item responses.",
+        f"Planners: {', '.join(data.planners)}. "
+        f"Scenarios: {', '.join(scenario_display_name(s) for s in data.scenarios)}.",
+        "",
+        "Values are the reverse-coded ratings. Repeated trials are averaged to one value per "
+        "participant x scenario x planner x item before anything else, so n counts participants.",
+        "",
+        *_items_section(data),
+        "",
+        "## Data warnings",
+        "",
+    ]
+    lines += [f"- {w}" for w in data.warnings] or ["None: every participant has every cell."]
+    lines += ["", "## Figures", ""]
+    if "per_question.png" in names:
+        lines += [
+            f"![Per-question ratings, error bars {ERROR_BARS[error_bar]}](per_question.png)",
+            "",
+            f"Error bars: {ERROR_BARS[error_bar]}. Vector versions: per_question.svg, "
+            "per_question.pdf.",
+            "",
+        ]
+    if "composite.png" in names:
+        lines += [f"![Composite score, error bars {ERROR_BARS[error_bar]}](composite.png)", ""]
+    lines += [
+        "## Summary (summary.csv)",
+        "",
+        "sd with ddof 1; ci95: t interval; within_ci95: Cousineau-Morey interval over the "
+        "within_n participants who have every planner in that scenario and item.",
+        "",
+        markdown_table(summary),
+        "",
+        "## Tests (tests.csv)",
+        "",
+        "Wilcoxon signed-rank (scipy defaults) on paired participant means, effect size the "
+        "matched-pairs rank-biserial r (positive when planner_a is rated higher); with three or "
+        "more planners a Friedman test first (Kendall's W). p_holm: Holm-adjusted over the "
+        "pairwise tests of one scenario and item.",
+        "",
+        markdown_table(tests, digits=3),
+        "",
+        "## Reliability (reliability.csv)",
+        "",
+        f"Cronbach's alpha over the coded items; one row per {UNIT} (trials averaged first).",
+        "",
+        markdown_table(reliability),
+        "",
+    ]
+    path = out / "report.md"
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
