@@ -1,0 +1,77 @@
+"""Architecture hyper-parameters of the fusion policy, and the modalities it comes in.
+
+A checkpoint stores :meth:`PolicyConfig.to_dict` next to the voxel and image specs, so that the
+exact network can be rebuilt from the file alone. The defaults are the production model that
+``bench/bench_policy.py`` measures; tests use smaller ones only where they train.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Literal, get_args
+
+Modality = Literal["multimodal", "lidar", "rgb"]
+MODALITIES: tuple[str, ...] = get_args(Modality)
+
+
+def check_modality(modality: str) -> str:
+    if modality not in MODALITIES:
+        raise ValueError(f"modality must be one of {', '.join(MODALITIES)}; got {modality!r}")
+    return modality
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """Sizes of every stage; see :class:`~policy_runtime.model.policy.FusionPolicy`.
+
+    ``goal_scale`` and ``plan_scale`` (metres) and ``action_scale`` (m/s, rad/s) map physical
+    inputs and outputs to and from unit-sized network values, so the interface stays in physical
+    units while the layers see well-conditioned numbers.
+    """
+
+    history: int = 1
+    lidar_channels: tuple[int, int, int] = (32, 64, 128)
+    lidar_reduced_channels: int = 32
+    lidar_features: int = 256
+    image_features: int = 256
+    goal_features: int = 64
+    rnn_hidden: int = 256
+    fusion_hidden: int = 512
+    waypoints: int = 5
+    plan_features: int = 128
+    transformer_width: int = 128
+    transformer_heads: int = 4
+    transformer_layers: int = 2
+    action_hidden: int = 64
+    dropout: float = 0.1
+    goal_scale: float = 2.5
+    plan_scale: float = 2.5
+    action_scale: tuple[float, float] = (1.0, 1.0)
+
+    def __post_init__(self) -> None:
+        if self.history < 1:
+            raise ValueError(f"PolicyConfig.history must be at least 1 frame, got {self.history}")
+        if self.transformer_width % self.transformer_heads:
+            raise ValueError(
+                f"PolicyConfig.transformer_width {self.transformer_width} must be divisible by "
+                f"transformer_heads {self.transformer_heads}"
+            )
+        if len(self.lidar_channels) != 3 or min(self.lidar_channels) < 1:
+            raise ValueError("PolicyConfig.lidar_channels must be three positive widths")
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"PolicyConfig.dropout must be in [0, 1), got {self.dropout}")
+
+    def to_dict(self) -> dict[str, Any]:
+        data = asdict(self)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in data.items()}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> PolicyConfig:
+        """Rebuild from :meth:`to_dict`; unknown or missing keys are an error, not a guess."""
+        names = {f.name for f in fields(cls)}
+        unknown, missing = set(data) - names, names - set(data)
+        if unknown or missing:
+            raise ValueError(
+                f"PolicyConfig: unknown keys {sorted(unknown)}, missing keys {sorted(missing)}"
+            )
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
