@@ -1,0 +1,1 @@
+"""The JSON API, mounted under ``/api``."""

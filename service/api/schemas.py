@@ -1,0 +1,185 @@
+"""Request and response bodies of the JSON API."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any
+
+from pydantic import BaseModel, ConfigDict, Field, PlainSerializer
+
+from service.timestamps import utc_iso
+
+Timestamp = Annotated[datetime, PlainSerializer(utc_iso, return_type=str)]
+
+
+class _In(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class TokenRequest(_In):
+    name: str = Field(default="api", min_length=1, max_length=64)
+
+
+class TokenOut(BaseModel):
+    token: str
+    username: str
+    role: str
+
+
+class UserCreate(_In):
+    username: str
+    password: str
+    role: str
+
+
+class UserOut(BaseModel):
+    id: int
+    username: str
+    role: str
+    disabled: bool
+    created_at: Timestamp
+
+
+class StudyCreate(_In):
+    """One of: the protocol as YAML text, as an object, or the name of a shipped template."""
+
+    protocol_yaml: str | None = None
+    protocol: dict[str, Any] | None = None
+    template: str | None = None
+    overrides: dict[str, Any] = Field(
+        default_factory=dict, description="fields replacing the protocol's, e.g. slug and title"
+    )
+
+
+class PlannerOut(BaseModel):
+    id: int
+    name: str
+    kind: str
+    runtime_planner: str
+    checkpoint: str | None
+    code: str
+
+
+class ScenarioOut(BaseModel):
+    id: int
+    name: str
+    persons: int
+    approaches: list[str]
+    instructions: dict[str, str]
+
+
+class StudyOut(BaseModel):
+    id: int
+    slug: str
+    title: str
+    robot_id: str
+    seed: int
+    goal_distance_m: float
+    repetitions: int
+    counterbalancing: str
+    blinded: bool
+    instrument_id: str
+    instrument_version: str
+    created_at: Timestamp
+    planners: list[PlannerOut]
+    scenarios: list[ScenarioOut]
+
+
+class EnrolRequest(_In):
+    consent_given: bool
+    consent_form_version: str = Field(min_length=1, max_length=32)
+    code: str | None = Field(default=None, pattern=r"^[A-Za-z0-9_-]{2,32}$")
+
+
+class WithdrawRequest(_In):
+    reason: str | None = Field(default=None, max_length=500)
+
+
+class ParticipantOut(BaseModel):
+    id: int
+    study_id: int
+    code: str
+    enrolment_index: int
+    order_row: int
+    planner_order: list[str]
+    scenario_order: list[str]
+    consent_given_at: Timestamp
+    consent_form_version: str
+    withdrawn_at: Timestamp | None
+
+
+class SessionOut(BaseModel):
+    id: int
+    study_id: int
+    participant_id: int
+    started_at: Timestamp
+    ended_at: Timestamp | None
+
+
+class TrialOut(BaseModel):
+    id: int
+    study_id: int
+    participant: str
+    partner: str | None
+    session_id: int | None
+    position: int
+    scenario: str
+    approach: str
+    planner: str
+    planner_code: str
+    repetition: int
+    state: str
+    abort_reason: str | None
+    end_reason: str | None
+    armed_at: Timestamp | None
+    started_at: Timestamp | None
+    ended_at: Timestamp | None
+    ack: dict[str, Any] | None
+    telemetry: dict[str, Any] | None
+    metrics: dict[str, Any] | None
+    instruction: str
+
+
+class ArmRequest(_In):
+    session_id: int | None = None
+    partner: str | None = None
+
+
+class AbortRequest(_In):
+    reason: str = Field(min_length=1, max_length=500)
+
+
+class ResponseCreate(_In):
+    idempotency_key: str = Field(min_length=8, max_length=128, pattern=r"^[A-Za-z0-9_.:-]+$")
+    participant: str | None = Field(default=None, description="respondent code; default: owner")
+    instrument: str
+    answers: dict[str, Any]
+
+
+class ItemOut(BaseModel):
+    item: str
+    raw: int
+    reversed: bool
+    coded: int
+
+
+class ResponseOut(BaseModel):
+    id: int
+    trial_id: int
+    participant: str
+    instrument: str
+    instrument_version: str
+    idempotency_key: str
+    submitted_at: Timestamp
+    items: list[ItemOut]
+    created: bool
+
+
+class AuditOut(BaseModel):
+    id: int
+    at: Timestamp
+    actor: str
+    action: str
+    entity: str
+    entity_id: int | None
+    detail: dict[str, Any]

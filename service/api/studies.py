@@ -1,0 +1,244 @@
+"""Studies, participants, sessions and schedules."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+
+import yaml
+from fastapi import APIRouter, Depends
+from fastapi.responses import PlainTextResponse, Response
+from sqlmodel import Session, select
+
+from service import audit
+from service.api.schemas import (
+    AuditOut,
+    EnrolRequest,
+    ParticipantOut,
+    SessionOut,
+    StudyCreate,
+    StudyOut,
+    TrialOut,
+    WithdrawRequest,
+)
+from service.api.views import study_out, trial_out
+from service.auth import Actor, require
+from service.db.models import AuditEvent, Participant, Study, StudySession, Trial
+from service.deps import get_db
+from service.errors import Conflict, FieldError, NotFound
+from service.export import tidy_csv
+from service.studies import create_study, enrol, get_participant, get_study, withdraw
+from service.study_protocol import ProtocolFileError, parse_protocol
+from service.templates_catalog import template_names, template_text
+
+router = APIRouter(prefix="/api", tags=["studies"])
+EXPERIMENTER = require("experimenter")
+READER = require("experimenter", "analyst")
+
+
+def protocol_from_request(body: StudyCreate) -> dict:
+    """The protocol data of a create request, with overrides applied, before validation."""
+    given = [k for k in ("protocol_yaml", "protocol", "template") if getattr(body, k) is not None]
+    if len(given) != 1:
+        raise FieldError(["protocol"], "give exactly one of protocol_yaml, protocol or template")
+    if body.protocol is not None:
+        data = dict(body.protocol)
+    else:
+        text = (
+            body.protocol_yaml if body.protocol_yaml is not None else template_text(body.template)
+        )
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise FieldError(["protocol_yaml"], f"is not valid YAML: {exc}") from exc
+        if not isinstance(data, dict):
+            raise FieldError(["protocol_yaml"], "must be a mapping of protocol fields")
+    data.update(body.overrides)
+    return data
+
+
+@router.get("/templates")
+def list_templates(_: Actor = Depends(READER)) -> list[str]:
+    return template_names()
+
+
+@router.post("/studies", response_model=StudyOut, status_code=201)
+def post_study(
+    body: StudyCreate, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
+) -> StudyOut:
+    """Create a study from a protocol (YAML text, an object, or a shipped template)."""
+    try:
+        protocol = parse_protocol(protocol_from_request(body))
+    except ProtocolFileError as exc:
+        raise FieldError(
+            ["protocol", *exc.field.replace("[", ".").replace("]", "").split(".")], exc.rule
+        ) from exc
+    study = create_study(db, protocol, actor.name)
+    db.commit()
+    return study_out(db, study)
+
+
+@router.get("/studies", response_model=list[StudyOut])
+def list_studies(_: Actor = Depends(READER), db: Session = Depends(get_db)) -> list[StudyOut]:
+    return [study_out(db, s) for s in db.exec(select(Study).order_by(Study.id))]
+
+
+@router.get("/studies/{study_id}", response_model=StudyOut)
+def read_study(
+    study_id: int, _: Actor = Depends(READER), db: Session = Depends(get_db)
+) -> StudyOut:
+    return study_out(db, get_study(db, study_id))
+
+
+@router.get("/studies/{study_id}/protocol", response_class=PlainTextResponse)
+def read_protocol(study_id: int, _: Actor = Depends(READER), db: Session = Depends(get_db)) -> str:
+    return get_study(db, study_id).protocol_yaml
+
+
+@router.post("/studies/{study_id}/participants", response_model=ParticipantOut, status_code=201)
+def post_participant(
+    study_id: int,
+    body: EnrolRequest,
+    actor: Actor = Depends(EXPERIMENTER),
+    db: Session = Depends(get_db),
+) -> Participant:
+    """Enrol a participant; the counterbalanced schedule is created with them."""
+    participant = enrol(
+        db,
+        get_study(db, study_id),
+        consent_form_version=body.consent_form_version,
+        consent_given=body.consent_given,
+        actor=actor.name,
+        code=body.code,
+    )
+    db.commit()
+    db.refresh(participant)
+    return participant
+
+
+@router.get("/studies/{study_id}/participants", response_model=list[ParticipantOut])
+def list_participants(
+    study_id: int, _: Actor = Depends(READER), db: Session = Depends(get_db)
+) -> list[Participant]:
+    get_study(db, study_id)
+    query = select(Participant).where(Participant.study_id == study_id)
+    return list(db.exec(query.order_by(Participant.enrolment_index)))
+
+
+@router.get("/participants/{participant_id}", response_model=ParticipantOut)
+def read_participant(
+    participant_id: int, _: Actor = Depends(READER), db: Session = Depends(get_db)
+) -> Participant:
+    return get_participant(db, participant_id)
+
+
+@router.post("/participants/{participant_id}/withdraw", response_model=ParticipantOut)
+def post_withdraw(
+    participant_id: int,
+    body: WithdrawRequest,
+    actor: Actor = Depends(EXPERIMENTER),
+    db: Session = Depends(get_db),
+) -> Participant:
+    participant = withdraw(db, get_participant(db, participant_id), body.reason, actor.name)
+    db.commit()
+    db.refresh(participant)
+    return participant
+
+
+@router.get("/participants/{participant_id}/schedule", response_model=list[TrialOut])
+def read_schedule(
+    participant_id: int, _: Actor = Depends(READER), db: Session = Depends(get_db)
+) -> list[TrialOut]:
+    get_participant(db, participant_id)
+    query = select(Trial).where(Trial.participant_id == participant_id)
+    return [trial_out(db, t) for t in db.exec(query.order_by(Trial.position))]
+
+
+@router.post("/participants/{participant_id}/sessions", response_model=SessionOut, status_code=201)
+def post_session(
+    participant_id: int, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
+) -> StudySession:
+    """Open a session (a sitting) for a participant; at most one is open at a time."""
+    participant = get_participant(db, participant_id)
+    if participant.withdrawn_at is not None:
+        raise Conflict(f"participant {participant.code} has withdrawn")
+    open_query = select(StudySession).where(
+        StudySession.participant_id == participant_id, StudySession.ended_at.is_(None)
+    )
+    if db.exec(open_query).first() is not None:
+        raise Conflict(f"participant {participant.code} already has an open session")
+    session = StudySession(
+        study_id=participant.study_id, participant_id=participant.id, created_by=actor.name
+    )
+    db.add(session)
+    db.flush()
+    audit.record(db, actor.name, "session.opened", "session", session.id, study_id=session.study_id)
+    db.commit()
+    db.refresh(session)
+    return session
+
+
+def get_session(db: Session, session_id: int) -> StudySession:
+    session = db.get(StudySession, session_id)
+    if session is None:
+        raise NotFound(f"session {session_id} does not exist")
+    return session
+
+
+@router.get("/sessions/{session_id}", response_model=SessionOut)
+def read_session(
+    session_id: int, _: Actor = Depends(READER), db: Session = Depends(get_db)
+) -> StudySession:
+    return get_session(db, session_id)
+
+
+@router.post("/sessions/{session_id}/end", response_model=SessionOut)
+def end_session(
+    session_id: int, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
+) -> StudySession:
+    session = get_session(db, session_id)
+    if session.ended_at is not None:
+        raise Conflict(f"session {session_id} has ended already")
+    session.ended_at = datetime.now(UTC)
+    session.tablet_token_hash = None
+    session.pairing_code = None
+    db.add(session)
+    audit.record(db, actor.name, "session.ended", "session", session.id, study_id=session.study_id)
+    db.commit()
+    db.refresh(session)
+    return session
+
+
+@router.get("/studies/{study_id}/trials", response_model=list[TrialOut])
+def list_trials(
+    study_id: int,
+    state: str | None = None,
+    _: Actor = Depends(READER),
+    db: Session = Depends(get_db),
+) -> list[TrialOut]:
+    get_study(db, study_id)
+    query = select(Trial).where(Trial.study_id == study_id)
+    if state is not None:
+        query = query.where(Trial.state == state)
+    return [trial_out(db, t) for t in db.exec(query.order_by(Trial.participant_id, Trial.position))]
+
+
+@router.get("/studies/{study_id}/export.csv")
+def export_csv(
+    study_id: int, _: Actor = Depends(READER), db: Session = Depends(get_db)
+) -> Response:
+    """The tidy export: one row per item response (the format ``analysis`` reads)."""
+    study = get_study(db, study_id)
+    return Response(
+        tidy_csv(db, study_id),
+        media_type="text/csv; charset=utf-8",
+        headers={"Content-Disposition": f'attachment; filename="{study.slug}-tidy.csv"'},
+    )
+
+
+@router.get("/studies/{study_id}/audit", response_model=list[AuditOut])
+def read_audit(
+    study_id: int, _: Actor = Depends(require("admin")), db: Session = Depends(get_db)
+) -> list[AuditEvent]:
+    get_study(db, study_id)
+    query = select(AuditEvent).where(AuditEvent.study_id == study_id)
+    return list(db.exec(query.order_by(AuditEvent.id)))

@@ -1,0 +1,150 @@
+"""Trial actions (arm, start, stop, complete, abort) and questionnaire responses."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Depends, Request, Response
+from sqlmodel import Session, select
+
+from service import trials
+from service.api.schemas import AbortRequest, ArmRequest, ResponseCreate, ResponseOut, TrialOut
+from service.api.views import response_out, trial_out
+from service.auth import Actor, require
+from service.db.models import QuestionnaireResponse
+from service.deps import get_db
+from service.responses import StoredResponse, items_of, record_response
+
+router = APIRouter(prefix="/api/trials", tags=["trials"])
+EXPERIMENTER = require("experimenter")
+RESPONDENT = require("experimenter", "tablet")
+
+
+def robot_of(request: Request) -> trials.Robot | None:
+    return getattr(request.app.state, "robot", None)
+
+
+def _done(db: Session, trial: trials.Trial) -> TrialOut:
+    db.commit()
+    db.refresh(trial)
+    return trial_out(db, trial)
+
+
+@router.get("/{trial_id}", response_model=TrialOut)
+def read_trial(
+    trial_id: int,
+    _: Actor = Depends(require("experimenter", "analyst")),
+    db: Session = Depends(get_db),
+) -> TrialOut:
+    return trial_out(db, trials.get_trial(db, trial_id))
+
+
+@router.post("/{trial_id}/arm", response_model=TrialOut)
+def arm(
+    trial_id: int,
+    request: Request,
+    body: ArmRequest | None = None,
+    actor: Actor = Depends(EXPERIMENTER),
+    db: Session = Depends(get_db),
+) -> TrialOut:
+    """Switch the robot to the trial's planner; the runtime's acknowledgement is stored."""
+    body = body or ArmRequest()
+    trial = trials.arm(
+        db,
+        trial_id,
+        actor.name,
+        robot_of(request),
+        session_id=body.session_id,
+        partner=body.partner,
+    )
+    return _done(db, trial)
+
+
+@router.post("/{trial_id}/disarm", response_model=TrialOut)
+def disarm(
+    trial_id: int, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
+) -> TrialOut:
+    return _done(db, trials.disarm(db, trial_id, actor.name))
+
+
+@router.post("/{trial_id}/start", response_model=TrialOut)
+def start(
+    trial_id: int,
+    request: Request,
+    actor: Actor = Depends(EXPERIMENTER),
+    db: Session = Depends(get_db),
+) -> TrialOut:
+    """Send the goal (the protocol's distance ahead) and let the robot drive."""
+    return _done(db, trials.start(db, trial_id, actor.name, robot_of(request)))
+
+
+@router.post("/{trial_id}/stop", response_model=TrialOut)
+def stop(
+    trial_id: int,
+    request: Request,
+    actor: Actor = Depends(EXPERIMENTER),
+    db: Session = Depends(get_db),
+) -> TrialOut:
+    """Stop the robot; the trial stays running until it is completed or aborted."""
+    return _done(db, trials.stop_robot(db, trial_id, actor.name, robot_of(request)))
+
+
+@router.post("/{trial_id}/complete", response_model=TrialOut)
+def complete(
+    trial_id: int, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
+) -> TrialOut:
+    return _done(db, trials.complete(db, trial_id, actor.name))
+
+
+@router.post("/{trial_id}/abort", response_model=TrialOut)
+def abort(
+    trial_id: int,
+    body: AbortRequest,
+    request: Request,
+    actor: Actor = Depends(EXPERIMENTER),
+    db: Session = Depends(get_db),
+) -> TrialOut:
+    return _done(db, trials.abort(db, trial_id, actor.name, body.reason, robot_of(request)))
+
+
+@router.post("/{trial_id}/request-response", response_model=TrialOut)
+def request_response(
+    trial_id: int, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
+) -> TrialOut:
+    """Ask for the questionnaire of an aborted trial anyway."""
+    return _done(db, trials.request_response(db, trial_id, actor.name))
+
+
+@router.post("/{trial_id}/responses", response_model=ResponseOut, status_code=201)
+def post_response(
+    trial_id: int,
+    body: ResponseCreate,
+    response: Response,
+    actor: Actor = Depends(RESPONDENT),
+    db: Session = Depends(get_db),
+) -> ResponseOut:
+    """Store one answer sheet; a retry with the same idempotency key returns it again (200)."""
+    stored = record_response(
+        db,
+        trial_id,
+        idempotency_key=body.idempotency_key,
+        participant_code=body.participant,
+        instrument_id=body.instrument,
+        answers=body.answers,
+        actor=actor.name,
+    )
+    if not stored.created:
+        response.status_code = 200
+    return response_out(db, stored)
+
+
+@router.get("/{trial_id}/responses", response_model=list[ResponseOut])
+def list_responses(
+    trial_id: int,
+    _: Actor = Depends(require("experimenter", "analyst")),
+    db: Session = Depends(get_db),
+) -> list[ResponseOut]:
+    trials.get_trial(db, trial_id)
+    query = select(QuestionnaireResponse).where(QuestionnaireResponse.trial_id == trial_id)
+    return [
+        response_out(db, StoredResponse(r, items_of(db, r.id), created=False))
+        for r in db.exec(query.order_by(QuestionnaireResponse.id))
+    ]

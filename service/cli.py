@@ -1,0 +1,130 @@
+"""The ``navstudy`` command.
+
+Service commands run here; the robot-side commands (``runtime``, ``sim``, ...) run
+``python -m policy_runtime`` in place of this process (``exec``), so that the service package never
+imports torch and Ctrl-C reaches the runtime directly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import getpass
+import importlib
+import os
+import sys
+from collections.abc import Sequence
+
+from service.settings import Settings
+
+ROBOT_COMMANDS = ("runtime", "sim")
+ANALYSIS_COMMAND = "analysis.cli"
+
+
+def _settings(args: argparse.Namespace) -> Settings:
+    overrides = {}
+    if getattr(args, "data_dir", None):
+        overrides["data_dir"] = args.data_dir
+    if getattr(args, "database_url", None):
+        overrides["database_url"] = args.database_url
+    return Settings(**overrides)
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from service.app import create_app
+
+    uvicorn.run(create_app(_settings(args)), host=args.host, port=args.port, log_level="info")
+    return 0
+
+
+def cmd_db_upgrade(args: argparse.Namespace) -> int:
+    from service.db.engine import make_engine, upgrade
+
+    settings = _settings(args)
+    settings.ensure_dirs()
+    engine = make_engine(settings.resolved_database_url)
+    try:
+        upgrade(engine, args.revision)
+    finally:
+        engine.dispose()
+    print(f"database at {engine.url.render_as_string(hide_password=True)} is at {args.revision}")
+    return 0
+
+
+def cmd_user_add(args: argparse.Namespace) -> int:
+    from sqlmodel import Session
+
+    from service.db.engine import make_engine, upgrade
+    from service.errors import FieldError
+    from service.users import create_user
+
+    password = os.environ.get(args.password_env) if args.password_env else None
+    if password is None:
+        password = getpass.getpass(f"password for {args.username}: ")
+    settings = _settings(args)
+    settings.ensure_dirs()
+    engine = make_engine(settings.resolved_database_url)
+    try:
+        upgrade(engine)
+        with Session(engine) as db:
+            create_user(db, args.username, password, args.role, actor="cli")
+            db.commit()
+    except FieldError as exc:
+        print(f"navstudy user add: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        engine.dispose()
+    print(f"user {args.username} ({args.role}) created")
+    return 0
+
+
+def _add_db_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--data-dir", help="overrides NAVSTUDY_DATA_DIR")
+    parser.add_argument("--database-url", help="overrides NAVSTUDY_DATABASE_URL")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="navstudy", description="Run and analyse human studies of social robot navigation."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    serve = sub.add_parser("serve", help="run the web service")
+    serve.add_argument("--host", default="127.0.0.1")
+    serve.add_argument("--port", type=int, default=8000)
+    _add_db_options(serve)
+    serve.set_defaults(_run=cmd_serve)
+
+    db = sub.add_parser("db", help="database maintenance").add_subparsers(dest="db", required=True)
+    upgrade = db.add_parser("upgrade", help="apply migrations")
+    upgrade.add_argument("revision", nargs="?", default="head")
+    _add_db_options(upgrade)
+    upgrade.set_defaults(_run=cmd_db_upgrade)
+
+    user = sub.add_parser("user", help="accounts").add_subparsers(dest="user", required=True)
+    add = user.add_parser("add", help="create an account")
+    add.add_argument("username")
+    add.add_argument("--role", choices=["admin", "experimenter", "analyst"], required=True)
+    add.add_argument("--password-env", help="read the password from this environment variable")
+    _add_db_options(add)
+    add.set_defaults(_run=cmd_user_add)
+
+    analysis_cli = importlib.import_module(ANALYSIS_COMMAND)
+    analyze = sub.add_parser(
+        "analyze", help="summaries, statistics and plots from a tidy export"
+    )
+    analysis_cli.configure(analyze)
+    analyze.set_defaults(_run=analysis_cli.run)
+
+    for name in ROBOT_COMMANDS:
+        sub.add_parser(name, help=f"robot side: see 'navstudy {name} --help'", add_help=False)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in ROBOT_COMMANDS:
+        os.execv(sys.executable, [sys.executable, "-m", "policy_runtime", *argv])
+    args = build_parser().parse_args(argv)
+    return int(args._run(args) or 0)

@@ -1,0 +1,86 @@
+"""The tidy export: one row per item response, the one format ``analysis`` reads.
+
+The column names are a contract; ``analysis`` and analysts' own scripts depend on them.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Iterator
+from typing import Any
+
+from sqlalchemy.orm import aliased
+from sqlmodel import Session, select
+
+from service.db.models import (
+    ItemResponse,
+    Participant,
+    PlannerCondition,
+    QuestionnaireResponse,
+    Scenario,
+    Study,
+    Trial,
+)
+from service.timestamps import utc_iso
+
+TIDY_COLUMNS = (
+    "study",
+    "participant",
+    "session",
+    "trial",
+    "scenario",
+    "approach",
+    "planner",
+    "repetition",
+    "instrument",
+    "item",
+    "raw",
+    "reversed",
+    "coded",
+    "submitted_at",
+)
+
+
+def tidy_rows(db: Session, study_id: int) -> Iterator[dict[str, Any]]:
+    """Rows of the study's export in trial order, then respondent, then item order."""
+    respondent = aliased(Participant)
+    query = (
+        select(
+            Study.slug,
+            respondent.code,
+            Trial.session_id,
+            Trial.id,
+            Scenario.name,
+            Trial.approach,
+            PlannerCondition.name,
+            Trial.repetition,
+            QuestionnaireResponse.instrument_id,
+            ItemResponse.item,
+            ItemResponse.raw,
+            ItemResponse.reversed,
+            ItemResponse.coded,
+            QuestionnaireResponse.submitted_at,
+        )
+        .join(QuestionnaireResponse, QuestionnaireResponse.id == ItemResponse.response_id)
+        .join(Trial, Trial.id == QuestionnaireResponse.trial_id)
+        .join(Study, Study.id == Trial.study_id)
+        .join(respondent, respondent.id == QuestionnaireResponse.participant_id)
+        .join(Scenario, Scenario.id == Trial.scenario_id)
+        .join(PlannerCondition, PlannerCondition.id == Trial.planner_id)
+        .where(Trial.study_id == study_id)
+        .order_by(Trial.participant_id, Trial.position, respondent.code, ItemResponse.position)
+    )
+    for row in db.exec(query):
+        values = dict(zip(TIDY_COLUMNS, row, strict=True))
+        values["reversed"] = "true" if values["reversed"] else "false"
+        values["submitted_at"] = utc_iso(values["submitted_at"])
+        yield values
+
+
+def tidy_csv(db: Session, study_id: int) -> str:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=TIDY_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(tidy_rows(db, study_id))
+    return buffer.getvalue()

@@ -1,0 +1,165 @@
+"""Study protocol files: the YAML an experimenter writes to define a study.
+
+A protocol names the planners (conditions), scenarios and approaches, repetitions, the
+questionnaire instrument, the counterbalancing scheme, the seed that makes every schedule
+reproducible, the robot and the trial's goal. It is validated in full before anything is written,
+and an error names the field (``planners[2].kind``) and the rule, so a typo never becomes a
+half-created study.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from questionnaires import InstrumentError, load_instrument
+
+APPROACHES = {"one_person": ("frontal",), "two_person": ("direct", "diverge", "one_side")}
+DEFAULT_INSTRUCTIONS = {
+    "frontal": "Walk towards the robot along a natural path, at your usual pace.",
+    "direct": "Both of you: walk directly towards the robot.",
+    "diverge": "Both of you: walk forward, then move apart from each other as you near the robot.",
+    "one_side": "Both of you: walk towards the same side of the robot.",
+}
+NAME_PATTERN = r"^[a-z0-9][a-z0-9_-]{0,63}$"
+
+
+class ProtocolFileError(ValueError):
+    """A protocol that cannot be used; ``field`` is its dotted path."""
+
+    def __init__(self, field: str, rule: str) -> None:
+        super().__init__(f"{field}: {rule}")
+        self.field = field
+        self.rule = rule
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class PlannerSpec(_Strict):
+    name: str = Field(pattern=NAME_PATTERN)
+    kind: Literal["learned", "classical", "external"]
+    modality: Literal["multimodal", "lidar", "rgb"] | None = None
+    checkpoint: str | None = None
+    runtime_planner: str | None = Field(
+        default=None, description="the runtime's name for it, when it differs from name"
+    )
+
+    @model_validator(mode="after")
+    def _learned_needs_modality(self) -> PlannerSpec:
+        if self.kind == "learned" and self.modality is None:
+            raise ValueError("a learned planner needs a modality (multimodal, lidar or rgb)")
+        if self.kind != "learned" and (self.modality or self.checkpoint):
+            raise ValueError("only learned planners take a modality or checkpoint")
+        return self
+
+    @property
+    def runtime_name(self) -> str:
+        return self.runtime_planner or self.name
+
+
+class ScenarioSpec(_Strict):
+    name: Literal["one_person", "two_person"]
+    approaches: list[str] = Field(min_length=1)
+    instructions: dict[str, str] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _approaches_fit(self) -> ScenarioSpec:
+        allowed = APPROACHES[self.name]
+        for approach in self.approaches:
+            if approach not in allowed:
+                raise ValueError(
+                    f"approach {approach!r} does not belong to {self.name} (allowed: {allowed})"
+                )
+        if len(set(self.approaches)) != len(self.approaches):
+            raise ValueError("approaches must not repeat")
+        for approach in self.instructions:
+            if approach not in self.approaches:
+                raise ValueError(f"instructions name {approach!r}, which is not an approach here")
+        return self
+
+    @property
+    def persons(self) -> int:
+        return 1 if self.name == "one_person" else 2
+
+    def instruction(self, approach: str) -> str:
+        return self.instructions.get(approach, DEFAULT_INSTRUCTIONS[approach])
+
+
+class StudyProtocol(_Strict):
+    slug: str = Field(pattern=NAME_PATTERN)
+    title: str = Field(min_length=1, max_length=200)
+    robot_id: str = Field(pattern=r"^[A-Za-z0-9_-]{1,64}$")
+    seed: int = Field(ge=0, le=2**31 - 1)
+    goal_distance_m: float = Field(gt=0, le=50)
+    repetitions: int = Field(default=1, ge=1, le=20)
+    counterbalancing: Literal["williams", "none"] = "williams"
+    blinded: bool = True
+    instrument: str = Field(min_length=1)
+    consent_form_version: str = Field(default="1.0", min_length=1, max_length=32)
+    planners: list[PlannerSpec] = Field(min_length=1, max_length=26)
+    scenarios: list[ScenarioSpec] = Field(min_length=1)
+
+    @field_validator("planners")
+    @classmethod
+    def _unique_planners(cls, planners: list[PlannerSpec]) -> list[PlannerSpec]:
+        names = [p.name for p in planners]
+        duplicated = sorted({n for n in names if names.count(n) > 1})
+        if duplicated:
+            raise ValueError(f"planner names must be unique; repeated: {duplicated}")
+        return planners
+
+    @field_validator("scenarios")
+    @classmethod
+    def _unique_scenarios(cls, scenarios: list[ScenarioSpec]) -> list[ScenarioSpec]:
+        names = [s.name for s in scenarios]
+        if len(set(names)) != len(names):
+            raise ValueError("each scenario may appear once")
+        return scenarios
+
+    @field_validator("instrument")
+    @classmethod
+    def _instrument_exists(cls, instrument: str) -> str:
+        try:
+            load_instrument(instrument)
+        except InstrumentError as exc:
+            raise ValueError(str(exc)) from exc
+        return instrument
+
+
+def _field_path(loc: tuple[Any, ...]) -> str:
+    path = ""
+    for part in loc:
+        if isinstance(part, int):
+            path += f"[{part}]"
+        else:
+            path += f".{part}" if path else str(part)
+    return path or "(protocol)"
+
+
+def parse_protocol(data: Any) -> StudyProtocol:
+    """Validate protocol data (already parsed YAML); raises :class:`ProtocolFileError`."""
+    if not isinstance(data, dict):
+        raise ProtocolFileError("(protocol)", "must be a mapping of protocol fields")
+    try:
+        return StudyProtocol.model_validate(data)
+    except ValidationError as exc:
+        error = exc.errors()[0]
+        message = error["msg"].removeprefix("Value error, ")
+        raise ProtocolFileError(_field_path(tuple(error["loc"])), message) from exc
+
+
+def parse_protocol_text(text: str) -> StudyProtocol:
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ProtocolFileError("(protocol)", f"is not valid YAML: {exc}") from exc
+    return parse_protocol(data)
+
+
+def load_protocol(path: str | Path) -> StudyProtocol:
+    return parse_protocol_text(Path(path).read_text(encoding="utf-8"))

@@ -1,0 +1,235 @@
+"""Moving trials through their states, with the robot in the loop when a link is configured.
+
+Arming switches the runtime's planner and stores its acknowledgement on the trial; starting sends
+the goal; the runtime's trial-ended event completes the trial with its telemetry. The robot is
+asked before the state changes, and the state is re-checked under a row lock afterwards, so a
+refused switch or a concurrent click never leaves a trial in a state the robot is not in.
+"""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from typing import Any, Protocol
+
+from sqlmodel import Session, select
+
+from service import audit
+from service.db.models import (
+    Participant,
+    PlannerCondition,
+    Scenario,
+    Study,
+    StudySession,
+    Trial,
+)
+from service.db.models import TrialState as S
+from service.errors import Conflict, FieldError, NotFound
+from service.trial_states import ACTIVE_STATES, IllegalTransition, next_state
+
+
+class Robot(Protocol):
+    """What the trial flow needs from the robot link (see ``service.robot_link``)."""
+
+    def switch_planner(self, planner: str) -> dict[str, Any]: ...
+
+    def start_trial(self, trial_id: int, goal_distance_m: float) -> dict[str, Any]: ...
+
+    def stop_trial(self, trial_id: int, reason: str) -> dict[str, Any]: ...
+
+
+def get_trial(db: Session, trial_id: int, *, lock: bool = False) -> Trial:
+    query = select(Trial).where(Trial.id == trial_id)
+    trial = db.exec(query.with_for_update() if lock else query).first()
+    if trial is None:
+        raise NotFound(f"trial {trial_id} does not exist")
+    return trial
+
+
+def _conflict(exc: IllegalTransition, trial: Trial) -> Conflict:
+    return Conflict(str(exc), state=trial.state, trial_id=trial.id, allowed_from=exc.allowed_from)
+
+
+def _move(db: Session, trial: Trial, action: str, actor: str, **detail: Any) -> Trial:
+    try:
+        target = next_state(action, trial.state)
+    except IllegalTransition as exc:
+        raise _conflict(exc, trial) from exc
+    previous = trial.state
+    trial.state = target
+    trial.updated_at = datetime.now(UTC)
+    db.add(trial)
+    audit.record(
+        db,
+        actor,
+        f"trial.{action}",
+        "trial",
+        trial.id,
+        study_id=trial.study_id,
+        previous=previous,
+        state=target.value,
+        **detail,
+    )
+    return trial
+
+
+def _check(trial: Trial, action: str) -> None:
+    try:
+        next_state(action, trial.state)
+    except IllegalTransition as exc:
+        raise _conflict(exc, trial) from exc
+
+
+def _open_session(db: Session, participant_id: int, session_id: int | None) -> StudySession:
+    if session_id is not None:
+        session = db.get(StudySession, session_id)
+        if session is None or session.participant_id != participant_id:
+            raise FieldError(["session_id"], "must be an open session of the trial's participant")
+    else:
+        query = select(StudySession).where(
+            StudySession.participant_id == participant_id, StudySession.ended_at.is_(None)
+        )
+        session = db.exec(query.order_by(StudySession.id.desc())).first()
+        if session is None:
+            raise Conflict("open a session for this participant before arming a trial")
+    if session.ended_at is not None:
+        raise Conflict(f"session {session.id} has ended; open a new one")
+    return session
+
+
+def arm(
+    db: Session,
+    trial_id: int,
+    actor: str,
+    robot: Robot | None,
+    *,
+    session_id: int | None = None,
+    partner: str | None = None,
+) -> Trial:
+    trial = get_trial(db, trial_id)
+    _check(trial, "arm")
+    participant = db.get(Participant, trial.participant_id)
+    if participant.withdrawn_at is not None:
+        raise Conflict(f"participant {participant.code} has withdrawn; their trials cannot run")
+    session = _open_session(db, trial.participant_id, session_id)
+    partner_id = _partner_id(db, trial, participant, partner)
+    busy = db.exec(
+        select(Trial).where(
+            Trial.study_id == trial.study_id,
+            Trial.state.in_([s.value for s in ACTIVE_STATES]),
+            Trial.id != trial.id,
+        )
+    ).first()
+    if busy is not None:
+        raise Conflict(
+            f"trial {busy.id} is {busy.state}; finish or abort it first", active_trial=busy.id
+        )
+    planner = db.get(PlannerCondition, trial.planner_id)
+    ack = robot.switch_planner(planner.runtime_planner) if robot is not None else None
+    trial = get_trial(db, trial_id, lock=True)
+    trial.session_id = session.id
+    trial.partner_participant_id = partner_id
+    trial.armed_at = datetime.now(UTC)
+    trial.ack = ack
+    return _move(db, trial, "arm", actor, session_id=session.id, ack=ack)
+
+
+def _partner_id(
+    db: Session, trial: Trial, participant: Participant, partner: str | None
+) -> int | None:
+    if partner is None:
+        return None
+    scenario = db.get(Scenario, trial.scenario_id)
+    if scenario.persons < 2:
+        raise FieldError(["partner"], "only two-person scenarios take a partner")
+    match = db.exec(
+        select(Participant).where(
+            Participant.study_id == trial.study_id, Participant.code == partner
+        )
+    ).first()
+    if match is None or match.id == participant.id:
+        raise FieldError(["partner"], f"{partner!r} is not another participant of this study")
+    if match.withdrawn_at is not None:
+        raise FieldError(["partner"], f"participant {partner} has withdrawn")
+    return match.id
+
+
+def disarm(db: Session, trial_id: int, actor: str) -> Trial:
+    trial = get_trial(db, trial_id, lock=True)
+    _check(trial, "disarm")
+    trial.ack = None
+    trial.armed_at = None
+    return _move(db, trial, "disarm", actor)
+
+
+def start(db: Session, trial_id: int, actor: str, robot: Robot | None) -> Trial:
+    trial = get_trial(db, trial_id)
+    _check(trial, "start")
+    reply = None
+    if robot is not None:
+        study = db.get(Study, trial.study_id)
+        reply = robot.start_trial(trial.id, study.goal_distance_m)
+    trial = get_trial(db, trial_id, lock=True)
+    trial.started_at = datetime.now(UTC)
+    return _move(db, trial, "start", actor, robot_reply=reply)
+
+
+def stop_robot(db: Session, trial_id: int, actor: str, robot: Robot | None) -> Trial:
+    """Stop the robot mid-trial; the trial stays running until completed or aborted."""
+    trial = get_trial(db, trial_id)
+    if trial.state != S.running:
+        raise Conflict(f"cannot stop a trial that is {trial.state}", state=trial.state)
+    reply = robot.stop_trial(trial.id, "stopped by experimenter") if robot is not None else None
+    audit.record(
+        db, actor, "trial.stop", "trial", trial.id, study_id=trial.study_id, robot_reply=reply
+    )
+    return trial
+
+
+def complete(
+    db: Session,
+    trial_id: int,
+    actor: str,
+    *,
+    end_reason: str = "completed_by_experimenter",
+    telemetry: dict[str, Any] | None = None,
+) -> Trial:
+    """Complete a running trial and open its questionnaire."""
+    trial = get_trial(db, trial_id, lock=True)
+    _check(trial, "complete")
+    trial.ended_at = datetime.now(UTC)
+    trial.end_reason = end_reason
+    if telemetry is not None:
+        trial.telemetry = telemetry
+    _move(db, trial, "complete", actor, end_reason=end_reason)
+    return _move(db, trial, "request_response", actor)
+
+
+def abort(db: Session, trial_id: int, actor: str, reason: str, robot: Robot | None = None) -> Trial:
+    if not reason.strip():
+        raise FieldError(["reason"], "an abort needs a reason")
+    trial = get_trial(db, trial_id)
+    _check(trial, "abort")
+    if trial.state == S.running and robot is not None:
+        robot.stop_trial(trial.id, reason)
+    trial = get_trial(db, trial_id, lock=True)
+    trial.abort_reason = reason
+    trial.ended_at = datetime.now(UTC)
+    return _move(db, trial, "abort", actor, reason=reason)
+
+
+def request_response(db: Session, trial_id: int, actor: str) -> Trial:
+    trial = get_trial(db, trial_id, lock=True)
+    return _move(db, trial, "request_response", actor)
+
+
+def mark_responded(db: Session, trial: Trial, actor: str) -> Trial:
+    return _move(db, trial, "respond", actor)
+
+
+def store_metrics(db: Session, trial_id: int, metrics: dict[str, Any], actor: str) -> Trial:
+    """Attach the simulator's ground-truth metrics to a trial (any state after it ran)."""
+    trial = get_trial(db, trial_id, lock=True)
+    trial.metrics = metrics
+    db.add(trial)
+    audit.record(db, actor, "trial.metrics", "trial", trial.id, study_id=trial.study_id)
+    return trial
