@@ -19,7 +19,7 @@ from analysis.pipeline import AnalysisResult, run_analysis
 from analysis.plotting import ERROR_BARS, FIGURES, FORMATS, plot, render_figure
 from analysis.reliability import cronbach_alpha, reliability
 from analysis.summary import summarize
-from analysis.synthetic import synthetic_export
+from analysis.synthetic import export_from_ratings, synthetic_export
 from analysis.tidy import COLUMNS, COMPOSITE, TidyData
 
 __all__ = [
@@ -36,6 +36,7 @@ __all__ = [
     "compare",
     "cronbach_alpha",
     "dataset_description",
+    "export_from_ratings",
     "holm",
     "kendalls_w",
     "load",

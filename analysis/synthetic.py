@@ -1,4 +1,4 @@
-"""A generated tidy export shaped like the paper's study, for benchmarks, demos and docs figures.
+"""Tidy exports made in code: the paper-shaped synthetic study and exports from given ratings.
 
 No real study data ships with navstudy, yet the figure in the README and the speed benchmark need
 an export with the paper's structure: a one-person frontal scenario and a two-person scenario with
@@ -9,7 +9,8 @@ with two people); the numbers themselves mean nothing.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -87,3 +88,44 @@ def synthetic_export(
         }
     )
     return frame[list(COLUMNS)]
+
+
+def export_from_ratings(
+    ratings: Iterable[Mapping[str, Any]],
+    instrument: Instrument | str = "pirk2022-social-navigation",
+    study: str = "hand-built",
+) -> pd.DataFrame:
+    """A tidy export from trial records, for tests and examples that need exact values.
+
+    Each record has ``participant``, ``scenario``, ``planner``, ``coded`` (item id -> coded value;
+    raw is derived with the instrument's reverse-coding) and optionally ``repetition`` (default
+    1), ``approach`` (default ``frontal``) and ``trial`` (default: the record's position).
+    """
+    if isinstance(instrument, str):
+        instrument = load_instrument(instrument)
+    flags = {item.id: item.reversed for item in instrument.items}
+    low, high = instrument.scale.min, instrument.scale.max
+    rows = []
+    for position, record in enumerate(ratings):
+        participant = str(record["participant"])
+        for item, coded in record["coded"].items():
+            reversed_ = flags.get(item, False)
+            rows.append(
+                {
+                    "study": study,
+                    "participant": participant,
+                    "session": f"S-{participant}",
+                    "trial": str(record.get("trial", position + 1)),
+                    "scenario": record["scenario"],
+                    "approach": record.get("approach", "frontal"),
+                    "planner": record["planner"],
+                    "repetition": record.get("repetition", 1),
+                    "instrument": instrument.id,
+                    "item": item,
+                    "raw": low + high - coded if reversed_ else coded,
+                    "reversed": reversed_,
+                    "coded": coded,
+                    "submitted_at": "2026-05-04T09:00:00Z",
+                }
+            )
+    return pd.DataFrame(rows, columns=list(COLUMNS))
