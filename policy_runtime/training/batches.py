@@ -1,0 +1,142 @@
+"""Shards to model-ready batches: the same expansion and preprocessing as the runtime.
+
+Voxel indices are expanded with ``dense_from_indices`` and frames go through ``preprocess_image``,
+the functions the runtime uses on live data, so that a policy is trained on exactly what it will
+see. Only the modalities the policy uses are decoded (a LiDAR-only run never decodes a JPEG). A
+sample with history N holds the N consecutive samples of its own bag ending at it, oldest first;
+the first N - 1 samples of a bag have no full history and are not targets.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from policy_runtime.perception import ImageSpec, VoxelSpec, dense_from_indices, preprocess_image
+from policy_runtime.training.shards import Shard
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Model inputs and targets of B samples; ``bags`` names each sample's bag."""
+
+    voxels: torch.Tensor | None  # (B, N, X, Y, Z) bool
+    image: torch.Tensor | None  # (B, N, 3, S, S) float
+    goal: torch.Tensor  # (B, 2)
+    waypoints: torch.Tensor  # (B, K, 2)
+    action: torch.Tensor  # (B, 2)
+    bags: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return len(self.bags)
+
+    def to(self, device: torch.device) -> Batch:
+        def move(tensor: torch.Tensor | None) -> torch.Tensor | None:
+            return None if tensor is None else tensor.to(device, non_blocking=True)
+
+        return Batch(
+            voxels=move(self.voxels),
+            image=move(self.image),
+            goal=self.goal.to(device),
+            waypoints=self.waypoints.to(device),
+            action=self.action.to(device),
+            bags=self.bags,
+        )
+
+
+class DemonstrationSamples(torch.utils.data.Dataset):
+    """The targets of some bags' shards, as (bag, sample) pairs in bag then time order."""
+
+    def __init__(
+        self,
+        shards: Sequence[Shard],
+        *,
+        lidar: bool,
+        image: bool,
+        history: int,
+        voxel_spec: VoxelSpec,
+        image_spec: ImageSpec,
+    ) -> None:
+        """The specs are the policy's own (a checkpoint's), never assumed defaults."""
+        self.shards = list(shards)
+        self.lidar, self.image, self.history = lidar, image, history
+        self.voxel_spec, self.image_spec = voxel_spec, image_spec
+        self.index = [
+            (bag, sample)
+            for bag, shard in enumerate(self.shards)
+            for sample in range(history - 1, len(shard))
+        ]
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, item: int) -> dict[str, object]:
+        bag, sample = self.index[item]
+        shard = self.shards[bag]
+        frames = range(sample - self.history + 1, sample + 1)
+        entry: dict[str, object] = {
+            "bag": shard.name,
+            "goal": torch.from_numpy(np.asarray(shard.goal[sample], dtype=np.float32)),
+            "waypoints": torch.from_numpy(np.asarray(shard.waypoints[sample], dtype=np.float32)),
+            "action": torch.from_numpy(np.asarray(shard.action[sample], dtype=np.float32)),
+        }
+        if self.lidar:
+            entry["voxels"] = torch.stack(
+                [
+                    dense_from_indices(shard.voxel_indices(i), self.voxel_spec, as_torch=True)
+                    for i in frames
+                ]
+            )
+        if self.image:
+            entry["image"] = torch.stack(
+                [preprocess_image(shard.image(i), spec=self.image_spec) for i in frames]
+            )
+        return entry
+
+    def bag_subsets(self) -> Iterator[tuple[str, list[int]]]:
+        """(bag name, the items of that bag), for per-bag losses."""
+        for bag, shard in enumerate(self.shards):
+            yield shard.name, [i for i, (b, _s) in enumerate(self.index) if b == bag]
+
+
+def collate(entries: list[dict[str, object]]) -> Batch:
+    def stack(key: str) -> torch.Tensor | None:
+        if key not in entries[0]:
+            return None
+        return torch.stack([entry[key] for entry in entries])  # type: ignore[misc]
+
+    return Batch(
+        voxels=stack("voxels"),
+        image=stack("image"),
+        goal=stack("goal"),  # type: ignore[arg-type]
+        waypoints=stack("waypoints"),  # type: ignore[arg-type]
+        action=stack("action"),  # type: ignore[arg-type]
+        bags=tuple(str(entry["bag"]) for entry in entries),
+    )
+
+
+def loader(
+    samples: torch.utils.data.Dataset,
+    batch_size: int,
+    *,
+    shuffle_seed: int | None = None,
+    items: Sequence[int] | None = None,
+) -> torch.utils.data.DataLoader:
+    """Batches in a fixed order, or shuffled across all bags by a generator seeded with
+    ``shuffle_seed`` (the same seed, the same order: that is what makes a resumed run equal an
+    uninterrupted one). ``items`` restricts to a subset (one bag's samples)."""
+    subset = samples if items is None else torch.utils.data.Subset(samples, list(items))
+    generator = None
+    if shuffle_seed is not None:
+        generator = torch.Generator().manual_seed(shuffle_seed)
+    return torch.utils.data.DataLoader(
+        subset,
+        batch_size=batch_size,
+        shuffle=shuffle_seed is not None,
+        generator=generator,
+        collate_fn=collate,
+        num_workers=0,  # the CPUs are shared; decoding is cheap next to the model
+    )

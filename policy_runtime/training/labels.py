@@ -1,0 +1,120 @@
+"""Demonstration labels from odometry: the global plan (waypoints) and local goal at a scan time.
+
+The paper's global plan is five waypoints 0.5 m apart on the future robot odometry and its goal
+the point 2.5 m ahead on it. "Apart" is taken along the driven path (arc length), so a robot that
+stands still or turns on the spot does not produce a plan of coincident points, and a sample whose
+remaining path is shorter than the goal distance has no full plan and is dropped. Everything is
+expressed in the robot frame at the scan time (x forward, y left), as the model sees it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PlanSpec:
+    """Where the waypoints and the goal lie along the future path, in metres of arc length."""
+
+    waypoint_count: int = 5
+    waypoint_spacing: float = 0.5
+    goal_distance: float = 2.5
+
+    @property
+    def waypoint_distances(self) -> np.ndarray:
+        return self.waypoint_spacing * np.arange(1, self.waypoint_count + 1, dtype=np.float64)
+
+    @property
+    def horizon(self) -> float:
+        """Path length a sample needs ahead of it to have both a full plan and a goal."""
+        return max(float(self.waypoint_distances[-1]), self.goal_distance)
+
+    def to_json(self) -> dict[str, float]:
+        return asdict(self)
+
+
+class Trajectory:
+    """A planar odometry track (time-sorted), queried for the pose and the path ahead at a time."""
+
+    def __init__(self, stamps: np.ndarray, x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> None:
+        order = np.argsort(stamps, kind="stable")
+        self.stamps = np.asarray(stamps, dtype=np.float64)[order]
+        self.xy = np.stack([np.asarray(x)[order], np.asarray(y)[order]], axis=1).astype(np.float64)
+        # Unwrapped so that interpolating across +-pi does not swing the heading the long way.
+        self.yaw = np.unwrap(np.asarray(yaw, dtype=np.float64)[order])
+        steps = np.linalg.norm(np.diff(self.xy, axis=0), axis=1)
+        self.arc = np.concatenate([[0.0], np.cumsum(steps)])
+
+    def __len__(self) -> int:
+        return len(self.stamps)
+
+    def covers(self, stamp: float) -> bool:
+        return len(self) >= 2 and self.stamps[0] <= stamp <= self.stamps[-1]
+
+    def pose_at(self, stamp: float) -> tuple[np.ndarray, float, float]:
+        """(xy, yaw, arc length) linearly interpolated at ``stamp``, which must be covered."""
+        xy = np.array(
+            [
+                np.interp(stamp, self.stamps, self.xy[:, 0]),
+                np.interp(stamp, self.stamps, self.xy[:, 1]),
+            ]
+        )
+        return (
+            xy,
+            float(np.interp(stamp, self.stamps, self.yaw)),
+            float(np.interp(stamp, self.stamps, self.arc)),
+        )
+
+    def plan_at(self, stamp: float, spec: PlanSpec) -> tuple[np.ndarray, np.ndarray] | None:
+        """(waypoints (K, 2), goal (2,)) in the robot frame at ``stamp``; None without a full plan.
+
+        The points are interpolated on the odometry polyline at the spec's arc lengths past the
+        robot's position at ``stamp``.
+        """
+        if not self.covers(stamp):
+            return None
+        origin, yaw, arc_now = self.pose_at(stamp)
+        if self.arc[-1] - arc_now < spec.horizon:
+            return None
+        distances = arc_now + np.append(spec.waypoint_distances, spec.goal_distance)
+        # Where the robot stood still, arc length repeats; np.interp takes the first such point,
+        # which is the same position, so the result is well defined.
+        points = np.stack(
+            [
+                np.interp(distances, self.arc, self.xy[:, 0]),
+                np.interp(distances, self.arc, self.xy[:, 1]),
+            ],
+            axis=1,
+        )
+        local = to_robot_frame(points, origin, yaw)
+        return local[:-1], local[-1]
+
+
+def to_robot_frame(points: np.ndarray, origin: np.ndarray, yaw: float) -> np.ndarray:
+    """World-frame points ``(K, 2)`` into the frame of a robot at ``origin`` heading ``yaw``."""
+    cos, sin = np.cos(yaw), np.sin(yaw)
+    delta = np.asarray(points, dtype=np.float64) - origin
+    return np.stack(
+        [cos * delta[:, 0] + sin * delta[:, 1], -sin * delta[:, 0] + cos * delta[:, 1]], 1
+    )
+
+
+def nearest_within(stamps: np.ndarray, query: float, max_dt: float) -> int | None:
+    """Index of the sorted ``stamps`` entry nearest ``query``, or None when farther than max_dt."""
+    if len(stamps) == 0:
+        return None
+    right = int(np.searchsorted(stamps, query))
+    candidates = [i for i in (right - 1, right) if 0 <= i < len(stamps)]
+    best = min(candidates, key=lambda i: abs(stamps[i] - query))
+    return best if abs(stamps[best] - query) <= max_dt else None
+
+
+def latest_before(stamps: np.ndarray, query: float, max_age: float) -> int | None:
+    """Index of the last sorted ``stamps`` entry at or before ``query`` and at most max_age old:
+    the command that was in force at that moment (a joystick holds its last value)."""
+    index = int(np.searchsorted(stamps, query, side="right")) - 1
+    if index < 0 or query - stamps[index] > max_age:
+        return None
+    return index

@@ -1,0 +1,122 @@
+"""Topic profiles of the supported bag layouts and SCAND's joystick-to-velocity mapping.
+
+SCAND's labels are joystick axes, not velocities; the mapping below is the one the paper's
+implementation used (``reference-implementation.md``): v from axis 4 and omega from axis 0, both
+sign-flipped, a 0.02 dead zone on the raw axis, then clipped to the range the demonstrators drove
+in. ``sim record`` writes joystick messages through :meth:`JoystickMapping.axes_for`, the exact
+inverse, so that simulated and real demonstrations go through one labelling path.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+
+@dataclass(frozen=True)
+class JoystickMapping:
+    """Joystick axes to (v, omega): ``value = scale * axis`` after the dead zone, then clipped."""
+
+    linear_axis: int = 4
+    linear_scale: float = -1.6
+    angular_axis: int = 0
+    angular_scale: float = -math.pi / 2
+    deadzone: float = 0.02
+    v_range: tuple[float, float] = (0.0, 1.6)
+    omega_range: tuple[float, float] = (-0.55, 0.55)
+
+    @property
+    def axis_count(self) -> int:
+        return max(self.linear_axis, self.angular_axis) + 1
+
+    def velocity(self, axes: Any) -> tuple[float, float]:
+        """(v, omega) of one Joy message's axes; raises ValueError when an axis is missing."""
+        if len(axes) < self.axis_count:
+            raise ValueError(
+                f"Joy.axes has {len(axes)} entries; the mapping reads axis "
+                f"{self.axis_count - 1} (linear {self.linear_axis}, angular {self.angular_axis})"
+            )
+        return (
+            _clip(self.linear_scale * self._dead(axes[self.linear_axis]), self.v_range),
+            _clip(self.angular_scale * self._dead(axes[self.angular_axis]), self.omega_range),
+        )
+
+    def axes_for(self, v: float, omega: float, count: int = 8) -> list[float]:
+        """Axes that :meth:`velocity` maps back to (v, omega), after clipping to the ranges."""
+        axes = [0.0] * max(count, self.axis_count)
+        axes[self.linear_axis] = _clip(v, self.v_range) / self.linear_scale
+        axes[self.angular_axis] = _clip(omega, self.omega_range) / self.angular_scale
+        return axes
+
+    def _dead(self, value: float) -> float:
+        value = float(value)
+        return 0.0 if abs(value) < self.deadzone or not math.isfinite(value) else value
+
+
+def _clip(value: float, bounds: tuple[float, float]) -> float:
+    return min(max(float(value), bounds[0]), bounds[1])
+
+
+@dataclass(frozen=True)
+class TopicProfile:
+    """Which topics of a bag hold the scan, the camera, the odometry and the demonstrated action.
+
+    Exactly one of ``joy_topic`` and ``cmd_vel_topic`` is set: the action label comes from the
+    joystick through ``joystick`` or straight from a Twist/TwistStamped topic.
+    """
+
+    name: str
+    lidar_topic: str
+    image_topic: str
+    odom_topic: str
+    joy_topic: str | None = None
+    cmd_vel_topic: str | None = None
+    joystick: JoystickMapping = field(default_factory=JoystickMapping)
+
+    def __post_init__(self) -> None:
+        if (self.joy_topic is None) == (self.cmd_vel_topic is None):
+            raise ValueError(
+                f"profile {self.name!r}: set exactly one of joy_topic and cmd_vel_topic"
+            )
+
+    @property
+    def action_topic(self) -> str:
+        return self.joy_topic if self.joy_topic is not None else str(self.cmd_vel_topic)
+
+    def with_overrides(self, **topics: str | None) -> TopicProfile:
+        """This profile with the given topics replaced (``None`` values are ignored); setting a
+        cmd_vel topic switches the label source away from the joystick and back."""
+        changes = {key: value for key, value in topics.items() if value is not None}
+        if "cmd_vel_topic" in changes:
+            changes["joy_topic"] = None
+        elif "joy_topic" in changes:
+            changes["cmd_vel_topic"] = None
+        return replace(self, **changes) if changes else self
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+SCAND_SPOT = TopicProfile(
+    name="scand-spot",
+    lidar_topic="/velodyne_points",
+    image_topic="/image_raw/compressed",
+    odom_topic="/odom",
+    joy_topic="/joystick",
+)
+# The reference documents one joystick mapping for SCAND; the Jackal profile reuses it, so check
+# a few labels against the bag's /jackal_velocity_controller/cmd_vel before training on it.
+SCAND_JACKAL = TopicProfile(
+    name="scand-jackal",
+    lidar_topic="/velodyne_points",
+    image_topic="/camera/rgb/image_raw/compressed",
+    odom_topic="/jackal_velocity_controller/odom",
+    joy_topic="/bluetooth_teleop/joy",
+)
+PROFILES: dict[str, TopicProfile] = {
+    SCAND_SPOT.name: SCAND_SPOT,
+    SCAND_JACKAL.name: SCAND_JACKAL,
+    # "custom" starts from SCAND's Spot names; every topic is then given by option.
+    "custom": replace(SCAND_SPOT, name="custom"),
+}

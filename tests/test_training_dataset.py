@@ -1,0 +1,217 @@
+"""`navstudy dataset build`: bags the tests write (ROS 1 and ROS 2) to labelled shards.
+
+The robot drives a straight line or a circle at a known speed, so the waypoints, the goal and the
+labels have closed forms; a bag without a camera topic and a truncated bag must be reported and
+skipped while the others build.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from policy_runtime.training import dataset_command
+from policy_runtime.training.bag_writer import DemonstrationBagWriter, Storage, Stream
+from policy_runtime.training.labels import PlanSpec, Trajectory
+from policy_runtime.training.profiles import SCAND_SPOT, JoystickMapping
+from policy_runtime.training.shards import Dataset
+
+START = 1000.0  # bag clock, seconds
+SCAN_POINTS = np.array([[1.02, 0.51, 0.33], [3.0, -1.0, 1.0], [9.0, 0.0, 1.0]])  # last: outside
+
+
+def frame_jpeg(index: int) -> bytes:
+    """A tiny frame whose width encodes its index, so a test can tell which frame was paired."""
+    buffer = io.BytesIO()
+    Image.new("RGB", (32 + index, 24), (90, 120, 30)).save(buffer, "JPEG")
+    return buffer.getvalue()
+
+
+def frame_index(jpeg: bytes) -> int:
+    return Image.open(io.BytesIO(jpeg)).size[0] - 32
+
+
+def write_drive_bag(
+    path: Path,
+    *,
+    storage: Storage = "ros1",
+    v: float = 1.0,
+    omega: float = 0.0,
+    yaw0: float = 0.0,
+    duration: float = 4.04,
+    streams: tuple[Stream, ...] = ("lidar", "image", "odom", "joy"),
+    frame_gap: tuple[float, float] | None = None,
+) -> None:
+    """A robot starting at (1, 2) heading ``yaw0`` and driving (v, omega) for ``duration``.
+
+    Odometry at 50 Hz, scans at 10 Hz, frames at 30 Hz 10 ms after the scan clock (none inside
+    ``frame_gap``, seconds after the start), joystick or cmd_vel at 20 Hz giving (v, omega).
+    """
+    with DemonstrationBagWriter(path, storage, streams=streams) as bag:
+        for i in range(round(duration * 50) + 1):
+            t = i / 50
+            x, y, yaw = circle_pose(t, v, omega, yaw0)
+            bag.write_odom(START + t, x, y, yaw, v, omega)
+            if i % 5 == 0:
+                bag.write_scan(START + t, SCAN_POINTS)
+            if i % 10 == 0:
+                bag.write_joystick(START + t, v, omega)
+                bag.write_cmd_vel(START + t, v, omega)
+        for k in range(round(duration * 30)):
+            t = k / 30 + 0.01
+            if frame_gap is None or not frame_gap[0] <= t <= frame_gap[1]:
+                bag.write_frame(START + t, frame_jpeg(k))
+
+
+def circle_pose(t: float, v: float, omega: float, yaw0: float) -> tuple[float, float, float]:
+    yaw = yaw0 + omega * t
+    if omega == 0.0:
+        return 1.0 + v * t * math.cos(yaw0), 2.0 + v * t * math.sin(yaw0), yaw
+    radius = v / omega
+    return (
+        1.0 + radius * (math.sin(yaw) - math.sin(yaw0)),
+        2.0 - radius * (math.cos(yaw) - math.cos(yaw0)),
+        yaw,
+    )
+
+
+def build(bags: list[Path], out: Path, *options: str) -> int:
+    parser = argparse.ArgumentParser()
+    dataset_command.configure(parser)
+    args = parser.parse_args(
+        ["build", *map(str, bags), "--out", str(out), "--no-progress", *options]
+    )
+    return dataset_command.run(args)
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory: pytest.TempPathFactory) -> Dataset:
+    """A dataset of four bags: a straight ROS 1 line, a ROS 2 circle, one without camera, one
+    truncated."""
+    root = tmp_path_factory.mktemp("bags")
+    write_drive_bag(root / "line.bag", v=1.0, yaw0=0.7, frame_gap=(1.05, 1.15))
+    write_drive_bag(root / "circle", storage="ros2", v=1.0, omega=0.5, yaw0=-2.0)
+    write_drive_bag(root / "nocamera", storage="ros2", streams=("lidar", "odom", "joy"))
+    write_drive_bag(root / "whole.bag")
+    data = (root / "whole.bag").read_bytes()
+    (root / "truncated.bag").write_bytes(data[: len(data) // 2])
+    bags = [root / "line.bag", root / "circle", root / "nocamera", root / "truncated.bag"]
+    assert build(bags, root / "dataset") == 0
+    return Dataset(root / "dataset")
+
+
+def test_unusable_bags_are_reported_and_skipped(built: Dataset) -> None:
+    entries = {entry["name"]: entry for entry in built.manifest["bags"]}
+    assert [name for name, e in entries.items() if e["status"] == "ok"] == ["line", "circle"]
+    assert "missing topic(s) /image_raw/compressed" in entries["nocamera"]["error"]
+    assert "unreadable bag" in entries["truncated"]["error"]
+    assert set(built.shards) == {"line", "circle"}
+    assert not list((built.folder / "shards").glob("*.partial"))
+    assert built.manifest["totals"] == {
+        "bags": 4,
+        "bags_used": 2,
+        "bags_skipped": 2,
+        "samples": 15 + 16,
+    }
+
+
+def test_straight_line_waypoints_goal_and_drop_counts(built: Dataset) -> None:
+    shard = built.shards["line"]
+    summary = built.manifest["bags"][0]["summary"]
+    # 41 scans over 4.04 s of 1 m/s; 2.5 m of path ahead only up to t = 1.54 s (16 scans); the
+    # scan at 1.1 s has no frame within 50 ms (the gap).
+    assert summary["scans"] == 41
+    assert summary["dropped"] == {
+        "no camera frame within max_dt": 1,
+        "no full plan ahead (end of bag)": 25,
+    }
+    assert len(shard) == 15
+    expected = np.stack([np.arange(1, 6) * 0.5, np.zeros(5)], axis=1)  # straight ahead
+    np.testing.assert_allclose(shard.waypoints, np.broadcast_to(expected, (15, 5, 2)), atol=1e-5)
+    np.testing.assert_allclose(shard.goal, np.broadcast_to([2.5, 0.0], (15, 2)), atol=1e-5)
+    np.testing.assert_allclose(shard.action, np.broadcast_to([1.0, 0.0], (15, 2)), atol=1e-6)
+
+
+def test_scans_pair_with_the_nearest_frame(built: Dataset) -> None:
+    shard = built.shards["line"]
+    stamps = shard.arrays["stamp"] - START
+    assert 1.1 not in np.round(stamps, 3)
+    for i, stamp in enumerate(stamps):
+        # frames at k/30 + 0.01: the nearest to a scan at t is k = round((t - 0.01) * 30)
+        assert frame_index(shard.image(i)) == round((stamp - 0.01) * 30)
+        assert abs(shard.arrays["image_dt"][i]) <= 0.05
+
+
+def test_circle_waypoints_in_robot_frame(built: Dataset) -> None:
+    shard = built.shards["circle"]
+    radius = 2.0  # v / omega
+    arc = np.arange(1, 6) * 0.5
+    expected = np.stack([radius * np.sin(arc / radius), radius * (1 - np.cos(arc / radius))], 1)
+    assert len(shard) == 16  # the scans up to t = 1.5 s have 2.5 m of arc ahead
+    np.testing.assert_allclose(
+        shard.waypoints, np.broadcast_to(expected, shard.waypoints.shape), atol=2e-4
+    )
+    np.testing.assert_allclose(
+        shard.goal, np.broadcast_to(expected[-1], shard.goal.shape), atol=2e-4
+    )
+    # The joystick went through SCAND's mapping and back: (1.0 m/s, 0.5 rad/s).
+    np.testing.assert_allclose(
+        shard.action, np.broadcast_to([1.0, 0.5], shard.action.shape), atol=1e-6
+    )
+
+
+def test_voxel_indices_are_the_cells_of_the_scan(built: Dataset) -> None:
+    cells = built.shards["line"].voxel_indices(0)
+    # floor((p - lower) / 0.05) with lower = (0, -3, 0); the point 9 m ahead is outside the grid
+    assert cells.tolist() == [[20, 70, 6], [60, 40, 20]]
+
+
+def test_manifest_records_specs_and_shard_hashes(built: Dataset) -> None:
+    manifest = json.loads((built.folder / "manifest.json").read_text())
+    assert manifest["profile"]["lidar_topic"] == "/velodyne_points"
+    assert manifest["plan"] == PlanSpec().to_json()
+    assert manifest["voxels"]["cell"] == 0.05
+    built.verify()
+    (built.folder / "shards" / "line" / "images.bin").write_bytes(b"changed")
+    with pytest.raises(ValueError, match="sha256 differs"):
+        built.verify()
+
+
+def test_cmd_vel_labels_and_existing_dataset_refused(tmp_path: Path) -> None:
+    streams: tuple[Stream, ...] = ("lidar", "image", "odom", "cmd_vel")
+    write_drive_bag(tmp_path / "arc", storage="ros2", v=0.8, omega=-0.4, streams=streams)
+    out = tmp_path / "dataset"
+    assert build([tmp_path / "arc"], out, "--cmd-vel-topic", "/cmd_vel") == 0
+    shard = Dataset(out).shards["arc"]
+    np.testing.assert_allclose(
+        shard.action, np.broadcast_to([0.8, -0.4], shard.action.shape), atol=1e-6
+    )
+    assert build([tmp_path / "arc"], out) == 2
+
+
+def test_joystick_mapping_signs_deadzone_and_clips() -> None:
+    mapping = JoystickMapping()
+    axes = [0.0] * 8
+    axes[4], axes[0] = -0.5, -0.2  # stick forward and to the right, in SCAND's convention
+    assert mapping.velocity(axes) == pytest.approx((0.8, 0.2 * math.pi / 2))
+    axes[4], axes[0] = 0.5, -1.0  # backwards is clipped to 0; a full turn to 0.55 rad/s
+    assert mapping.velocity(axes) == pytest.approx((0.0, 0.55))
+    axes[4], axes[0] = -0.019, 0.019  # inside the dead zone
+    assert mapping.velocity(axes) == (0.0, 0.0)
+    assert mapping.velocity(mapping.axes_for(1.2, -0.3)) == pytest.approx((1.2, -0.3))
+    with pytest.raises(ValueError, match="axis 4"):
+        mapping.velocity([0.0, 0.0])
+
+
+def test_trajectory_that_stands_still_has_no_plan() -> None:
+    stamps = np.linspace(0.0, 10.0, 101)
+    still = Trajectory(stamps, np.zeros(101), np.zeros(101), np.zeros(101))
+    assert still.plan_at(1.0, PlanSpec()) is None
+    assert SCAND_SPOT.with_overrides(cmd_vel_topic="/cmd_vel").joy_topic is None
