@@ -1,0 +1,136 @@
+"""A forward pinhole camera: floor, walls and people in colour, encoded as JPEG.
+
+The picture is a vectorised per-column ray cast with a depth buffer: each image column is one
+horizontal ray, intersected once with the walls and once with each person's circle; each row
+then only decides, by height, whether a pixel shows floor, wall, person or sky. That costs a few
+milliseconds for 320x240, which matters because the runtime's model shares the CPU. Textures (a
+1 m floor checker, wall panels every metre, a darker head on each person) give a learned policy
+motion and depth cues; shirts have saturated colours so people stand out as in a real image.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from PIL import Image
+
+from policy_runtime.sim.lidar import circle_entry
+from policy_runtime.sim.people import Person
+from policy_runtime.sim.robot import RobotState
+from policy_runtime.sim.world import Walkway
+
+SKY = np.array([150.0, 190.0, 230.0])
+FLOOR_TILES = (np.array([118.0, 118.0, 112.0]), np.array([148.0, 146.0, 138.0]))
+SIDE_WALL = np.array([196.0, 186.0, 166.0])
+END_WALL = np.array([166.0, 178.0, 198.0])
+TROUSERS = np.array([45.0, 45.0, 65.0])
+SKIN = np.array([225.0, 180.0, 150.0])
+LEG_TOP_M = 0.85
+HEAD_BOTTOM_M = 1.5
+HEAD_RADIUS_M = 0.11
+
+
+@dataclass(frozen=True)
+class CameraMount:
+    """Pose of the camera on base_link (looking along +x, no pitch) and its optics."""
+
+    x: float = 0.1
+    y: float = 0.0
+    z: float = 0.4
+    width: int = 320
+    height: int = 240
+    hfov_deg: float = 90.0
+
+
+class PinholeCamera:
+    """Renders ``(height, width, 3)`` uint8 RGB frames of the walkway from the robot's pose."""
+
+    def __init__(self, walkway: Walkway, mount: CameraMount | None = None) -> None:
+        self.walkway = walkway
+        self.mount = mount or CameraMount()
+        m = self.mount
+        self.focal = (m.width / 2.0) / math.tan(math.radians(m.hfov_deg) / 2.0)
+        cx, cy = (m.width - 1) / 2.0, (m.height - 1) / 2.0
+        self._lateral = (cx - np.arange(m.width)) / self.focal
+        self._up = ((cy - np.arange(m.height)) / self.focal)[:, None]
+        with np.errstate(divide="ignore"):
+            self._floor_depth = np.where(self._up < 0.0, -m.z / self._up, np.inf)
+
+    def render(self, robot: RobotState, people: Sequence[Person]) -> np.ndarray:
+        m = self.mount
+        c, s = math.cos(robot.yaw), math.sin(robot.yaw)
+        origin = np.array([robot.x + c * m.x - s * m.y, robot.y + s * m.x + c * m.y])
+        # One unnormalised ray per column with unit forward component: ray parameter = depth.
+        directions = np.stack([c - s * self._lateral, s + c * self._lateral], axis=1)
+        wall_depth = self.walkway.wall_distance(origin, directions)
+        wall_hit = origin + directions * wall_depth[:, None]
+        on_side = np.abs(np.abs(wall_hit[:, 1]) - self.walkway.half_width) < 1e-6
+        along = np.where(on_side, wall_hit[:, 0], wall_hit[:, 1])
+        seam = np.abs(along - np.round(along)) < 0.04
+        wall_colour = (
+            np.where(on_side[:, None], SIDE_WALL, END_WALL) * np.where(seam, 0.8, 1.0)[:, None]
+        )
+        wall_z = m.z + self._up * wall_depth[None, :]
+        is_floor = wall_z < 0.0
+        is_wall = ~is_floor & (wall_z <= self.walkway.wall_height)
+        depth = np.where(is_floor, self._floor_depth, np.where(is_wall, wall_depth, np.inf))
+
+        image = np.broadcast_to(SKY, (m.height, m.width, 3)).copy()
+        image[is_wall] = np.broadcast_to(wall_colour, (m.height, m.width, 3))[is_wall]
+        rows, cols = np.nonzero(is_floor)
+        floor_depth = depth[rows, cols]
+        fx = origin[0] + directions[cols, 0] * floor_depth
+        fy = origin[1] + directions[cols, 1] * floor_depth
+        tile = (np.floor(fx).astype(np.int64) + np.floor(fy).astype(np.int64)) & 1
+        image[rows, cols] = np.where(tile[:, None] == 1, FLOOR_TILES[1], FLOOR_TILES[0])
+
+        for person in people:
+            self._draw_person(image, depth, origin, directions, person)
+        fog = 1.0 / (1.0 + 0.02 * np.minimum(depth, 60.0))
+        image = image * (0.35 + 0.65 * fog[:, :, None]) + SKY * (0.65 * (1.0 - fog[:, :, None]))
+        return np.clip(image, 0.0, 255.0).astype(np.uint8)
+
+    def _draw_person(
+        self,
+        image: np.ndarray,
+        depth: np.ndarray,
+        origin: np.ndarray,
+        directions: np.ndarray,
+        person: Person,
+    ) -> None:
+        entry = circle_entry(origin, directions, person.position, person.radius)
+        cols = np.nonzero(np.isfinite(entry) & (entry > 0.05))[0]
+        if cols.size == 0:
+            return
+        d = entry[cols]
+        z = self.mount.z + self._up * d[None, :]
+        visible = (z >= 0.0) & (z <= person.height) & (d[None, :] < depth[:, cols])
+        ray = directions[cols]
+        unit = ray / np.linalg.norm(ray, axis=1, keepdims=True)
+        offset = origin - person.position
+        miss = np.abs(offset[0] * unit[:, 1] - offset[1] * unit[:, 0])
+        visible &= (z < HEAD_BOTTOM_M) | (miss[None, :] < HEAD_RADIUS_M)
+        normal = (origin + ray * d[:, None] - person.position) / person.radius
+        shade = 0.55 + 0.45 * np.clip(-np.einsum("ij,ij->i", normal, unit), 0.0, 1.0)
+        colour = (
+            np.where(
+                (z < LEG_TOP_M)[:, :, None],
+                TROUSERS,
+                np.where((z < HEAD_BOTTOM_M)[:, :, None], np.array(person.shirt, float), SKIN),
+            )
+            * shade[None, :, None]
+        )
+        r, k = np.nonzero(visible)
+        image[r, cols[k]] = colour[r, k]
+        depth[r, cols[k]] = d[k]
+
+
+def encode_jpeg(image: np.ndarray, quality: int = 80) -> bytes:
+    """JPEG bytes of an RGB frame, as a camera driver's compressed topic carries them."""
+    buffer = io.BytesIO()
+    Image.fromarray(image, mode="RGB").save(buffer, format="JPEG", quality=quality)
+    return buffer.getvalue()

@@ -1,0 +1,103 @@
+"""``navstudy sim``: a simulated Jackal (walkway, people, LiDAR, camera, odometry) on zenoh.
+
+It speaks the keys and CDR bytes of a Jackal behind zenoh-bridge-ros2dds (``velodyne_points``,
+``image_raw/compressed``, ``odom`` out; ``cmd_vel`` in; all under ``--namespace`` if given), and
+the study's simulator keys ``navstudy/<robot>/sim/scenario`` (load a scenario, reset the world)
+and ``navstudy/<robot>/sim/metrics`` (ground truth of each trial, measured between the runtime's
+``trial_started`` and ``trial_ended`` events). Stop it with Ctrl-C or SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import re
+import signal
+import threading
+
+from policy_runtime.protocol import ROBOT_ID_PATTERN
+
+POLL_S = 0.2
+
+
+def _robot_id(value: str) -> str:
+    if not re.fullmatch(ROBOT_ID_PATTERN, value):
+        raise argparse.ArgumentTypeError(
+            f"--robot: 1-64 letters, digits, '_' or '-' expected, got {value!r}"
+        )
+    return value
+
+
+def _factor(value: str) -> float:
+    try:
+        factor = float(value)
+    except ValueError:
+        factor = 0.0
+    if not 0.0 < factor <= 20.0:
+        raise argparse.ArgumentTypeError(f"--realtime-factor: a number in (0, 20], got {value!r}")
+    return factor
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--robot", required=True, type=_robot_id, help="robot id of the keys")
+    parser.add_argument(
+        "--zenoh-config", metavar="FILE", help="zenoh JSON5 config (default: zenoh's defaults)"
+    )
+    parser.add_argument(
+        "--listen", action="append", default=[], metavar="EP", help="zenoh endpoint to listen on"
+    )
+    parser.add_argument(
+        "--connect", action="append", default=[], metavar="EP", help="zenoh endpoint to connect to"
+    )
+    parser.add_argument(
+        "--namespace", default="", help="bridge namespace prefixed to the robot topics (e.g. bot1)"
+    )
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="mixed into every scenario's seed, so that two simulators can differ reproducibly",
+    )
+    parser.add_argument(
+        "--realtime-factor",
+        type=_factor,
+        default=1.0,
+        help="simulated seconds per wall-clock second (default 1.0)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    import zenoh
+
+    from policy_runtime.protocol.zenoh_config import load_config
+    from policy_runtime.sim.node import SimNode
+    from policy_runtime.sim.simulation import Simulation
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s sim %(levelname)s %(message)s")
+    stop = threading.Event()
+
+    def request_stop(signum: int, _frame: object) -> None:
+        logging.getLogger(__name__).info("signal %d: shutting down", signum)
+        stop.set()
+
+    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        config = load_config(args.zenoh_config, listen=args.listen, connect=args.connect)
+        with zenoh.open(config) as session:
+            node = SimNode(
+                session,
+                args.robot,
+                Simulation(base_seed=args.seed),
+                namespace=args.namespace,
+                realtime_factor=args.realtime_factor,
+            )
+            node.start()
+            try:
+                while not stop.wait(POLL_S) and not node.stopped.is_set():
+                    pass
+            finally:
+                node.close()
+            return 1 if node.failure is not None else 0
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

@@ -1,0 +1,272 @@
+"""The simulator on the wire: a Jackal behind zenoh-bridge-ros2dds, plus the study's sim keys.
+
+One thread steps the :class:`Simulation` on monotonic deadlines (fixed dt, scaled by the
+real-time factor) and, between two steps, serves everything that changes the world: scenario
+queries, trial events and the latest ``cmd_vel``. Doing that work in one thread keeps the world
+free of locks and never calls zenoh from a zenoh callback; the only callback (``cmd_vel``) decodes
+a Twist into a slot under a lock. Sensors are published from the same thread at their rates.
+Malformed input of any kind is counted, logged and dropped; the node never dies on it.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import zenoh
+
+from policy_runtime import rosmsg
+from policy_runtime.protocol import (
+    ErrorReply,
+    Event,
+    Keys,
+    ProtocolError,
+    ScenarioLoad,
+    ScenarioReply,
+    ScenarioRequest,
+    TrialEnded,
+    TrialStarted,
+    decode,
+)
+from policy_runtime.sim.metrics import TrialRecorder
+from policy_runtime.sim.simulation import Simulation
+
+log = logging.getLogger(__name__)
+
+CMD_TIMEOUT_S = 0.5
+"""Simulated seconds without a cmd_vel after which the robot is commanded to stop."""
+
+ODOM_EVERY = 1
+LIDAR_EVERY = 5
+CAMERA_EVERY = 5
+CAMERA_PHASE = 2
+"""At dt = 0.02 s: odom 50 Hz, LiDAR and camera 10 Hz, the camera two steps after the LiDAR so
+that the two renderings never fall into the same step."""
+
+MAX_LAG_S = 0.25
+"""Further behind its deadlines than this, the loop restarts its clock instead of racing."""
+
+LIDAR_FRAME = "velodyne"
+CAMERA_FRAME = "camera"
+
+
+@dataclass(frozen=True)
+class Topics:
+    """The data-plane keys of design.md, prefixed by the bridge namespace when there is one."""
+
+    lidar: str
+    camera: str
+    odom: str
+    cmd_vel: str
+
+    @classmethod
+    def under(cls, namespace: str = "") -> Topics:
+        prefix = f"{namespace.strip('/')}/" if namespace.strip("/") else ""
+        return cls(
+            lidar=f"{prefix}velodyne_points",
+            camera=f"{prefix}image_raw/compressed",
+            odom=f"{prefix}odom",
+            cmd_vel=f"{prefix}cmd_vel",
+        )
+
+
+class SimNode:
+    """Publishes a :class:`Simulation`'s sensors and serves its control keys on a zenoh session.
+
+    The caller owns the session and closes it after :meth:`close`.
+    """
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        robot_id: str,
+        sim: Simulation | None = None,
+        *,
+        namespace: str = "",
+        realtime_factor: float = 1.0,
+    ) -> None:
+        if realtime_factor <= 0.0:
+            raise ValueError(f"realtime_factor: must be > 0, got {realtime_factor}")
+        self.session = session
+        self.keys = Keys(robot_id)
+        self.topics = Topics.under(namespace)
+        self.sim = sim or Simulation()
+        self.realtime_factor = realtime_factor
+        self.malformed = {"cmd_vel": 0, "events": 0, "scenario": 0}
+        self.published = {"odom": 0, "lidar": 0, "camera": 0, "metrics": 0}
+        self.overruns = 0
+        self._cmd_lock = threading.Lock()
+        self._cmd: tuple[float, float, float] | None = None
+        self._recorder: TrialRecorder | None = None
+        self._stop = threading.Event()
+        self.stopped = threading.Event()
+        """Set when the stepping thread has ended, after :meth:`close` or because it failed."""
+        self.failure: BaseException | None = None
+        self._thread: threading.Thread | None = None
+        self._declared: list[Any] = []
+
+    # --- lifecycle ---------------------------------------------------------------------------
+
+    def start(self) -> None:
+        s = self.session
+        self._odom = s.declare_publisher(self.topics.odom)
+        self._lidar = s.declare_publisher(self.topics.lidar)
+        self._camera = s.declare_publisher(self.topics.camera)
+        self._metrics = s.declare_publisher(
+            self.keys.sim_metrics, congestion_control=zenoh.CongestionControl.BLOCK
+        )
+        self._cmd_sub = s.declare_subscriber(self.topics.cmd_vel, self._on_cmd_vel)
+        self._events = s.declare_subscriber(self.keys.events, zenoh.handlers.FifoChannel(256))
+        self._scenario = s.declare_queryable(self.keys.sim_scenario, zenoh.handlers.FifoChannel(32))
+        self._declared = [
+            self._cmd_sub,
+            self._events,
+            self._scenario,
+            self._odom,
+            self._lidar,
+            self._camera,
+            self._metrics,
+        ]
+        self._thread = threading.Thread(target=self._loop, name="sim-step", daemon=True)
+        self._thread.start()
+        log.info("simulator up: robot %s, topics %s", self.keys.robot_id, self.topics)
+
+    def close(self) -> None:
+        """Stop stepping and undeclare everything (the session itself stays open)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        for entity in self._declared:
+            entity.undeclare()
+        self._declared = []
+
+    # --- inputs ------------------------------------------------------------------------------
+
+    def _on_cmd_vel(self, sample: zenoh.Sample) -> None:
+        try:
+            v, omega = rosmsg.decode_twist(sample.payload.to_bytes())
+        except rosmsg.MessageDecodeError as exc:
+            with self._cmd_lock:
+                self.malformed["cmd_vel"] += 1
+                count = self.malformed["cmd_vel"]
+            if count == 1 or count % 100 == 0:
+                log.warning("malformed cmd_vel dropped (%d so far): %s", count, exc)
+            return
+        with self._cmd_lock:
+            self._cmd = (v, omega, time.monotonic())
+
+    def _command(self) -> tuple[float, float]:
+        with self._cmd_lock:
+            cmd = self._cmd
+        if cmd is None or time.monotonic() - cmd[2] > CMD_TIMEOUT_S / self.realtime_factor:
+            return 0.0, 0.0
+        return cmd[0], cmd[1]
+
+    def _serve_scenarios(self) -> None:
+        while (query := self._scenario.try_recv()) is not None:
+            reply = self._handle_scenario(query.payload)
+            query.reply(query.key_expr, reply.to_bytes())
+            query.drop()
+
+    def _handle_scenario(self, payload: zenoh.ZBytes | None) -> ScenarioReply | ErrorReply:
+        try:
+            if payload is None:
+                raise ProtocolError("(body): a ScenarioLoad or ScenarioReset is required")
+            request = decode(payload.to_bytes(), ScenarioRequest)
+            walking = self._recorder is not None
+            if isinstance(request, ScenarioLoad):
+                self.sim.load(request.scenario, request.approach, request.seed, walking=walking)
+            else:
+                self.sim.reset(walking=walking)
+        except ValueError as exc:  # ProtocolError, or an approach the scenario does not have
+            self.malformed["scenario"] += 1
+            log.warning("scenario request refused: %s", exc)
+            return ErrorReply(error=str(exc))
+        if self._recorder is not None:
+            self._restart_recorder(self._recorder.trial_id, self._recorder.goal)
+        scenario, approach, seed = self.sim.scenario or (None, None, None)
+        log.info("world reset: scenario %s, approach %s, seed %s", scenario, approach, seed)
+        return ScenarioReply(scenario=scenario, approach=approach, seed=seed)
+
+    def _handle_events(self) -> None:
+        while (sample := self._events.try_recv()) is not None:
+            try:
+                event = decode(sample.payload.to_bytes(), Event)
+            except ProtocolError as exc:
+                self.malformed["events"] += 1
+                log.warning("malformed event dropped: %s", exc)
+                continue
+            if isinstance(event, TrialStarted):
+                self._restart_recorder(event.trial_id, (event.goal.x, event.goal.y))
+                self.sim.start_walking()
+                log.info("measuring trial %s towards %s", event.trial_id, event.goal)
+            elif isinstance(event, TrialEnded):
+                self._end_trial(event.trial_id)
+
+    def _restart_recorder(self, trial_id: str, goal: tuple[float, float]) -> None:
+        scenario, approach, _ = self.sim.scenario or (None, None, None)
+        self._recorder = TrialRecorder(trial_id, goal, scenario, approach)
+        self.sim.record(self._recorder)
+
+    def _end_trial(self, trial_id: str) -> None:
+        recorder = self._recorder
+        if recorder is None or recorder.trial_id != trial_id:
+            log.warning("trial %s ended but was not being measured; no metrics", trial_id)
+            return
+        self._recorder = None
+        metrics = recorder.finish()
+        self._metrics.put(metrics.to_bytes())
+        self.published["metrics"] += 1
+        log.info("trial %s metrics: %s", trial_id, metrics.model_dump_json())
+
+    # --- stepping ----------------------------------------------------------------------------
+
+    def _publish_sensors(self) -> None:
+        sim, step = self.sim, self.sim.steps
+        stamp = time.time()
+        if step % ODOM_EVERY == 0:
+            r = sim.robot
+            self._odom.put(rosmsg.encode_odometry(stamp, r.x, r.y, r.yaw, r.v, r.omega))
+            self.published["odom"] += 1
+        if step % LIDAR_EVERY == 0:
+            self._lidar.put(rosmsg.encode_pointcloud2(sim.lidar_points(), stamp, LIDAR_FRAME))
+            self.published["lidar"] += 1
+        if step % CAMERA_EVERY == CAMERA_PHASE:
+            self._camera.put(rosmsg.encode_compressed_image(sim.camera_jpeg(), stamp, CAMERA_FRAME))
+            self.published["camera"] += 1
+
+    def _loop(self) -> None:
+        try:
+            self._step_until_stopped()
+        except BaseException as exc:  # a bug: make it visible to the process, never hang silently
+            self.failure = exc
+            log.exception("simulation thread failed")
+        finally:
+            self.stopped.set()
+
+    def _step_until_stopped(self) -> None:
+        period = self.sim.dt / self.realtime_factor
+        deadline = time.monotonic()
+        while not self._stop.is_set():
+            try:
+                self._serve_scenarios()
+                self._handle_events()
+            except zenoh.ZError as exc:
+                log.error("zenoh error while serving control keys (continuing): %s", exc)
+            self.sim.step(*self._command())
+            if self._recorder is not None:
+                self.sim.record(self._recorder)
+            try:
+                self._publish_sensors()
+            except zenoh.ZError as exc:
+                log.error("zenoh error while publishing (continuing): %s", exc)
+            deadline += period
+            delay = deadline - time.monotonic()
+            if delay > 0.0:
+                self._stop.wait(delay)
+            elif delay < -MAX_LAG_S:
+                self.overruns += 1
+                deadline = time.monotonic()
