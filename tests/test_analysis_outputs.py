@@ -1,0 +1,206 @@
+"""The files an analysis writes: figures that look like the paper's, report, codebook, the CLI.
+
+One full run of the pipeline (module fixture) and one CLI subprocess carry most checks, so the
+file keeps to a few seconds despite rendering PNG, SVG and PDF.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib import image
+
+from analysis import (
+    ERROR_BARS,
+    export_from_ratings,
+    load,
+    render_figure,
+    run_analysis,
+    summarize,
+    synthetic_export,
+)
+from analysis.cli import main
+from analysis.exports import parquet_available
+from analysis.plotting import per_question_figure, planner_colours, plot_input
+
+PLANNERS = ["multimodal", "lidar", "move_base"]
+ITEMS = ["q1", "q2", "q3", "q4", "q5"]
+
+
+@pytest.fixture(scope="module")
+def export() -> pd.DataFrame:
+    return synthetic_export(participants=8, repetitions=1)
+
+
+@pytest.fixture(scope="module")
+def result(export, tmp_path_factory):
+    return run_analysis(export, tmp_path_factory.mktemp("out"), error_bar="ci95", progress=False)
+
+
+def _out(result) -> Path:
+    return result.files[0].parent
+
+
+def test_every_file_is_written(result):
+    names = {path.name for path in result.files}
+    expected = {
+        "summary.csv", "tests.csv", "reliability.csv", "report.md", "codebook.json",
+        "dataset_description.json",
+        *(f"{figure}.{fmt}" for figure in ("per_question", "composite")
+          for fmt in ("png", "svg", "pdf")),
+    }  # fmt: skip
+    assert expected <= names
+    assert ("tidy.parquet" in names) == parquet_available()
+    assert all(path.stat().st_size > 0 for path in result.files)
+    written = pd.read_csv(_out(result) / "summary.csv")
+    pd.testing.assert_frame_equal(written, result.summary, check_dtype=False)
+    assert list(pd.read_csv(_out(result) / "tests.csv").columns) == list(result.tests.columns)
+
+
+def test_png_is_a_150_dpi_figure_in_the_planner_colours(result):
+    pixels = image.imread(_out(result) / "per_question.png")
+    height, width = pixels.shape[:2]
+    assert (width, height) == (round((4.3 * 2 + 0.6) * 150), round(4.4 * 150))
+    assert pixels[..., :3].std() > 0.1  # not blank
+    rgb = (pixels[..., :3] * 255).round().astype(int).reshape(-1, 3)
+    for colour in planner_colours(PLANNERS).values():
+        target = np.array([int(colour[i : i + 2], 16) for i in (1, 3, 5)])
+        share = (np.abs(rgb - target).sum(axis=1) <= 6).mean()
+        assert share > 0.01, f"planner colour {colour} hardly appears"
+
+
+def test_svg_has_a_bar_per_planner_scenario_and_item(result):
+    svg = (_out(result) / "per_question.svg").read_text()
+    bars = re.findall(r'id="bar-(one_person|two_person)-(\w+?)-(q\d)"', svg)
+    assert len(bars) == 2 * len(PLANNERS) * len(ITEMS)
+    for planner in PLANNERS:
+        assert sum(1 for _, p, _ in bars if p == planner) == 2 * len(ITEMS)
+    composite = (_out(result) / "composite.svg").read_text()
+    assert len(re.findall(r'id="bar-[\w-]+-composite"', composite)) == 2 * len(PLANNERS)
+    assert (_out(result) / "per_question.pdf").read_bytes().startswith(b"%PDF")
+
+
+@pytest.mark.parametrize("error_bar", list(ERROR_BARS))
+def test_figure_draws_the_chosen_error_bars_with_n_and_caption(export, error_bar):
+    data = load(export)
+    summary = summarize(data).set_index(["scenario", "planner", "item"])
+    figure = per_question_figure(plot_input(data), error_bar=error_bar, points=True)
+    axes = figure.axes
+    assert [ax.get_legend().get_title().get_text() for ax in axes] == ["One person", "Two people"]
+    legend = [t.get_text() for t in axes[0].get_legend().get_texts()]
+    assert legend == [f"{p} (n=8)" for p in PLANNERS]
+    ticks = [t.get_text() for t in axes[0].get_xticklabels()]
+    assert [t.split("\n")[0] for t in ticks] == ["q1", "q2*", "q3", "q4*", "q5"]
+    assert ERROR_BARS[error_bar] in " ".join(figure.get_supxlabel().split())
+    lows, highs = {"sem": ("mean", "sem"), "sd": ("mean", "sd")}.get(error_bar, (None, None))
+    for ax, scenario in zip(axes, ("one_person", "two_person"), strict=True):
+        containers = [c for c in ax.containers if c.__class__.__name__ == "ErrorbarContainer"]
+        assert len(containers) == len(PLANNERS)
+        for planner, container in zip(PLANNERS, containers, strict=True):
+            segments = container.lines[2][0].get_segments()
+            for item, segment in zip(ITEMS, segments, strict=True):
+                row = summary.loc[(scenario, planner, item)]
+                if lows:
+                    expected = (row["mean"] - row[highs], row["mean"] + row[highs])
+                else:
+                    expected = (row[f"{error_bar}_low"], row[f"{error_bar}_high"])
+                assert (segment[0][1], segment[1][1]) == pytest.approx(expected)
+        dots = [c for c in ax.collections if c.__class__.__name__ == "PathCollection"]
+        assert len(dots) == len(PLANNERS) * len(ITEMS)
+        assert all(len(d.get_offsets()) == 8 for d in dots)
+
+
+def test_render_figure_bytes_for_the_service(export):
+    data = load(export)
+    assert render_figure(data, fmt="png").startswith(b"\x89PNG")
+    assert b"<svg" in render_figure(data, "composite", fmt="svg", error_bar="within_ci95")
+    assert render_figure(summarize(data), fmt="pdf").startswith(b"%PDF")
+    with pytest.raises(ValueError, match="error_bar must be one of"):
+        render_figure(data, error_bar="iqr")
+
+
+def test_report_holds_tables_figure_and_warnings(tmp_path):
+    records = [
+        {"participant": p, "scenario": s, "planner": planner,
+         "coded": dict.fromkeys(ITEMS, 1 + (i + j) % 5)}
+        for i, p in enumerate(("A", "B", "C"))
+        for s in ("one_person", "two_person")
+        for j, planner in enumerate(PLANNERS)
+        if not (p == "C" and s == "two_person")
+    ]  # fmt: skip
+    result = run_analysis(export_from_ratings(records), tmp_path, error_bar="sem", progress=False)
+    report = (tmp_path / "report.md").read_text()
+    assert "![Per-question ratings, error bars ±1 SEM](per_question.png)" in report
+    assert "scenario 'two_person': no data for participant(s) C" in report
+    assert "| scenario   | planner    | item" in report
+    assert report.count("| one_person | multimodal | ") >= len(ITEMS) + 1
+    assert "kendalls_w" in report and "participant x planner" in report
+    assert result.warnings and all(w in report for w in result.warnings)
+
+
+def test_codebook_and_psych_ds_description(result):
+    codebook = json.loads((_out(result) / "codebook.json").read_text())
+    columns = {c["name"]: c for c in codebook["columns"]}
+    assert list(columns) == [
+        "study", "participant", "session", "trial", "scenario", "approach", "planner",
+        "repetition", "instrument", "item", "raw", "reversed", "coded", "submitted_at",
+    ]  # fmt: skip
+    assert columns["raw"]["allowed"] == {"min": 1, "max": 5}
+    assert columns["planner"]["allowed"] == PLANNERS
+    assert columns["scenario"]["allowed"] == ["one_person", "two_person"]
+    items = {i["id"]: i for i in codebook["instrument"]["items"]}
+    assert [i for i, v in items.items() if v["reversed"]] == ["q2", "q4"]
+    assert items["q4"]["text"] == "The robot nearly collided with me."
+    assert codebook["instrument"]["scale"]["min"] == 1
+    description = json.loads((_out(result) / "dataset_description.json").read_text())
+    assert description["@type"] == "Dataset" and description["name"]
+    assert [v["name"] for v in description["variableMeasured"]] == list(columns)
+    assert all(v["@type"] == "PropertyValue" for v in description["variableMeasured"])
+
+
+def test_cli_end_to_end_in_a_subprocess(tmp_path, export):
+    source = tmp_path / "export.csv"
+    export.to_csv(source, index=False)
+    out = tmp_path / "results"
+    done = subprocess.run(
+        [sys.executable, "-m", "analysis", str(source), "--out", str(out),
+         "--error-bar", "within_ci95", "--no-points"],
+        capture_output=True, text=True, timeout=60, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "analysis" in done.stderr and "7/7" in done.stderr  # the tqdm bar of the stages
+    listed = [Path(line) for line in done.stdout.splitlines()]
+    assert out / "per_question.png" in listed and all(p.exists() for p in listed)
+    assert "95% within-subject CI" in (out / "report.md").read_text()
+
+
+def test_cli_bad_input_exits_non_zero_with_one_line(tmp_path, export, capsys):
+    source = tmp_path / "export.csv"
+    export.drop(columns=["item"]).to_csv(source, index=False)
+    assert main([str(source), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    error = capsys.readouterr().err.strip()
+    assert len(error.splitlines()) == 1
+    assert error.startswith("navstudy analyze: error:") and "'item'" in error
+    bad = export.copy()
+    bad.loc[5, "raw"] = 6
+    bad.to_csv(source, index=False)
+    assert main([str(source), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    assert "line 7, column 'raw'" in capsys.readouterr().err
+
+
+def test_import_analysis_stays_light():
+    probe = (
+        "import sys, analysis; heavy = ['matplotlib', 'fastapi', 'sqlmodel', 'torch', "
+        "'service', 'policy_runtime']; print([m for m in heavy if m in sys.modules])"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, check=True
+    )
+    assert done.stdout.strip() == "[]"
