@@ -53,9 +53,12 @@ class Waypoint:
     track_robot: bool = False
 
 
-@dataclass
+@dataclass(eq=False)
 class Person:
-    """A walking cylinder. ``route`` is consumed from the front; an empty route means standing."""
+    """A walking cylinder. ``route`` is consumed from the front; an empty route means standing.
+
+    Compared by identity: a person is an agent, and its numpy state has no single truth value.
+    """
 
     position: np.ndarray
     desired_speed: float
