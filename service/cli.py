@@ -111,9 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     add.set_defaults(_run=cmd_user_add)
 
     analysis_cli = importlib.import_module(ANALYSIS_COMMAND)
-    analyze = sub.add_parser(
-        "analyze", help="summaries, statistics and plots from a tidy export"
-    )
+    analyze = sub.add_parser("analyze", help="summaries, statistics and plots from a tidy export")
     analysis_cli.configure(analyze)
     analyze.set_defaults(_run=analysis_cli.run)
 

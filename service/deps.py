@@ -9,6 +9,10 @@ from sqlmodel import Session
 
 
 def get_db(request: Request) -> Iterator[Session]:
-    """One session per request; the domain functions commit, anything left is rolled back."""
-    with Session(request.app.state.engine) as db:
+    """One session per request; anything not committed is rolled back.
+
+    Objects stay loaded after a commit (no expiry), so a handler can answer with what it stored
+    without a second round trip per attribute.
+    """
+    with Session(request.app.state.engine, expire_on_commit=False) as db:
         yield db

@@ -21,3 +21,58 @@ def zenoh_endpoint() -> Iterator[str]:
     yield f"unixsock-stream/{path}"
     path.unlink(missing_ok=True)
     folder.rmdir()
+
+
+# --- databases -------------------------------------------------------------------------------
+
+POSTGRES_URL = os.environ.get(
+    "NAVSTUDY_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
+)
+
+
+def _postgres_reason() -> str | None:
+    """None when the test server answers, else why not (CI requires it: no silent skips)."""
+    import sqlalchemy as sa
+
+    try:
+        engine = sa.create_engine(POSTGRES_URL)
+        with engine.connect() as connection:
+            connection.execute(sa.text("select 1"))
+        engine.dispose()
+    except Exception as exc:  # any failure to connect means "no server"
+        return f"PostgreSQL at {POSTGRES_URL} does not answer: {type(exc).__name__}"
+    return None
+
+
+@pytest.fixture(scope="session")
+def postgres_available() -> str | None:
+    reason = _postgres_reason()
+    if reason and os.environ.get("NAVSTUDY_REQUIRE_POSTGRES") == "1":
+        pytest.fail(f"{reason} (NAVSTUDY_REQUIRE_POSTGRES=1)")
+    return reason
+
+
+@pytest.fixture(params=["sqlite", "postgres"])
+def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str]:
+    """A fresh, empty database: a SQLite file, or a PostgreSQL schema of its own."""
+    if request.param == "sqlite":
+        yield f"sqlite:///{tmp_path / 'navstudy.db'}"
+        return
+    reason = request.getfixturevalue("postgres_available")
+    if reason:
+        pytest.skip(reason)
+    import uuid
+
+    import sqlalchemy as sa
+
+    schema = f"t_{uuid.uuid4().hex[:12]}"
+    admin = sa.create_engine(POSTGRES_URL, isolation_level="AUTOCOMMIT")
+    with admin.connect() as connection:
+        connection.execute(sa.text(f'CREATE SCHEMA "{schema}"'))
+    sep = "&" if "?" in POSTGRES_URL else "?"
+    try:
+        yield f"{POSTGRES_URL}{sep}options=-csearch_path%3D{schema}"
+    finally:
+        with admin.connect() as connection:
+            connection.execute(sa.text(f'DROP SCHEMA "{schema}" CASCADE'))
+        admin.dispose()

@@ -74,6 +74,7 @@ def post_study(
         ) from exc
     study = create_study(db, protocol, actor.name)
     db.commit()
+    db.refresh(study)
     return study_out(db, study)
 
 

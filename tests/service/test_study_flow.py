@@ -1,0 +1,102 @@
+"""A whole small study through the HTTP API, on SQLite and PostgreSQL, checked row by row."""
+
+from __future__ import annotations
+
+import csv
+import io
+
+from tests.service.conftest import Clients
+
+PROTOCOL = {
+    "slug": "flow",
+    "title": "Flow test",
+    "robot_id": "jackal1",
+    "seed": 7,
+    "goal_distance_m": 6.0,
+    "instrument": "pirk2022-social-navigation",
+    "planners": [
+        {"name": "multimodal", "kind": "learned", "modality": "multimodal"},
+        {"name": "lidar", "kind": "learned", "modality": "lidar"},
+        {"name": "move_base", "kind": "external"},
+    ],
+    "scenarios": [
+        {"name": "one_person", "approaches": ["frontal"]},
+        {"name": "two_person", "approaches": ["direct"]},
+    ],
+}
+REVERSED = {"q2", "q4"}
+
+
+def answers_for(trial_id: int) -> dict[str, int]:
+    """Distinct, reproducible answers per trial, covering the whole scale."""
+    return {f"q{i}": (trial_id * 3 + i) % 5 + 1 for i in range(1, 6)}
+
+
+def test_whole_study_export_row_by_row(clients: Clients) -> None:
+    exp = clients.experimenter
+    study = exp.check("POST", "/api/studies", 201, json={"protocol": PROTOCOL})
+    assert [p["code"] for p in study["planners"]] == ["A", "B", "C"]
+    participants = [
+        exp.check(
+            "POST",
+            f"/api/studies/{study['id']}/participants",
+            201,
+            json={"consent_given": True, "consent_form_version": "2.1"},
+        )
+        for _ in range(2)
+    ]
+    assert participants[0]["planner_order"] != participants[1]["planner_order"]
+    expected_rows = []
+    for participant in participants:
+        session = exp.check("POST", f"/api/participants/{participant['id']}/sessions", 201)
+        schedule = exp.check("GET", f"/api/participants/{participant['id']}/schedule")
+        assert len(schedule) == 6
+        assert [t["planner"] for t in schedule[:3]] == participant["planner_order"]
+        assert [t["scenario"] for t in schedule[::3]] == participant["scenario_order"]
+        for trial in schedule:
+            path = f"/api/trials/{trial['id']}"
+            assert exp.check("POST", f"{path}/arm", json={})["state"] == "armed"
+            assert exp.check("POST", f"{path}/start")["state"] == "running"
+            done = exp.check("POST", f"{path}/complete")
+            assert done["state"] == "awaiting_response"
+            answers = answers_for(trial["id"])
+            stored = exp.check(
+                "POST",
+                f"{path}/responses",
+                201,
+                json={
+                    "idempotency_key": f"sheet-{trial['id']:04d}",
+                    "instrument": "pirk2022-social-navigation",
+                    "answers": answers,
+                },
+            )
+            assert exp.check("GET", path)["state"] == "responded"
+            for item, raw in answers.items():
+                expected_rows.append(
+                    {
+                        "study": "flow",
+                        "participant": participant["code"],
+                        "session": str(session["id"]),
+                        "trial": str(trial["id"]),
+                        "scenario": trial["scenario"],
+                        "approach": trial["approach"],
+                        "planner": trial["planner"],
+                        "repetition": "1",
+                        "instrument": "pirk2022-social-navigation",
+                        "item": item,
+                        "raw": str(raw),
+                        "reversed": "true" if item in REVERSED else "false",
+                        "coded": str(6 - raw if item in REVERSED else raw),
+                        "submitted_at": stored["submitted_at"],
+                    }
+                )
+    text = clients.analyst.check("GET", f"/api/studies/{study['id']}/export.csv")
+    rows = list(csv.DictReader(io.StringIO(text)))
+    assert list(rows[0]) == list(expected_rows[0])
+    assert rows == expected_rows
+    assert len(rows) == 2 * 6 * 5
+    audit = clients.admin.check("GET", f"/api/studies/{study['id']}/audit")
+    actions = [event["action"] for event in audit]
+    assert actions.count("response.recorded") == 12
+    assert actions.count("participant.enrolled") == 2
+    assert all(event["actor"] in {"exp"} for event in audit)
