@@ -24,7 +24,8 @@ x-runtime: &runtime
 
 services:
   zenoh-router:
-    image: eclipse/zenoh:1.10.2
+    # zenoh 1.x, the release line of the eclipse-zenoh clients (tests check the major version).
+    image: eclipse/zenoh:1.10.1
     command: ["-c", "/etc/zenoh/router.json5"]
     volumes:
       - ./zenoh/router.json5:/etc/zenoh/router.json5:ro

@@ -266,6 +266,31 @@ def test_runtime_and_simulator_commands_name_mounted_files() -> None:
             assert "--allow-untrained" not in args, "untrained planners only by explicit choice"
 
 
+def dockerfile_command(path: Path) -> list[str]:
+    """ENTRYPOINT and CMD of a Dockerfile in exec form, joined: what the container runs."""
+    instructions = dict(dockerfile_instructions(path))
+    return json.loads(instructions["ENTRYPOINT"]) + json.loads(instructions["CMD"])
+
+
+def test_commands_parse_with_the_real_command_line() -> None:
+    """Every command the images and the compose file run is one that navstudy accepts."""
+    from policy_runtime.cli import build_parser as robot_parser
+    from service.cli import build_parser as service_parser
+
+    navstudy, *serve = dockerfile_command(DOCKER / "service.Dockerfile")
+    assert navstudy == "navstudy"
+    assert service_parser().parse_args(serve).command == "serve"
+    navstudy, *runtime = dockerfile_command(DOCKER / "runtime.Dockerfile")
+    assert navstudy == "navstudy"
+    for args in (
+        runtime,
+        command_args(SERVICES["runtime"]),
+        [*command_args(SERVICES["runtime"]), "--allow-untrained"],  # NAVSTUDY_RUNTIME_FLAGS
+        command_args(SERVICES["sim"]),
+    ):
+        assert robot_parser().parse_args(args).command == args[0]
+
+
 def test_zenoh_configs_are_json_that_zenoh_accepts() -> None:
     paths = sorted((DOCKER / "zenoh").glob("*.json5"))
     assert {p.name for p in paths} >= {"router.json5", "client.json5", "robot-bridge-client.json5"}
