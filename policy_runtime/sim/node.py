@@ -185,6 +185,8 @@ class SimNode:
             self.malformed["scenario"] += 1
             log.warning("scenario request refused: %s", exc)
             return ErrorReply(error=str(exc))
+        with self._cmd_lock:
+            self._cmd = None  # the reset robot stands still until the next command arrives
         if self._recorder is not None:
             self._restart_recorder(self._recorder.trial_id, self._recorder.goal)
         scenario, approach, seed = self.sim.scenario or (None, None, None)
