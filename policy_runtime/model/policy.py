@@ -148,25 +148,15 @@ class FusionPolicy(nn.Module):
             )
         return self.image_encoder(image)
 
-    def _branch_inputs(
-        self, lidar_features: torch.Tensor | None, image_features: torch.Tensor | None
-    ) -> list[tuple[str, torch.Tensor, nn.GRU]]:
-        branches = []
-        for name, used, features, rnn in (
-            ("lidar_features", self.uses_lidar, lidar_features, self.lidar_rnn),
-            ("image_features", self.uses_image, image_features, self.image_rnn),
+    def _check_inputs(self, lidar: object | None, image: object | None, kind: str) -> None:
+        """A missing input the policy needs, or one it lacks a branch for, is a caller's bug."""
+        for name, used, value in (
+            (f"lidar {kind}", self.uses_lidar, lidar),
+            (f"image {kind}", self.uses_image, image),
         ):
-            if used != (features is not None):
+            if used != (value is not None):
                 need = "needs" if used else "takes None for"
                 raise ValueError(f"a {self.modality!r} policy {need} {name}")
-            if features is not None and rnn is not None:
-                if features.dim() != 3 or features.shape[1] != self.history:
-                    raise ValueError(
-                        f"{name} must have shape (B, N={self.history}, D), got "
-                        f"{tuple(features.shape)}"
-                    )
-                branches.append((name, features, rnn))
-        return branches
 
     def decide(
         self,
@@ -175,7 +165,20 @@ class FusionPolicy(nn.Module):
         goal: torch.Tensor,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-frame features ``(B, N, D)`` (oldest frame first) and goal to the plan and action."""
-        branches = self._branch_inputs(lidar_features, image_features)
+        self._check_inputs(lidar_features, image_features, "features")
+        branches = [
+            (name, features, rnn)
+            for name, features, rnn in (
+                ("lidar_features", lidar_features, self.lidar_rnn),
+                ("image_features", image_features, self.image_rnn),
+            )
+            if features is not None and rnn is not None
+        ]
+        for name, features, _rnn in branches:
+            if features.dim() != 3 or features.shape[1] != self.history:
+                raise ValueError(
+                    f"{name} must have shape (B, N={self.history}, D), got {tuple(features.shape)}"
+                )
         batch = branches[0][1].shape[0]
         if goal.dim() != 2 or goal.shape != (batch, 2):
             raise ValueError(f"goal must have shape ({batch}, 2), got {tuple(goal.shape)}")
@@ -199,6 +202,7 @@ class FusionPolicy(nn.Module):
     def forward(
         self, voxels: torch.Tensor | None, image: torch.Tensor | None, goal: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
+        self._check_inputs(voxels, image, "input")
         lidar_features = None if voxels is None else self._encode_frames(voxels, self.encode_lidar)
         image_features = None if image is None else self._encode_frames(image, self.encode_image)
         return self.decide(lidar_features, image_features, goal)
