@@ -12,9 +12,11 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
-from service.api import accounts, studies, trials
+from service.api import accounts, robots, studies, trials
 from service.db.engine import make_engine, upgrade
 from service.errors import DomainError
+from service.robot_events import DatabaseSink
+from service.robot_link import RobotLink
 from service.settings import Settings
 
 
@@ -30,9 +32,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.engine = engine
         app.state.settings = settings
         app.state.robot = None
+        if settings.robot_link_enabled:
+            app.state.robot = RobotLink(settings, DatabaseSink(engine))
+            app.state.robot.open()
         try:
             yield
         finally:
+            if app.state.robot is not None:
+                app.state.robot.close()
             engine.dispose()
 
     app = FastAPI(
@@ -54,4 +61,5 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(accounts.router)
     app.include_router(studies.router)
     app.include_router(trials.router)
+    app.include_router(robots.router)
     return app

@@ -58,5 +58,10 @@ class Settings(BaseSettings):
             path.chmod(0o600)
         return path.read_text().strip()
 
+    @property
+    def robot_link_enabled(self) -> bool:
+        """The link opens when a zenoh config file or connect endpoints are given."""
+        return self.zenoh_config is not None or bool(self.zenoh_connect)
+
     def ensure_dirs(self) -> None:
         self.data_dir.mkdir(parents=True, exist_ok=True)

@@ -23,18 +23,24 @@ from service.db.models import (
     Trial,
 )
 from service.db.models import TrialState as S
-from service.errors import Conflict, FieldError, NotFound
+from service.errors import Conflict, FieldError, NotFound, RobotUnavailable
 from service.trial_states import ACTIVE_STATES, IllegalTransition, next_state
 
 
 class Robot(Protocol):
     """What the trial flow needs from the robot link (see ``service.robot_link``)."""
 
-    def switch_planner(self, planner: str) -> dict[str, Any]: ...
+    def switch_planner(self, robot_id: str, planner: str) -> dict[str, Any]: ...
 
-    def start_trial(self, trial_id: int, goal_distance_m: float) -> dict[str, Any]: ...
+    def start_trial(
+        self, robot_id: str, trial_id: int, goal_distance_m: float
+    ) -> dict[str, Any]: ...
 
-    def stop_trial(self, trial_id: int, reason: str) -> dict[str, Any]: ...
+    def stop_trial(self, robot_id: str, trial_id: int, reason: str) -> dict[str, Any]: ...
+
+
+def _robot_id(db: Session, trial: Trial) -> str:
+    return db.get(Study, trial.study_id).robot_id
 
 
 def get_trial(db: Session, trial_id: int, *, lock: bool = False) -> Trial:
@@ -124,7 +130,9 @@ def arm(
             f"trial {busy.id} is {busy.state}; finish or abort it first", active_trial=busy.id
         )
     planner = db.get(PlannerCondition, trial.planner_id)
-    ack = robot.switch_planner(planner.runtime_planner) if robot is not None else None
+    ack = None
+    if robot is not None:
+        ack = robot.switch_planner(_robot_id(db, trial), planner.runtime_planner)
     trial = get_trial(db, trial_id, lock=True)
     trial.session_id = session.id
     trial.partner_participant_id = partner_id
@@ -167,7 +175,7 @@ def start(db: Session, trial_id: int, actor: str, robot: Robot | None) -> Trial:
     reply = None
     if robot is not None:
         study = db.get(Study, trial.study_id)
-        reply = robot.start_trial(trial.id, study.goal_distance_m)
+        reply = robot.start_trial(study.robot_id, trial.id, study.goal_distance_m)
     trial = get_trial(db, trial_id, lock=True)
     trial.started_at = datetime.now(UTC)
     return _move(db, trial, "start", actor, robot_reply=reply)
@@ -178,7 +186,9 @@ def stop_robot(db: Session, trial_id: int, actor: str, robot: Robot | None) -> T
     trial = get_trial(db, trial_id)
     if trial.state != S.running:
         raise Conflict(f"cannot stop a trial that is {trial.state}", state=trial.state)
-    reply = robot.stop_trial(trial.id, "stopped by experimenter") if robot is not None else None
+    reply = None
+    if robot is not None:
+        reply = robot.stop_trial(_robot_id(db, trial), trial.id, "stopped by experimenter")
     audit.record(
         db, actor, "trial.stop", "trial", trial.id, study_id=trial.study_id, robot_reply=reply
     )
@@ -209,12 +219,18 @@ def abort(db: Session, trial_id: int, actor: str, reason: str, robot: Robot | No
         raise FieldError(["reason"], "an abort needs a reason")
     trial = get_trial(db, trial_id)
     _check(trial, "abort")
+    robot_note = None
     if trial.state == S.running and robot is not None:
-        robot.stop_trial(trial.id, reason)
+        try:
+            robot.stop_trial(_robot_id(db, trial), trial.id, reason)
+        except (RobotUnavailable, Conflict) as exc:
+            # Aborting must always work: the experimenter may be aborting *because* the
+            # runtime is gone. What the robot said is kept in the audit trail.
+            robot_note = str(exc)
     trial = get_trial(db, trial_id, lock=True)
     trial.abort_reason = reason
     trial.ended_at = datetime.now(UTC)
-    return _move(db, trial, "abort", actor, reason=reason)
+    return _move(db, trial, "abort", actor, reason=reason, robot=robot_note)
 
 
 def request_response(db: Session, trial_id: int, actor: str) -> Trial:

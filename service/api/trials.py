@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Depends, Request, Response
+from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from sqlmodel import Session, select
 
 from service import trials
@@ -121,7 +121,12 @@ def post_response(
     actor: Actor = Depends(RESPONDENT),
     db: Session = Depends(get_db),
 ) -> ResponseOut:
-    """Store one answer sheet; a retry with the same idempotency key returns it again (200)."""
+    """Store one answer sheet; a retry with the same idempotency key returns it again (200).
+
+    A paired tablet may answer only for trials of its own session.
+    """
+    if actor.role == "tablet" and trials.get_trial(db, trial_id).session_id != actor.session_id:
+        raise HTTPException(403, "this tablet is paired with another session")
     stored = record_response(
         db,
         trial_id,
