@@ -1,0 +1,17 @@
+"""The policy runtime node: the one process that writes ``cmd_vel`` for a robot.
+
+Threads and who owns what:
+
+- :mod:`.sensors` -- one worker thread per subscribed robot topic reads a zenoh
+  ``RingChannel(1)`` (newest sample only), decodes the CDR sample and stores the latest frame;
+  malformed samples are counted and dropped. Encoder threads turn new LiDAR and camera frames into
+  per-frame features of the active learned planner, so slow encoding never touches a tick.
+- :mod:`.loop` -- the control loop thread: the only owner of the active planner, the trial and
+  the e-stop latch, and the only publisher of ``cmd_vel``, the plan, ``status`` and ``events``.
+  It ticks on monotonic deadlines; control-plane requests are handed to it through a mailbox and
+  applied between two ticks, which is what makes planner switches atomic.
+- :mod:`.control_plane` -- queryable threads that parse requests, hand them to the loop, wait for
+  its answer and reply.
+- :mod:`.safety` -- the rules every planner's command passes through.
+- :mod:`.node` -- wiring and shutdown; :mod:`.command` -- ``navstudy runtime``.
+"""

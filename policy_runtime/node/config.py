@@ -1,0 +1,290 @@
+"""The runtime's YAML configuration: topics, control rate, safety limits, LiDAR mount, planners.
+
+Every field has a default, so the runtime starts without a file; a file overrides only what it
+names, except ``planners``, which, when present, is the complete list (so that renaming a
+built-in, e.g. ``move_base: {kind: classical}``, does not leave the default ``classical`` around
+as well). Unknown fields are refused, and every error names the field it is about, because a
+typo in a safety limit must not be silently ignored on a robot.
+
+Example::
+
+    bridge_namespace: bot1          # robot keys become bot1/velodyne_points, bot1/cmd_vel, ...
+    control_rate_hz: 10
+    safety: {max_speed_mps: 0.8, stop_distance_m: 0.6}
+    lidar: {frame_id: velodyne, translation_m: [0.0, 0.0, 0.35]}
+    planners:
+      multimodal: {kind: learned, checkpoint: checkpoints/multimodal.pt}
+      lidar: {kind: learned, checkpoint: checkpoints/lidar.pt}
+      move_base: {kind: classical, max_speed_mps: 0.7}
+      external: {kind: external}
+      idle: {kind: idle}
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+LEARNED_NAMES = ("multimodal", "lidar", "rgb")
+MAX_CONTROL_RATE_HZ = 20.0
+
+
+class ConfigError(ValueError):
+    """A runtime configuration that cannot be used; the message names the field and the rule."""
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Topics(_Section):
+    """Robot topic names as zenoh-bridge-ros2dds maps them (leading ``/`` dropped)."""
+
+    lidar: str = "velodyne_points"
+    image: str = "image_raw/compressed"
+    odom: str = "odom"
+    external_cmd: str = "move_base/cmd_vel"
+    cmd_vel: str = "cmd_vel"
+    plan: str = "navstudy/plan"
+
+    @field_validator("*")
+    @classmethod
+    def _relative_key(cls, value: str) -> str:
+        return _check_key(value)
+
+
+class SafetyConfig(_Section):
+    """Limits the safety layer enforces on every planner's command (SI units)."""
+
+    max_speed_mps: float = Field(1.0, gt=0.0, le=3.0)
+    max_angular_speed_radps: float = Field(1.5, gt=0.0, le=6.0)
+    max_accel_mps2: float = Field(1.0, gt=0.0, le=10.0)
+    max_angular_accel_radps2: float = Field(3.0, gt=0.0, le=30.0)
+    stop_distance_m: float = Field(0.5, ge=0.0, le=5.0)
+    robot_half_width_m: float = Field(0.3, gt=0.0, le=2.0)
+    robot_front_m: float = Field(0.25, ge=0.0, le=2.0)
+    watchdog_s: float = Field(0.3, gt=0.0, le=5.0)
+    goal_tolerance_m: float = Field(0.3, gt=0.0, le=5.0)
+    obstacle_min_height_m: float = Field(0.05, ge=-1.0, le=3.0)
+    obstacle_max_height_m: float = Field(2.0, gt=0.0, le=5.0)
+    obstacle_range_m: float = Field(6.0, gt=0.0, le=50.0)
+    event_interval_s: float = Field(1.0, ge=0.0, le=60.0)
+
+    @model_validator(mode="after")
+    def _band(self) -> SafetyConfig:
+        if self.obstacle_max_height_m <= self.obstacle_min_height_m:
+            raise ValueError(
+                "obstacle_max_height_m must be greater than obstacle_min_height_m "
+                f"({self.obstacle_max_height_m} <= {self.obstacle_min_height_m})"
+            )
+        return self
+
+
+class LidarMount(_Section):
+    """Where the LiDAR sits on ``base_link``: translation (m) and roll, pitch, yaw (rad)."""
+
+    frame_id: str = "velodyne"
+    translation_m: tuple[float, float, float] = (0.0, 0.0, 0.35)
+    rpy_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @field_validator("translation_m", "rpy_rad")
+    @classmethod
+    def _finite(cls, value: tuple[float, float, float]) -> tuple[float, float, float]:
+        if not all(math.isfinite(v) for v in value):
+            raise ValueError("values must be finite numbers")
+        return value
+
+    def matrix(self) -> np.ndarray:
+        """The 4x4 LiDAR-to-base transform (rotation R = Rz(yaw) Ry(pitch) Rx(roll))."""
+        roll, pitch, yaw = self.rpy_rad
+        cr, sr, cp, sp, cy, sy = (
+            math.cos(roll),
+            math.sin(roll),
+            math.cos(pitch),
+            math.sin(pitch),
+            math.cos(yaw),
+            math.sin(yaw),
+        )
+        matrix = np.eye(4)
+        matrix[:3, :3] = [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+        matrix[:3, 3] = self.translation_m
+        return matrix
+
+
+class LearnedPlanner(_Section):
+    kind: Literal["learned"]
+    checkpoint: Path | None = None
+    modality: Literal["multimodal", "lidar", "rgb"] | None = None
+    seed: int = 0
+
+
+class ClassicalPlanner(_Section):
+    """Dynamic-window planner parameters; see :mod:`.planners.classical`."""
+
+    kind: Literal["classical"]
+    max_speed_mps: float = Field(0.8, gt=0.0, le=3.0)
+    horizon_s: float = Field(2.0, gt=0.2, le=6.0)
+    window_s: float = Field(0.5, gt=0.0, le=2.0)
+    speed_samples: int = Field(7, ge=2, le=50)
+    turn_samples: int = Field(15, ge=3, le=101)
+    clearance_margin_m: float = Field(0.3, ge=0.0, le=2.0)
+    heading_weight: float = Field(1.0, ge=0.0)
+    clearance_weight: float = Field(0.6, ge=0.0)
+    progress_weight: float = Field(1.0, ge=0.0)
+
+
+class ExternalPlanner(_Section):
+    kind: Literal["external"]
+    topic: str | None = None
+
+    @field_validator("topic")
+    @classmethod
+    def _relative_key(cls, value: str | None) -> str | None:
+        return None if value is None else _check_key(value)
+
+
+class IdlePlanner(_Section):
+    kind: Literal["idle"]
+
+
+PlannerConfig = Annotated[
+    LearnedPlanner | ClassicalPlanner | ExternalPlanner | IdlePlanner, Field(discriminator="kind")
+]
+
+
+def _default_planners() -> dict[str, PlannerConfig]:
+    planners: dict[str, PlannerConfig] = {
+        name: LearnedPlanner(kind="learned", modality=name) for name in LEARNED_NAMES
+    }
+    planners["classical"] = ClassicalPlanner(kind="classical")
+    planners["external"] = ExternalPlanner(kind="external")
+    planners["idle"] = IdlePlanner(kind="idle")
+    return planners
+
+
+class RuntimeConfig(_Section):
+    """The whole runtime configuration; see the module docstring for the YAML form."""
+
+    bridge_namespace: str = ""
+    topics: Topics = Topics()
+    control_rate_hz: float = Field(10.0, ge=1.0, le=MAX_CONTROL_RATE_HZ)
+    status_rate_hz: float = Field(5.0, gt=0.0, le=20.0)
+    safety: SafetyConfig = SafetyConfig()
+    lidar: LidarMount = LidarMount()
+    planners: dict[str, PlannerConfig] = Field(default_factory=_default_planners)
+    initial_planner: str | None = None
+
+    @field_validator("bridge_namespace")
+    @classmethod
+    def _namespace(cls, value: str) -> str:
+        value = value.strip("/")
+        return _check_key(value) if value else value
+
+    @field_validator("planners")
+    @classmethod
+    def _planner_names(cls, value: dict[str, PlannerConfig]) -> dict[str, PlannerConfig]:
+        if not value:
+            raise ValueError("at least one planner is needed")
+        for name, planner in value.items():
+            if not 1 <= len(name) <= 64:
+                raise ValueError(f"{name!r}: a planner name has 1 to 64 characters")
+            if (
+                isinstance(planner, LearnedPlanner)
+                and planner.modality is None
+                and name not in LEARNED_NAMES
+            ):
+                raise ValueError(
+                    f"{name}.modality: required when the planner is not named "
+                    f"{', '.join(LEARNED_NAMES)}"
+                )
+        return value
+
+    @model_validator(mode="after")
+    def _initial(self) -> RuntimeConfig:
+        if self.initial_planner is None:
+            idle = [n for n, p in self.planners.items() if isinstance(p, IdlePlanner)]
+            if not idle:
+                raise ValueError(
+                    "planners: needs a planner of kind idle (active at start), "
+                    "or name another one in initial_planner"
+                )
+        elif self.initial_planner not in self.planners:
+            raise ValueError(f"initial_planner: {self.initial_planner!r} is not in planners")
+        return self
+
+    @property
+    def start_planner(self) -> str:
+        if self.initial_planner is not None:
+            return self.initial_planner
+        return next(n for n, p in self.planners.items() if isinstance(p, IdlePlanner))
+
+    def robot_key(self, topic: str) -> str:
+        """The zenoh key of a robot topic: the bridge namespace as prefix, if any."""
+        return f"{self.bridge_namespace}/{topic}" if self.bridge_namespace else topic
+
+    def modality(self, name: str) -> str:
+        """The modality of learned planner ``name`` (its own field, else its name)."""
+        planner = self.planners[name]
+        assert isinstance(planner, LearnedPlanner)
+        return planner.modality or name
+
+
+def _check_key(value: str) -> str:
+    if not value or value.startswith("/") or value.endswith("/") or any(c in value for c in "*$?#"):
+        raise ValueError(
+            f"{value!r} is not a zenoh key: non-empty, no leading or trailing '/', no wildcards"
+        )
+    return value
+
+
+def parse_config(data: object, source: str = "runtime config") -> RuntimeConfig:
+    """Validate a mapping (parsed YAML) into a :class:`RuntimeConfig`, or raise ConfigError."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: the top level must be a mapping, got {type(data).__name__}")
+    try:
+        return RuntimeConfig.model_validate(data)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(part) for part in first["loc"]) or "(top level)"
+        message = first["msg"].removeprefix("Value error, ")
+        raise ConfigError(f"{source}: {where}: {message}") from exc
+
+
+def load_config(path: str | Path | None) -> RuntimeConfig:
+    """The configuration in a YAML file, or the defaults when ``path`` is None."""
+    if path is None:
+        return RuntimeConfig()
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    config = parse_config(data, str(path))
+    return with_checkpoints_relative_to(config, path.parent)
+
+
+def with_checkpoints_relative_to(config: RuntimeConfig, folder: Path) -> RuntimeConfig:
+    """Relative checkpoint paths resolved against ``folder`` (the config file's), so that a
+    config and its checkpoints can be moved together and started from any working directory."""
+    planners = {
+        name: planner.model_copy(update={"checkpoint": folder / planner.checkpoint})
+        if isinstance(planner, LearnedPlanner)
+        and planner.checkpoint is not None
+        and not planner.checkpoint.is_absolute()
+        else planner
+        for name, planner in config.planners.items()
+    }
+    return config.model_copy(update={"planners": planners})

@@ -1,0 +1,112 @@
+"""The runtime node: one zenoh session, its subscriptions, publishers, queryables and threads.
+
+Start order makes the liveliness token mean "ready": planners are built (checkpoints loaded)
+and the control loop is ticking before ``navstudy/<robot>/runtime`` is declared. Close order is
+the reverse, ending with a zero Twist and the session's close (an unclosed session keeps a
+process alive).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import zenoh
+
+from policy_runtime.node.config import RuntimeConfig
+from policy_runtime.node.control_plane import ControlPlane
+from policy_runtime.node.encoders import EncoderThreads
+from policy_runtime.node.loop import ControlLoop, Outputs
+from policy_runtime.node.planners import PlannerEntry, build_planners
+from policy_runtime.node.planners.base import Planner
+from policy_runtime.node.sensors import SensorHub
+from policy_runtime.protocol import Keys
+
+log = logging.getLogger(__name__)
+
+
+class RuntimeNode:
+    """A running policy runtime for robot ``robot_id``; use as a context manager or call close().
+
+    ``extra_planners`` adds planner instances beside the configured ones (tests and embedders
+    use it to host a planner the configuration cannot describe).
+    """
+
+    def __init__(
+        self,
+        robot_id: str,
+        config: RuntimeConfig,
+        zenoh_config: zenoh.Config,
+        *,
+        allow_untrained: bool = False,
+        device: str = "cpu",
+        extra_planners: dict[str, Planner] | None = None,
+    ) -> None:
+        self.robot_id = robot_id
+        self.config = config
+        self.keys = Keys(robot_id)
+        self.session = zenoh.open(zenoh_config)
+        self._closers: list = []
+        try:
+            self._start(allow_untrained, device, extra_planners or {})
+        except BaseException:
+            self.close()
+            raise
+
+    def _start(self, allow_untrained: bool, device: str, extra: dict[str, Planner]) -> None:
+        session, config = self.session, self.config
+        self.hub = SensorHub(session, config)
+        self._closers.append(self.hub.close)
+        self.planners: dict[str, PlannerEntry] = build_planners(
+            config, self.hub, allow_untrained=allow_untrained, device=device
+        )
+        for name, planner in extra.items():
+            self.planners[name] = PlannerEntry(name, planner.kind, planner)
+        publishers = [
+            session.declare_publisher(key)
+            for key in (
+                config.robot_key(config.topics.cmd_vel),
+                config.robot_key(config.topics.plan),
+                self.keys.status,
+                self.keys.events,
+            )
+        ]
+        self._closers.append(lambda: [p.undeclare() for p in publishers])
+        cmd_vel, plan, status, events = publishers
+        self.loop = ControlLoop(
+            robot_id=self.robot_id,
+            config=config,
+            hub=self.hub,
+            planners=self.planners,
+            outputs=Outputs(cmd_vel.put, plan.put, status.put, events.put),
+        )
+        self.encoders = EncoderThreads(self.hub, lambda: self.loop.active)
+        self._closers.append(self.encoders.close)
+        self.loop.start()
+        self._closers.append(self.loop.stop)
+        self.control_plane = ControlPlane(session, self.keys, self.loop)
+        self._closers.append(self.control_plane.close)
+        token = session.liveliness().declare_token(self.keys.runtime)
+        self._closers.append(token.undeclare)
+        log.info(
+            "runtime %s up: planners %s, control %.0f Hz",
+            self.robot_id,
+            ", ".join(self.planners),
+            config.control_rate_hz,
+        )
+
+    def close(self) -> None:
+        """Undeclare everything in reverse order and close the session (idempotent)."""
+        while self._closers:
+            closer = self._closers.pop()
+            try:
+                closer()
+            except Exception:  # keep closing the rest: the session must be closed regardless
+                log.exception("error while shutting the runtime down")
+        if not self.session.is_closed():
+            self.session.close()
+
+    def __enter__(self) -> RuntimeNode:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,68 @@
+"""What every planner gets each tick and what it gives back.
+
+A planner is called only by the control loop, once per tick, and must return quickly: anything
+slow (a neural encoder) happens on the sensor-side threads through :class:`FeatureEncoder`, and
+the tick only reads its cached result.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from policy_runtime import rosmsg
+
+
+@dataclass(frozen=True)
+class Observation:
+    """The robot's situation at a tick, in its own frame (``base_link``).
+
+    ``goal`` is None outside a trial; ``velocity`` is the last command sent, which is where the
+    robot is heading dynamically (odometry lags it by the base controller's ramp).
+    """
+
+    now: float
+    goal: tuple[float, float] | None
+    obstacles: np.ndarray
+    velocity: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A velocity command and, when the planner has one, the waypoints it intends to follow."""
+
+    v: float
+    omega: float
+    waypoints: np.ndarray | None = None
+
+
+STOP = Plan(0.0, 0.0)
+
+
+class Planner(Protocol):
+    """One way of driving. ``needs_goal``: it drives only during a trial (it plans to a goal)."""
+
+    kind: str
+    needs_goal: bool
+    checkpoint_sha256: str | None
+    untrained: bool
+
+    def plan(self, observation: Observation) -> Plan: ...
+
+    def activate(self) -> None:
+        """Called by the control loop when it installs the planner (clear stale state)."""
+        ...
+
+
+@runtime_checkable
+class FeatureEncoder(Protocol):
+    """A planner whose sensor frames are encoded off the control thread, as they arrive."""
+
+    uses_lidar: bool
+    uses_image: bool
+
+    def encode_lidar(self, points: np.ndarray) -> None: ...
+
+    def encode_image(self, image: rosmsg.Image) -> None: ...

@@ -1,0 +1,155 @@
+"""The learned planners (multimodal, LiDAR-only, RGB-only fusion policies) on the control tick.
+
+The policy is split the way the model allows: every new LiDAR cloud and camera frame is
+voxelised / preprocessed and encoded to a feature vector on an encoder thread
+(:class:`~policy_runtime.node.encoders.EncoderThreads`), and the tick runs only
+``policy.decide`` over the last ``history`` features and the goal, a few milliseconds. Until a
+planner has a feature of every modality it uses, and whenever its newest one is older than
+``MAX_FEATURE_AGE_S`` (an encoder that fell far behind), it commands a stop.
+
+This module imports torch; the registry imports it only when a learned planner is configured.
+"""
+
+from __future__ import annotations
+
+import collections
+import threading
+import time
+
+import numpy as np
+import torch
+
+from policy_runtime import rosmsg
+from policy_runtime.model import CheckpointError, FusionPolicy, load_checkpoint
+from policy_runtime.node.config import LearnedPlanner as LearnedParams
+from policy_runtime.node.config import RuntimeConfig
+from policy_runtime.node.planners.base import STOP, Observation, Plan
+from policy_runtime.perception import preprocess_image, voxelize
+
+MAX_FEATURE_AGE_S = 1.0
+
+
+class _Features:
+    """The newest ``history`` feature vectors of one modality, with the time of the newest."""
+
+    def __init__(self, history: int) -> None:
+        self.frames: collections.deque[torch.Tensor] = collections.deque(maxlen=history)
+        self.at: float | None = None
+
+    def sequence(self, history: int) -> torch.Tensor:
+        """``(1, history, D)``, oldest first; padded with the oldest frame until full."""
+        frames = list(self.frames)
+        frames = [frames[0]] * (history - len(frames)) + frames
+        return torch.stack(frames).unsqueeze(0)
+
+
+class LearnedPolicyPlanner:
+    kind = "learned"
+    needs_goal = True
+
+    def __init__(
+        self,
+        policy: FusionPolicy,
+        *,
+        lidar_to_base: np.ndarray,
+        device: torch.device,
+        checkpoint_sha256: str | None,
+        untrained: bool,
+    ) -> None:
+        self.policy = policy
+        self.device = device
+        self.lidar_to_base = lidar_to_base
+        self.checkpoint_sha256 = checkpoint_sha256
+        self.untrained = untrained
+        self.uses_lidar = policy.uses_lidar
+        self.uses_image = policy.uses_image
+        self.history = policy.history
+        self._lock = threading.Lock()
+        self._lidar = _Features(self.history)
+        self._image = _Features(self.history)
+
+    def activate(self) -> None:
+        """Forget features from before the switch: they may be minutes old."""
+        with self._lock:
+            self._lidar = _Features(self.history)
+            self._image = _Features(self.history)
+
+    def encode_lidar(self, points: np.ndarray) -> None:
+        grid = voxelize(points, self.policy.voxel_spec, self.lidar_to_base, as_torch=True)
+        with torch.inference_mode():
+            feature = self.policy.encode_lidar(grid.unsqueeze(0).to(self.device))[0]
+        self._store(self._lidar, feature)
+
+    def encode_image(self, image: rosmsg.Image) -> None:
+        pixels = preprocess_image(image.data, spec=self.policy.image_spec)
+        with torch.inference_mode():
+            feature = self.policy.encode_image(pixels.unsqueeze(0).to(self.device))[0]
+        self._store(self._image, feature)
+
+    def _store(self, features: _Features, feature: torch.Tensor) -> None:
+        with self._lock:
+            features.frames.append(feature)
+            features.at = time.monotonic()
+
+    def _inputs(self, now: float) -> tuple[torch.Tensor | None, torch.Tensor | None] | None:
+        """The feature sequences for ``decide``, or None while one it needs is missing/stale."""
+        with self._lock:
+            used = [
+                (uses, features)
+                for uses, features in (
+                    (self.uses_lidar, self._lidar),
+                    (self.uses_image, self._image),
+                )
+            ]
+            for uses, features in used:
+                if uses and (features.at is None or now - features.at > MAX_FEATURE_AGE_S):
+                    return None
+            return tuple(  # type: ignore[return-value]
+                features.sequence(self.history) if uses else None for uses, features in used
+            )
+
+    def plan(self, observation: Observation) -> Plan:
+        if observation.goal is None:
+            return STOP
+        inputs = self._inputs(observation.now)
+        if inputs is None:
+            return STOP
+        goal = torch.tensor([observation.goal], dtype=torch.float32, device=self.device)
+        with torch.inference_mode():
+            waypoints, action = self.policy.decide(inputs[0], inputs[1], goal)
+        v, omega = action[0].tolist()
+        return Plan(float(v), float(omega), waypoints[0].cpu().numpy().astype(np.float64))
+
+
+def build_learned(
+    params: LearnedParams,
+    config: RuntimeConfig,
+    *,
+    modality: str,
+    allow_untrained: bool,
+    device: str | torch.device,
+) -> tuple[LearnedPolicyPlanner | None, str | None]:
+    """The planner, or None and the reason it is unavailable (shown in status and refusals)."""
+    torch_device = torch.device(device)
+    if params.checkpoint is None:
+        if not allow_untrained:
+            return None, "no checkpoint configured"
+        torch.manual_seed(params.seed)
+        policy = FusionPolicy(modality).to(torch_device).eval()  # type: ignore[arg-type]
+        sha, untrained = None, True
+    else:
+        try:
+            policy, info = load_checkpoint(
+                params.checkpoint, map_location=torch_device, expect_modality=modality
+            )
+        except CheckpointError as exc:
+            return None, str(exc)
+        sha, untrained = info.sha256, False
+    planner = LearnedPolicyPlanner(
+        policy,
+        lidar_to_base=config.lidar.matrix(),
+        device=torch_device,
+        checkpoint_sha256=sha,
+        untrained=untrained,
+    )
+    return planner, None

@@ -1,0 +1,195 @@
+"""Robot topics in: one decoding thread per subscription, the newest frame of each kept.
+
+Each subscription has a zenoh ``RingChannel(1)`` handler, so zenoh itself drops frames the
+runtime is too slow for (a queue would only add latency), and a worker thread of ours blocks on
+it: nothing runs inside zenoh's callbacks. A sample that does not decode is counted per topic and
+dropped. Arrival times are monotonic, so sensor ages never depend on the robot's clock.
+
+LiDAR frames are reduced here, once per frame, to the 2D obstacle points (base frame, within the
+obstacle height band and range, one point per 5 cm cell) that the safety layer and the classical
+planner read every tick.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Generic, TypeVar
+
+import numpy as np
+import zenoh
+
+from policy_runtime import rosmsg
+from policy_runtime.node.config import RuntimeConfig, SafetyConfig
+from policy_runtime.perception.pointcloud import points_from_pointcloud2
+
+log = logging.getLogger(__name__)
+
+T = TypeVar("T")
+
+LIDAR, IMAGE, ODOM, EXTERNAL = "lidar", "image", "odom", "external_cmd"
+_OBSTACLE_CELL_M = 0.05
+
+
+@dataclass(frozen=True)
+class LidarFrame:
+    """One cloud: raw points in the LiDAR frame (for the encoders) and 2D obstacles (base frame)."""
+
+    points: np.ndarray
+    obstacles: np.ndarray
+
+
+def obstacle_points(points: np.ndarray, lidar_to_base: np.ndarray, cfg: SafetyConfig) -> np.ndarray:
+    """``(M, 2)`` float32 x, y (base frame) of the points that can block the robot, deduplicated to
+    one per 5 cm cell so that a tick's cost does not grow with the LiDAR's resolution."""
+    base = points @ lidar_to_base[:3, :3].T.astype(np.float32) + lidar_to_base[:3, 3].astype(
+        np.float32
+    )
+    z = base[:, 2]
+    planar = base[:, :2]
+    keep = (
+        (z > cfg.obstacle_min_height_m)
+        & (z < cfg.obstacle_max_height_m)
+        & (np.einsum("ij,ij->i", planar, planar) < cfg.obstacle_range_m**2)
+    )
+    planar = planar[keep]
+    if planar.shape[0] == 0:
+        return np.empty((0, 2), dtype=np.float32)
+    cells = np.floor(planar / _OBSTACLE_CELL_M).astype(np.int64)
+    span = int(2 * cfg.obstacle_range_m / _OBSTACLE_CELL_M) + 2
+    keys = (cells[:, 0] + span) * (2 * span) + (cells[:, 1] + span)
+    _, first = np.unique(keys, return_index=True)
+    return np.ascontiguousarray(planar[first])
+
+
+class Latest(Generic[T]):
+    """The newest value of one stream, its monotonic arrival time and a sequence number;
+    :meth:`wait_newer` lets an encoder thread sleep until a new frame arrives."""
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._value: T | None = None
+        self._at: float | None = None
+        self._seq = 0
+
+    def put(self, value: T, at: float) -> None:
+        with self._cond:
+            self._value, self._at = value, at
+            self._seq += 1
+            self._cond.notify_all()
+
+    def get(self) -> tuple[T | None, float | None, int]:
+        with self._cond:
+            return self._value, self._at, self._seq
+
+    def age(self, now: float) -> float | None:
+        at = self._at
+        return None if at is None else max(0.0, now - at)
+
+    def wait_newer(self, seq: int, timeout: float) -> bool:
+        with self._cond:
+            return self._cond.wait_for(lambda: self._seq > seq, timeout)
+
+    def wake(self) -> None:
+        """Wake waiters without a new value (used at shutdown)."""
+        with self._cond:
+            self._cond.notify_all()
+
+
+class SensorHub:
+    """Subscriptions to the robot's sensor topics (and the external planners' command topics)."""
+
+    def __init__(self, session: zenoh.Session, config: RuntimeConfig) -> None:
+        self.config = config
+        self.lidar_to_base = config.lidar.matrix()
+        self.lidar: Latest[LidarFrame] = Latest()
+        self.image: Latest[rosmsg.Image] = Latest()
+        self.odom: Latest[rosmsg.Odom] = Latest()
+        self.external: dict[str, Latest[tuple[float, float]]] = {}
+        self._malformed_lock = threading.Lock()
+        self.malformed: dict[str, int] = {LIDAR: 0, IMAGE: 0, ODOM: 0, EXTERNAL: 0}
+        self._subscribers: list[zenoh.Subscriber] = []
+        self._threads: list[threading.Thread] = []
+        topics = config.topics
+        self._subscribe(session, topics.lidar, LIDAR, self._decode_lidar, self.lidar)
+        self._subscribe(session, topics.image, IMAGE, rosmsg.decode_compressed_image, self.image)
+        self._subscribe(session, topics.odom, ODOM, rosmsg.decode_odometry, self.odom)
+        for topic in external_topics(config):
+            slot: Latest[tuple[float, float]] = Latest()
+            self.external[topic] = slot
+            self._subscribe(session, topic, EXTERNAL, rosmsg.decode_twist, slot)
+
+    def _decode_lidar(self, raw: bytes) -> LidarFrame:
+        points = points_from_pointcloud2(raw)
+        return LidarFrame(points, obstacle_points(points, self.lidar_to_base, self.config.safety))
+
+    def _subscribe(
+        self,
+        session: zenoh.Session,
+        topic: str,
+        role: str,
+        decode: Callable[[bytes], T],
+        slot: Latest[T],
+    ) -> None:
+        subscriber = session.declare_subscriber(
+            self.config.robot_key(topic), zenoh.handlers.RingChannel(1)
+        )
+        thread = threading.Thread(
+            target=self._read,
+            args=(subscriber.handler, role, decode, slot),
+            name=f"sensor-{role}",
+            daemon=True,
+        )
+        self._subscribers.append(subscriber)
+        self._threads.append(thread)
+        thread.start()
+
+    def _read(
+        self, handler: zenoh.Handler, role: str, decode: Callable[[bytes], T], slot: Latest[T]
+    ) -> None:
+        while True:
+            try:
+                sample = handler.recv()
+            except zenoh.ZError:  # the subscriber was undeclared: shutting down
+                return
+            try:
+                value = decode(sample.payload.to_bytes())
+            except Exception as exc:  # any undecodable sample is dropped; the node keeps running
+                with self._malformed_lock:
+                    self.malformed[role] += 1
+                log.debug("dropped a malformed %s sample: %s", role, exc)
+                continue
+            slot.put(value, time.monotonic())
+
+    def malformed_counts(self) -> dict[str, int]:
+        with self._malformed_lock:
+            return dict(self.malformed)
+
+    def ages(self, now: float) -> dict[str, float | None]:
+        """Seconds since the newest sample of each sensor (None: never received)."""
+        ages = {LIDAR: self.lidar.age(now), IMAGE: self.image.age(now), ODOM: self.odom.age(now)}
+        default = self.external.get(self.config.topics.external_cmd)
+        if default is not None:
+            ages[EXTERNAL] = default.age(now)
+        return ages
+
+    def close(self) -> None:
+        for subscriber in self._subscribers:
+            subscriber.undeclare()
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+        for slot in (self.lidar, self.image, self.odom, *self.external.values()):
+            slot.wake()
+
+
+def external_topics(config: RuntimeConfig) -> list[str]:
+    """The distinct command topics the external planners relay."""
+    topics = {
+        planner.topic or config.topics.external_cmd
+        for planner in config.planners.values()
+        if planner.kind == "external"
+    }
+    return sorted(topics)
