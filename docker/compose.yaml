@@ -75,8 +75,9 @@ services:
 
   runtime:
     <<: *runtime
-    # NAVSTUDY_RUNTIME_FLAGS=--allow-untrained runs learned planners without their checkpoints
-    # (random weights): for trying the stack in simulation, never on a robot with people.
+    # NAVSTUDY_RUNTIME_FLAGS adds runtime flags: --allow-untrained runs learned planners without
+    # their checkpoints (random weights), for trying the stack in simulation, never on a robot
+    # with people; --device cuda insists on the GPU.
     command: >-
       runtime --robot ${NAVSTUDY_ROBOT_ID:-jackal1}
       --zenoh-config /etc/navstudy/zenoh-client.json5

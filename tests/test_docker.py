@@ -286,6 +286,7 @@ def test_commands_parse_with_the_real_command_line() -> None:
         runtime,
         command_args(SERVICES["runtime"]),
         [*command_args(SERVICES["runtime"]), "--allow-untrained"],  # NAVSTUDY_RUNTIME_FLAGS
+        [*command_args(SERVICES["runtime"]), "--device", "cuda"],
         command_args(SERVICES["sim"]),
     ):
         assert robot_parser().parse_args(args).command == args[0]
