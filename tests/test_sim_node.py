@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import math
 import queue
+import signal
 import subprocess
 import sys
 import threading
@@ -212,7 +213,8 @@ def test_metrics_are_published_for_the_trial_between_its_events(robot: Robot):
     assert robot.metrics.empty()  # the unknown trial got no metrics
 
 
-def test_the_command_exits_cleanly_on_sigterm(zenoh_endpoint: str):
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_the_command_exits_cleanly_on_a_stop_signal(zenoh_endpoint: str, signum: int):
     config = zenoh.Config.from_json5(loopback_config(listen=[zenoh_endpoint]))
     with zenoh.open(config) as client:
         arrived = threading.Event()
@@ -225,14 +227,15 @@ def test_the_command_exits_cleanly_on_sigterm(zenoh_endpoint: str):
             "sys.exit(command.run(parser.parse_args(sys.argv[1:])))\n"
         )
         argv = [sys.executable, "-c", script, "--robot", ROBOT, "--connect", zenoh_endpoint]
-        process = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True)
+        process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             assert arrived.wait(30.0), "the simulator never published odometry"
-            process.terminate()
-            _, stderr = process.communicate(timeout=15.0)
+            process.send_signal(signum)
+            stdout, stderr = process.communicate(timeout=15.0)
         finally:
             if process.poll() is None:
                 process.kill()
                 process.wait()
     assert process.returncode == 0, stderr
-    assert "shutting down" in stderr
+    assert stdout.startswith(f"sim {ROBOT} ready: velodyne_points, image_raw/compressed, odom")
+    assert f"signal {int(signum)}: shutting down" in stderr

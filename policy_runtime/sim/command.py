@@ -92,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
                 realtime_factor=args.realtime_factor,
             )
             node.start()
+            print(f"sim {args.robot} ready: {', '.join(vars(node.topics).values())}", flush=True)
             try:
                 while not stop.wait(POLL_S) and not node.stopped.is_set():
                     pass
