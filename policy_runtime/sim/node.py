@@ -96,6 +96,7 @@ class SimNode:
         self.sim = sim or Simulation()
         self.realtime_factor = realtime_factor
         self.malformed = {"cmd_vel": 0, "events": 0, "scenario": 0}
+        """Inputs dropped: undecodable Twists and events, refused scenario requests."""
         self.published = {"odom": 0, "lidar": 0, "camera": 0, "metrics": 0}
         self.overruns = 0
         self._cmd_lock = threading.Lock()
@@ -172,6 +173,11 @@ class SimNode:
             query.drop()
 
     def _handle_scenario(self, payload: zenoh.ZBytes | None) -> ScenarioReply | ErrorReply:
+        """Load or reset the world; a trial being measured restarts its measurement from there.
+
+        People start walking at once during a trial, otherwise when the next trial starts, so that
+        an experimenter can load a scenario first and start the trial when ready.
+        """
         try:
             if payload is None:
                 raise ProtocolError("(body): a ScenarioLoad or ScenarioReset is required")
