@@ -239,3 +239,22 @@ def test_the_command_exits_cleanly_on_a_stop_signal(zenoh_endpoint: str, signum:
     assert process.returncode == 0, stderr
     assert stdout.startswith(f"sim {ROBOT} ready: velodyne_points, image_raw/compressed, odom")
     assert f"signal {int(signum)}: shutting down" in stderr
+
+
+def test_a_load_during_a_trial_restarts_its_measurement(robot: Robot):
+    send_event(
+        robot, TrialStarted(trial_id="t2", planner="test", goal=Point2(x=5.0, y=0.0), time=0.0)
+    )
+    robot.drive_until(1.0, lambda odom: odom.x > 0.5)
+    load = ScenarioLoad(scenario="two_person", approach="one_side", seed=2)
+    assert isinstance(robot.query(load.to_bytes()), ScenarioReply)
+    starts = [p.position[0] for p in robot.node.sim.people]
+    wait_for(
+        lambda: all(p.position[0] < x for p, x in zip(robot.node.sim.people, starts, strict=True)),
+        what="people walking at once, since a trial is running",
+    )
+    send_event(robot, ended("t2"))
+    metrics = robot.metrics.get(timeout=5.0)
+    assert (metrics.trial_id, metrics.approach) == ("t2", "one_side")
+    assert metrics.path_length_m < 0.1  # measured from the reset, not from the drive before it
+    assert not metrics.goal_reached
