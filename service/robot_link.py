@@ -233,6 +233,29 @@ class RobotLink:
     def stop_trial(self, robot_id: str, trial_id: int, reason: str) -> dict[str, Any]:
         return self._checked(robot_id, "trial", p.TrialStop(trial_id=str(trial_id), reason=reason))
 
+    def load_scenario(
+        self, robot_id: str, scenario: str, approach: str, seed: int
+    ) -> dict[str, Any] | None:
+        """Set up a simulated world for the trial; ``None`` when no simulator answers.
+
+        A real robot has no ``sim/scenario`` queryable, and a query nobody serves comes back
+        empty at once, so the same arming code serves the robot and the simulator.
+        """
+        if self._session is None:
+            return None
+        message = p.ScenarioLoad(scenario=scenario, approach=approach, seed=seed)
+        replies = self._session.get(
+            p.key(robot_id, "sim/scenario"), payload=message.to_bytes(), timeout=self.timeout
+        )
+        for reply in replies:
+            if reply.ok is None:
+                return None
+            answer = p.decode(reply.ok.payload.to_bytes(), dict[str, Any])
+            if not answer.get("ok"):
+                raise Conflict(f"the simulator refused the scenario: {answer.get('error')}")
+            return answer
+        return None
+
     def estop(self, robot_id: str, engage: bool) -> dict[str, Any]:
         """E-stop; never raises, so the button always gets an answer saying what happened."""
         try:

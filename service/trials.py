@@ -38,6 +38,10 @@ class Robot(Protocol):
 
     def stop_trial(self, robot_id: str, trial_id: int, reason: str) -> dict[str, Any]: ...
 
+    def load_scenario(
+        self, robot_id: str, scenario: str, approach: str, seed: int
+    ) -> dict[str, Any] | None: ...
+
 
 def _robot_id(db: Session, trial: Trial) -> str:
     return db.get(Study, trial.study_id).robot_id
@@ -130,15 +134,20 @@ def arm(
             f"trial {busy.id} is {busy.state}; finish or abort it first", active_trial=busy.id
         )
     planner = db.get(PlannerCondition, trial.planner_id)
-    ack = None
+    ack = world = None
     if robot is not None:
-        ack = robot.switch_planner(_robot_id(db, trial), planner.runtime_planner)
+        study = db.get(Study, trial.study_id)
+        ack = robot.switch_planner(study.robot_id, planner.runtime_planner)
+        scenario = db.get(Scenario, trial.scenario_id)
+        world = robot.load_scenario(
+            study.robot_id, scenario.name, trial.approach, seed=study.seed * 1000 + trial.id
+        )
     trial = get_trial(db, trial_id, lock=True)
     trial.session_id = session.id
     trial.partner_participant_id = partner_id
     trial.armed_at = datetime.now(UTC)
     trial.ack = ack
-    return _move(db, trial, "arm", actor, session_id=session.id, ack=ack)
+    return _move(db, trial, "arm", actor, session_id=session.id, ack=ack, simulator=world)
 
 
 def _partner_id(

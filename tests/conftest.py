@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -19,8 +20,7 @@ def zenoh_endpoint() -> Iterator[str]:
     folder = Path(tempfile.mkdtemp(prefix="nzs-", dir="/tmp"))
     path = folder / f"z{os.getpid()}-{next(_counter)}.sock"
     yield f"unixsock-stream/{path}"
-    path.unlink(missing_ok=True)
-    folder.rmdir()
+    shutil.rmtree(folder, ignore_errors=True)  # zenoh may leave a lock file beside the socket
 
 
 # --- databases -------------------------------------------------------------------------------
