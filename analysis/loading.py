@@ -66,7 +66,11 @@ def load(
     if isinstance(source, pd.DataFrame):
         _require_columns(list(source.columns), "the data frame")
         row_name = _frame_rows(source)
-        frame = _coerce(source.loc[:, list(COLUMNS)].reset_index(drop=True), row_name)
+        frame = source.loc[:, list(COLUMNS)].reset_index(drop=True)
+        for column in frame.columns:
+            if isinstance(frame[column].dtype, pd.CategoricalDtype):
+                frame[column] = frame[column].cat.remove_unused_categories()
+        frame = _coerce(frame, row_name)
         return _validate(frame, row_name, "data frame", instrument, planners)
     return _validate(_read_csv(Path(source)), _csv_lines, str(source), instrument, planners)
 
@@ -100,7 +104,10 @@ def _read_csv(path: Path) -> pd.DataFrame:
     dtypes: dict[str, str] = {c: "category" for c in (*ID_COLUMNS, "reversed")}
     try:
         frame = pd.read_csv(
-            path, usecols=list(COLUMNS), dtype={**dtypes, **dict.fromkeys(INTEGER_COLUMNS, "int64")}
+            path,
+            usecols=list(COLUMNS),
+            dtype={**dtypes, **dict.fromkeys(INTEGER_COLUMNS, "int64")},
+            low_memory=False,  # one pass: no per-chunk categories to merge (twice as fast)
         )
     except (ValueError, OverflowError):
         # A blank or non-integer value: read those columns as text so that _coerce can say where.
@@ -258,7 +265,10 @@ def _check_items(frame: pd.DataFrame, instrument: Instrument, row_name: RowName)
 
 
 def _check_duplicates(frame: pd.DataFrame, row_name: RowName) -> None:
-    duplicated = frame.duplicated(["study", "trial", "item"]).to_numpy()
+    """A trial answering an item twice (the study is already known to be a single one)."""
+    trial, item = frame["trial"].cat.codes, frame["item"].cat.codes
+    key = trial.to_numpy(np.int64) * (len(frame["item"].cat.categories) + 1) + item.to_numpy()
+    duplicated = pd.Index(key).duplicated()
     if duplicated.any():
         position = _first(duplicated)
         raise TidyDataError(
@@ -295,49 +305,38 @@ def _examples(labels: list[str]) -> str:
     return f"{shown} and {more} more" if more > 0 else shown
 
 
-def _coverage_warnings(
-    frame: pd.DataFrame, instrument: Instrument, planners: list[str], scenarios: list[str]
-) -> list[str]:
+def _coverage_warnings(data: TidyData) -> list[str]:
     """Gaps that shrink n somewhere: they are allowed, but the report must say so."""
     warnings: list[str] = []
-    counts = (
-        frame.groupby(["scenario", "participant", "planner"], observed=True)
-        .size()
-        .unstack("planner", fill_value=0)
-        .reindex(columns=planners, fill_value=0)
-    )
-    participants = [str(p) for p in frame["participant"].unique()]
-    for scenario in scenarios:
-        in_scenario = counts.xs(scenario, level="scenario") if scenario in counts.index else None
-        have = set() if in_scenario is None else {str(p) for p in in_scenario.index}
+    cells = data.item_means
+    participants = [str(p) for p in data.frame["participant"].unique()]
+    index = cells.index.to_frame(index=False).astype(str)
+    for scenario in data.scenarios:
+        here = index[index["scenario"] == scenario]
+        have = set(here["participant"])
         absent = [p for p in participants if p not in have]
         if absent:
             warnings.append(
                 f"scenario {scenario!r}: no data for participant(s) {_examples(absent)}; "
                 "they are not counted in that scenario's n."
             )
-        if in_scenario is None:
-            continue
-        for planner in planners:
-            lacking = [str(p) for p in in_scenario.index[in_scenario[planner] == 0]]
+        for planner in data.planners:
+            with_planner = set(here.loc[here["planner"] == planner, "participant"])
+            lacking = [p for p in participants if p in have and p not in with_planner]
             if lacking:
                 warnings.append(
                     f"scenario {scenario!r}: participant(s) {_examples(lacking)} have no trials "
                     f"with planner {planner!r}; they are left out of the within-subject "
                     "intervals and the paired tests that need that planner."
                 )
-    n_items = len(instrument.item_ids)
-    per_cell = frame.groupby(["scenario", "planner", "participant"], observed=True)[
-        "item"
-    ].nunique()
-    short = per_cell[per_cell < n_items]
-    if len(short):
-        labels = [f"{p} ({s}, {pl})" for s, pl, p in short.index]
+    short = cells.isna().any(axis=1).to_numpy()
+    if short.any():
+        labels = [f"{p} ({s}, {pl})" for s, pl, p in cells.index[short]]
         warnings.append(
-            f"{len(short)} participant x scenario x planner cell(s) lack some of the "
-            f"{n_items} items ({_examples(labels)}); they have no composite score."
+            f"{int(short.sum())} participant x scenario x planner cell(s) lack some of the "
+            f"{len(data.items)} items ({_examples(labels)}); they have no composite score."
         )
-    unanswered = [i for i in instrument.item_ids if i not in set(frame["item"].unique())]
+    unanswered = [item for item in data.items if cells[item].isna().all()]
     if unanswered:
         warnings.append(f"item(s) {', '.join(unanswered)} have no responses at all.")
     return warnings
@@ -367,10 +366,7 @@ def _validate(
     _check_duplicates(frame, row_name)
     planner_order, warnings = _planner_order(frame, planners, row_name)
     scenarios = display_order([str(s) for s in frame["scenario"].unique()])
-    warnings += _coverage_warnings(frame, resolved, planner_order, scenarios)
-    for column in ("scenario", "planner", "item"):
-        frame[column] = frame[column].cat.remove_unused_categories()
-    return TidyData(
+    data = TidyData(
         frame=frame,
         instrument=resolved,
         planners=tuple(planner_order),
@@ -378,3 +374,5 @@ def _validate(
         warnings=warnings,
         source=source,
     )
+    data.warnings += _coverage_warnings(data)
+    return data

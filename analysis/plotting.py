@@ -41,6 +41,10 @@ DPI = 150
 AUTO_POINTS_MAX_N = 60
 """With ``points=None`` participant points are drawn only up to this n, where they stay legible."""
 OKABE_ITO = ["#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442", "#000000"]
+PER_QUESTION_LEAD = (
+    "Bars: mean of participant means of the coded ratings (higher is better; * reverse-coded item)."
+)
+COMPOSITE_LEAD = "Bars: mean of participants' composite scores (mean of the coded items)."
 _METADATA = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
 
 
@@ -218,12 +222,9 @@ def _legend(ax: Axes, ns: dict[str, list[int]], title: str) -> None:
     )
 
 
-def _caption(error_bar: str, points: bool, what: str) -> str:
+def _caption(lead: str, error_bar: str, points: bool) -> str:
     dots = " Dots: participant means." if points else ""
-    return (
-        f"{what}: mean of participant means of the coded ratings (higher is better; * reverse-"
-        f"coded item). Error bars: {ERROR_BARS[error_bar]}.{dots} n counts participants."
-    )
+    return f"{lead} Error bars: {ERROR_BARS[error_bar]}.{dots} n counts participants."
 
 
 def _resolve_points(inp: PlotInput, points: bool | None) -> bool:
@@ -260,7 +261,8 @@ def per_question_figure(
         _legend(ax, ns, scenario_display_name(scenario))
     _finish_y(axes, inp, error_bar)
     figure.supxlabel(
-        textwrap.fill(_caption(error_bar, draw_points, "Bars"), width=int(width * 14)), fontsize=7.5
+        textwrap.fill(_caption(PER_QUESTION_LEAD, error_bar, draw_points), width=int(width * 14)),
+        fontsize=7.5,
     )
     return figure
 
@@ -279,7 +281,7 @@ def composite_figure(inp: PlotInput, error_bar: str = "ci95", points: bool | Non
     ax.tick_params(axis="x", labelsize=9)
     _legend(ax, ns, "Composite score")
     _finish_y([ax], inp, error_bar)
-    caption = _caption(error_bar, draw_points, "Composite (mean of the items)")
+    caption = _caption(COMPOSITE_LEAD, error_bar, draw_points)
     figure.supxlabel(textwrap.fill(caption, width=70), fontsize=7)
     return figure
 
@@ -341,4 +343,7 @@ def plot(
             path = out / f"{name}.{fmt}"
             drawn.savefig(path, format=fmt, dpi=DPI, metadata=_METADATA[fmt])
             written.append(path)
+            # The constrained layout is fixed by the first save; recomputing it for every
+            # further format would double their cost for the same positions.
+            drawn.set_layout_engine("none")
     return written

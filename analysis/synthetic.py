@@ -68,12 +68,15 @@ def synthetic_export(
     raw = np.where(reversed_, instrument.scale.min + instrument.scale.max - coded, coded)
     trial = (person * n_cells + cell).astype(np.int64)
     codes = np.array([f"P{p + 1:0{len(str(participants))}d}" for p in range(participants)])
-    stamp = pd.Timestamp("2026-05-04T09:00:00Z") + pd.to_timedelta(trial * 90, unit="s")
+    start = pd.Timestamp("2026-05-04T09:00:00Z")
+    stamps = (start + pd.to_timedelta(np.arange(participants * n_cells) * 90, unit="s")).strftime(
+        "%Y-%m-%dT%H:%M:%SZ"
+    )
     frame = pd.DataFrame(
         {
             "study": "synthetic-frontal-approach",
             "participant": codes[person],
-            "session": np.char.add("S-", codes[person]),
+            "session": np.char.add("S-", codes)[person],
             "trial": trial + 1,
             "scenario": scenario,
             "approach": np.array([c[1] for c in cells])[cell],
@@ -84,7 +87,7 @@ def synthetic_export(
             "raw": raw,
             "reversed": np.where(reversed_, "true", "false"),
             "coded": coded,
-            "submitted_at": stamp.strftime("%Y-%m-%dT%H:%M:%SZ"),
+            "submitted_at": np.asarray(stamps)[trial],
         }
     )
     return frame[list(COLUMNS)]

@@ -95,20 +95,28 @@ class TidyData:
         return int(self.frame["participant"].nunique())
 
     @cached_property
-    def means(self) -> pd.DataFrame:
-        """One row per participant x scenario x planner x item (and composite): ``value``.
+    def item_means(self) -> pd.DataFrame:
+        """Wide: one row per scenario x planner x participant, one column per item (NaN: none).
 
-        Repeated trials (repetitions and, for two-person scenarios, approaches) are averaged
-        first. The composite is the mean of the coded item means of a cell; a cell that lacks
-        an item gets no composite, and the loader has already put that in ``warnings``.
+        Repeated trials (repetitions and, for two-person scenarios, approaches) are averaged.
         """
-        frame = self.frame
-        item_means = (
-            frame.groupby(["scenario", "planner", "participant", "item"], observed=True)["coded"]
+        return (
+            self.frame.groupby(["scenario", "planner", "participant", "item"], observed=True)[
+                "coded"
+            ]
             .mean()
             .unstack("item")
             .reindex(columns=self.items)
         )
+
+    @cached_property
+    def means(self) -> pd.DataFrame:
+        """One row per participant x scenario x planner x item (and composite): ``value``.
+
+        The composite is the mean of the coded item means of a cell; a cell that lacks an item
+        gets no composite, and the loader has already put that in ``warnings``.
+        """
+        item_means = self.item_means
         composite = item_means.mean(axis=1, skipna=False).rename(COMPOSITE)
         wide = pd.concat([item_means, composite], axis=1)
         wide.columns = pd.Index(wide.columns, name="item")

@@ -1,0 +1,95 @@
+"""Speed of the analysis on a generated export of about 1,000,000 item responses.
+
+Targets (issue 7): the CLI end to end (interpreter start, read CSV, validate, summary, tests,
+reliability, six figure files, report, codebook) under 5 s; the summary alone (participant means
+recomputed from the item responses, then the table) under 0.5 s. Prints medians of a few runs.
+
+    python bench/bench_analysis.py [--runs 3] [--participants 1667] [--repetitions 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import analysis
+from analysis.tidy import TidyData
+
+CLI_TARGET_S = 5.0
+SUMMARY_TARGET_S = 0.5
+
+
+def timed(action: Callable[[], object], runs: int) -> tuple[float, float]:
+    """Median and worst wall time of ``runs`` calls."""
+    times = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        action()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), max(times)
+
+
+def forget_means(data: TidyData) -> None:
+    """Drop the cached participant means so that a timing includes the averaging."""
+    for name in ("item_means", "means"):
+        data.__dict__.pop(name, None)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--participants", type=int, default=1667)
+    parser.add_argument("--repetitions", type=int, default=10)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="bench-analysis-") as folder:
+        tmp = Path(folder)
+        export = analysis.synthetic_export(args.participants, args.repetitions)
+        source = tmp / "export.csv"
+        export.to_csv(source, index=False)
+        print(
+            f"export: {len(export):,} item responses, {args.participants} participants, "
+            f"2 scenarios, 3 planners, 5 items, {args.repetitions} repetitions "
+            f"({source.stat().st_size / 1e6:.0f} MB CSV)"
+        )
+        command = [sys.executable, "-m", "analysis", str(source), "--out", str(tmp / "cli")]
+
+        def cli() -> None:
+            subprocess.run([*command, "--quiet"], check=True, stdout=subprocess.DEVNULL)
+
+        rows = [("CLI end to end (subprocess)", *timed(cli, args.runs), CLI_TARGET_S)]
+        data = analysis.load(source)
+        rows.append(("read + validate CSV", *timed(lambda: analysis.load(source), args.runs), None))
+
+        def summary_fresh() -> None:
+            forget_means(data)
+            analysis.summarize(data)
+
+        rows.append(
+            ("summary (incl. averaging)", *timed(summary_fresh, args.runs), SUMMARY_TARGET_S)
+        )
+        rows.append(("tests", *timed(lambda: analysis.compare(data), args.runs), None))
+        rows.append(("reliability", *timed(lambda: analysis.reliability(data), args.runs), None))
+        plots = tmp / "plots"
+        rows.append(
+            ("plots (6 files)", *timed(lambda: analysis.plot(data, plots), args.runs), None)
+        )
+    print(f"{'stage':32} {'median s':>9} {'max s':>8}  target")
+    failed = False
+    for name, median, worst, target in rows:
+        verdict = ""
+        if target is not None:
+            ok = median < target
+            failed |= not ok
+            verdict = f"< {target:g} s {'ok' if ok else 'MISSED'}"
+        print(f"{name:32} {median:9.3f} {worst:8.3f}  {verdict}")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
