@@ -86,7 +86,7 @@ def _build_one(
 ) -> dict[str, Any]:
     entry: dict[str, Any] = {"name": name, "source": str(bag), "shard": f"shards/{name}"}
     summary = BagSummary()
-    writer = ShardWriter(out / entry["shard"])
+    writer = ShardWriter(out / entry["shard"], spec.plan.waypoint_count)
     with tqdm(
         total=message_count(bag, profile),
         desc=name,

@@ -49,8 +49,9 @@ class Sample:
 class ShardWriter:
     """Appends samples of one bag to a shard folder; :meth:`commit` makes it visible."""
 
-    def __init__(self, folder: Path) -> None:
+    def __init__(self, folder: Path, waypoint_count: int) -> None:
         self.folder = folder
+        self.waypoint_count = waypoint_count
         self.partial = folder.with_name(folder.name + ".partial")
         shutil.rmtree(self.partial, ignore_errors=True)
         self.partial.mkdir(parents=True)
@@ -82,7 +83,7 @@ class ShardWriter:
             stamp=np.asarray(self._columns["stamp"], dtype=np.float64),
             image_dt=np.asarray(self._columns["image_dt"], dtype=np.float64),
             waypoints=np.asarray(self._columns["waypoints"], dtype=np.float32).reshape(
-                len(self), -1, 2
+                -1, self.waypoint_count, 2
             ),
             goal=np.asarray(self._columns["goal"], dtype=np.float32).reshape(-1, 2),
             action=np.asarray(self._columns["action"], dtype=np.float32).reshape(-1, 2),

@@ -1,0 +1,237 @@
+"""Test loss per bag of trained checkpoints and of the classical planner, on the same samples.
+
+As in the paper's "Test Loss" figures, each planner is scored against the demonstrations by the
+training loss's two parts: the global plan (waypoint mean squared error, m^2) and the local plan
+(mean absolute error of (v, omega)). The classical planner (the runtime's dynamic-window planner)
+sees what the models see: the occupied voxels' centres (robot frame) reduced to obstacles by the
+runtime's own ``obstacle_points``, and the same local goal. Its global plan is the arc it chose,
+continued at the same curvature to the plan's arc lengths (straight at the goal when it turns on
+the spot), since a dynamic-window planner's horizon is shorter than the 2.5 m plan.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from policy_runtime.model import bc_loss, load_checkpoint
+from policy_runtime.perception import VoxelSpec
+from policy_runtime.training.batches import DemonstrationSamples, loader
+from policy_runtime.training.labels import PlanSpec
+from policy_runtime.training.shards import Dataset
+
+CLASSICAL = "classical"
+
+
+@dataclass(frozen=True)
+class BagLoss:
+    """One planner's test loss on one bag."""
+
+    planner: str
+    checkpoint: str
+    checkpoint_sha256: str
+    bag: str
+    samples: int
+    global_plan_loss: float
+    local_plan_loss: float
+
+
+def test_bags(dataset: Dataset, checkpoints: Sequence[Path], requested: Sequence[str]) -> list[str]:
+    """The bags to score: as requested, else every bag that no given checkpoint trained on when
+    the checkpoints come from this very dataset (the manifest's sha256 says so), else all."""
+    names = list(dataset.shards)
+    if requested:
+        unknown = sorted(set(requested) - set(names))
+        if unknown:
+            raise ValueError(f"--bags not in the dataset: {', '.join(unknown)}")
+        return [n for n in names if n in requested]
+    trained: set[str] = set()
+    for path in checkpoints:
+        _policy, info = load_checkpoint(path)
+        if info.metadata.get("dataset_manifest_sha256") == dataset.sha256:
+            trained.update(info.metadata.get("split", {}).get("train", ()))
+    chosen = [n for n in names if n not in trained]
+    if not chosen:
+        raise ValueError("every bag of the dataset trained a checkpoint; name --bags to score them")
+    return chosen
+
+
+def _label(modality: str, taken: set[str]) -> str:
+    label, number = modality, 2
+    while label in taken:
+        label, number = f"{modality}-{number}", number + 1
+    taken.add(label)
+    return label
+
+
+def evaluate_checkpoints(
+    dataset: Dataset,
+    checkpoints: Sequence[Path],
+    bags: Sequence[str],
+    device: torch.device,
+    batch_size: int = 16,
+) -> list[BagLoss]:
+    results: list[BagLoss] = []
+    labels: set[str] = {CLASSICAL}
+    shards = [dataset.shards[name] for name in bags]
+    for path in checkpoints:
+        policy, info = load_checkpoint(path, map_location=device)
+        label = _label(info.modality, labels)
+        samples = DemonstrationSamples(
+            shards,
+            lidar=policy.uses_lidar,
+            image=policy.uses_image,
+            history=policy.history,
+            voxel_spec=policy.voxel_spec,
+            image_spec=policy.image_spec,
+        )
+        with torch.no_grad():
+            for name, items in samples.bag_subsets():
+                plan = action = 0.0
+                for batch in loader(samples, batch_size, items=items):
+                    batch = batch.to(device)
+                    pred = policy(batch.voxels, batch.image, batch.goal)
+                    losses = bc_loss(pred, (batch.waypoints, batch.action))
+                    plan += float(losses.plan) * len(batch)
+                    action += float(losses.action) * len(batch)
+                count = max(len(items), 1)
+                results.append(
+                    BagLoss(
+                        label,
+                        str(path),
+                        info.sha256,
+                        name,
+                        len(items),
+                        plan / count,
+                        action / count,
+                    )
+                )
+    return results
+
+
+def evaluate_classical(dataset: Dataset, bags: Sequence[str]) -> list[BagLoss]:
+    """The runtime's dynamic-window planner, with its default parameters, on every sample."""
+    from policy_runtime.node.config import ClassicalPlanner, SafetyConfig
+    from policy_runtime.node.planners.base import Observation
+    from policy_runtime.node.planners.classical import DynamicWindowPlanner
+    from policy_runtime.node.sensors import obstacle_points
+
+    safety = SafetyConfig()
+    planner = DynamicWindowPlanner(ClassicalPlanner(kind="classical"), safety)
+    spec = VoxelSpec.from_dict(dataset.manifest["voxels"])
+    plan_spec = PlanSpec(**dataset.manifest["plan"])
+    results = []
+    for name in bags:
+        shard = dataset.shards[name]
+        waypoints, actions = [], []
+        velocity = (0.0, 0.0)
+        for index in range(len(shard)):
+            points = voxel_centres(shard.voxel_indices(index), spec)
+            obstacles = obstacle_points(points, np.eye(4), safety)
+            goal = tuple(float(g) for g in shard.goal[index])
+            plan = planner.plan(Observation(0.0, goal, obstacles, velocity))  # type: ignore[arg-type]
+            actions.append((plan.v, plan.omega))
+            waypoints.append(arc_plan(plan.v, plan.omega, goal, plan_spec))
+            velocity = (float(shard.action[index][0]), float(shard.action[index][1]))
+        losses = bc_loss(
+            (torch.tensor(np.asarray(waypoints)), torch.tensor(np.asarray(actions))),
+            (torch.from_numpy(shard.waypoints).double(), torch.from_numpy(shard.action).double()),
+        )
+        results.append(
+            BagLoss(CLASSICAL, "", "", name, len(shard), float(losses.plan), float(losses.action))
+        )
+    return results
+
+
+def voxel_centres(indices: np.ndarray, spec: VoxelSpec) -> np.ndarray:
+    """``(M, 3)`` float32 centres (robot frame, metres) of occupied cells."""
+    return (
+        (indices.astype(np.float32) + 0.5) * spec.cell + np.asarray(spec.lower, dtype=np.float32)
+    ).astype(np.float32)
+
+
+def arc_plan(v: float, omega: float, goal: tuple[float, float], spec: PlanSpec) -> np.ndarray:
+    """Waypoints ``(K, 2)`` at the spec's arc lengths on the constant-curvature arc of (v, omega);
+    straight towards the goal when the command does not move forward (turning on the spot)."""
+    s = spec.waypoint_distances
+    if v <= 1e-3:
+        heading = math.atan2(goal[1], goal[0])
+        return np.stack([s * math.cos(heading), s * math.sin(heading)], axis=1)
+    curvature = omega / v
+    if abs(curvature) < 1e-9:
+        return np.stack([s, np.zeros_like(s)], axis=1)
+    return np.stack(
+        [np.sin(curvature * s) / curvature, (1.0 - np.cos(curvature * s)) / curvature], axis=1
+    )
+
+
+def write_csv(path: Path, results: Sequence[BagLoss]) -> None:
+    with open(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(BagLoss.__dataclass_fields__))
+        writer.writeheader()
+        for row in results:
+            writer.writerow(asdict(row))
+
+
+def plot(results: Sequence[BagLoss], out: Path) -> list[Path]:
+    """The paper's two figures as bar charts: test loss per bag, and averaged over the bags
+    (error bars: standard deviation across bags), each for the global and the local plan."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    planners = list(dict.fromkeys(r.planner for r in results))
+    bags = list(dict.fromkeys(r.bag for r in results))
+    table = {(r.planner, r.bag): r for r in results}
+    parts = (
+        ("global_plan_loss", "Global plan (waypoint MSE, m²)"),
+        ("local_plan_loss", "Local plan ((v, ω) L1)"),
+    )
+    figures = []
+    fig, axes = plt.subplots(2, 1, figsize=(max(6.0, 1.2 * len(bags) * len(planners) / 2), 7))
+    width = 0.8 / len(planners)
+    for ax, (field, title) in zip(axes, parts, strict=True):
+        for k, planner in enumerate(planners):
+            values = [
+                getattr(table[planner, b], field) if (planner, b) in table else np.nan for b in bags
+            ]
+            ax.bar(
+                np.arange(len(bags)) + (k - (len(planners) - 1) / 2) * width,
+                values,
+                width,
+                label=planner,
+            )
+        ax.set_xticks(np.arange(len(bags)), bags, rotation=30, ha="right")
+        ax.set_title(title)
+        ax.set_ylabel("test loss")
+    axes[0].legend()
+    fig.suptitle("Test Loss per bag")
+    fig.tight_layout()
+    figures.append(out / "test_loss_per_bag.png")
+    fig.savefig(figures[-1], dpi=120)
+    plt.close(fig)
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4))
+    for ax, (field, title) in zip(axes, parts, strict=True):
+        values = [[getattr(r, field) for r in results if r.planner == p] for p in planners]
+        ax.bar(
+            planners,
+            [np.mean(v) for v in values],
+            yerr=[np.std(v) for v in values],
+            color=[f"C{k}" for k in range(len(planners))],
+            capsize=4,
+        )
+        ax.set_title(title)
+        ax.set_ylabel("mean test loss over bags")
+    fig.suptitle("Average Test Loss")
+    fig.tight_layout()
+    figures.append(out / "average_test_loss.png")
+    fig.savefig(figures[-1], dpi=120)
+    plt.close(fig)
+    return figures

@@ -1,0 +1,81 @@
+"""Train a fusion policy by behaviour cloning (``navstudy train DATASET --modality ...``).
+
+The paper's loss (L2 on the 5 waypoints plus lam * L1 on (v, omega)), a split by bag, batches
+shuffled across the training bags, validation each epoch, CUDA when present. Writes
+``last.pt``, ``best.pt`` (lowest validation loss), ``training_state.pt`` and ``history.csv`` into
+``--out``; ``--resume`` continues from ``last.pt`` with its optimizer state. Deterministic under
+``--seed`` on one device.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("dataset", type=Path, help="folder made by `navstudy dataset build`")
+    parser.add_argument("--modality", choices=("multimodal", "lidar", "rgb"), required=True)
+    parser.add_argument("--out", required=True, type=Path, help="checkpoint folder")
+    parser.add_argument("--epochs", type=int, default=20)
+    parser.add_argument("--batch-size", type=int, default=16)
+    parser.add_argument("--lr", type=float, default=3e-4, help="Adam learning rate")
+    parser.add_argument("--lam", type=float, default=1.0, help="weight of the (v, omega) L1 term")
+    parser.add_argument("--seed", type=int, default=0)
+    split = parser.add_mutually_exclusive_group()
+    split.add_argument("--val-bags", nargs="+", default=(), metavar="BAG", help="bag names")
+    split.add_argument("--val-fraction", type=float, default=0.2, help="of the bags, seeded")
+    parser.add_argument(
+        "--test-bags", nargs="+", default=(), metavar="BAG", help="held out of train and val"
+    )
+    parser.add_argument(
+        "--arch",
+        choices=("compact", "default"),
+        default="compact",
+        help="network widths: compact trains on a CPU in minutes; default is the production size",
+    )
+    parser.add_argument("--history", type=int, default=1, help="frames per sample (N)")
+    parser.add_argument("--image-size", type=int, default=224, help="square input size, pixels")
+    parser.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda[:K]")
+    parser.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def run(args: argparse.Namespace) -> int:
+    from policy_runtime.training.trainer import Trainer, TrainSettings
+
+    settings = TrainSettings(
+        dataset=args.dataset,
+        out=args.out,
+        modality=args.modality,
+        epochs=args.epochs,
+        batch_size=args.batch_size,
+        lr=args.lr,
+        lam=args.lam,
+        seed=args.seed,
+        val_bags=tuple(args.val_bags),
+        val_fraction=args.val_fraction,
+        test_bags=tuple(args.test_bags),
+        architecture=args.arch,
+        history=args.history,
+        image_size=args.image_size,
+        device=args.device,
+        resume=args.resume,
+        progress=not args.no_progress,
+        command_line=tuple(sys.argv),
+    )
+    try:
+        trainer = Trainer(settings)
+        split = trainer.split
+        print(
+            f"training {args.modality} on {len(trainer.train_samples)} samples of "
+            f"{len(split.train)} bag(s); validating on {', '.join(split.val) or 'none'}; "
+            f"device {trainer.device}"
+        )
+        trainer.run()
+    except ValueError as exc:  # TrainingError, DatasetError, CheckpointError, bad settings
+        print(f"navstudy train: {exc}", file=sys.stderr)
+        return 2
+    print(f"best checkpoint: {args.out / 'best.pt'} (loss {trainer.best:.4f})")
+    return 0

@@ -1,0 +1,391 @@
+"""Behaviour cloning of a fusion policy on a demonstration dataset, resumable and deterministic.
+
+Why it is built this way:
+
+- The split is by bag, never by frame: consecutive frames of one bag are nearly the same input,
+  so a frame split would measure memory, not generalisation. Training batches are shuffled across
+  all training bags.
+- Determinism: the model is initialised under ``seed``; each epoch reseeds torch's global RNG
+  (dropout) and the shuffling generator from (seed, epoch) alone. So epoch k does the same thing
+  whether the run got there uninterrupted or resumed from epoch k - 1's checkpoint.
+- Resuming: after every epoch ``last.pt`` (a normal policy checkpoint) and ``training_state.pt``
+  (optimizer state, losses so far, the sha256 of ``last.pt`` it belongs to) are written, each
+  atomically. ``best.pt`` is the epoch with the lowest validation loss: the file to ship.
+- Every checkpoint's metadata holds the dataset manifest's sha256, the split and the command line,
+  so a checkpoint says what it was trained on and how.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from policy_runtime.model import (
+    FusionPolicy,
+    PolicyConfig,
+    bc_loss,
+    checkpoint_sha256,
+    load_checkpoint,
+    save_checkpoint,
+    select_device,
+)
+from policy_runtime.perception import ImageSpec
+from policy_runtime.training.batches import Batch, DemonstrationSamples, loader
+from policy_runtime.training.shards import Dataset
+
+LAST, BEST, STATE, HISTORY = "last.pt", "best.pt", "training_state.pt", "history.csv"
+
+# A smaller network than the production default, for training on a CPU in minutes (the shipped
+# simulator checkpoints and the tests); same architecture, narrower layers.
+COMPACT = PolicyConfig(
+    lidar_channels=(8, 16, 32),
+    lidar_reduced_channels=8,
+    lidar_features=64,
+    image_features=64,
+    goal_features=32,
+    rnn_hidden=64,
+    fusion_hidden=128,
+    plan_features=64,
+    transformer_width=64,
+    transformer_heads=4,
+    transformer_layers=1,
+    action_hidden=32,
+    dropout=0.0,
+)
+ARCHITECTURES = {"default": PolicyConfig(), "compact": COMPACT}
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    """One training run; ``command_line`` is stored in the checkpoints as given."""
+
+    dataset: Path
+    out: Path
+    modality: str = "multimodal"
+    epochs: int = 20
+    batch_size: int = 16
+    lr: float = 3e-4
+    lam: float = 1.0
+    seed: int = 0
+    val_bags: tuple[str, ...] = ()
+    val_fraction: float = 0.2
+    test_bags: tuple[str, ...] = ()
+    architecture: str = "compact"
+    history: int = 1
+    image_size: int = 224
+    device: str = "auto"
+    resume: bool = False
+    progress: bool = True
+    command_line: tuple[str, ...] = ()
+
+    def checks(self) -> None:
+        if self.epochs < 1 or self.batch_size < 1:
+            raise ValueError("epochs and batch_size must be at least 1")
+        if not (self.lr > 0 and math.isfinite(self.lr)) or not self.lam >= 0:
+            raise ValueError("lr must be positive and lam non-negative")
+        if not 0.0 <= self.val_fraction < 1.0:
+            raise ValueError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
+        if self.architecture not in ARCHITECTURES:
+            raise ValueError(f"architecture must be one of {', '.join(ARCHITECTURES)}")
+
+
+@dataclass(frozen=True)
+class Split:
+    """Which bags train, validate, and are held out for testing."""
+
+    train: tuple[str, ...]
+    val: tuple[str, ...]
+    test: tuple[str, ...]
+
+
+@dataclass
+class EpochLosses:
+    epoch: int
+    train: dict[str, float]
+    val: dict[str, float] | None
+    val_per_bag: dict[str, dict[str, float]] = field(default_factory=dict)
+
+
+class TrainingError(ValueError):
+    """Settings that cannot train: unknown bags, an empty split, a resume that does not fit."""
+
+
+def split_bags(names: Sequence[str], settings: TrainSettings) -> Split:
+    """Validation bags as named, else a seeded ``val_fraction`` of the rest (at least one when
+    there are two or more bags); named test bags are held out of both."""
+    unknown = sorted(set(settings.val_bags + settings.test_bags) - set(names))
+    if unknown:
+        raise TrainingError(
+            f"bags not in the dataset: {', '.join(unknown)} (it has {', '.join(names)})"
+        )
+    rest = [n for n in names if n not in settings.test_bags]
+    if settings.val_bags:
+        val = [n for n in rest if n in settings.val_bags]
+    else:
+        count = round(settings.val_fraction * len(rest))
+        if settings.val_fraction > 0 and len(rest) >= 2:
+            count = min(max(count, 1), len(rest) - 1)
+        order = np.random.default_rng(settings.seed).permutation(len(rest))
+        val = sorted((rest[i] for i in order[:count]), key=rest.index)
+    train = [n for n in rest if n not in val]
+    if not train:
+        raise TrainingError("no bag left to train on after the validation and test split")
+    return Split(tuple(train), tuple(val), tuple(n for n in names if n in settings.test_bags))
+
+
+def _epoch_seed(seed: int, epoch: int) -> int:
+    return seed * 1_000_003 + epoch
+
+
+def _mean(totals: dict[str, float], count: int) -> dict[str, float]:
+    return {key: value / max(count, 1) for key, value in totals.items()}
+
+
+def _step_losses(policy: FusionPolicy, batch: Batch, lam: float) -> Any:
+    pred = policy(batch.voxels, batch.image, batch.goal)
+    return bc_loss(pred, (batch.waypoints, batch.action), lam)
+
+
+def evaluate_losses(
+    policy: FusionPolicy,
+    samples: DemonstrationSamples,
+    batch_size: int,
+    lam: float,
+    device: torch.device,
+) -> dict[str, dict[str, float]]:
+    """Mean plan (waypoint MSE), action (v, omega L1) and total loss per bag, eval mode."""
+    policy.eval()
+    results = {}
+    with torch.no_grad():
+        for name, items in samples.bag_subsets():
+            totals = {"total": 0.0, "plan": 0.0, "action": 0.0}
+            for batch in loader(samples, batch_size, items=items):
+                losses = _step_losses(policy, batch.to(device), lam)
+                for key in totals:
+                    totals[key] += getattr(losses, key).item() * len(batch)
+            results[name] = _mean(totals, len(items))
+            results[name]["samples"] = float(len(items))
+    return results
+
+
+def _pooled(per_bag: dict[str, dict[str, float]]) -> dict[str, float]:
+    """Sample-weighted mean over bags."""
+    count = sum(r["samples"] for r in per_bag.values())
+    return {
+        key: sum(r[key] * r["samples"] for r in per_bag.values()) / max(count, 1.0)
+        for key in ("total", "plan", "action")
+    }
+
+
+class Trainer:
+    """Builds the policy, data and optimizer for :class:`TrainSettings`; :meth:`run` trains."""
+
+    def __init__(self, settings: TrainSettings, log: Callable[[str], None] = print) -> None:
+        settings.checks()
+        self.settings, self.log = settings, log
+        self.dataset = Dataset(settings.dataset)
+        self.split = split_bags(list(self.dataset.shards), settings)
+        self.device = select_device(settings.device)
+        torch.manual_seed(settings.seed)
+        config = ARCHITECTURES[settings.architecture]
+        config = PolicyConfig.from_dict({**config.to_dict(), "history": settings.history})
+        self.policy = FusionPolicy(
+            settings.modality, config, image_spec=ImageSpec(size=settings.image_size)
+        ).to(self.device)
+        self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=settings.lr)
+        self.curve: list[EpochLosses] = []
+        self.start_epoch = 1
+        self.best = math.inf
+        self.train_samples = self._samples(self.split.train)
+        self.val_samples = self._samples(self.split.val) if self.split.val else None
+        if len(self.train_samples) == 0:
+            raise TrainingError(f"the training bags {self.split.train} hold no sample")
+        settings.out.mkdir(parents=True, exist_ok=True)
+        if settings.resume:
+            self._resume()
+
+    def _samples(self, bags: Sequence[str]) -> DemonstrationSamples:
+        return DemonstrationSamples(
+            [self.dataset.shards[name] for name in bags],
+            lidar=self.policy.uses_lidar,
+            image=self.policy.uses_image,
+            history=self.policy.history,
+            voxel_spec=self.policy.voxel_spec,
+            image_spec=self.policy.image_spec,
+        )
+
+    def run(self) -> list[EpochLosses]:
+        s = self.settings
+        for epoch in range(self.start_epoch, s.epochs + 1):
+            losses = self._train_epoch(epoch)
+            self.curve.append(losses)
+            self._save(epoch, losses)
+            val = losses.val
+            self.log(
+                f"epoch {epoch}/{s.epochs}: train {losses.train['total']:.4f} "
+                f"(plan {losses.train['plan']:.4f}, action {losses.train['action']:.4f})"
+                + (
+                    ""
+                    if val is None
+                    else f"; val {val['total']:.4f} (plan {val['plan']:.4f}, "
+                    f"action {val['action']:.4f})"
+                )
+            )
+        return self.curve
+
+    def _train_epoch(self, epoch: int) -> EpochLosses:
+        s = self.settings
+        seed = _epoch_seed(s.seed, epoch)
+        torch.manual_seed(seed)  # dropout and any other draw of this epoch
+        self.policy.train()
+        totals = {"total": 0.0, "plan": 0.0, "action": 0.0}
+        count = 0
+        batches = loader(self.train_samples, s.batch_size, shuffle_seed=seed)
+        with tqdm(
+            batches,
+            desc=f"epoch {epoch}/{s.epochs}",
+            unit="batch",
+            disable=not s.progress,
+            file=sys.stderr,
+            leave=False,
+        ) as bar:
+            for batch in bar:
+                losses = _step_losses(self.policy, batch.to(self.device), s.lam)
+                self.optimizer.zero_grad(set_to_none=True)
+                losses.total.backward()
+                self.optimizer.step()
+                for key in totals:
+                    totals[key] += getattr(losses, key).item() * len(batch)
+                count += len(batch)
+                bar.set_postfix(
+                    loss=f"{losses.total.item():.4f}",
+                    plan=f"{losses.plan.item():.4f}",
+                    action=f"{losses.action.item():.4f}",
+                )
+        result = EpochLosses(epoch, _mean(totals, count), None)
+        if self.val_samples is not None and len(self.val_samples):
+            per_bag = evaluate_losses(
+                self.policy, self.val_samples, s.batch_size, s.lam, self.device
+            )
+            result.val, result.val_per_bag = _pooled(per_bag), per_bag
+        return result
+
+    def _metadata(self, epoch: int, losses: EpochLosses) -> dict[str, Any]:
+        s = self.settings
+        return {
+            "trained_by": "navstudy train",
+            "created": datetime.now(UTC).isoformat(timespec="seconds"),
+            "command_line": list(s.command_line),
+            "dataset": str(s.dataset),
+            "dataset_manifest_sha256": self.dataset.sha256,
+            "dataset_profile": self.dataset.manifest["profile"]["name"],
+            "split": {part: list(bags) for part, bags in asdict(self.split).items()},
+            "epoch": epoch,
+            "epochs": s.epochs,
+            "seed": s.seed,
+            "batch_size": s.batch_size,
+            "lr": s.lr,
+            "lam": s.lam,
+            "architecture": s.architecture,
+            "device": str(self.device),
+            "torch": str(torch.__version__),  # a TorchVersion would not load weights_only
+            "train_loss": losses.train,
+            "val_loss": losses.val,
+        }
+
+    def _save(self, epoch: int, losses: EpochLosses) -> None:
+        out = self.settings.out
+        metadata = self._metadata(epoch, losses)
+        score = (losses.val or losses.train)["total"]
+        if score < self.best:
+            self.best = score
+            save_checkpoint(out / BEST, self.policy, metadata)
+        sha256 = save_checkpoint(out / LAST, self.policy, metadata)
+        state = {
+            "last_sha256": sha256,
+            "epoch": epoch,
+            "best": self.best,
+            "optimizer": self.optimizer.state_dict(),
+            "history": [asdict(h) for h in self.curve],
+            "settings": _settings_key(self.settings),
+            "dataset_manifest_sha256": self.dataset.sha256,
+        }
+        _atomic_torch_save(state, out / STATE)
+        _write_history(out / HISTORY, self.curve)
+
+    def _resume(self) -> None:
+        out = self.settings.out
+        if not (out / STATE).exists():
+            raise TrainingError(f"--resume: {out / STATE} does not exist; nothing to resume")
+        state = torch.load(out / STATE, map_location="cpu", weights_only=True)
+        if state["last_sha256"] != checkpoint_sha256(out / LAST):
+            raise TrainingError(f"--resume: {out / LAST} is not the checkpoint {STATE} belongs to")
+        if state["dataset_manifest_sha256"] != self.dataset.sha256:
+            raise TrainingError("--resume: the dataset differs from the one this run started on")
+        if state["settings"] != _settings_key(self.settings):
+            raise TrainingError(
+                f"--resume: settings differ from the interrupted run's {state['settings']}"
+            )
+        trained, _info = load_checkpoint(out / LAST, expect_modality=self.settings.modality)
+        self.policy.load_state_dict(trained.state_dict())
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.curve = [EpochLosses(**h) for h in state["history"]]
+        self.best = float(state["best"])
+        self.start_epoch = int(state["epoch"]) + 1
+        self.log(f"resuming after epoch {state['epoch']} from {out / LAST}")
+
+
+def _settings_key(settings: TrainSettings) -> dict[str, Any]:
+    """What must match for a resumed run to continue the same run (not epochs: it may extend)."""
+    keep = (
+        "modality",
+        "batch_size",
+        "lr",
+        "lam",
+        "seed",
+        "val_bags",
+        "val_fraction",
+        "test_bags",
+        "architecture",
+        "history",
+        "image_size",
+    )
+    return {key: list(v) if isinstance(v := getattr(settings, key), tuple) else v for key in keep}
+
+
+def _atomic_torch_save(content: dict[str, Any], path: Path) -> None:
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(handle, "wb") as out:
+            torch.save(content, out)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def _write_history(path: Path, history: list[EpochLosses]) -> None:
+    """Learning curves, one row per epoch, split and bag (the paper plots them per test bag)."""
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["epoch", "split", "bag", "total", "plan", "action"])
+        for h in history:
+            writer.writerow(
+                [h.epoch, "train", "", h.train["total"], h.train["plan"], h.train["action"]]
+            )
+            for bag, losses in h.val_per_bag.items():
+                writer.writerow(
+                    [h.epoch, "val", bag, losses["total"], losses["plan"], losses["action"]]
+                )

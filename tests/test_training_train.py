@@ -1,0 +1,152 @@
+"""`navstudy train` and `navstudy evaluate` on a tiny dataset the tests build from their own bags.
+
+Few samples, the compact network and two epochs: enough to check the split by bag, the
+checkpoint's metadata, that a resumed run ends bit-for-bit where an uninterrupted one does, and
+that evaluation writes its CSV and plots for checkpoints and the classical planner.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+import pytest
+import torch
+
+from policy_runtime.model import load_checkpoint
+from policy_runtime.training import evaluate_command, train_command
+from policy_runtime.training.shards import Dataset
+from policy_runtime.training.trainer import Trainer, TrainingError, TrainSettings
+from tests.test_training_dataset import build, write_drive_bag
+
+torch.set_num_threads(2)
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("train")
+    for name, v, omega in (("left", 1.0, 0.3), ("right", 0.8, -0.3), ("straight", 1.2, 0.0)):
+        # 2.5 m of path ahead for the scans at t <= 0.34 s: 4 samples per bag
+        write_drive_bag(root / f"{name}.bag", v=v, omega=omega, duration=2.5 / v + 0.34)
+    out = root / "dataset"
+    assert build([root / f"{n}.bag" for n in ("left", "right", "straight")], out) == 0
+    return out
+
+
+def settings(dataset: Path, out: Path, **changes: object) -> TrainSettings:
+    base = {
+        "dataset": dataset,
+        "out": out,
+        "modality": "lidar",
+        "epochs": 2,
+        "batch_size": 8,
+        "lr": 1e-3,
+        "seed": 3,
+        "val_bags": ("right",),
+        "progress": False,
+        "command_line": ("navstudy", "train", "test"),
+    }
+    return TrainSettings(**{**base, **changes})  # type: ignore[arg-type]
+
+
+def run_command(module: object, argv: list[str]) -> int:
+    parser = argparse.ArgumentParser()
+    module.configure(parser)  # type: ignore[attr-defined]
+    return module.run(parser.parse_args(argv))  # type: ignore[attr-defined]
+
+
+def test_resumed_run_equals_uninterrupted_run(dataset: Path, tmp_path: Path) -> None:
+    straight = Trainer(settings(dataset, tmp_path / "a"), log=lambda _m: None)
+    assert straight.split.train == ("left", "straight") and straight.split.val == ("right",)
+    curve = straight.run()
+    assert [c.epoch for c in curve] == [1, 2]
+    assert curve[-1].val_per_bag["right"]["samples"] == 4
+
+    Trainer(settings(dataset, tmp_path / "b", epochs=1), log=lambda _m: None).run()
+    resumed = Trainer(settings(dataset, tmp_path / "b", resume=True), log=lambda _m: None)
+    assert resumed.start_epoch == 2
+    resumed.run()
+
+    first, _ = load_checkpoint(tmp_path / "a" / "last.pt")
+    second, info = load_checkpoint(tmp_path / "b" / "last.pt")
+    for (key, a), b in zip(first.state_dict().items(), second.state_dict().values(), strict=True):
+        assert torch.equal(a, b), key
+    assert info.metadata["epoch"] == 2
+    assert info.metadata["dataset_manifest_sha256"] == Dataset(dataset).sha256
+    assert info.metadata["command_line"] == ["navstudy", "train", "test"]
+    assert info.metadata["split"]["val"] == ["right"]
+    with open(tmp_path / "b" / "history.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [(r["epoch"], r["split"], r["bag"]) for r in rows] == [
+        ("1", "train", ""),
+        ("1", "val", "right"),
+        ("2", "train", ""),
+        ("2", "val", "right"),
+    ]
+
+
+def test_training_reduces_the_loss_and_resume_checks_settings(
+    dataset: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "run"
+    curve = Trainer(settings(dataset, out, epochs=6, lr=3e-3), log=lambda _m: None).run()
+    assert curve[-1].train["total"] < 0.5 * curve[0].train["total"]
+    with pytest.raises(TrainingError, match="settings differ"):
+        Trainer(settings(dataset, out, epochs=5, lr=1e-2, resume=True))
+    with pytest.raises(TrainingError, match="nothing to resume"):
+        Trainer(settings(dataset, tmp_path / "empty", resume=True))
+    with pytest.raises(TrainingError, match="not in the dataset: nowhere"):
+        Trainer(settings(dataset, out, val_bags=("nowhere",)))
+
+
+def test_train_and_evaluate_commands(dataset: Path, tmp_path: Path) -> None:
+    common = ["--epochs", "1", "--batch-size", "8", "--val-bags", "right", "--no-progress"]
+    assert (
+        run_command(
+            train_command,
+            [
+                str(dataset),
+                "--modality",
+                "multimodal",
+                "--out",
+                str(tmp_path / "mm"),
+                "--image-size",
+                "32",
+                *common,
+            ],
+        )
+        == 0
+    )
+    assert (
+        run_command(
+            train_command,
+            [str(dataset), "--modality", "lidar", "--out", str(tmp_path / "lidar"), *common],
+        )
+        == 0
+    )
+    out = tmp_path / "eval"
+    argv = [
+        str(tmp_path / "mm" / "best.pt"),
+        str(tmp_path / "lidar" / "best.pt"),
+        "--dataset",
+        str(dataset),
+        "--out",
+        str(out),
+    ]
+    assert run_command(evaluate_command, argv) == 0
+    with open(out / "test_loss.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    # The bags the checkpoints trained on are left out by default: only "right" is scored.
+    assert [(r["planner"], r["bag"], r["samples"]) for r in rows] == [
+        ("multimodal", "right", "4"),
+        ("lidar", "right", "4"),
+        ("classical", "right", "4"),
+    ]
+    assert all(float(r["global_plan_loss"]) >= 0 and float(r["local_plan_loss"]) >= 0 for r in rows)
+    for figure in ("test_loss_per_bag.png", "average_test_loss.png"):
+        assert (out / figure).read_bytes().startswith(b"\x89PNG")
+    assert (
+        run_command(evaluate_command, [*argv[:2], "--dataset", str(tmp_path), "--out", str(out)])
+        == 2
+    )
