@@ -107,24 +107,41 @@ def flat_cell_indices(
     transform, applied before the crop.
     """
     array = _as_points(points)
+    columns = [array[:, axis] for axis in range(3)]
     if extrinsics is not None:
-        matrix = _as_extrinsics(extrinsics)
-        array = array[:, :3].astype(np.float64) @ matrix[:3, :3].T
-        array += matrix[:3, 3]
-    # One boolean pass per axis on the strided column, then gather the survivors: several times
-    # faster than masking the (N, 3) block, and float64 comparisons keep the crop exact.
+        columns = _transformed(columns, _as_extrinsics(extrinsics))
+    # One boolean pass per axis, then gather the survivors per axis: 1-D numpy passes over the
+    # strided columns are several times faster than masking an (N, 3) block or a BLAS matmul.
     keep = None
-    for axis, (lo, hi) in enumerate(zip(spec.lower, spec.upper, strict=True)):
-        column = array[:, axis]
+    for column, lo, hi in zip(columns, spec.lower, spec.upper, strict=True):
         inside = (column >= np.float64(lo)) & (column < np.float64(hi))
         keep = inside if keep is None else keep & inside
-    kept = array[np.flatnonzero(keep), :3].astype(np.float64)
-    kept -= np.asarray(spec.lower, dtype=np.float64)
-    kept *= spec.cells_per_metre
-    cells = kept.astype(np.int64)  # non-negative, so truncation is floor
-    nx, ny, nz = spec.shape
-    np.minimum(cells, (nx - 1, ny - 1, nz - 1), out=cells)
-    return (cells[:, 0] * ny + cells[:, 1]) * nz + cells[:, 2]
+    rows = np.flatnonzero(keep)
+    flat = np.zeros(len(rows), dtype=np.int64)
+    for column, lo, size in zip(columns, spec.lower, spec.shape, strict=True):
+        scaled = column[rows].astype(np.float64)
+        scaled -= lo
+        scaled *= spec.cells_per_metre
+        cells = scaled.astype(np.int64)  # non-negative, so truncation is floor
+        np.minimum(cells, size - 1, out=cells)
+        flat *= size
+        flat += cells
+    return flat
+
+
+def _transformed(columns: list[np.ndarray], matrix: np.ndarray) -> list[np.ndarray]:
+    """``R @ p + t`` column by column, in the points' own precision.
+
+    A rotation rounds anyway, so float32 points stay float32 here (errors near 1e-6 m); the
+    crop and the cell computation that follow are exact on whatever values this produces.
+    """
+    dtype = columns[0].dtype
+    rotation, translation = matrix[:3, :3].astype(dtype), matrix[:3, 3].astype(dtype)
+    x, y, z = columns
+    return [
+        x * rotation[i, 0] + y * rotation[i, 1] + z * rotation[i, 2] + translation[i]
+        for i in range(3)
+    ]
 
 
 def _grid(flat: np.ndarray, spec: VoxelSpec, as_torch: bool) -> np.ndarray | torch.Tensor:
