@@ -62,7 +62,13 @@ def run(args: argparse.Namespace) -> int:
             planners=args.planners,
             progress=not args.quiet,
         )
-    except (TidyDataError, InstrumentError, pd.errors.ParserError, OSError) as exc:
+    except (
+        TidyDataError,
+        InstrumentError,
+        pd.errors.ParserError,
+        UnicodeDecodeError,
+        OSError,
+    ) as exc:
         print(f"navstudy analyze: error: {args.export}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     for warning in result.warnings:

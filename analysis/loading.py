@@ -265,15 +265,22 @@ def _check_items(frame: pd.DataFrame, instrument: Instrument, row_name: RowName)
 
 
 def _check_duplicates(frame: pd.DataFrame, row_name: RowName) -> None:
-    """A trial answering an item twice (the study is already known to be a single one)."""
-    trial, item = frame["trial"].cat.codes, frame["item"].cat.codes
-    key = trial.to_numpy(np.int64) * (len(frame["item"].cat.categories) + 1) + item.to_numpy()
+    """A participant answering an item of a trial twice (the study is known to be one).
+
+    A two-person trial legitimately holds two answer sheets, one per participant, so the key is
+    trial x participant x item; it is built from the category codes to stay a fast int64 hash.
+    """
+    key = np.zeros(len(frame), dtype=np.int64)
+    for column in ("trial", "participant", "item"):
+        codes = frame[column].cat.codes.to_numpy(np.int64)
+        key = key * (len(frame[column].cat.categories) + 1) + codes
     duplicated = pd.Index(key).duplicated()
     if duplicated.any():
         position = _first(duplicated)
         raise TidyDataError(
-            f"trial {frame['trial'].iloc[position]!r} answers item "
-            f"{frame['item'].iloc[position]!r} a second time",
+            f"participant {frame['participant'].iloc[position]!r} answers item "
+            f"{frame['item'].iloc[position]!r} of trial {frame['trial'].iloc[position]!r} "
+            "a second time",
             row=row_name(position),
             column="item",
         )

@@ -79,8 +79,9 @@ def write_report(
         f"Planners: {', '.join(data.planners)}. "
         f"Scenarios: {', '.join(scenario_display_name(s) for s in data.scenarios)}.",
         "",
-        "Values are the reverse-coded ratings. Repeated trials are averaged to one value per "
-        "participant x scenario x planner x item before anything else, so n counts participants.",
+        "Values are the reverse-coded ratings. Repeated trials (repetitions, and the approaches "
+        "of a scenario) are averaged to one value per participant x scenario x planner x item "
+        "before anything else, so n counts participants.",
         "",
         *_items_section(data),
         "",

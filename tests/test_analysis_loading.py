@@ -172,3 +172,15 @@ def test_paper_panel_order_regardless_of_file_order(tmp_path):
     assert load(_csv(tmp_path, frame)).scenarios == ("one_person", "two_person")
     other = _export(scenarios=("corridor", "two_person"))
     assert load(other).scenarios == ("two_person", "corridor")
+
+
+def test_two_participants_may_answer_the_same_two_person_trial():
+    records = [
+        {"participant": p, "scenario": "two_person", "planner": planner, "trial": f"T-{planner}",
+         "approach": "diverge", "coded": dict.fromkeys(ITEMS, 3)}
+        for p in ("P1", "P2")
+        for planner in ("multimodal", "lidar")
+    ]  # fmt: skip
+    data = load(export_from_ratings(records))
+    assert data.n_participants == 2 and data.warnings == []
+    assert (summarize(data)["n"] == 2).all()
