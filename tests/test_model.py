@@ -232,6 +232,10 @@ def test_checkpoint_refuses_truncated_and_foreign_files(
         with pytest.raises(CheckpointError) as err:
             load_checkpoint(tmp_path / reason)
         assert err.value.reason == reason
+    torch.save(saved[1], tmp_path / "module.pt")  # a whole pickled module: never unpickled
+    with pytest.raises(CheckpointError, match="beyond plain data") as err:
+        load_checkpoint(tmp_path / "module.pt")
+    assert err.value.reason == "foreign"
     torch.save(saved[1].state_dict(), tmp_path / "bare.pt")
     with pytest.raises(CheckpointError, match="bare state dict") as err:
         load_checkpoint(tmp_path / "bare.pt")

@@ -24,7 +24,7 @@ from typing import Any
 
 import torch
 
-from policy_runtime.model.config import MODALITIES, PolicyConfig
+from policy_runtime.model.config import MODALITIES, PolicyConfig, check_modality
 from policy_runtime.model.policy import FusionPolicy
 from policy_runtime.perception.images import ImageSpec
 from policy_runtime.perception.voxels import VoxelSpec
@@ -132,7 +132,11 @@ def _read(path: Path) -> tuple[dict[str, Any], str]:
     sha256 = hashlib.sha256(data).hexdigest()
     try:
         content = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
-    except (RuntimeError, pickle.UnpicklingError, EOFError, ValueError, OSError) as exc:
+    except pickle.UnpicklingError as exc:
+        raise CheckpointError(
+            "foreign", f"{path} holds pickled objects beyond plain data and tensors ({exc})"
+        ) from exc
+    except (RuntimeError, EOFError, ValueError, OSError) as exc:
         if data.startswith(_ZIP_MAGIC):
             raise CheckpointError(
                 "truncated", f"{path} is a damaged or incomplete torch file ({exc})"
@@ -165,6 +169,8 @@ def load_checkpoint(
     wrongly: another modality than the planner slot needs, or other voxel/image specs than the
     caller's sensors pipeline produces.
     """
+    if expect_modality is not None:
+        check_modality(expect_modality)
     path = Path(path)
     content, sha256 = _read(path)
     version = content.get("format_version")
