@@ -33,6 +33,21 @@ ID_COLUMNS = (
     "submitted_at",
 )
 INTEGER_COLUMNS = ("repetition", "raw", "coded")
+EXACT_TEXT_COLUMNS = (
+    "study",
+    "participant",
+    "scenario",
+    "approach",
+    "planner",
+    "instrument",
+    "item",
+)
+"""Ids the analysis groups or labels by: their text must survive exactly ("007" is not "7").
+
+pandas turns category columns whose every value looks numeric into numbers; for these columns
+such a file is re-read as text. Trial and session ids only tell answers apart, so there the
+numeric reading is kept (two texts of one number would be refused as a duplicate, not merged).
+"""
 _TRUE = frozenset({"true", "t", "1", "yes"})
 _FALSE = frozenset({"false", "f", "0", "no"})
 _MAX_EXAMPLES = 8
@@ -114,7 +129,16 @@ def _read_csv(path: Path) -> pd.DataFrame:
         frame = pd.read_csv(
             path, usecols=list(COLUMNS), dtype={**dtypes, **dict.fromkeys(INTEGER_COLUMNS, str)}
         )
+    numeric = [c for c in EXACT_TEXT_COLUMNS if not _text_categories(frame[c])]
+    if numeric:
+        text = pd.read_csv(path, usecols=numeric, dtype=str, low_memory=False)
+        for column in numeric:
+            frame[column] = text[column].astype("category")
     return _coerce(frame[list(COLUMNS)], _csv_lines)
+
+
+def _text_categories(values: pd.Series) -> bool:
+    return pd.api.types.is_string_dtype(values.cat.categories)
 
 
 def _first(mask: np.ndarray | pd.Series) -> int:
@@ -128,7 +152,7 @@ def _coerce(frame: pd.DataFrame, row_name: RowName) -> pd.DataFrame:
         values = frame[column]
         if not isinstance(values.dtype, pd.CategoricalDtype):
             values = values.astype("category")
-        if values.cat.categories.dtype != object and values.cat.categories.dtype != "str":
+        if not _text_categories(values):
             values = values.cat.rename_categories(values.cat.categories.astype(str))
         blank = values.isna()
         if column != "submitted_at" and blank.any():

@@ -184,3 +184,11 @@ def test_two_participants_may_answer_the_same_two_person_trial():
     data = load(export_from_ratings(records))
     assert data.n_participants == 2 and data.warnings == []
     assert (summarize(data)["n"] == 2).all()
+
+
+def test_numeric_looking_participant_codes_keep_their_text(tmp_path):
+    frame = _export()
+    frame["participant"] = frame["participant"].map({"P1": "007", "P2": "7", "P3": "07"})
+    data = load(_csv(tmp_path, frame))
+    assert sorted(data.frame["participant"].unique()) == ["007", "07", "7"]
+    assert (summarize(data)["n"] == 3).all()
