@@ -111,10 +111,15 @@ def nearest_within(stamps: np.ndarray, query: float, max_dt: float) -> int | Non
     return best if abs(stamps[best] - query) <= max_dt else None
 
 
+SAME_INSTANT_S = 1e-3
+"""Stamps closer than this are one instant: a header stamp and a bag record time of the same
+moment differ by float rounding (about 2e-7 s at today's epoch seconds)."""
+
+
 def latest_before(stamps: np.ndarray, query: float, max_age: float) -> int | None:
     """Index of the last sorted ``stamps`` entry at or before ``query`` and at most max_age old:
     the command that was in force at that moment (a joystick holds its last value)."""
-    index = int(np.searchsorted(stamps, query, side="right")) - 1
+    index = int(np.searchsorted(stamps, query + SAME_INSTANT_S, side="right")) - 1
     if index < 0 or query - stamps[index] > max_age:
         return None
     return index
