@@ -73,6 +73,6 @@ class EncoderThreads:
     def close(self) -> None:
         self._stop.set()
         for slot in (self.hub.lidar, self.hub.image):
-            slot.wake()
+            slot.close()
         for thread in self._threads:
             thread.join(timeout=5.0)

@@ -74,6 +74,7 @@ class Latest(Generic[T]):
         self._value: T | None = None
         self._at: float | None = None
         self._seq = 0
+        self._closed = False
 
     def put(self, value: T, at: float) -> None:
         with self._cond:
@@ -90,12 +91,15 @@ class Latest(Generic[T]):
         return None if at is None else max(0.0, now - at)
 
     def wait_newer(self, seq: int, timeout: float) -> bool:
+        """Wait for a value newer than ``seq``; False on timeout or once the stream is closed."""
         with self._cond:
-            return self._cond.wait_for(lambda: self._seq > seq, timeout)
+            self._cond.wait_for(lambda: self._seq > seq or self._closed, timeout)
+            return self._seq > seq and not self._closed
 
-    def wake(self) -> None:
-        """Wake waiters without a new value (used at shutdown)."""
+    def close(self) -> None:
+        """Release every waiter for good (shutdown)."""
         with self._cond:
+            self._closed = True
             self._cond.notify_all()
 
 
@@ -182,7 +186,7 @@ class SensorHub:
         for thread in self._threads:
             thread.join(timeout=2.0)
         for slot in (self.lidar, self.image, self.odom, *self.external.values()):
-            slot.wake()
+            slot.close()
 
 
 def external_topics(config: RuntimeConfig) -> list[str]:

@@ -1,0 +1,99 @@
+"""The runtime's YAML configuration: defaults, overrides, renamed built-ins, errors naming fields."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from policy_runtime.node.config import ConfigError, RuntimeConfig, load_config, parse_config
+
+EXAMPLE = """
+bridge_namespace: /bot1/
+control_rate_hz: 20
+safety: {max_speed_mps: 0.8, stop_distance_m: 0.6}
+lidar: {translation_m: [0.1, 0.0, 0.4], rpy_rad: [0.0, 0.0, 1.5707963267948966]}
+planners:
+  multimodal: {kind: learned, checkpoint: ckpt/mm.pt}
+  lidar_only: {kind: learned, modality: lidar, checkpoint: /abs/lidar.pt}
+  move_base: {kind: classical, max_speed_mps: 0.6}
+  relay: {kind: external, topic: nav/cmd_vel}
+  idle: {kind: idle}
+"""
+
+
+def test_defaults_match_the_design() -> None:
+    config = RuntimeConfig()
+    assert config.topics.model_dump() == {
+        "lidar": "velodyne_points",
+        "image": "image_raw/compressed",
+        "odom": "odom",
+        "external_cmd": "move_base/cmd_vel",
+        "cmd_vel": "cmd_vel",
+        "plan": "navstudy/plan",
+    }
+    assert config.control_rate_hz == 10.0
+    assert config.safety.watchdog_s == 0.3
+    assert list(config.planners) == ["multimodal", "lidar", "rgb", "classical", "external", "idle"]
+    assert config.start_planner == "idle"
+    assert config.robot_key("cmd_vel") == "cmd_vel"
+    np.testing.assert_allclose(config.lidar.matrix()[:3, 3], [0.0, 0.0, 0.35])
+
+
+def test_example_file_overrides_and_renames(tmp_path: Path) -> None:
+    path = tmp_path / "runtime.yaml"
+    path.write_text(EXAMPLE)
+    config = load_config(path)
+    assert config.robot_key(config.topics.cmd_vel) == "bot1/cmd_vel"
+    assert config.safety.max_speed_mps == 0.8 and config.safety.watchdog_s == 0.3
+    assert list(config.planners) == ["multimodal", "lidar_only", "move_base", "relay", "idle"]
+    assert config.planners["multimodal"].checkpoint == tmp_path / "ckpt/mm.pt"
+    assert config.planners["lidar_only"].checkpoint == Path("/abs/lidar.pt")
+    assert (
+        config.modality("lidar_only") == "lidar" and config.modality("multimodal") == "multimodal"
+    )
+    matrix = config.lidar.matrix()
+    np.testing.assert_allclose(matrix[:3, :3] @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(matrix[:3, 3], [0.1, 0.0, 0.4])
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"control_rate_hz": 30}, "control_rate_hz: Input should be less than or equal to 20"),
+        ({"safety": {"max_sped_mps": 1}}, "safety.max_sped_mps: Extra inputs are not permitted"),
+        ({"safety": {"watchdog_s": 0}}, "safety.watchdog_s"),
+        ({"topics": {"odom": "/odom"}}, "topics.odom: '/odom' is not a zenoh key"),
+        ({"planners": {"x": {"kind": "magic"}, "idle": {"kind": "idle"}}}, "planners.x"),
+        (
+            {"planners": {"nav": {"kind": "learned"}, "i": {"kind": "idle"}}},
+            "nav.modality: required",
+        ),
+        ({"planners": {"c": {"kind": "classical"}}}, "needs a planner of kind idle"),
+        ({"initial_planner": "nope"}, "initial_planner: 'nope' is not in planners"),
+        ({"lidar": {"translation_m": [0, 0]}}, "lidar.translation_m"),
+        (
+            {"safety": {"obstacle_min_height_m": 1.0, "obstacle_max_height_m": 0.5}},
+            "obstacle_max_height_m must be greater",
+        ),
+    ],
+)
+def test_errors_name_the_field(data: dict, message: str) -> None:
+    with pytest.raises(ConfigError) as error:
+        parse_config(data, "runtime.yaml")
+    assert message in str(error.value)
+    assert str(error.value).startswith("runtime.yaml: ")
+
+
+def test_unreadable_and_invalid_files(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_config(tmp_path / "missing.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("planners: [unclosed")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_config(bad)
+    listed = tmp_path / "list.yaml"
+    listed.write_text("- 1\n- 2\n")
+    with pytest.raises(ConfigError, match="top level must be a mapping"):
+        load_config(listed)
