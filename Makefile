@@ -16,7 +16,7 @@ install: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
-	$(if $(wildcard docker/*.Dockerfile),$(VENV)/bin/hadolint $(wildcard docker/*.Dockerfile))
+	$(VENV)/bin/hadolint docker/*.Dockerfile
 
 test: $(STAMP)
 	./scripts/ensure-chromium

@@ -6,6 +6,7 @@ title: Frontal approach with one and two people (multimodal vs LiDAR vs move_bas
 robot_id: jackal1
 seed: 20230915
 goal_distance_m: 8.0
+trial_timeout_s: 60
 repetitions: 1
 counterbalancing: williams
 blinded: true

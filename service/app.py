@@ -12,12 +12,13 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
-from service.api import accounts, robots, studies, trials
+from service.api import accounts, analysis, robots, studies, tablet, trials
 from service.db.engine import make_engine, upgrade
 from service.errors import DomainError
 from service.robot_events import DatabaseSink
 from service.robot_link import RobotLink
 from service.settings import Settings
+from service.web import install_web
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -62,4 +63,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(studies.router)
     app.include_router(trials.router)
     app.include_router(robots.router)
+    app.include_router(tablet.router)
+    app.include_router(analysis.router)
+    install_web(app)
     return app

@@ -13,6 +13,7 @@ import importlib
 import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from service.settings import Settings
 
@@ -79,6 +80,12 @@ def cmd_user_add(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_demo(args: argparse.Namespace) -> int:
+    from service.demo import run_demo
+
+    return run_demo(args.port, args.data_dir, host=args.host)
+
+
 def _add_db_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data-dir", help="overrides NAVSTUDY_DATA_DIR")
     parser.add_argument("--database-url", help="overrides NAVSTUDY_DATABASE_URL")
@@ -95,6 +102,14 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--port", type=int, default=8000)
     _add_db_options(serve)
     serve.set_defaults(_run=cmd_serve)
+
+    demo = sub.add_parser(
+        "demo", help="service, runtime and simulator on this machine (SQLite), for a first look"
+    )
+    demo.add_argument("--port", type=int, default=8000)
+    demo.add_argument("--host", default="127.0.0.1")
+    demo.add_argument("--data-dir", type=Path, default=Path("data/demo"))
+    demo.set_defaults(_run=cmd_demo)
 
     db = sub.add_parser("db", help="database maintenance").add_subparsers(dest="db", required=True)
     upgrade = db.add_parser("upgrade", help="apply migrations")
@@ -121,8 +136,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``navstudy`` console script (and ``python -m service.cli``)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in ROBOT_COMMANDS:
         os.execv(sys.executable, [sys.executable, "-m", "policy_runtime", *argv])
     args = build_parser().parse_args(argv)
     return int(args._run(args) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -226,8 +226,12 @@ class RobotLink:
     def switch_planner(self, robot_id: str, planner: str) -> dict[str, Any]:
         return self._checked(robot_id, "planner", p.PlannerRequest(planner=planner))
 
-    def start_trial(self, robot_id: str, trial_id: int, goal_distance_m: float) -> dict[str, Any]:
-        message = p.TrialStart(trial_id=str(trial_id), goal_distance_m=goal_distance_m)
+    def start_trial(
+        self, robot_id: str, trial_id: int, goal_distance_m: float, timeout_s: float
+    ) -> dict[str, Any]:
+        message = p.TrialStart(
+            trial_id=str(trial_id), goal_distance_m=goal_distance_m, timeout_s=timeout_s
+        )
         return self._checked(robot_id, "trial", message)
 
     def stop_trial(self, robot_id: str, trial_id: int, reason: str) -> dict[str, Any]:

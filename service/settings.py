@@ -9,9 +9,10 @@ from __future__ import annotations
 import secrets
 from functools import cached_property
 from pathlib import Path
+from typing import Annotated
 
 from pydantic import Field, field_validator
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 
 class Settings(BaseSettings):
@@ -27,7 +28,9 @@ class Settings(BaseSettings):
     zenoh_config: Path | None = Field(
         default=None, description="zenoh JSON5 config; unset disables the robot link"
     )
-    zenoh_connect: list[str] = Field(default_factory=list, description="extra connect endpoints")
+    zenoh_connect: Annotated[list[str], NoDecode] = Field(
+        default_factory=list, description="connect endpoints, comma-separated in the environment"
+    )
     robot_timeout_s: float = Field(default=2.0, gt=0, description="zenoh query timeout")
     runtime_lost_abort_s: float = Field(default=1.0, gt=0)
     secret_key: str | None = Field(default=None, description="cookie signing key")

@@ -34,6 +34,7 @@ def create_study(db: Session, protocol: StudyProtocol, actor: str) -> Study:
         robot_id=protocol.robot_id,
         seed=protocol.seed,
         goal_distance_m=protocol.goal_distance_m,
+        trial_timeout_s=protocol.trial_timeout_s,
         repetitions=protocol.repetitions,
         counterbalancing=protocol.counterbalancing,
         blinded=protocol.blinded,

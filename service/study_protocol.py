@@ -96,6 +96,7 @@ class StudyProtocol(_Strict):
     robot_id: str = Field(pattern=r"^[A-Za-z0-9_-]{1,64}$")
     seed: int = Field(ge=0, le=2**31 - 1)
     goal_distance_m: float = Field(gt=0, le=50)
+    trial_timeout_s: float = Field(default=60.0, gt=0, le=600)
     repetitions: int = Field(default=1, ge=1, le=20)
     counterbalancing: Literal["williams", "none"] = "williams"
     blinded: bool = True

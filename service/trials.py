@@ -33,7 +33,7 @@ class Robot(Protocol):
     def switch_planner(self, robot_id: str, planner: str) -> dict[str, Any]: ...
 
     def start_trial(
-        self, robot_id: str, trial_id: int, goal_distance_m: float
+        self, robot_id: str, trial_id: int, goal_distance_m: float, timeout_s: float
     ) -> dict[str, Any]: ...
 
     def stop_trial(self, robot_id: str, trial_id: int, reason: str) -> dict[str, Any]: ...
@@ -184,7 +184,9 @@ def start(db: Session, trial_id: int, actor: str, robot: Robot | None) -> Trial:
     reply = None
     if robot is not None:
         study = db.get(Study, trial.study_id)
-        reply = robot.start_trial(study.robot_id, trial.id, study.goal_distance_m)
+        reply = robot.start_trial(
+            study.robot_id, trial.id, study.goal_distance_m, study.trial_timeout_s
+        )
     trial = get_trial(db, trial_id, lock=True)
     trial.started_at = datetime.now(UTC)
     return _move(db, trial, "start", actor, robot_reply=reply)

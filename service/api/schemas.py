@@ -75,6 +75,7 @@ class StudyOut(BaseModel):
     robot_id: str
     seed: int
     goal_distance_m: float
+    trial_timeout_s: float
     repetitions: int
     counterbalancing: str
     blinded: bool

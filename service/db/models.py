@@ -66,6 +66,7 @@ class Study(SQLModel, table=True):
     robot_id: str = Field(max_length=64)
     seed: int
     goal_distance_m: float
+    trial_timeout_s: float = 60.0
     repetitions: int
     counterbalancing: str = Field(max_length=16)
     blinded: bool = True

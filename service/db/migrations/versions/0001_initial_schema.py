@@ -42,6 +42,7 @@ def upgrade() -> None:
         sa.Column("robot_id", sqlmodel.sql.sqltypes.AutoString(length=64), nullable=False),
         sa.Column("seed", sa.Integer(), nullable=False),
         sa.Column("goal_distance_m", sa.Float(), nullable=False),
+        sa.Column("trial_timeout_s", sa.Float(), nullable=False),
         sa.Column("repetitions", sa.Integer(), nullable=False),
         sa.Column("counterbalancing", sqlmodel.sql.sqltypes.AutoString(length=16), nullable=False),
         sa.Column("blinded", sa.Boolean(), nullable=False),

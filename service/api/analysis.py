@@ -1,0 +1,182 @@
+"""A study's analysis from its live data: the same pipeline as ``navstudy analyze`` on a CSV.
+
+The tidy export is read from the database and handed to :func:`analysis.run_analysis`; the files
+land in ``<data_dir>/analysis/study-<id>/<export digest>-<error bar>/``. The digest of the export
+names the folder, so a page view re-runs the analysis only when a response was added since, and
+two analysts never see tables and plots of different data. A run writes into a temporary folder
+that is renamed when complete, so a reader never sees half-written files.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from fastapi import APIRouter, Depends, Query, Request
+from fastapi.responses import FileResponse
+from sqlmodel import Session
+
+from analysis import ERROR_BARS, TidyDataError, run_analysis
+from service.auth import Actor, require
+from service.db.models import Study
+from service.deps import get_db
+from service.errors import Conflict, FieldError, NotFound
+from service.export import TIDY_COLUMNS, tidy_rows
+from service.settings import Settings
+from service.studies import get_study, planners_of, scenarios_of
+
+router = APIRouter(prefix="/api", tags=["analysis"])
+READER = require("experimenter", "analyst")
+TABLES = ("summary", "tests", "reliability")
+DOWNLOADS: dict[str, str] = {
+    "summary.csv": "text/csv; charset=utf-8",
+    "tests.csv": "text/csv; charset=utf-8",
+    "reliability.csv": "text/csv; charset=utf-8",
+    "codebook.json": "application/json",
+    "dataset_description.json": "application/json",
+    "report.md": "text/markdown; charset=utf-8",
+    "per_question.png": "image/png",
+    "per_question.svg": "image/svg+xml",
+    "per_question.pdf": "application/pdf",
+    "composite.png": "image/png",
+    "composite.svg": "image/svg+xml",
+    "composite.pdf": "application/pdf",
+}
+
+
+@dataclass
+class StudyAnalysis:
+    """The analysed tables of one export, and where their files are."""
+
+    folder: Path
+    export_sha256: str
+    error_bar: str
+    tables: dict[str, pd.DataFrame]
+    warnings: list[str]
+
+
+def response_counts(db: Session, study: Study, frame: pd.DataFrame) -> list[dict[str, Any]]:
+    """Stored answer sheets per scenario and planner, zeros included (what is still missing)."""
+    sheets = frame.drop_duplicates(["trial", "participant"])
+    counted = sheets.groupby(["scenario", "planner"]).size().to_dict() if len(sheets) else {}
+    return [
+        {"scenario": s.name, "planner": p.name, "responses": int(counted.get((s.name, p.name), 0))}
+        for s in scenarios_of(db, study.id)
+        for p in planners_of(db, study.id)
+    ]
+
+
+def export_frame(db: Session, study_id: int) -> pd.DataFrame:
+    return pd.DataFrame(list(tidy_rows(db, study_id)), columns=list(TIDY_COLUMNS))
+
+
+def checked_error_bar(error_bar: str) -> str:
+    if error_bar not in ERROR_BARS:
+        raise FieldError(["error_bar"], f"must be one of {', '.join(ERROR_BARS)}")
+    return error_bar
+
+
+def analyse(
+    db: Session, settings: Settings, study: Study, frame: pd.DataFrame, error_bar: str
+) -> StudyAnalysis:
+    """Run (or reuse) the analysis of ``frame``; ``frame`` must hold at least one response."""
+    digest = hashlib.sha256(frame.to_csv(index=False).encode()).hexdigest()
+    root = settings.data_dir / "analysis" / f"study-{study.id}"
+    folder = root / f"{digest[:16]}-{error_bar}"
+    if not (folder / "warnings.json").exists():
+        root.mkdir(parents=True, exist_ok=True)
+        scratch = Path(tempfile.mkdtemp(prefix=".run-", dir=root))
+        try:
+            result = run_analysis(
+                frame,
+                scratch,
+                error_bar=error_bar,
+                instrument=study.instrument_id,
+                planners=[p.name for p in planners_of(db, study.id)],
+                progress=False,
+            )
+            (scratch / "warnings.json").write_text(json.dumps(result.warnings))
+            scratch.rename(folder)
+        except TidyDataError as exc:
+            raise Conflict(f"the study's data cannot be analysed: {exc}") from exc
+        except OSError:
+            if not (folder / "warnings.json").exists():  # not a concurrent run that won
+                raise
+        finally:
+            shutil.rmtree(scratch, ignore_errors=True)
+    return StudyAnalysis(
+        folder=folder,
+        export_sha256=digest,
+        error_bar=error_bar,
+        tables={name: pd.read_csv(folder / f"{name}.csv") for name in TABLES},
+        warnings=json.loads((folder / "warnings.json").read_text()),
+    )
+
+
+def _records(table: pd.DataFrame) -> list[dict[str, Any]]:
+    """Rows as JSON objects; NaN (a test that could not run) becomes null."""
+    return json.loads(table.to_json(orient="records"))
+
+
+@router.get("/studies/{study_id}/analysis")
+def study_analysis(
+    study_id: int,
+    request: Request,
+    error_bar: str = Query("ci95", description=f"one of {', '.join(ERROR_BARS)}"),
+    _: Actor = Depends(READER),
+    db: Session = Depends(get_db),
+) -> dict[str, Any]:
+    """Counts, summary, tests and reliability of the study's responses so far, as JSON."""
+    study = get_study(db, study_id)
+    frame = export_frame(db, study_id)
+    body: dict[str, Any] = {
+        "study": study.slug,
+        "error_bar": checked_error_bar(error_bar),
+        "responses": int(frame.drop_duplicates(["trial", "participant"]).shape[0]),
+        "counts": response_counts(db, study, frame),
+    }
+    if frame.empty:
+        return {**body, "export_sha256": None, "warnings": [], **{t: [] for t in TABLES}}
+    result = analyse(db, request.app.state.settings, study, frame, error_bar)
+    return {
+        **body,
+        "export_sha256": result.export_sha256,
+        "warnings": result.warnings,
+        **{name: _records(table) for name, table in result.tables.items()},
+        "files": {
+            name: f"/api/studies/{study_id}/analysis/files/{name}?error_bar={error_bar}"
+            for name in DOWNLOADS
+        },
+    }
+
+
+@router.get("/studies/{study_id}/analysis/files/{name}")
+def analysis_file(
+    study_id: int,
+    name: str,
+    request: Request,
+    error_bar: str = "ci95",
+    download: bool = True,
+    _: Actor = Depends(READER),
+    db: Session = Depends(get_db),
+) -> FileResponse:
+    """One file of the current analysis (tables, codebook, report, figures in PNG/SVG/PDF)."""
+    if name not in DOWNLOADS:
+        raise NotFound(f"no analysis file {name!r}; known: {', '.join(DOWNLOADS)}")
+    study = get_study(db, study_id)
+    frame = export_frame(db, study_id)
+    if frame.empty:
+        raise Conflict("no responses yet: the analysis runs once a questionnaire is stored")
+    result = analyse(db, request.app.state.settings, study, frame, checked_error_bar(error_bar))
+    return FileResponse(
+        result.folder / name,
+        media_type=DOWNLOADS[name],
+        filename=f"{study.slug}-{name}",
+        content_disposition_type="attachment" if download else "inline",
+    )

@@ -1,0 +1,190 @@
+"""Pairing a participant tablet with a session, and the one thing a paired tablet asks: what next.
+
+The console asks for a short code (shown with a QR code); the tablet trades it once for a tablet
+token that authenticates it as role ``tablet`` for that session only. The token travels in the
+``X-Tablet-Token`` header from the tablet's local storage, never in a cookie, so a cross-site page
+cannot make a browser use it (the header is the tablet's CSRF defence). Answers themselves go
+through ``POST /api/trials/{id}/responses``, which already restricts a tablet to its session.
+"""
+
+from __future__ import annotations
+
+import secrets
+from typing import Any
+
+import qrcode
+import qrcode.image.svg
+from fastapi import APIRouter, Depends, HTTPException, Request, status
+from pydantic import BaseModel, ConfigDict
+from sqlmodel import Session, select
+
+from questionnaires import load_instrument
+from service import audit
+from service.api.studies import get_session
+from service.auth import Actor, require
+from service.db.models import Participant, QuestionnaireResponse, Study, StudySession, Trial
+from service.db.models import TrialState as S
+from service.deps import get_db
+from service.errors import Conflict
+from service.security import token_digest
+from service.studies import CODE_ALPHABET
+
+router = APIRouter(prefix="/api", tags=["tablet"])
+TABLET_HEADER = "x-tablet-token"
+TABLET_TOKEN_PREFIX = "ntt_"
+PAIRING_LENGTH = 6
+EXPERIMENTER = require("experimenter")
+TABLET = require("tablet")
+
+
+class PairRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    code: str | None = None
+
+
+def tablet_actor(request: Request, db: Session) -> Actor | None:
+    """The auth resolver for paired tablets: a token of an open session, else nobody."""
+    token = request.headers.get(TABLET_HEADER, "").strip()
+    if not token:
+        return None
+    query = select(StudySession).where(StudySession.tablet_token_hash == token_digest(token))
+    session = db.exec(query).first()
+    if session is None or session.ended_at is not None:
+        return None
+    return Actor(
+        name=f"tablet:session-{session.id}", role="tablet", via="tablet", session_id=session.id
+    )
+
+
+def normalise_code(code: str) -> str:
+    """People type codes in lower case and with spaces or dashes; the stored form has neither."""
+    return "".join(c for c in code.upper() if c.isalnum())
+
+
+def qr_svg(text: str) -> str:
+    """An inline SVG QR code (no image files, no CDN: it works on an offline lab network)."""
+    image = qrcode.make(text, image_factory=qrcode.image.svg.SvgPathImage, box_size=10, border=2)
+    return image.to_string(encoding="unicode")
+
+
+def _new_pairing_code(db: Session) -> str:
+    while True:
+        code = "".join(secrets.choice(CODE_ALPHABET) for _ in range(PAIRING_LENGTH))
+        clash = select(StudySession).where(StudySession.pairing_code == code)
+        if db.exec(clash).first() is None:
+            return code
+
+
+def pairing_state(db: Session, session: StudySession) -> dict[str, Any]:
+    participant = db.get(Participant, session.participant_id)
+    return {
+        "session_id": session.id,
+        "participant": participant.code,
+        "paired": session.tablet_token_hash is not None,
+        "code": session.pairing_code,
+        "ended": session.ended_at is not None,
+    }
+
+
+@router.post("/sessions/{session_id}/pairing", status_code=201)
+def create_pairing(
+    session_id: int,
+    request: Request,
+    actor: Actor = Depends(EXPERIMENTER),
+    db: Session = Depends(get_db),
+) -> dict[str, Any]:
+    """A new one-time pairing code for the session; a tablet paired before is unpaired."""
+    session = get_session(db, session_id)
+    if session.ended_at is not None:
+        raise Conflict(f"session {session_id} has ended; open a new session to pair a tablet")
+    session.pairing_code = _new_pairing_code(db)
+    session.tablet_token_hash = None
+    db.add(session)
+    audit.record(
+        db, actor.name, "tablet.code_issued", "session", session.id, study_id=session.study_id
+    )
+    db.commit()
+    url = f"{str(request.base_url).rstrip('/')}/tablet?code={session.pairing_code}"
+    return {**pairing_state(db, session), "url": url, "qr_svg": qr_svg(url)}
+
+
+@router.get("/sessions/{session_id}/pairing")
+def read_pairing(
+    session_id: int, _: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
+) -> dict[str, Any]:
+    """Whether a tablet is paired (the console shows it once the tablet has entered the code)."""
+    return pairing_state(db, get_session(db, session_id))
+
+
+@router.post("/tablet/pair")
+def pair_tablet(body: PairRequest | None = None, db: Session = Depends(get_db)) -> dict[str, Any]:
+    """Trade a pairing code for a tablet token (shown once, stored hashed); the code is spent."""
+    code = normalise_code(body.code or "") if body else ""
+    session = None
+    if code:
+        query = select(StudySession).where(StudySession.pairing_code == code)
+        session = db.exec(query).first()
+    if session is None or session.ended_at is not None:
+        raise HTTPException(
+            status.HTTP_401_UNAUTHORIZED,
+            "this pairing code is not valid (used, replaced, or its session ended): "
+            "ask the experimenter for the code shown on the console",
+        )
+    token = TABLET_TOKEN_PREFIX + secrets.token_urlsafe(32)
+    session.pairing_code = None
+    session.tablet_token_hash = token_digest(token)
+    db.add(session)
+    audit.record(db, "tablet", "tablet.paired", "session", session.id, study_id=session.study_id)
+    db.commit()
+    return {"token": token, "session_id": session.id}
+
+
+def _instrument_for_tablet(instrument_id: str) -> dict[str, Any]:
+    """The instrument as the tablet shows it: texts and scale labels, nothing about scoring."""
+    instrument = load_instrument(instrument_id)
+    scale = instrument.scale
+    return {
+        "id": instrument.id,
+        "version": instrument.version,
+        "title": instrument.title,
+        "scale": [
+            {"value": value, "label": scale.labels.get(value, str(value))} for value in scale.points
+        ],
+        "items": [{"id": item.id, "text": item.text} for item in instrument.items],
+    }
+
+
+@router.get("/tablet/next")
+def next_questionnaire(actor: Actor = Depends(TABLET), db: Session = Depends(get_db)) -> dict:
+    """``waiting``, or the questionnaire of this session's trial that awaits a response.
+
+    Never names the planner or its code: the participant must stay blind to the condition.
+    In a two-person trial the tablet asks each respondent in turn.
+    """
+    trials = db.exec(
+        select(Trial)
+        .where(Trial.session_id == actor.session_id, Trial.state == S.awaiting_response)
+        .order_by(Trial.position)
+    )
+    for trial in trials:
+        answered = set(
+            db.exec(
+                select(QuestionnaireResponse.participant_id).where(
+                    QuestionnaireResponse.trial_id == trial.id
+                )
+            )
+        )
+        pending = [pid for pid in (trial.participant_id, trial.partner_participant_id) if pid]
+        pending = [pid for pid in pending if pid not in answered]
+        if not pending:
+            continue
+        respondent = db.get(Participant, pending[0])
+        study = db.get(Study, trial.study_id)
+        return {
+            "state": "questionnaire",
+            "trial_id": trial.id,
+            "respondent": respondent.code,
+            "two_person": trial.partner_participant_id is not None,
+            "instrument": _instrument_for_tablet(study.instrument_id),
+        }
+    return {"state": "waiting", "session_id": actor.session_id}

@@ -1,0 +1,363 @@
+"""The experimenter console: log in and out, studies, enrolment, and the session runner page.
+
+Forms post here (each with its CSRF token) and call the same functions the JSON API uses, so a
+rule holds the same whether a script or a person breaks it; a refused form is shown again with
+the reason and what to do. The runner's buttons call the JSON API from the page (see
+``static/runner.js``).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import yaml
+from fastapi import APIRouter, Depends, File, Form, Request, UploadFile
+from fastapi.responses import HTMLResponse, RedirectResponse, Response
+from pydantic import ValidationError
+from sqlmodel import Session, func, select
+
+from service.api.schemas import EnrolRequest, StudyCreate, WithdrawRequest
+from service.api.studies import post_participant, post_session, post_study, post_withdraw
+from service.auth import Actor, check_credentials
+from service.db.models import Participant, QuestionnaireResponse, Study, StudySession, Trial
+from service.db.models import TrialState as S
+from service.deps import get_db
+from service.errors import Conflict, DomainError, FieldError
+from service.studies import get_participant, get_study, planners_of, scenarios_of
+from service.templates_catalog import template_names
+from service.web.browser_session import end_session, require_csrf, save_session, start_session
+from service.web.pages import condition_label, page_user, render
+
+router = APIRouter(include_in_schema=False)
+EXPERIMENTER = page_user("experimenter")
+READER = page_user("experimenter", "analyst")
+CsrfField = Annotated[str, Form(alias="csrf_token")]
+MAX_PROTOCOL_BYTES = 256 * 1024
+
+
+def _safe_next(next_url: str | None) -> str:
+    """Only a path on this site: a login link must not send anyone elsewhere."""
+    if next_url and next_url.startswith("/") and not next_url.startswith("//"):
+        return next_url
+    return "/studies"
+
+
+def _see_other(request: Request, url: str) -> Response:
+    return save_session(request, RedirectResponse(url, status_code=303))
+
+
+def describe(exc: DomainError | ValidationError) -> str:
+    """A domain or validation error as one sentence for a page."""
+    if isinstance(exc, ValidationError):
+        error = exc.errors()[0]
+        where = ".".join(str(part) for part in error["loc"])
+        return f"{where}: {error['msg']}"
+    return str(exc)
+
+
+@router.get("/")
+def home() -> Response:
+    return RedirectResponse("/studies", status_code=303)
+
+
+@router.get("/login", response_class=HTMLResponse)
+def login_page(request: Request, next: str | None = None) -> HTMLResponse:
+    return render(request, "login.html", next=_safe_next(next))
+
+
+@router.post("/login")
+def login(
+    request: Request,
+    csrf: CsrfField,
+    username: Annotated[str, Form()] = "",
+    password: Annotated[str, Form()] = "",
+    next: Annotated[str, Form()] = "/studies",
+    db: Session = Depends(get_db),
+) -> Response:
+    require_csrf(request, csrf)
+    user = check_credentials(db, username.strip(), password)
+    if user is None:
+        return render(
+            request,
+            "login.html",
+            status_code=401,
+            next=_safe_next(next),
+            username=username,
+            error="Unknown user or wrong password. Check both and try again; "
+            "an administrator can reset a password with 'navstudy user add'.",
+        )
+    start_session(request, user)
+    return _see_other(request, _safe_next(next))
+
+
+@router.post("/logout")
+def logout(request: Request, csrf: CsrfField) -> Response:
+    require_csrf(request, csrf)
+    end_session(request)
+    return _see_other(request, "/login")
+
+
+# --- studies ---------------------------------------------------------------------------------
+
+
+def _study_rows(db: Session) -> list[dict]:
+    rows = []
+    for study in db.exec(select(Study).order_by(Study.id)):
+        enrolled = db.exec(
+            select(func.count()).select_from(Participant).where(Participant.study_id == study.id)
+        ).one()
+        answered = db.exec(
+            select(func.count())
+            .select_from(QuestionnaireResponse)
+            .join(Trial, Trial.id == QuestionnaireResponse.trial_id)
+            .where(Trial.study_id == study.id)
+        ).one()
+        rows.append({"study": study, "participants": enrolled, "responses": answered})
+    return rows
+
+
+def _studies_page(
+    request: Request, actor: Actor, db: Session, status_code: int = 200, **context: object
+) -> HTMLResponse:
+    return render(
+        request,
+        "studies.html",
+        actor=actor,
+        status_code=status_code,
+        studies=_study_rows(db),
+        templates=template_names(),
+        **context,
+    )
+
+
+@router.get("/studies", response_class=HTMLResponse)
+def studies_page(
+    request: Request, actor: Actor = Depends(READER), db: Session = Depends(get_db)
+) -> HTMLResponse:
+    return _studies_page(request, actor, db)
+
+
+async def _protocol_text(upload: UploadFile | None) -> str | None:
+    if upload is None or not upload.filename:
+        return None
+    raw = await upload.read(MAX_PROTOCOL_BYTES + 1)
+    if len(raw) > MAX_PROTOCOL_BYTES:
+        raise FieldError(["protocol_file"], "is larger than 256 KiB; is it the right file?")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise FieldError(["protocol_file"], "is not UTF-8 text (a YAML protocol)") from exc
+
+
+@router.post("/studies")
+async def create_study_form(
+    request: Request,
+    csrf: CsrfField,
+    source: Annotated[str, Form()] = "template",
+    template: Annotated[str, Form()] = "",
+    slug: Annotated[str, Form()] = "",
+    title: Annotated[str, Form()] = "",
+    protocol_file: Annotated[UploadFile | None, File()] = None,
+    actor: Actor = Depends(EXPERIMENTER),
+    db: Session = Depends(get_db),
+) -> Response:
+    """Create a study from an uploaded protocol file or a shipped template."""
+    require_csrf(request, csrf)
+    overrides = {k: v.strip() for k, v in (("slug", slug), ("title", title)) if v.strip()}
+    try:
+        if source == "file":
+            text = await _protocol_text(protocol_file)
+            if text is None:
+                raise FieldError(["protocol_file"], "choose a protocol file (YAML) to upload")
+            body = StudyCreate(protocol_yaml=text, overrides=overrides)
+        else:
+            body = StudyCreate(template=template, overrides=overrides)
+        created = post_study(body, actor, db)
+    except (DomainError, ValidationError) as exc:
+        db.rollback()
+        return _studies_page(
+            request,
+            actor,
+            db,
+            status_code=422,
+            error=f"The study was not created: {describe(exc)}. "
+            "Fix the protocol (or choose another slug) and submit it again.",
+        )
+    return _see_other(request, f"/studies/{created.id}?created=1")
+
+
+def _consent_version(study: Study) -> str:
+    protocol = yaml.safe_load(study.protocol_yaml) or {}
+    return str(protocol.get("consent_form_version", "1.0"))
+
+
+def _participant_rows(db: Session, study_id: int) -> list[dict]:
+    rows = []
+    query = select(Participant).where(Participant.study_id == study_id)
+    for participant in db.exec(query.order_by(Participant.enrolment_index)):
+        states = list(db.exec(select(Trial.state).where(Trial.participant_id == participant.id)))
+        open_session = db.exec(
+            select(StudySession).where(
+                StudySession.participant_id == participant.id, StudySession.ended_at.is_(None)
+            )
+        ).first()
+        rows.append(
+            {
+                "p": participant,
+                "done": sum(s in (S.responded, S.aborted) for s in states),
+                "total": len(states),
+                "open_session": open_session,
+            }
+        )
+    return rows
+
+
+def _study_page(
+    request: Request,
+    actor: Actor,
+    db: Session,
+    study_id: int,
+    status_code: int = 200,
+    **context: object,
+) -> HTMLResponse:
+    study = get_study(db, study_id)
+    return render(
+        request,
+        "study.html",
+        actor=actor,
+        status_code=status_code,
+        study=study,
+        robot_id=study.robot_id,
+        conditions=[condition_label(p, study.blinded) for p in planners_of(db, study.id)],
+        scenarios=scenarios_of(db, study.id),
+        participants=_participant_rows(db, study.id),
+        consent_version=_consent_version(study),
+        **context,
+    )
+
+
+@router.get("/studies/{study_id}", response_class=HTMLResponse)
+def study_page(
+    request: Request,
+    study_id: int,
+    created: bool = False,
+    enrolled: str | None = None,
+    actor: Actor = Depends(READER),
+    db: Session = Depends(get_db),
+) -> HTMLResponse:
+    notice = None
+    if created:
+        notice = "Study created. Enrol the first participant below."
+    elif enrolled:
+        notice = f"Enrolled {enrolled}; their counterbalanced schedule is ready."
+    return _study_page(request, actor, db, study_id, notice=notice)
+
+
+@router.post("/studies/{study_id}/participants")
+def enrol_form(
+    request: Request,
+    study_id: int,
+    csrf: CsrfField,
+    consent_form_version: Annotated[str, Form()] = "",
+    consent_given: Annotated[bool, Form()] = False,
+    code: Annotated[str, Form()] = "",
+    actor: Actor = Depends(EXPERIMENTER),
+    db: Session = Depends(get_db),
+) -> Response:
+    require_csrf(request, csrf)
+    try:
+        body = EnrolRequest(
+            consent_given=consent_given,
+            consent_form_version=consent_form_version.strip(),
+            code=code.strip() or None,
+        )
+        participant = post_participant(study_id, body, actor, db)
+    except (DomainError, ValidationError) as exc:
+        db.rollback()
+        return _study_page(
+            request,
+            actor,
+            db,
+            study_id,
+            status_code=422,
+            error=f"Not enrolled: {describe(exc)}. Record consent first, then enrol again.",
+        )
+    return _see_other(request, f"/studies/{study_id}?enrolled={participant.code}")
+
+
+@router.post("/participants/{participant_id}/withdraw")
+def withdraw_form(
+    request: Request,
+    participant_id: int,
+    csrf: CsrfField,
+    reason: Annotated[str, Form()] = "",
+    actor: Actor = Depends(EXPERIMENTER),
+    db: Session = Depends(get_db),
+) -> Response:
+    require_csrf(request, csrf)
+    participant = get_participant(db, participant_id)
+    try:
+        post_withdraw(participant_id, WithdrawRequest(reason=reason.strip() or None), actor, db)
+    except (DomainError, ValidationError) as exc:
+        db.rollback()
+        return _study_page(
+            request, actor, db, participant.study_id, status_code=409, error=describe(exc)
+        )
+    return _see_other(request, f"/studies/{participant.study_id}")
+
+
+@router.post("/participants/{participant_id}/sessions")
+def open_session_form(
+    request: Request,
+    participant_id: int,
+    csrf: CsrfField,
+    actor: Actor = Depends(EXPERIMENTER),
+    db: Session = Depends(get_db),
+) -> Response:
+    """Open a session and go to its runner (an already open one is simply resumed)."""
+    require_csrf(request, csrf)
+    participant = get_participant(db, participant_id)
+    try:
+        post_session(participant_id, actor, db)
+    except Conflict as exc:
+        db.rollback()
+        if participant.withdrawn_at is not None:
+            return _study_page(
+                request, actor, db, participant.study_id, status_code=409, error=str(exc)
+            )
+    return _see_other(request, f"/participants/{participant_id}/run")
+
+
+@router.get("/participants/{participant_id}/run", response_class=HTMLResponse)
+def runner_page(
+    request: Request,
+    participant_id: int,
+    actor: Actor = Depends(EXPERIMENTER),
+    db: Session = Depends(get_db),
+) -> HTMLResponse:
+    """The session runner: schedule, current trial, robot status, tablet pairing, e-stop."""
+    participant = get_participant(db, participant_id)
+    study = get_study(db, participant.study_id)
+    session = db.exec(
+        select(StudySession)
+        .where(StudySession.participant_id == participant.id, StudySession.ended_at.is_(None))
+        .order_by(StudySession.id.desc())
+    ).first()
+    partners = db.exec(
+        select(Participant.code).where(
+            Participant.study_id == study.id,
+            Participant.id != participant.id,
+            Participant.withdrawn_at.is_(None),
+        )
+    ).all()
+    return render(
+        request,
+        "runner.html",
+        actor=actor,
+        study=study,
+        robot_id=study.robot_id,
+        participant=participant,
+        session=session,
+        partners=partners,
+        link_enabled=request.app.state.robot is not None,
+    )

@@ -1,0 +1,158 @@
+"""The session runner's live data: its blinded schedule, and robot status as server-sent events.
+
+The JSON API speaks planner names (scripts and analysts need them); the runner's page must not
+show them in a blinded study, so it reads the schedule and the robot status through these two
+endpoints, which replace every planner name by its condition label.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import AsyncIterator
+from typing import Any
+
+import anyio
+from fastapi import APIRouter, Depends, Request
+from fastapi.responses import StreamingResponse
+from sqlmodel import Session, select
+
+from service.auth import Actor, require
+from service.db.models import Scenario, Study, StudySession, Trial
+from service.db.models import TrialState as S
+from service.deps import get_db
+from service.studies import get_participant, get_study, planners_of
+from service.web.pages import APPROACH_LABELS, SCENARIO_LABELS, condition_label
+
+router = APIRouter(prefix="/web", include_in_schema=False)
+EXPERIMENTER = require("experimenter")
+READER = require("experimenter", "analyst")
+FINISHED = frozenset({S.responded, S.aborted})
+WAIT_S = 10.0  # how long one SSE wait blocks before a keep-alive snapshot
+TELEMETRY_SHOWN = ("duration_s", "path_length_m", "nearest_obstacle_m", "safety_stops")
+
+
+def _ack_view(trial: Trial, labels: dict[str, str]) -> dict[str, Any] | None:
+    """The runtime's acknowledgement with the planner name replaced by its label."""
+    if trial.ack is None:
+        return None
+    sha = trial.ack.get("checkpoint_sha256")
+    return {
+        "ok": bool(trial.ack.get("ok")),
+        "active": labels.get(trial.ack.get("active", ""), "another planner"),
+        "checkpoint": sha[:12] if sha else None,
+        "switched_at": trial.ack.get("switched_at"),
+    }
+
+
+def trial_view(trial: Trial, scenario: Scenario, label: str, labels: dict[str, str]) -> dict:
+    telemetry = trial.telemetry or {}
+    return {
+        "id": trial.id,
+        "position": trial.position,
+        "scenario": SCENARIO_LABELS.get(scenario.name, scenario.name),
+        "persons": scenario.persons,
+        "approach": APPROACH_LABELS.get(trial.approach, trial.approach),
+        "instruction": scenario.instructions.get(trial.approach, ""),
+        "condition": label,
+        "repetition": trial.repetition,
+        "state": trial.state,
+        "armed": trial.armed_at is not None,
+        "ack": _ack_view(trial, labels),
+        "abort_reason": trial.abort_reason,
+        "end_reason": trial.end_reason,
+        "telemetry": {k: telemetry[k] for k in TELEMETRY_SHOWN if k in telemetry} or None,
+    }
+
+
+def runtime_labels(db: Session, study: Study) -> dict[str, str]:
+    """Runtime planner name -> condition label, for the acks and the status the runtime sends."""
+    return {p.runtime_planner: condition_label(p, study.blinded) for p in planners_of(db, study.id)}
+
+
+@router.get("/participants/{participant_id}/runner")
+def runner_state(
+    participant_id: int, _: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
+) -> dict[str, Any]:
+    """The participant's schedule (blinded) and which trial is the current one."""
+    participant = get_participant(db, participant_id)
+    study = get_study(db, participant.study_id)
+    labels = runtime_labels(db, study)
+    planner_labels = {p.id: condition_label(p, study.blinded) for p in planners_of(db, study.id)}
+    scenarios = {s.id: s for s in db.exec(select(Scenario).where(Scenario.study_id == study.id))}
+    query = select(Trial).where(Trial.participant_id == participant.id)
+    trials = [
+        trial_view(t, scenarios[t.scenario_id], planner_labels[t.planner_id], labels)
+        for t in db.exec(query.order_by(Trial.position))
+    ]
+    current = next((t["id"] for t in trials if t["state"] not in FINISHED), None)
+    session = db.exec(
+        select(StudySession)
+        .where(StudySession.participant_id == participant.id, StudySession.ended_at.is_(None))
+        .order_by(StudySession.id.desc())
+    ).first()
+    return {
+        "participant": participant.code,
+        "withdrawn": participant.withdrawn_at is not None,
+        "session_id": session.id if session else None,
+        "tablet_paired": bool(session and session.tablet_token_hash),
+        "trials": trials,
+        "current": current,
+        "done": sum(t["state"] in FINISHED for t in trials),
+    }
+
+
+def status_view(snapshot: dict[str, Any], labels: dict[str, str]) -> dict[str, Any]:
+    """A robot snapshot as the console shows it: planner names become condition labels."""
+    status = snapshot.get("status") or {}
+    event = snapshot.get("last_event") or {}
+    active = status.get("active")
+    return {
+        "robot_id": snapshot.get("robot_id"),
+        "link": snapshot.get("link"),
+        "alive": bool(snapshot.get("alive")),
+        "state": status.get("state"),
+        "active": labels.get(active, active),
+        "nearest_obstacle_m": status.get("nearest_obstacle_m"),
+        "safety_stops": status.get("safety_stops"),
+        "estop": status.get("estop"),
+        "trial_id": status.get("trial_id"),
+        "cmd_rate_hz": status.get("cmd_rate_hz"),
+        "status_age_s": snapshot.get("status_age_s"),
+        "event": {k: event[k] for k in ("event", "reason", "rule", "trial_id") if k in event}
+        or None,
+    }
+
+
+def _disabled(robot_id: str) -> dict[str, Any]:
+    return {"robot_id": robot_id, "link": "disabled", "alive": False, "status": None}
+
+
+@router.get("/studies/{study_id}/robot-events")
+async def robot_events(
+    study_id: int, request: Request, _: Actor = Depends(READER)
+) -> StreamingResponse:
+    """Server-sent events: the study robot's status each time the link hears something new."""
+    with Session(request.app.state.engine) as db:
+        study = get_study(db, study_id)
+        labels = runtime_labels(db, study)
+        robot_id = study.robot_id
+    robot = request.app.state.robot
+
+    async def stream() -> AsyncIterator[str]:
+        yield "retry: 2000\n\n"
+        seq = robot.seq if robot is not None else 0
+        while not await request.is_disconnected():
+            snapshot = robot.snapshot(robot_id) if robot is not None else _disabled(robot_id)
+            yield f"data: {json.dumps(status_view(snapshot, labels))}\n\n"
+            if robot is None:
+                await anyio.sleep(WAIT_S)
+            else:
+                seq = await anyio.to_thread.run_sync(
+                    robot.wait_for_change, seq, WAIT_S, abandon_on_cancel=True
+                )
+
+    return StreamingResponse(
+        stream(),
+        media_type="text/event-stream",
+        headers={"Cache-Control": "no-store", "X-Accel-Buffering": "no"},
+    )

@@ -1,0 +1,248 @@
+/* The session runner: the current trial's buttons, live robot status (SSE), tablet pairing. */
+"use strict";
+
+document.addEventListener("DOMContentLoaded", () => {
+  const root = document.getElementById("runner");
+  if (!root) return;
+  const { participant, study, session, robot, link } = root.dataset;
+  const $ = (id) => document.getElementById(id);
+  const STATE_LABELS = {
+    scheduled: "Scheduled",
+    armed: "Armed",
+    running: "Running",
+    completed: "Completed",
+    aborted: "Aborted",
+    awaiting_response: "Waiting for the questionnaire",
+    responded: "Answered",
+  };
+  const ENABLED = {
+    arm: ["scheduled"],
+    start: ["armed"],
+    stop: link === "on" ? ["running"] : [],
+    complete: ["running"],
+    abort: ["armed", "running"],
+  };
+  let view = null;
+  let busy = false;
+  let lastEvent = "";
+
+  const currentTrial = () => (view ? view.trials.find((t) => t.id === view.current) : null);
+
+  function showMessage(text) {
+    $("trial-message").textContent = text || "";
+    $("trial-message").hidden = !text;
+  }
+
+  function ackText(trial) {
+    if (trial.state === "awaiting_response") {
+      return view.tablet_paired
+        ? "Waiting for the participant's answers on the tablet…"
+        : "Waiting for the participant's answers: pair a tablet to collect them.";
+    }
+    if (!trial.armed) return "";
+    if (!trial.ack) {
+      return "Armed without a robot link: the robot was not switched (the service has no zenoh config).";
+    }
+    const parts = [`Runtime confirmed: ${trial.ack.active} is active`];
+    if (trial.ack.checkpoint) parts.push(`checkpoint ${trial.ack.checkpoint}…`);
+    if (trial.ack.switched_at) parts.push(`at ${new Date(trial.ack.switched_at).toLocaleTimeString()}`);
+    return parts.join(", ") + ".";
+  }
+
+  function renderCard() {
+    const trial = currentTrial();
+    $("progress").textContent = view ? `${view.done} of ${view.trials.length} trials done` : "";
+    const buttons = root.querySelectorAll("button[data-action]");
+    if (!trial) {
+      $("trial-heading").textContent = "All trials are done";
+      $("trial-state").textContent = "Finished";
+      $("trial-state").dataset.state = "responded";
+      $("trial-instruction").textContent = "Thank the participant and end the session.";
+      buttons.forEach((b) => (b.disabled = true));
+      $("trial-ack").textContent = "";
+      return;
+    }
+    $("trial-heading").textContent = `Trial ${trial.position} of ${view.trials.length}`;
+    $("trial-state").textContent = STATE_LABELS[trial.state] || trial.state;
+    $("trial-state").dataset.state = trial.state;
+    $("trial-scenario").textContent = trial.scenario;
+    $("trial-approach").textContent = trial.approach;
+    $("trial-condition").textContent = trial.condition;
+    $("trial-repetition").textContent = trial.repetition;
+    $("trial-instruction").textContent = trial.instruction;
+    $("partner-row").hidden = !(trial.persons === 2 && trial.state === "scheduled");
+    buttons.forEach((b) => {
+      b.disabled = busy || !ENABLED[b.dataset.action].includes(trial.state);
+    });
+    $("trial-ack").textContent = ackText(trial);
+  }
+
+  function renderSchedule() {
+    const body = $("schedule");
+    body.replaceChildren(
+      ...view.trials.map((t) => {
+        const row = document.createElement("tr");
+        if (t.id === view.current) row.className = "current";
+        for (const value of [t.position, t.scenario, t.approach, t.condition, t.repetition]) {
+          const cell = document.createElement("td");
+          cell.textContent = value;
+          row.append(cell);
+        }
+        const state = document.createElement("td");
+        const badge = document.createElement("span");
+        badge.className = "state";
+        badge.dataset.state = t.state;
+        badge.textContent = STATE_LABELS[t.state] || t.state;
+        if (t.abort_reason) badge.title = t.abort_reason;
+        state.append(badge);
+        row.append(state);
+        return row;
+      }),
+    );
+  }
+
+  function renderTablet() {
+    $("tablet-status").textContent = view.tablet_paired
+      ? "Paired: the tablet shows each questionnaire when its trial is done."
+      : "No tablet paired with this session.";
+    $("pair-button").textContent = view.tablet_paired ? "Pair another tablet" : "Pair a tablet";
+  }
+
+  async function refresh() {
+    try {
+      view = await navstudy.api("GET", `/web/participants/${participant}/runner`);
+    } catch (error) {
+      showMessage(error.message);
+      return;
+    }
+    renderCard();
+    renderSchedule();
+    renderTablet();
+  }
+
+  async function act(action) {
+    const trial = currentTrial();
+    if (!trial) return;
+    showMessage("");
+    const path = `/api/trials/${trial.id}`;
+    if (action === "abort" && !$("abort-reason").value.trim()) {
+      showMessage("Type the reason for aborting in the box, then press Abort trial again.");
+      $("abort-reason").focus();
+      return;
+    }
+    busy = true;
+    renderCard();
+    try {
+      if (action === "arm") {
+        const body = { session_id: Number(session) };
+        if (trial.persons === 2 && $("partner").value) body.partner = $("partner").value;
+        await navstudy.api("POST", `${path}/arm`, body);
+      } else if (action === "abort") {
+        await navstudy.api("POST", `${path}/abort`, { reason: $("abort-reason").value.trim() });
+        $("abort-reason").value = "";
+      } else if (action === "complete") {
+        await complete(trial, path);
+      } else {
+        await navstudy.api("POST", `${path}/${action}`);
+      }
+    } catch (error) {
+      showMessage(error.message);
+    } finally {
+      busy = false;
+      await refresh();
+    }
+  }
+
+  /* Complete = stop the robot, then close the trial. The runtime's trial-ended event may close
+     it first; a 409 then only means the work is already done. */
+  async function complete(trial, path) {
+    if (link === "on") {
+      try {
+        await navstudy.api("POST", `${path}/stop`);
+      } catch (error) {
+        if (error.status !== 409) showMessage(`${error.message} (completing anyway)`);
+      }
+    }
+    try {
+      await navstudy.api("POST", `${path}/complete`);
+    } catch (error) {
+      const now = await navstudy.api("GET", `/web/participants/${participant}/runner`);
+      const state = now.trials.find((t) => t.id === trial.id).state;
+      if (error.status !== 409 || !["awaiting_response", "responded"].includes(state)) throw error;
+    }
+  }
+
+  root.querySelectorAll("button[data-action]").forEach((button) => {
+    button.addEventListener("click", () => act(button.dataset.action));
+  });
+
+  function fmt(value, unit) {
+    return value === null || value === undefined ? "–" : `${Number(value).toFixed(2)} ${unit}`;
+  }
+
+  function renderRobot(status) {
+    const alive = status.alive;
+    $("robot-dot").className = `dot ${status.link === "disabled" ? "off" : alive ? "on" : "down"}`;
+    $("robot-alive").textContent =
+      status.link === "disabled"
+        ? "Robot link disabled (no zenoh config): trials run without the robot."
+        : alive
+          ? "Runtime alive"
+          : "Runtime not reachable: start it on the robot, or check the network.";
+    $("robot-state").textContent = status.estop ? "E-STOP engaged" : status.state || "–";
+    $("robot-active").textContent = status.active || "–";
+    $("robot-obstacle").textContent = fmt(status.nearest_obstacle_m, "m");
+    $("robot-stops").textContent = status.safety_stops ?? "–";
+    const event = status.event ? JSON.stringify(status.event) : "";
+    if (status.event) {
+      const e = status.event;
+      $("robot-event").textContent = `Last event: ${e.event.replace("_", " ")}${e.reason ? ` (${e.reason})` : ""}${e.rule ? ` (${e.rule})` : ""}`;
+    }
+    if (event !== lastEvent) {
+      lastEvent = event;
+      refresh();
+    }
+  }
+
+  const events = new EventSource(`/web/studies/${study}/robot-events`);
+  events.onmessage = (message) => renderRobot(JSON.parse(message.data));
+  events.onerror = () => {
+    $("robot-alive").textContent = "Lost the connection to the service; reconnecting…";
+    $("robot-dot").className = "dot down";
+  };
+
+  let pairingPoll = null;
+  $("pair-button").addEventListener("click", async () => {
+    try {
+      const pairing = await navstudy.api("POST", `/api/sessions/${session}/pairing`);
+      $("pair-code").textContent = pairing.code;
+      $("pair-url").textContent = pairing.url.split("?")[0];
+      $("pair-qr").innerHTML = pairing.qr_svg; // generated by the service, not user input
+      $("pairing").hidden = false;
+      await refresh();
+      clearInterval(pairingPoll);
+      pairingPoll = setInterval(async () => {
+        const state = await navstudy.api("GET", `/api/sessions/${session}/pairing`);
+        if (state.paired) {
+          clearInterval(pairingPoll);
+          $("pairing").hidden = true;
+          await refresh();
+        }
+      }, 1500);
+    } catch (error) {
+      showMessage(error.message);
+    }
+  });
+
+  $("end-session").addEventListener("click", async () => {
+    if (!window.confirm("End this session? The tablet is unpaired.")) return;
+    try {
+      await navstudy.api("POST", `/api/sessions/${session}/end`);
+      window.location.reload();
+    } catch (error) {
+      showMessage(error.message);
+    }
+  });
+
+  refresh();
+});
