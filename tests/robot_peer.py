@@ -332,6 +332,15 @@ class RobotPeer:
 
         return self.wait_until(found, timeout, "matching cmd_vel")
 
+    def wait_commands(self, count: int, *, since: float, timeout: float = 5.0) -> list[Command]:
+        """At least ``count`` commands received at or after ``since`` (all of them)."""
+
+        def enough() -> list[Command] | None:
+            received = self.commands_since(since)
+            return received if len(received) >= count else None
+
+        return self.wait_until(enough, timeout, f"{count} cmd_vel samples")
+
     def wait_event(
         self,
         predicate: Callable[[dict[str, Any]], bool],

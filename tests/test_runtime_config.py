@@ -1,4 +1,4 @@
-"""The runtime's YAML configuration: defaults, overrides, renamed built-ins, errors naming fields."""
+"""The runtime's YAML configuration: defaults, overrides, renamed built-ins, field-naming errors."""
 
 from __future__ import annotations
 

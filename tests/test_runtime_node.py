@@ -66,7 +66,7 @@ def relaying(robot: RobotPeer, v: float = RELAYED, omega: float = 0.0) -> None:
 
 def test_idle_runtime_streams_zero_twists_at_the_control_rate(robot: RobotPeer) -> None:
     first = robot.wait_command(lambda c: True)
-    robot.wait_until(lambda: len(robot.commands_since(first.at)) >= 21, 5.0, "21 commands")
+    robot.wait_commands(21, since=first.at)
     commands = robot.commands_since(first.at)[:21]
     rate = 20 / (commands[-1].at - commands[0].at)
     assert 16.0 < rate < 24.0
@@ -108,10 +108,8 @@ def test_no_command_from_the_old_planner_after_the_ack(robot: RobotPeer) -> None
         relaying(robot)
         assert robot.switch("idle")["ok"]
         acked_at = time.monotonic()
-        later = robot.wait_until(
-            lambda: robot.commands_since(acked_at)[4:], 5.0, "5 commands after the ack"
-        )
-        assert all(c.v == 0.0 for c in robot.commands_since(acked_at)), later
+        later = robot.wait_commands(5, since=acked_at)
+        assert all(c.v == 0.0 for c in later), later
 
 
 def test_switching_is_refused_while_a_trial_runs(robot: RobotPeer) -> None:
@@ -138,7 +136,7 @@ def test_estop_acts_at_once_and_latches_until_released(robot: RobotPeer) -> None
     zero = robot.wait_command(lambda c: c.v == 0.0, since=engaged_at - 0.05)
     event = robot.wait_event(lambda e: e["event"] == "safety_stop" and e["rule"] == "estop")
     assert event["detail"] == "e-stop engaged by request"
-    robot.wait_until(lambda: len(robot.commands_since(zero.at)) >= 10, 5.0, "10 commands")
+    robot.wait_commands(10, since=zero.at)
     assert all(c.v == 0.0 for c in robot.commands_since(zero.at))  # move_base still talks
     status = robot.wait_status(lambda s: s["estop"], since=zero.at)
     assert status["state"] == "estopped"
@@ -162,7 +160,7 @@ def test_watchdog_stops_on_stale_lidar_and_on_stale_odometry(robot: RobotPeer) -
         event = robot.wait_event(lambda e: e.get("rule") == "watchdog", since=last_moving - 0.1)
         age = re.search(rf"{name} age ([0-9.]+) s", event["detail"])
         assert age is not None and float(age.group(1)) > 0.3, event["detail"]
-        robot.wait_until(lambda: len(robot.commands_since(zero.at)) >= 5, 5.0, "5 commands")
+        robot.wait_commands(5, since=zero.at)
         assert all(c.v == 0.0 for c in robot.commands_since(zero.at))
         if name == "lidar":
             lidar = robot.stream_lidar(rate_hz=20)
@@ -178,7 +176,7 @@ def test_obstacle_in_the_path_stops_forward_motion_but_rotation_continues(
     robot.stream_move_base(0.5, 0.8, rate_hz=50)
     assert robot.switch("external")["ok"]
     turning = robot.wait_command(lambda c: c.omega == pytest.approx(0.8))
-    robot.wait_until(lambda: len(robot.commands_since(turning.at)) >= 5, 5.0, "5 commands")
+    robot.wait_commands(5, since=turning.at)
     assert all(
         c.v == 0.0 and c.omega == pytest.approx(0.8) for c in robot.commands_since(turning.at)
     )
@@ -198,7 +196,7 @@ def test_speed_and_acceleration_limits(robot: RobotPeer) -> None:
     steps_w = np.diff([0.0] + [c.omega for c in ramp])
     assert steps_v.max() <= 1.0 / 20 + 1e-9 and np.abs(steps_w).max() <= 3.0 / 20 + 1e-9
     assert len(ramp) >= 20  # 1 m/s at 1 m/s^2 takes a second at 20 Hz
-    later = robot.wait_until(lambda: robot.commands_since(top.at)[5:], 5.0, "more commands")
+    later = robot.wait_commands(6, since=top.at)
     assert max(c.v for c in later) <= 1.0 and min(c.omega for c in later) >= -1.5
 
 
@@ -228,7 +226,7 @@ def test_goal_reached_ends_the_trial_with_telemetry(
         assert np.hypot(robot.pose.x - goal["x"], robot.pose.y - goal["y"]) < 0.45
         plans = robot.plans()
         assert plans and all(path.shape == (5, 2) for _, path in plans)
-        robot.wait_until(lambda: len(robot.commands_since(ended["_at"])) >= 5, 5.0, "commands")
+        robot.wait_commands(5, since=ended["_at"])
         assert all(c.v == 0.0 and c.omega == 0.0 for c in robot.commands_since(ended["_at"])[1:])
 
 

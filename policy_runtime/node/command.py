@@ -51,18 +51,25 @@ def run(args: argparse.Namespace) -> int:
     if not re.match(ROBOT_ID_PATTERN, args.robot):
         print(f"--robot: {args.robot!r} must match {ROBOT_ID_PATTERN}", file=sys.stderr)
         return 2
-    from policy_runtime.model import select_device  # torch: only once the runtime really starts
     from policy_runtime.node.config import ConfigError, load_config
+
+    try:
+        config = load_config(args.config)
+    except ConfigError as exc:
+        print(f"navstudy runtime: {exc}", file=sys.stderr)
+        return 2
+    import zenoh
+
+    from policy_runtime.model import select_device  # torch: only once the runtime really starts
     from policy_runtime.node.node import RuntimeNode
     from policy_runtime.protocol.zenoh_config import load_config as load_zenoh_config
 
     try:
-        config = load_config(args.config)
         device = select_device(args.device)
         zenoh_config = load_zenoh_config(
             args.zenoh_config, listen=args.listen, connect=args.connect
         )
-    except (ConfigError, ValueError, OSError) as exc:
+    except (ValueError, OSError, zenoh.ZError) as exc:
         print(f"navstudy runtime: {exc}", file=sys.stderr)
         return 2
     stop = threading.Event()

@@ -1,0 +1,103 @@
+"""Learned planners in the runtime: untrained models on request, checkpoints by sha256, refusals.
+
+Sensor frames are encoded on the runtime's encoder threads; these tests check that the tick then
+drives from them (a plan is published during a trial) and that acks and telemetry carry the
+checkpoint's identity.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+import zenoh
+
+from policy_runtime.model import FusionPolicy, PolicyConfig, save_checkpoint
+from policy_runtime.node.config import parse_config
+from policy_runtime.node.node import RuntimeNode
+from policy_runtime.protocol.zenoh_config import loopback_config
+from tests.robot_peer import RobotPeer, person_points
+
+TINY = PolicyConfig(
+    lidar_channels=(2, 4, 4),
+    lidar_reduced_channels=2,
+    lidar_features=8,
+    image_features=8,
+    goal_features=4,
+    rnn_hidden=8,
+    fusion_hidden=8,
+    plan_features=8,
+    transformer_width=8,
+    transformer_heads=2,
+    transformer_layers=1,
+    action_hidden=4,
+)
+
+
+@pytest.fixture(autouse=True)
+def _two_threads() -> None:
+    torch.set_num_threads(2)
+
+
+def runtime(endpoint: str, config: dict, **kwargs: object) -> RuntimeNode:
+    zenoh_config = zenoh.Config.from_json5(loopback_config(listen=[endpoint]))
+    return RuntimeNode("jackal1", parse_config(config), zenoh_config, **kwargs)
+
+
+@pytest.fixture
+def lidar_checkpoint(tmp_path: Path) -> tuple[Path, str]:
+    torch.manual_seed(0)
+    path = tmp_path / "lidar.pt"
+    return path, save_checkpoint(path, FusionPolicy("lidar", TINY), {"note": "test"})
+
+
+def drive_trial(robot: RobotPeer, trial_id: str) -> dict:
+    """Stream sensors, run a short trial, and return its trial_ended event."""
+    robot.stream_odom(rate_hz=50)
+    robot.stream_lidar(rate_hz=10, points=person_points(3.0, 1.0))
+    robot.stream_image(rate_hz=10)
+    robot.wait_status(lambda s: s["sensor_age_s"]["image"] is not None, timeout=10.0)
+    assert robot.start_trial(trial_id, goal_distance_m=5.0)["ok"]
+    _, waypoints = robot.wait_until(robot.plans, 20.0, "a plan from the learned planner")[0]
+    assert waypoints.shape == (5, 2)
+    assert robot.stop_trial(trial_id)["ok"]
+    return robot.wait_event(lambda e: e["event"] == "trial_ended")
+
+
+def test_untrained_multimodal_only_with_explicit_permission(zenoh_endpoint: str) -> None:
+    config = {"planners": {"multimodal": {"kind": "learned"}, "idle": {"kind": "idle"}}}
+    with runtime(zenoh_endpoint, config, allow_untrained=True), RobotPeer(zenoh_endpoint) as robot:
+        robot.wait_until(robot.runtime_alive, 5.0, "runtime liveliness")
+        ack = robot.switch("multimodal")
+        assert ack["ok"] and ack["untrained"] is True and ack["checkpoint_sha256"] is None
+        ended = drive_trial(robot, "t-untrained")
+        assert ended["reason"] == "stopped" and ended["telemetry"]["planner"] == "multimodal"
+
+
+def test_checkpoints_are_loaded_checked_and_identified(
+    zenoh_endpoint: str, tmp_path: Path, lidar_checkpoint: tuple[Path, str]
+) -> None:
+    path, sha = lidar_checkpoint
+    config = {
+        "planners": {
+            "lidar": {"kind": "learned", "checkpoint": str(path)},
+            "rgb": {"kind": "learned", "checkpoint": str(path)},
+            "gone": {"kind": "learned", "modality": "lidar", "checkpoint": str(tmp_path / "x.pt")},
+            "multimodal": {"kind": "learned"},
+            "idle": {"kind": "idle"},
+        }
+    }
+    with runtime(zenoh_endpoint, config, allow_untrained=False), RobotPeer(zenoh_endpoint) as robot:
+        robot.wait_until(robot.runtime_alive, 5.0, "runtime liveliness")
+        assert "is a 'lidar' policy, expected 'rgb'" in robot.switch("rgb")["error"]
+        assert "checkpoint missing" in robot.switch("gone")["error"]
+        assert "no checkpoint configured" in robot.switch("multimodal")["error"]
+        ack = robot.switch("lidar")
+        assert ack["ok"] and ack["checkpoint_sha256"] == sha and ack["untrained"] is False
+        status = robot.wait_status(lambda s: s["active"] == "lidar")
+        listed = {p["name"]: p for p in status["planners"]}
+        assert listed["lidar"]["checkpoint_sha256"] == sha and listed["lidar"]["available"]
+        assert listed["rgb"]["available"] is False and "modality" in listed["rgb"]["reason"]
+        ended = drive_trial(robot, "t-ckpt")
+        assert ended["telemetry"]["checkpoint_sha256"] == sha
