@@ -194,6 +194,10 @@ def test_cmd_vel_labels_and_existing_dataset_refused(tmp_path: Path) -> None:
         shard.action, np.broadcast_to([0.8, -0.4], shard.action.shape), atol=1e-6
     )
     assert build([tmp_path / "arc"], out) == 2
+    thinned = tmp_path / "thinned"
+    assert build([tmp_path / "arc"], thinned, "--cmd-vel-topic", "/cmd_vel", "--every", "2") == 0
+    every_other = Dataset(thinned).shards["arc"]
+    np.testing.assert_array_equal(every_other.arrays["stamp"], shard.arrays["stamp"][::2])
 
 
 def test_joystick_mapping_signs_deadzone_and_clips() -> None:

@@ -47,6 +47,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar=("X", "Y", "Z"),
         help="LiDAR origin in the robot base frame, metres (no rotation); default: identity",
     )
+    build.add_argument(
+        "--every", type=int, default=1, help="keep every k-th labelled scan (2: about 5 Hz)"
+    )
     build.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
@@ -54,8 +57,8 @@ def run(args: argparse.Namespace) -> int:
     from policy_runtime.training.dataset_build import build_dataset
     from policy_runtime.training.demonstrations import ExtractionSpec
 
-    if args.max_dt < 0 or args.max_action_age < 0:
-        print("--max-dt and --max-action-age must be >= 0", file=sys.stderr)
+    if args.max_dt < 0 or args.max_action_age < 0 or args.every < 1:
+        print("--max-dt and --max-action-age must be >= 0, --every >= 1", file=sys.stderr)
         return 2
     profile = PROFILES[args.profile].with_overrides(
         lidar_topic=args.lidar_topic,
@@ -69,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
         max_action_age=args.max_action_age,
         time_source=args.time_source,
         extrinsics=None if args.lidar_offset is None else translation(args.lidar_offset),
+        every=args.every,
     )
     try:
         manifest = build_dataset(

@@ -45,6 +45,7 @@ class ExtractionSpec:
     max_action_age: float = 1.0  # a command older than this is no longer in force, seconds
     time_source: str = "header"  # "header": message stamps (bag time where absent); "bag"
     extrinsics: tuple[tuple[float, ...], ...] | None = None  # LiDAR-to-base 4x4
+    every: int = 1  # keep every k-th labelled scan (the paper kept every second: about 5 Hz)
 
 
 @dataclass
@@ -218,6 +219,11 @@ def _plan_samples(
             summary.dropped[reason] += 1
         else:
             plans.append(plan)
+    if spec.every > 1:
+        summary.dropped[f"thinned to every {spec.every}th"] += len(plans) - len(
+            plans[:: spec.every]
+        )
+        plans = plans[:: spec.every]
     return plans
 
 
