@@ -134,7 +134,7 @@ def _read_csv(path: Path) -> pd.DataFrame:
         text = pd.read_csv(path, usecols=numeric, dtype=str, low_memory=False)
         for column in numeric:
             frame[column] = text[column].astype("category")
-    return _coerce(frame[list(COLUMNS)], _csv_lines)
+    return _coerce(frame, _csv_lines)
 
 
 def _text_categories(values: pd.Series) -> bool:
@@ -146,10 +146,14 @@ def _first(mask: np.ndarray | pd.Series) -> int:
 
 
 def _coerce(frame: pd.DataFrame, row_name: RowName) -> pd.DataFrame:
-    """Give every column its analysis dtype, refusing blanks and values of the wrong kind."""
-    out = {}
+    """Give every column its analysis dtype, refusing blanks and values of the wrong kind.
+
+    Columns are replaced in place on a shallow copy: building a new frame would stack the integer
+    columns into a fresh block, a copy that costs more than all the checks here.
+    """
+    out = frame.loc[:, list(COLUMNS)].copy(deep=False)
     for column in ID_COLUMNS:
-        values = frame[column]
+        values = out[column]
         if not isinstance(values.dtype, pd.CategoricalDtype):
             values = values.astype("category")
         if not _text_categories(values):
@@ -157,11 +161,13 @@ def _coerce(frame: pd.DataFrame, row_name: RowName) -> pd.DataFrame:
         blank = values.isna()
         if column != "submitted_at" and blank.any():
             raise TidyDataError("is empty", row=row_name(_first(blank)), column=column)
-        out[column] = values
+        if values is not out[column]:
+            out[column] = values
     for column in INTEGER_COLUMNS:
-        out[column] = _integers(frame[column], column, row_name)
-    out["reversed"] = _booleans(frame["reversed"], row_name)
-    return pd.DataFrame(out)[list(COLUMNS)]
+        if out[column].dtype != np.int64:
+            out[column] = _integers(out[column], column, row_name)
+    out["reversed"] = _booleans(out["reversed"], row_name)
+    return out
 
 
 def _integers(values: pd.Series, column: str, row_name: RowName) -> pd.Series:

@@ -2,7 +2,9 @@
 
 Targets (issue 7): the CLI end to end (interpreter start, read CSV, validate, summary, tests,
 reliability, six figure files, report, codebook) under 5 s; the summary alone (participant means
-recomputed from the item responses, then the table) under 0.5 s. Prints medians of a few runs.
+recomputed from the item responses, then the table) under 0.5 s. Prints the median and worst
+wall time of a few runs, and the median CPU time (user + sys, the subprocess's for the CLI), which
+shows what a stage costs when other processes share the cores.
 
     python bench/bench_analysis.py [--runs 3] [--participants 1667] [--repetitions 10]
 """
@@ -10,6 +12,8 @@ recomputed from the item responses, then the table) under 0.5 s. Prints medians 
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -25,14 +29,22 @@ CLI_TARGET_S = 5.0
 SUMMARY_TARGET_S = 0.5
 
 
-def timed(action: Callable[[], object], runs: int) -> tuple[float, float]:
-    """Median and worst wall time of ``runs`` calls."""
-    times = []
+def _cpu_seconds() -> float:
+    """CPU time of this process and of its finished children."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def timed(action: Callable[[], object], runs: int) -> tuple[float, float, float]:
+    """Median and worst wall time, and median CPU time, of ``runs`` calls."""
+    walls, cpus = [], []
     for _ in range(runs):
-        start = time.perf_counter()
+        cpu, start = _cpu_seconds(), time.perf_counter()
         action()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), max(times)
+        walls.append(time.perf_counter() - start)
+        cpus.append(_cpu_seconds() - cpu)
+    return statistics.median(walls), max(walls), statistics.median(cpus)
 
 
 def forget_means(data: TidyData) -> None:
@@ -79,15 +91,16 @@ def main() -> int:
         rows.append(
             ("plots (6 files)", *timed(lambda: analysis.plot(data, plots), args.runs), None)
         )
-    print(f"{'stage':32} {'median s':>9} {'max s':>8}  target")
+    print(f"{'stage':32} {'median s':>9} {'max s':>8} {'cpu s':>7}  target (median wall)")
     failed = False
-    for name, median, worst, target in rows:
+    for name, median, worst, cpu, target in rows:
         verdict = ""
         if target is not None:
             ok = median < target
             failed |= not ok
             verdict = f"< {target:g} s {'ok' if ok else 'MISSED'}"
-        print(f"{name:32} {median:9.3f} {worst:8.3f}  {verdict}")
+        print(f"{name:32} {median:9.3f} {worst:8.3f} {cpu:7.3f}  {verdict}")
+    print(f"load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     return 1 if failed else 0
 
 
