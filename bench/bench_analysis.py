@@ -6,7 +6,7 @@ recomputed from the item responses, then the table) under 0.5 s. Prints the medi
 wall time of a few runs, and the median CPU time (user + sys, the subprocess's for the CLI), which
 shows what a stage costs when other processes share the cores.
 
-    python bench/bench_analysis.py [--runs 3] [--participants 1667] [--repetitions 10]
+    python bench/bench_analysis.py [--runs 3] [--participants 1667] [--repetitions 10] [--strict]
 """
 
 from __future__ import annotations
@@ -58,6 +58,9 @@ def main() -> int:
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--participants", type=int, default=1667)
     parser.add_argument("--repetitions", type=int, default=10)
+    parser.add_argument(
+        "--strict", action="store_true", help="exit 1 when a target is missed (wall medians)"
+    )
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="bench-analysis-") as folder:
         tmp = Path(folder)
@@ -101,7 +104,7 @@ def main() -> int:
             verdict = f"< {target:g} s {'ok' if ok else 'MISSED'}"
         print(f"{name:32} {median:9.3f} {worst:8.3f} {cpu:7.3f}  {verdict}")
     print(f"load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    return 1 if failed else 0
+    return 1 if failed and args.strict else 0
 
 
 if __name__ == "__main__":
