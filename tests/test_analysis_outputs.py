@@ -193,6 +193,10 @@ def test_cli_bad_input_exits_non_zero_with_one_line(tmp_path, export, capsys):
     bad.to_csv(source, index=False)
     assert main([str(source), "--out", str(tmp_path / "o"), "--quiet"]) == 2
     assert "line 7, column 'raw'" in capsys.readouterr().err
+    export.to_csv(source, index=False)
+    planners = ["--planners", "multimodal,lidar", "--quiet"]
+    assert main([str(source), "--out", str(tmp_path / "o"), *planners]) == 2
+    assert "column 'planner': 'move_base' is not one of the planners" in capsys.readouterr().err
 
 
 def test_import_analysis_stays_light():
