@@ -220,9 +220,7 @@ def _plan_samples(
         else:
             plans.append(plan)
     if spec.every > 1:
-        summary.dropped[f"thinned to every {spec.every}th"] += len(plans) - len(
-            plans[:: spec.every]
-        )
+        summary.dropped[f"thinned (--every {spec.every})"] += len(plans) - len(plans[:: spec.every])
         plans = plans[:: spec.every]
     return plans
 

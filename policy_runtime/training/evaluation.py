@@ -117,6 +117,7 @@ def evaluate_checkpoints(
 
 def evaluate_classical(dataset: Dataset, bags: Sequence[str]) -> list[BagLoss]:
     """The runtime's dynamic-window planner, with its default parameters, on every sample."""
+    from policy_runtime.node.clearance import clearance_field
     from policy_runtime.node.config import ClassicalPlanner, SafetyConfig
     from policy_runtime.node.planners.base import Observation
     from policy_runtime.node.planners.classical import DynamicWindowPlanner
@@ -135,7 +136,8 @@ def evaluate_classical(dataset: Dataset, bags: Sequence[str]) -> list[BagLoss]:
             points = voxel_centres(shard.voxel_indices(index), spec)
             obstacles = obstacle_points(points, np.eye(4), safety)
             goal = tuple(float(g) for g in shard.goal[index])
-            plan = planner.plan(Observation(0.0, goal, obstacles, velocity))  # type: ignore[arg-type]
+            observation = Observation(0.0, goal, obstacles, clearance_field(obstacles), velocity)  # type: ignore[arg-type]
+            plan = planner.plan(observation)
             actions.append((plan.v, plan.omega))
             waypoints.append(arc_plan(plan.v, plan.omega, goal, plan_spec))
             velocity = (float(shard.action[index][0]), float(shard.action[index][1]))
