@@ -68,7 +68,7 @@ def login_page(request: Request, next: str | None = None) -> HTMLResponse:
 @router.post("/login")
 def login(
     request: Request,
-    csrf: CsrfField,
+    csrf: CsrfField = "",
     username: Annotated[str, Form()] = "",
     password: Annotated[str, Form()] = "",
     next: Annotated[str, Form()] = "/studies",
@@ -91,7 +91,7 @@ def login(
 
 
 @router.post("/logout")
-def logout(request: Request, csrf: CsrfField) -> Response:
+def logout(request: Request, csrf: CsrfField = "") -> Response:
     require_csrf(request, csrf)
     end_session(request)
     return _see_other(request, "/login")
@@ -152,7 +152,7 @@ async def _protocol_text(upload: UploadFile | None) -> str | None:
 @router.post("/studies")
 async def create_study_form(
     request: Request,
-    csrf: CsrfField,
+    csrf: CsrfField = "",
     source: Annotated[str, Form()] = "template",
     template: Annotated[str, Form()] = "",
     slug: Annotated[str, Form()] = "",
@@ -257,7 +257,7 @@ def study_page(
 def enrol_form(
     request: Request,
     study_id: int,
-    csrf: CsrfField,
+    csrf: CsrfField = "",
     consent_form_version: Annotated[str, Form()] = "",
     consent_given: Annotated[bool, Form()] = False,
     code: Annotated[str, Form()] = "",
@@ -289,7 +289,7 @@ def enrol_form(
 def withdraw_form(
     request: Request,
     participant_id: int,
-    csrf: CsrfField,
+    csrf: CsrfField = "",
     reason: Annotated[str, Form()] = "",
     actor: Actor = Depends(EXPERIMENTER),
     db: Session = Depends(get_db),
@@ -310,7 +310,7 @@ def withdraw_form(
 def open_session_form(
     request: Request,
     participant_id: int,
-    csrf: CsrfField,
+    csrf: CsrfField = "",
     actor: Actor = Depends(EXPERIMENTER),
     db: Session = Depends(get_db),
 ) -> Response:

@@ -14,7 +14,7 @@ from typing import Any
 import anyio
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import StreamingResponse
-from sqlmodel import Session, select
+from sqlmodel import Session, func, select
 
 from service.auth import Actor, require
 from service.db.models import Scenario, Study, StudySession, Trial
@@ -27,7 +27,8 @@ router = APIRouter(prefix="/web", include_in_schema=False)
 EXPERIMENTER = require("experimenter")
 READER = require("experimenter", "analyst")
 FINISHED = frozenset({S.responded, S.aborted})
-WAIT_S = 10.0  # how long one SSE wait blocks before a keep-alive snapshot
+TICK_S = 1.0  # the longest an SSE stream goes without checking for trial changes
+KEEPALIVE_S = 10.0
 TELEMETRY_SHOWN = ("duration_s", "path_length_m", "nearest_obstacle_m", "safety_stops")
 
 
@@ -127,28 +128,43 @@ def _disabled(robot_id: str) -> dict[str, Any]:
     return {"robot_id": robot_id, "link": "disabled", "alive": False, "status": None}
 
 
+def trials_version(engine: Any, study_id: int) -> str:
+    """Changes whenever a trial of the study changes (a tablet answered, the runtime ended it)."""
+    with Session(engine) as db:
+        latest = db.exec(select(func.max(Trial.updated_at)).where(Trial.study_id == study_id)).one()
+    return latest.isoformat() if latest else ""
+
+
 @router.get("/studies/{study_id}/robot-events")
 async def robot_events(
     study_id: int, request: Request, _: Actor = Depends(READER)
 ) -> StreamingResponse:
-    """Server-sent events: the study robot's status each time the link hears something new."""
+    """Server-sent events: the study robot's status each time the link hears something new,
+    and ``trials_version``, so the runner refreshes its schedule when a tablet answers."""
     with Session(request.app.state.engine) as db:
         study = get_study(db, study_id)
         labels = runtime_labels(db, study)
         robot_id = study.robot_id
     robot = request.app.state.robot
+    engine = request.app.state.engine
 
     async def stream() -> AsyncIterator[str]:
         yield "retry: 2000\n\n"
         seq = robot.seq if robot is not None else 0
+        sent, sent_at = "", 0.0
         while not await request.is_disconnected():
             snapshot = robot.snapshot(robot_id) if robot is not None else _disabled(robot_id)
-            yield f"data: {json.dumps(status_view(snapshot, labels))}\n\n"
+            version = await anyio.to_thread.run_sync(trials_version, engine, study_id)
+            message = json.dumps({**status_view(snapshot, labels), "trials_version": version})
+            now = anyio.current_time()
+            if robot is not None or message != sent or now - sent_at > KEEPALIVE_S:
+                yield f"data: {message}\n\n"
+                sent, sent_at = message, now
             if robot is None:
-                await anyio.sleep(WAIT_S)
+                await anyio.sleep(TICK_S)
             else:
                 seq = await anyio.to_thread.run_sync(
-                    robot.wait_for_change, seq, WAIT_S, abandon_on_cancel=True
+                    robot.wait_for_change, seq, TICK_S, abandon_on_cancel=True
                 )
 
     return StreamingResponse(

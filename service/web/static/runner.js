@@ -24,7 +24,7 @@ document.addEventListener("DOMContentLoaded", () => {
   };
   let view = null;
   let busy = false;
-  let lastEvent = "";
+  let lastSeen = "";
 
   const currentTrial = () => (view ? view.trials.find((t) => t.id === view.current) : null);
 
@@ -193,13 +193,13 @@ document.addEventListener("DOMContentLoaded", () => {
     $("robot-active").textContent = status.active || "–";
     $("robot-obstacle").textContent = fmt(status.nearest_obstacle_m, "m");
     $("robot-stops").textContent = status.safety_stops ?? "–";
-    const event = status.event ? JSON.stringify(status.event) : "";
+    const seen = JSON.stringify([status.event, status.trials_version]);
     if (status.event) {
       const e = status.event;
       $("robot-event").textContent = `Last event: ${e.event.replace("_", " ")}${e.reason ? ` (${e.reason})` : ""}${e.rule ? ` (${e.rule})` : ""}`;
     }
-    if (event !== lastEvent) {
-      lastEvent = event;
+    if (seen !== lastSeen) {
+      lastSeen = seen; // a trial changed (tablet answered, runtime ended it): fetch the schedule
       refresh();
     }
   }

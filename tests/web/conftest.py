@@ -1,0 +1,54 @@
+"""Browser-test fixtures: Debian's Chromium driven by playwright, and a live service.
+
+Chromium comes from ``scripts/ensure-chromium`` (apt), never from ``playwright install``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+from playwright.sync_api import Browser, sync_playwright
+
+from tests.service.api_client import create_accounts, token_of
+
+CHROMIUM = Path(os.environ.get("NAVSTUDY_CHROMIUM", "/usr/bin/chromium"))
+ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts" / "screenshots"
+
+
+@pytest.fixture(scope="session")
+def browser() -> Iterator[Browser]:
+    if not CHROMIUM.exists():
+        pytest.skip(f"{CHROMIUM} is missing: run scripts/ensure-chromium (Debian's chromium)")
+    with sync_playwright() as playwright:
+        launched = playwright.chromium.launch(
+            executable_path=str(CHROMIUM),
+            args=["--no-sandbox", "--disable-gpu", "--disable-background-networking"],
+        )
+        try:
+            yield launched
+        finally:
+            launched.close()
+
+
+@pytest.fixture
+def screenshots() -> Path:
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    return ARTIFACTS
+
+
+@pytest.fixture
+def sqlite_url(tmp_path: Path) -> str:
+    url = f"sqlite:///{tmp_path / 'navstudy.db'}"
+    create_accounts(url)
+    return url
+
+
+def api_client(base_url: str, username: str) -> httpx.Client:
+    """A script's view of the service (bearer token), for checking what the pages stored."""
+    return httpx.Client(
+        base_url=base_url, headers={"Authorization": f"Bearer {token_of(username)}"}, timeout=10
+    )

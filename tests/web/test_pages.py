@@ -1,0 +1,337 @@
+"""The pages in a real headless Chromium against a live service, runtime and robot peer.
+
+One study session end to end: an experimenter logs in, creates a study from an uploaded protocol
+file, enrols a participant, pairs a tablet (a second browser context), arms, starts and
+completes a trial against a policy runtime driving a scripted robot over zenoh; the tablet's
+answers, submitted while it is offline, land once and reverse-coded in the export. Then the
+analyst page, and forged or anonymous requests refused.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import httpx
+import pytest
+import zenoh
+from playwright.sync_api import Browser, BrowserContext, Page, expect
+
+from policy_runtime.node.config import RuntimeConfig
+from policy_runtime.node.node import RuntimeNode
+from policy_runtime.protocol.zenoh_config import loopback_config
+from service.settings import Settings
+from tests.robot_peer import RobotPeer, wall_points
+from tests.service.api_client import PASSWORD
+from tests.web.conftest import api_client
+from tests.web.live import serve
+from tests.web.seed import answered_participants
+
+PROTOCOL = """\
+slug: hallway-web
+title: Hallway approach (browser test)
+robot_id: jackal1
+seed: 11
+goal_distance_m: 30.0
+repetitions: 1
+counterbalancing: williams
+blinded: true
+instrument: pirk2022-social-navigation
+consent_form_version: "2.1"
+planners:
+  - name: classical
+    kind: classical
+  - name: external
+    kind: external
+scenarios:
+  - name: one_person
+    approaches: [frontal]
+"""
+PLANNER_NAMES = ("classical", "external")
+ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1}  # q5 is answered with the keyboard
+WAIT_MS = 10_000
+
+
+@dataclass
+class Lab:
+    url: str
+    settings: Settings
+    peer: RobotPeer | None
+
+
+@pytest.fixture
+def lab(sqlite_url: str, tmp_path: Path, zenoh_endpoint: str) -> Iterator[Lab]:
+    """Runtime listening on the endpoint, robot peer streaming odometry and LiDAR, service."""
+    runtime = RuntimeNode(
+        "jackal1",
+        RuntimeConfig(),
+        zenoh.Config.from_json5(loopback_config(listen=[zenoh_endpoint])),
+    )
+    peer = None
+    try:
+        peer = RobotPeer(zenoh_endpoint)
+        peer.stream_odom(50, follow_commands=True)
+        peer.stream_lidar(10, world=wall_points())
+        settings = Settings(
+            data_dir=tmp_path / "data",
+            database_url=sqlite_url,
+            zenoh_connect=[zenoh_endpoint],
+            secret_key="browser-test-signing-key",
+        )
+        with serve(settings) as url:
+            yield Lab(url, settings, peer)
+    finally:
+        if peer is not None:
+            peer.close()
+        runtime.close()
+
+
+@pytest.fixture
+def offline_lab(sqlite_url: str, tmp_path: Path) -> Iterator[Lab]:
+    """The service with its robot link disabled (no zenoh config)."""
+    settings = Settings(
+        data_dir=tmp_path / "data", database_url=sqlite_url, secret_key="browser-test-key"
+    )
+    with serve(settings) as url:
+        yield Lab(url, settings, None)
+
+
+def new_context(browser: Browser, lab: Lab, **options: object) -> BrowserContext:
+    context = browser.new_context(base_url=lab.url, **options)
+    context.set_default_timeout(WAIT_MS)
+    return context
+
+
+def log_in(page: Page, username: str) -> None:
+    page.goto("/studies")
+    expect(page).to_have_url(re.compile(r"/login\?next=/studies$"))
+    page.get_by_label("Username").fill(username)
+    page.get_by_label("Password").fill(PASSWORD)
+    page.get_by_role("button", name="Log in").click()
+    expect(page.get_by_role("heading", name="Studies")).to_be_visible()
+
+
+def create_study(page: Page, protocol_file: Path) -> int:
+    page.get_by_label("Upload a protocol file (YAML)").check()
+    page.get_by_label("Protocol file", exact=True).set_input_files(protocol_file)
+    page.get_by_role("button", name="Create study").click()
+    expect(page.get_by_text("Study created.")).to_be_visible()
+    return int(re.search(r"/studies/(\d+)", page.url).group(1))
+
+
+def enrol(page: Page) -> str:
+    expect(page.get_by_label("Consent form version")).to_have_value("2.1")
+    page.get_by_label("The participant has read and signed the consent form").check()
+    page.get_by_role("button", name="Enrol").click()
+    notice = page.get_by_text(re.compile(r"Enrolled P-\w+"))
+    expect(notice).to_be_visible()
+    return re.search(r"P-\w+", notice.inner_text()).group(0)
+
+
+def pair_tablet(console: Page, tablet: Page) -> None:
+    console.get_by_role("button", name="Pair a tablet").click()
+    code_box = console.locator("#pair-code")
+    expect(code_box).to_have_text(re.compile(r"^[A-Z0-9]{6}$"))
+    expect(console.locator("#pair-qr svg")).to_be_visible()
+    tablet.goto("/tablet")
+    tablet.get_by_label("Pairing code").fill(code_box.inner_text().lower())
+    tablet.get_by_role("button", name="Connect").click()
+    expect(tablet.get_by_role("heading", name="Thank you for taking part")).to_be_visible()
+    expect(console.locator("#tablet-status")).to_contain_text("Paired")
+
+
+def csv_rows(text: str) -> list[dict[str, str]]:
+    return list(csv.DictReader(io.StringIO(text)))
+
+
+def test_a_session_from_login_to_the_export(
+    browser: Browser, lab: Lab, tmp_path: Path, screenshots: Path
+) -> None:
+    protocol_file = tmp_path / "hallway.yaml"
+    protocol_file.write_text(PROTOCOL)
+    console_context = new_context(browser, lab, viewport={"width": 1440, "height": 1000})
+    tablet_context = new_context(browser, lab, viewport={"width": 1280, "height": 800})
+    console, tablet = console_context.new_page(), tablet_context.new_page()
+    experimenter = api_client(lab.url, "exp")
+    try:
+        log_in(console, "exp")
+        study_id = create_study(console, protocol_file)
+        code = enrol(console)
+        console.locator(f'tr[data-code="{code}"]').get_by_role("button", name="Run session").click()
+        expect(console.locator("#robot-alive")).to_have_text("Runtime alive")
+        pair_tablet(console, tablet)
+
+        card = console.locator("#trial-card")
+        expect(card.locator("#trial-condition")).to_have_text(re.compile(r"^Condition [AB]$"))
+        expect(card.locator("#trial-instruction")).to_contain_text("Walk towards the robot")
+        card.get_by_role("button", name="Arm").click()
+        expect(card.locator("#trial-ack")).to_contain_text("Runtime confirmed: Condition")
+        condition = card.locator("#trial-condition").inner_text()
+        expect(console.locator("#robot-active")).to_have_text(condition)
+        card.get_by_role("button", name="Start").click()
+        expect(card.locator("#trial-state")).to_have_text("Running")
+        expect(console.locator("#robot-state")).to_have_text("driving")
+        lab.peer.wait_command(lambda c: c.v > 0.05, timeout=5)
+        console.screenshot(path=screenshots / "console.png")
+        for name in PLANNER_NAMES:  # blinded: the console names no planner
+            assert name not in console.locator("main").inner_text()
+        trial_id = first_trial(experimenter, study_id)
+        card.get_by_role("button", name="Complete").click()
+        expect(card.locator("#trial-state")).to_have_text("Waiting for the questionnaire")
+
+        answer_on_the_tablet(tablet, screenshots)
+        submit_offline_then_online(tablet_context, tablet, experimenter, trial_id)
+
+        expect(console.locator("#schedule tr").first).to_contain_text("Answered")
+        export = csv_rows(experimenter.get(f"/api/studies/{study_id}/export.csv").text)
+        rows = {r["item"]: r for r in export if r["trial"] == str(trial_id)}
+        assert len([r for r in export if r["trial"] == str(trial_id)]) == 5
+        assert {i: int(r["raw"]) for i, r in rows.items()} == {**ANSWERS, "q5": 4}
+        assert {i: int(r["coded"]) for i, r in rows.items()} == {
+            "q1": 4,
+            "q2": 4,
+            "q3": 5,
+            "q4": 5,
+            "q5": 4,
+        }
+        assert rows["q2"]["reversed"] == "true" and rows["q1"]["reversed"] == "false"
+        assert rows["q1"]["participant"] == code
+
+        engage_and_release_the_estop(console)
+        analyst_page(browser, lab, study_id, screenshots)
+    finally:
+        experimenter.close()
+        console_context.close()
+        tablet_context.close()
+
+
+def first_trial(api: httpx.Client, study_id: int) -> int:
+    trials = api.get(f"/api/studies/{study_id}/trials").json()
+    return min(trials, key=lambda t: t["position"])["id"]
+
+
+def answer_on_the_tablet(tablet: Page, screenshots: Path) -> None:
+    sheet = tablet.locator("#sheet-screen")
+    expect(sheet).to_be_visible()
+    text = tablet.locator("body").inner_text()
+    assert "Condition" not in text and not any(n in text for n in PLANNER_NAMES)
+    expect(sheet.get_by_role("group")).to_have_count(5)  # a fieldset with a legend per item
+    expect(sheet.get_by_role("radio")).to_have_count(25)
+    expect(sheet.get_by_text("Strongly disagree").first).to_be_visible()
+    box = sheet.locator("label.option").first.bounding_box()
+    assert box["height"] >= 48 and box["width"] >= 48
+    submit = tablet.get_by_role("button", name="Submit answers")
+    for item, value in ANSWERS.items():
+        expect(submit).to_be_disabled()
+        tablet.locator(f'input[name="{item}"][value="{value}"]').check()
+    tablet.locator('input[name="q5"][value="3"]').focus()
+    tablet.keyboard.press("ArrowRight")  # a radio group moves with the arrow keys
+    expect(tablet.locator('input[name="q5"][value="4"]')).to_be_checked()
+    expect(submit).to_be_enabled()
+    tablet.screenshot(path=screenshots / "tablet.png", full_page=True)
+    tablet.set_viewport_size({"width": 800, "height": 1280})  # portrait: still every option
+    expect(tablet.locator('input[name="q1"][value="5"]')).to_be_in_viewport(ratio=0.5)
+    tablet.set_viewport_size({"width": 1280, "height": 800})
+
+
+def submit_offline_then_online(
+    context: BrowserContext, tablet: Page, api: httpx.Client, trial_id: int
+) -> None:
+    context.set_offline(True)
+    tablet.get_by_role("button", name="Submit answers").dblclick()  # a double tap, offline
+    expect(tablet.locator("#sheet-status")).to_contain_text("saved on this tablet")
+    assert api.get(f"/api/trials/{trial_id}/responses").json() == []
+    context.set_offline(False)
+    expect(tablet.get_by_role("heading", name="Thank you!")).to_be_visible()
+    stored = api.get(f"/api/trials/{trial_id}/responses").json()
+    assert len(stored) == 1 and stored[0]["idempotency_key"].startswith("tab-")
+    assert tablet.evaluate("localStorage.getItem('navstudy.tablet.sheet')") is None
+    expect(tablet.get_by_role("heading", name="Thank you for taking part")).to_be_visible()
+
+
+def engage_and_release_the_estop(console: Page) -> None:
+    console.get_by_role("button", name="Emergency stop").click()
+    expect(console.locator("#estop-result")).to_have_text(
+        "E-stop engaged: confirmed by the runtime."
+    )
+    expect(console.locator("#robot-state")).to_have_text("E-STOP engaged")
+    console.get_by_role("button", name="Release e-stop").click()
+    expect(console.locator("#estop-result")).to_have_text(
+        "E-stop released: confirmed by the runtime."
+    )
+
+
+def analyst_page(browser: Browser, lab: Lab, study_id: int, screenshots: Path) -> None:
+    answered_participants(lab.settings.database_url, study_id, count=7)
+    context = new_context(browser, lab, viewport={"width": 1280, "height": 1000})
+    try:
+        page = context.new_page()
+        log_in(page, "ana")
+        page.goto(f"/studies/{study_id}/analysis")
+        expect(page.get_by_text("15 questionnaire responses in all")).to_be_visible()
+        figure = page.locator("img.figure")
+        expect(figure).to_be_visible()
+        page.wait_for_function("document.querySelector('img.figure').naturalWidth > 0")
+        page.screenshot(path=screenshots / "analyst.png", full_page=True)
+        files = f"/api/studies/{study_id}/analysis/files"
+        for name, kind in (("per_question.svg", "image/svg+xml"), ("per_question.pdf", "pdf")):
+            reply = page.request.get(f"{files}/{name}")
+            assert reply.ok and kind in reply.headers["content-type"]
+        body = page.request.get(f"/api/studies/{study_id}/analysis").json()
+        assert body["responses"] == 15  # the browser's participant once, 7 seeded twice each
+        assert sorted(c["responses"] for c in body["counts"]) == [7, 8]
+        assert {r["planner"] for r in body["summary"]} == set(PLANNER_NAMES)
+    finally:
+        context.close()
+
+
+def test_forged_anonymous_and_wrong_role_requests_are_refused(
+    browser: Browser, offline_lab: Lab
+) -> None:
+    lab = offline_lab
+    experimenter = api_client(lab.url, "exp")
+    created = experimenter.post("/api/studies", json={"template": "frontal-approach"}).json()
+    participant = experimenter.post(
+        f"/api/studies/{created['id']}/participants",
+        json={"consent_given": True, "consent_form_version": "1.0"},
+    ).json()
+    experimenter.post(f"/api/participants/{participant['id']}/sessions")
+    trial_id = first_trial(experimenter, created["id"])
+    experimenter.close()
+    exp_context, ana_context = new_context(browser, lab), new_context(browser, lab)
+    try:
+        page = exp_context.new_page()
+        log_in(page, "exp")
+        arm = f"/api/trials/{trial_id}/arm"
+        no_token = page.request.post(arm, data={})
+        assert no_token.status == 403 and "security token" in no_token.json()["detail"]
+        forged = page.request.post(arm, data={}, headers={"X-CSRF-Token": "forged"})
+        assert forged.status == 403
+        forged_form = page.request.post("/studies", form={"source": "template"})
+        assert forged_form.status == 403
+        anonymous = httpx.post(f"{lab.url}{arm}", json={})
+        assert anonymous.status_code == 401
+
+        analyst = ana_context.new_page()
+        log_in(analyst, "ana")
+        csrf = analyst.locator('meta[name="csrf-token"]').get_attribute("content")
+        refused = analyst.request.post(arm, data={}, headers={"X-CSRF-Token": csrf})
+        assert refused.status == 403 and "analyst" in refused.json()["detail"]
+        expect(analyst.get_by_role("button", name="Emergency stop")).to_have_count(0)
+
+        page.goto(f"/participants/{participant['id']}/run")
+        expect(page.locator("#robot-alive")).to_contain_text("Robot link disabled")
+        page.get_by_role("button", name="Arm").click()
+        expect(page.locator("#trial-ack")).to_contain_text("Armed without a robot link")
+        page.get_by_role("button", name="Arm").evaluate("b => b.disabled = false")
+        page.get_by_role("button", name="Arm").click()
+        expect(page.locator("#trial-message")).to_contain_text("cannot arm a trial that is armed")
+        page.get_by_role("button", name="Emergency stop").click()
+        expect(page.locator("#estop-result")).to_contain_text("NOT confirmed")
+    finally:
+        exp_context.close()
+        ana_context.close()
