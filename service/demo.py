@@ -13,6 +13,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 import urllib.error
 import urllib.request
@@ -86,6 +87,25 @@ def runtime_config(data_dir: Path) -> tuple[Path, bool]:
     return path, untrained
 
 
+def relay_output(child: Child, ready: threading.Event) -> None:
+    """Copy a child's output to ours, and note when it says it is ready."""
+    assert child.process.stdout is not None
+    for line in child.process.stdout:
+        sys.stdout.buffer.write(line)
+        sys.stdout.flush()
+        if b" ready" in line:
+            ready.set()
+
+
+def wait_until_ready(child: Child, ready: threading.Event, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while not ready.wait(0.2):
+        if child.process.poll() is not None:
+            raise RuntimeError(f"the {child.name} exited early ({child.process.returncode})")
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"the {child.name} was not ready within {timeout:.0f} s")
+
+
 def wait_for_http(url: str, children: list[Child], timeout: float) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -157,9 +177,17 @@ def run_demo(port: int, data_dir: Path, host: str = "127.0.0.1") -> int:
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         for name, command, child_env in plans:
-            process = subprocess.Popen(command, env=child_env, start_new_session=True)
-            children.append(Child(name, process))
+            process = subprocess.Popen(
+                command, env=child_env, start_new_session=True, stdout=subprocess.PIPE
+            )
+            child = Child(name, process)
+            children.append(child)
             print(f"demo: {name} started (pid {process.pid})", flush=True)
+            ready = threading.Event()
+            threading.Thread(target=relay_output, args=(child, ready), daemon=True).start()
+            if name == "runtime":
+                # The runtime is the zenoh hub: the others connect once it listens.
+                wait_until_ready(child, ready, timeout=120)
         url = f"http://{host}:{port}"
         wait_for_http(f"{url}/api/health", children, timeout=120)
         print(

@@ -19,7 +19,7 @@ from typing import Any, Protocol
 import zenoh
 
 from policy_runtime import protocol as p
-from policy_runtime.protocol.zenoh_config import load_config
+from policy_runtime.protocol.zenoh_config import load_config, open_session
 from service.errors import Conflict, RobotUnavailable
 from service.settings import Settings
 
@@ -77,13 +77,34 @@ class RobotLink:
         self._seq = 0
         self._threads: list[threading.Thread] = []
         self._session: zenoh.Session | None = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._opener: threading.Thread | None = None
 
     # --- lifecycle -----------------------------------------------------------------------
 
     def open(self) -> None:
-        config = load_config(self.settings.zenoh_config, connect=self.settings.zenoh_connect)
-        session = zenoh.open(config)
-        self._session = session
+        """Start connecting in the background: the service must come up while the robot is off."""
+        self._stop.clear()
+        self._opener = threading.Thread(target=self._connect, name="robot-link-open", daemon=True)
+        self._opener.start()
+
+    def _connect(self) -> None:
+        session = open_session(
+            lambda: load_config(self.settings.zenoh_config, connect=self.settings.zenoh_connect),
+            stop=self._stop,
+        )
+        if session is None:
+            return
+        with self._lock:
+            if self._stop.is_set():
+                session.close()
+                return
+            self._declare(session)
+            self._session = session
+        self._bump()
+
+    def _declare(self, session: zenoh.Session) -> None:
         channels: list[tuple[str, Any, Callable[[Any], None]]] = [
             (
                 "liveliness",
@@ -122,16 +143,22 @@ class RobotLink:
             self._threads.append(thread)
 
     def close(self) -> None:
-        """Close the session; the pump threads end when their channels close."""
-        if self._session is not None:
-            self._session.close()
-            self._session = None
+        """Stop connecting, close the session; the pump threads end when their channels close."""
+        self._stop.set()
+        if self._opener is not None:
+            self._opener.join(timeout=5)
+        with self._lock:
+            if self._session is not None:
+                self._session.close()
+                self._session = None
         for thread in self._threads:
             thread.join(timeout=2)
         self._threads.clear()
-        with self._changed:
-            self._seq += 1
-            self._changed.notify_all()
+        self._bump()
+
+    @property
+    def connected(self) -> bool:
+        return self._session is not None
 
     def _pump(self, subscriber: Any, handle: Callable[[Any], None]) -> None:
         for sample in subscriber:
@@ -189,7 +216,10 @@ class RobotLink:
     # --- what we ask of them -------------------------------------------------------------
 
     def snapshot(self, robot_id: str) -> dict[str, Any]:
-        return self._view(robot_id).snapshot()
+        view = self._view(robot_id).snapshot()
+        if not self.connected:
+            view["link"] = "connecting"
+        return view
 
     @property
     def seq(self) -> int:
@@ -204,7 +234,7 @@ class RobotLink:
     def query(self, robot_id: str, leaf: str, message: p.Message) -> dict[str, Any]:
         """Send a control-plane request and return the runtime's JSON reply (ok or error)."""
         if self._session is None:
-            raise RobotUnavailable(robot_id, "the robot link is closed")
+            raise RobotUnavailable(robot_id, "the service is not connected to the zenoh network")
         key = p.key(robot_id, leaf)
         replies = self._session.get(key, payload=message.to_bytes(), timeout=self.timeout)
         for reply in replies:

@@ -67,9 +67,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import zenoh
-
-    from policy_runtime.protocol.zenoh_config import load_config
+    from policy_runtime.protocol.zenoh_config import load_config, open_session
     from policy_runtime.sim.node import SimNode
     from policy_runtime.sim.simulation import Simulation
 
@@ -82,8 +80,14 @@ def run(args: argparse.Namespace) -> int:
 
     previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        config = load_config(args.zenoh_config, listen=args.listen, connect=args.connect)
-        with zenoh.open(config) as session:
+        # The hub (the robot's router, or the demo's runtime) may come up after the simulator.
+        session = open_session(
+            lambda: load_config(args.zenoh_config, listen=args.listen, connect=args.connect),
+            stop=stop,
+        )
+        if session is None:
+            return 0
+        with session:
             node = SimNode(
                 session,
                 args.robot,

@@ -136,17 +136,24 @@ def test_absent_runtime_answers_503_naming_the_robot_and_estop_still_answers(
     assert estop["confirmed"] is False and "jackal1" in estop["error"]
 
 
-def test_runtime_killed_mid_trial_aborts_it(zenoh_endpoint: str, service: Api) -> None:
+def test_runtime_killed_mid_trial_aborts_it(
+    zenoh_endpoint: str, service: Api, tmp_path: Path
+) -> None:
     command = [sys.executable, "-m", "policy_runtime", "runtime", "--robot", "jackal1"]
-    runtime = subprocess.Popen(
-        [*command, "--listen", zenoh_endpoint, "--log-level", "WARNING"],
-        env={**os.environ, "PYTHONUNBUFFERED": "1"},
-    )
+    log = tmp_path / "runtime.log"
+    with log.open("wb") as out:
+        runtime = subprocess.Popen(
+            [*command, "--listen", zenoh_endpoint, "--log-level", "WARNING"],
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
     try:
+        wait_for(lambda: "ready" in log.read_text(), 60, "the runtime subprocess to listen")
         with RobotPeer(zenoh_endpoint) as robot:
             robot.stream_odom(rate_hz=50, follow_commands=False)
             robot.stream_lidar(rate_hz=10, world=wall_points())
-            wait_for(lambda: sensing(service), 60, "the runtime subprocess to see the robot")
+            wait_for(lambda: sensing(service), 20, "the runtime subprocess to see the robot")
             trial = first_trials(service)[0]
             service.check("POST", f"/api/trials/{trial['id']}/arm")
             service.check("POST", f"/api/trials/{trial['id']}/start")

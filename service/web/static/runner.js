@@ -45,7 +45,7 @@ document.addEventListener("DOMContentLoaded", () => {
     }
     const parts = [`Runtime confirmed: ${trial.ack.active} is active`];
     if (trial.ack.checkpoint) parts.push(`checkpoint ${trial.ack.checkpoint}…`);
-    if (trial.ack.switched_at) parts.push(`at ${new Date(trial.ack.switched_at).toLocaleTimeString()}`);
+    if (trial.ack.switched_at) parts.push(`at ${new Date(trial.ack.switched_at).toLocaleTimeString([], { hour12: false })}`);
     return parts.join(", ") + ".";
   }
 

@@ -1,0 +1,162 @@
+"""A small study end to end: service, runtime and simulator as separate processes.
+
+2 participants x 2 planners (the classical planner, and a LiDAR policy running untrained) x
+2 scenarios; every trial must end on the runtime, carry the simulator's ground-truth metrics,
+and every questionnaire must appear in the tidy export.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+import yaml
+
+from tests.service.api_client import create_accounts, token_of
+from tests.system.processes import Processes, free_port, wait_for, wait_for_http
+
+pytestmark = pytest.mark.slow
+
+PROTOCOL = {
+    "slug": "e2e",
+    "title": "End to end",
+    "robot_id": "simbot",
+    "seed": 5,
+    "goal_distance_m": 2.5,
+    "trial_timeout_s": 8,
+    "instrument": "pirk2022-social-navigation",
+    "planners": [
+        {"name": "classical", "kind": "classical"},
+        {"name": "lidar", "kind": "learned", "modality": "lidar"},
+    ],
+    "scenarios": [
+        {"name": "one_person", "approaches": ["frontal"]},
+        {"name": "two_person", "approaches": ["diverge"]},
+    ],
+}
+RUNTIME_CONFIG = {
+    "planners": {
+        "lidar": {"kind": "learned", "modality": "lidar"},
+        "classical": {"kind": "classical"},
+        "idle": {"kind": "idle"},
+    }
+}
+
+
+@pytest.fixture
+def stack(tmp_path: Path) -> Iterator[httpx.Client]:
+    url = f"sqlite:///{tmp_path / 'navstudy.db'}"
+    create_accounts(url)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    port = free_port()
+    config = tmp_path / "runtime.yaml"
+    config.write_text(yaml.safe_dump(RUNTIME_CONFIG))
+    processes = Processes(tmp_path)
+    try:
+        processes.start(
+            "runtime",
+            [
+                "policy_runtime",
+                "runtime",
+                "--robot",
+                "simbot",
+                "--listen",
+                endpoint,
+                "--config",
+                str(config),
+                "--allow-untrained",
+                "--log-level",
+                "WARNING",
+            ],
+        )
+        processes.start(
+            "sim", ["policy_runtime", "sim", "--robot", "simbot", "--connect", endpoint]
+        )
+        processes.start(
+            "service",
+            ["service.cli", "serve", "--port", str(port)],
+            env={
+                "NAVSTUDY_DATABASE_URL": url,
+                "NAVSTUDY_DATA_DIR": str(tmp_path),
+                "NAVSTUDY_ZENOH_CONNECT": endpoint,
+            },
+        )
+        base = f"http://127.0.0.1:{port}"
+        wait_for_http(f"{base}/api/health", processes, timeout=60)
+        headers = {"Authorization": f"Bearer {token_of('exp')}"}
+        with httpx.Client(base_url=base, headers=headers, timeout=30) as http:
+
+            def sensing() -> bool:
+                processes.check_running()
+                view = http.get("/api/robots/simbot/status").json()
+                ages = (view["status"] or {}).get("sensor_age_s", {})
+                return view["alive"] and all(ages.get(s) is not None for s in ("odom", "lidar"))
+
+            wait_for(sensing, 90, "the runtime to see the simulated robot")
+            yield http
+    finally:
+        processes.close()
+
+
+def ok(reply: httpx.Response, status: int = 200) -> dict:
+    assert reply.status_code == status, f"{reply.request.url}: {reply.status_code} {reply.text}"
+    return reply.json()
+
+
+def test_small_study_through_the_http_api(stack: httpx.Client) -> None:
+    http = stack
+    study = ok(http.post("/api/studies", json={"protocol": PROTOCOL}), 201)
+    answered = []
+    for _ in range(2):
+        participant = ok(
+            http.post(
+                f"/api/studies/{study['id']}/participants",
+                json={"consent_given": True, "consent_form_version": "1"},
+            ),
+            201,
+        )
+        ok(http.post(f"/api/participants/{participant['id']}/sessions"), 201)
+        for trial in ok(http.get(f"/api/participants/{participant['id']}/schedule")):
+            path = f"/api/trials/{trial['id']}"
+            armed = ok(http.post(f"{path}/arm", json={}))
+            assert armed["ack"]["active"] == trial["planner"]
+            assert armed["ack"]["untrained"] is (trial["planner"] == "lidar")
+            ok(http.post(f"{path}/start"))
+            ended = wait_for(
+                lambda p=path: (t := ok(http.get(p)))["metrics"] is not None and t,
+                40,
+                f"trial {trial['id']} to end with simulator metrics",
+            )
+            assert ended["state"] == "awaiting_response"
+            assert ended["end_reason"] in {"goal_reached", "timeout"}
+            assert ended["telemetry"]["planner"] == trial["planner"]
+            metrics = ended["metrics"]
+            assert metrics["scenario"] == trial["scenario"]
+            assert metrics["goal_reached"] is (ended["end_reason"] == "goal_reached")
+            assert metrics["min_person_distance_m"] is not None
+            ok(
+                http.post(
+                    f"{path}/responses",
+                    json={
+                        "idempotency_key": f"e2e-sheet-{trial['id']:04d}",
+                        "instrument": "pirk2022-social-navigation",
+                        "answers": {"q1": 4, "q2": 2, "q3": 5, "q4": 1, "q5": 3},
+                    },
+                ),
+                201,
+            )
+            answered.append(trial["id"])
+    assert len(answered) == 8
+    classical = [
+        t for t in ok(http.get(f"/api/studies/{study['id']}/trials")) if t["planner"] == "classical"
+    ]
+    assert any(t["end_reason"] == "goal_reached" for t in classical)
+    export = http.get(f"/api/studies/{study['id']}/export.csv").text
+    rows = list(csv.DictReader(io.StringIO(export)))
+    assert len(rows) == 8 * 5
+    assert sorted({int(r["trial"]) for r in rows}) == sorted(answered)
+    assert {r["coded"] for r in rows if r["item"] == "q2"} == {"4"}
