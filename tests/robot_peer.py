@@ -105,6 +105,7 @@ class Stream:
         self.period = 1.0 / rate_hz
         self.publish = publish
         self.sent = 0
+        self.last_at: float | None = None  # monotonic time of the newest publication
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f"peer-{name}", daemon=True)
         self._thread.start()
@@ -114,6 +115,7 @@ class Stream:
         k = 0
         while not self._stop.is_set():
             self.publish()
+            self.last_at = time.monotonic()
             self.sent += 1
             k += 1
             self._stop.wait(max(0.0, start + k * self.period - time.monotonic()))

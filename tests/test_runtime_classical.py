@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from policy_runtime.node.clearance import EMPTY, clearance_field
 from policy_runtime.node.config import ClassicalPlanner, RuntimeConfig
 from policy_runtime.node.planners.base import Observation
 from policy_runtime.node.planners.classical import DynamicWindowPlanner
@@ -31,8 +32,9 @@ def drive(world: np.ndarray, goal: tuple[float, float], ticks: int = 250) -> dic
         base = np.stack((c * dx + s * dy, -s * dx + c * dy, world[:, 2] - LIDAR_HEIGHT_M), 1)
         obstacles = obstacle_points(base.astype(np.float32), mount, CONFIG.safety)
         gx, gy = goal[0] - x, goal[1] - y
+        goal_here = (c * gx + s * gy, -s * gx + c * gy)
         plan = planner.plan(
-            Observation(0.0, (c * gx + s * gy, -s * gx + c * gy), obstacles, command)
+            Observation(0.0, goal_here, obstacles, clearance_field(obstacles), command)
         )
         assert plan.waypoints is not None and plan.waypoints.shape == (5, 2)
         verdict = safety.apply(
@@ -72,7 +74,7 @@ def test_never_commands_into_a_blocked_corridor_and_turns_to_the_open_side() -> 
     wall = np.stack((np.full_like(ys, 0.9), ys), axis=1).astype(np.float32)
     command = (0.0, 0.0)
     for _ in range(10):
-        plan = planner.plan(Observation(0.0, (5.0, 0.0), wall, command))
+        plan = planner.plan(Observation(0.0, (5.0, 0.0), wall, clearance_field(wall), command))
         assert corridor_blocked(wall, plan.v, plan.omega, CONFIG.safety) is None
         command = (plan.v, plan.omega)
     assert command[1] > 0.0
@@ -80,5 +82,5 @@ def test_never_commands_into_a_blocked_corridor_and_turns_to_the_open_side() -> 
 
 def test_no_goal_no_motion() -> None:
     planner = DynamicWindowPlanner(ClassicalPlanner(kind="classical"), CONFIG.safety)
-    plan = planner.plan(Observation(0.0, None, np.empty((0, 2), np.float32), (0.0, 0.0)))
+    plan = planner.plan(Observation(0.0, None, np.empty((0, 2), np.float32), EMPTY, (0.0, 0.0)))
     assert (plan.v, plan.omega, plan.waypoints) == (0.0, 0.0, None)

@@ -10,12 +10,19 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import re
 import signal
 import sys
 import threading
+from typing import TYPE_CHECKING
 
 from policy_runtime.protocol import ROBOT_ID_PATTERN
+
+if TYPE_CHECKING:  # imported for real inside run(): --help must not load torch or zenoh
+    import zenoh
+
+    from policy_runtime.node.config import RuntimeConfig
 
 log = logging.getLogger("navstudy.runtime")
 
@@ -43,44 +50,75 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--connect", action="append", default=[], metavar="EP", help="zenoh endpoint to connect to"
     )
     parser.add_argument("--device", default="auto", help="torch device: auto, cpu, cuda[:K]")
+    parser.add_argument(
+        "--torch-threads",
+        type=int,
+        default=max(1, (os.cpu_count() or 2) - 1),
+        metavar="N",
+        help="torch CPU threads for the models (default: all cores but one, which the control "
+        "loop and the sensor threads keep)",
+    )
     parser.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING"])
 
 
-def run(args: argparse.Namespace) -> int:
-    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
+class _StartError(Exception):
+    """A command-line or configuration error: printed, exit status 2."""
+
+
+def _prepare(args: argparse.Namespace) -> tuple[RuntimeConfig, zenoh.Config, str]:
+    """Validated runtime config, zenoh config and torch device name, or _StartError."""
     if not re.match(ROBOT_ID_PATTERN, args.robot):
-        print(f"--robot: {args.robot!r} must match {ROBOT_ID_PATTERN}", file=sys.stderr)
-        return 2
+        raise _StartError(f"--robot: {args.robot!r} must match {ROBOT_ID_PATTERN}")
+    if args.torch_threads < 1:
+        raise _StartError("--torch-threads: must be at least 1")
     from policy_runtime.node.config import ConfigError, load_config
 
     try:
         config = load_config(args.config)
-    except ConfigError as exc:
-        print(f"navstudy runtime: {exc}", file=sys.stderr)
-        return 2
+    except ConfigError as exc:  # before torch is imported: a typo is reported at once
+        raise _StartError(str(exc)) from exc
+    import torch
     import zenoh
 
-    from policy_runtime.model import select_device  # torch: only once the runtime really starts
-    from policy_runtime.node.node import RuntimeNode
+    from policy_runtime.model import select_device
     from policy_runtime.protocol.zenoh_config import load_config as load_zenoh_config
 
+    torch.set_num_threads(args.torch_threads)
     try:
         device = select_device(args.device)
         zenoh_config = load_zenoh_config(
             args.zenoh_config, listen=args.listen, connect=args.connect
         )
     except (ValueError, OSError, zenoh.ZError) as exc:
+        raise _StartError(str(exc)) from exc
+    return config, zenoh_config, str(device)
+
+
+def run(args: argparse.Namespace) -> int:
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
+    try:
+        config, zenoh_config, device = _prepare(args)
+    except _StartError as exc:
         print(f"navstudy runtime: {exc}", file=sys.stderr)
         return 2
+    from policy_runtime.node.node import RuntimeNode
+
+    # A thread waiting for the GIL waits up to the switch interval (5 ms by default) while a
+    # sensor or encoder thread runs Python code; 1 ms keeps the control tick on time.
+    sys.setswitchinterval(0.001)
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
     with RuntimeNode(
-        args.robot, config, zenoh_config, allow_untrained=args.allow_untrained, device=str(device)
+        args.robot,
+        config,
+        zenoh_config,
+        allow_untrained=args.allow_untrained,
+        device=device,
     ) as node:
-        unavailable = [e.info() for e in node.planners.values() if e.refusal is not None]
-        for info in unavailable:
-            log.warning("planner %s unavailable: %s", info.name, info.reason)
+        for entry in node.planners.values():
+            if entry.refusal is not None:
+                log.warning("%s", entry.refusal)
         print(f"runtime {args.robot} ready: {', '.join(node.planners)}", flush=True)
         stop.wait()
         log.info("signal received: stopping")

@@ -5,11 +5,15 @@ the active planner if that planner encodes this modality. Frames that arrive whi
 running are skipped (only the newest counts), so a slow encoder lags but never queues, and the
 control tick only reads the cached features. An encoder that raises marks its planner faulted;
 the control loop stops the robot at its next tick.
+
+Encoder threads lower their own scheduling priority (Linux ``nice`` +10, no privileges needed),
+so that on a small computer a busy encoder yields the CPU to the control loop, not the reverse.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import threading
 from collections.abc import Callable
 from typing import TypeVar
@@ -24,6 +28,15 @@ log = logging.getLogger(__name__)
 T = TypeVar("T")
 
 _POLL_S = 0.5
+_NICENESS = 10
+
+
+def _lower_priority() -> None:
+    """Make the calling thread yield the CPU to the control loop (best effort, Linux)."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), _NICENESS)
+    except (AttributeError, OSError) as exc:  # not Linux, or not allowed: run at normal priority
+        log.debug("could not lower the encoder thread's priority: %s", exc)
 
 
 class EncoderThreads:
@@ -55,6 +68,7 @@ class EncoderThreads:
         self._follow(self.hub.image, encode)
 
     def _follow(self, slot: Latest[T], encode: Callable[[FeatureEncoder, T], None]) -> None:
+        _lower_priority()
         seq = 0
         while not self._stop.is_set():
             if not slot.wait_newer(seq, _POLL_S):

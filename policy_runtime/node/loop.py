@@ -15,6 +15,7 @@ waiting for the next tick.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import logging
 import math
 import threading
@@ -25,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from policy_runtime import rosmsg
+from policy_runtime.node.clearance import EMPTY as EMPTY_CLEARANCE
 from policy_runtime.node.config import RuntimeConfig
 from policy_runtime.node.planners import PlannerEntry
 from policy_runtime.node.planners.base import STOP, Observation, Plan
@@ -288,6 +290,7 @@ class ControlLoop:
         frame, _, _ = self.hub.lidar.get()
         odom, _, _ = self.hub.odom.get()
         obstacles = frame.obstacles if frame is not None else _NO_OBSTACLES
+        clearance = frame.clearance if frame is not None else EMPTY_CLEARANCE
         self.nearest_obstacle_m = (
             float(np.sqrt(np.einsum("ij,ij->i", obstacles, obstacles).min()))
             if obstacles.shape[0]
@@ -295,7 +298,7 @@ class ControlLoop:
         )
         self._check_fault(now)
         self._update_trial(now, odom)
-        plan = self._plan(now, obstacles, odom)
+        plan = self._plan(Observation(now, None, obstacles, clearance, self.last_cmd), odom)
         ages = self.hub.ages(now)
         verdict = self.safety.apply(
             plan.v,
@@ -317,7 +320,8 @@ class ControlLoop:
             self._next_status = now + 1.0 / self.config.status_rate_hz
             self.outputs.status(self.status(now).to_bytes())
 
-    def _plan(self, now: float, obstacles: np.ndarray, odom: rosmsg.Odom | None) -> Plan:
+    def _plan(self, observation: Observation, odom: rosmsg.Odom | None) -> Plan:
+        """The active planner's plan for ``observation`` with the trial's goal filled in."""
         entry = self.active
         planner = entry.planner
         if planner is None or entry.fault is not None:
@@ -328,13 +332,13 @@ class ControlLoop:
         if planner.needs_goal and goal is None:
             return STOP
         try:
-            plan = planner.plan(Observation(now, goal, obstacles, self.last_cmd))
+            plan = planner.plan(dataclasses.replace(observation, goal=goal))
             if not (math.isfinite(plan.v) and math.isfinite(plan.omega)):
                 raise ValueError(f"non-finite command ({plan.v}, {plan.omega})")
         except Exception as exc:  # a planner's bug stops the robot, never the runtime
             log.exception("planner %s raised", entry.name)
             entry.fault = f"{type(exc).__name__}: {exc}"
-            self._check_fault(now)
+            self._check_fault(observation.now)
             return STOP
         return plan
 

@@ -7,7 +7,7 @@ dropped. Arrival times are monotonic, so sensor ages never depend on the robot's
 
 LiDAR frames are reduced here, once per frame, to the 2D obstacle points (base frame, within the
 obstacle height band and range, one point per 5 cm cell) that the safety layer and the classical
-planner read every tick.
+planner read every tick, and to their clearance field (:mod:`.clearance`).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import numpy as np
 import zenoh
 
 from policy_runtime import rosmsg
+from policy_runtime.node.clearance import ClearanceField, clearance_field
 from policy_runtime.node.config import RuntimeConfig, SafetyConfig
 from policy_runtime.perception.pointcloud import points_from_pointcloud2
 
@@ -36,10 +37,12 @@ _OBSTACLE_CELL_M = 0.05
 
 @dataclass(frozen=True)
 class LidarFrame:
-    """One cloud: raw points in the LiDAR frame (for the encoders) and 2D obstacles (base frame)."""
+    """One cloud: raw points in the LiDAR frame (for the encoders), 2D obstacles (base frame) and
+    their clearance field (for the classical planner)."""
 
     points: np.ndarray
     obstacles: np.ndarray
+    clearance: ClearanceField
 
 
 def obstacle_points(points: np.ndarray, lidar_to_base: np.ndarray, cfg: SafetyConfig) -> np.ndarray:
@@ -128,7 +131,8 @@ class SensorHub:
 
     def _decode_lidar(self, raw: bytes) -> LidarFrame:
         points = points_from_pointcloud2(raw)
-        return LidarFrame(points, obstacle_points(points, self.lidar_to_base, self.config.safety))
+        obstacles = obstacle_points(points, self.lidar_to_base, self.config.safety)
+        return LidarFrame(points, obstacles, clearance_field(obstacles))
 
     def _subscribe(
         self,

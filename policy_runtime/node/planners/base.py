@@ -13,11 +13,13 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from policy_runtime import rosmsg
+from policy_runtime.node.clearance import ClearanceField
 
 
 @dataclass(frozen=True)
 class Observation:
-    """The robot's situation at a tick, in its own frame (``base_link``).
+    """The robot's situation at a tick, in its own frame (``base_link``): obstacle points and
+    their clearance field from the newest LiDAR frame.
 
     ``goal`` is None outside a trial; ``velocity`` is the last command sent, which is where the
     robot is heading dynamically (odometry lags it by the base controller's ramp).
@@ -26,6 +28,7 @@ class Observation:
     now: float
     goal: tuple[float, float] | None
     obstacles: np.ndarray
+    clearance: ClearanceField
     velocity: tuple[float, float]
 
 

@@ -4,8 +4,9 @@ Each tick it samples (v, omega) pairs reachable within ``window_s`` at the accel
 rolls each out as a constant-velocity arc over ``horizon_s``, rejects the arcs that pass closer
 than the robot's half-width plus a margin to any obstacle point, and picks the best weighted sum
 of heading to the goal at the arc's end, clearance and speed. Rotating in place is always
-admissible, so a blocked robot turns instead of freezing. Everything is one vectorised numpy
-pass plus a k-d tree query (a few ms for ~200 arcs), which is why it can run on the control tick.
+admissible, so a blocked robot turns instead of freezing. Clearance comes from the frame's
+precomputed distance field (:mod:`..clearance`), so a tick is one vectorised numpy pass with
+array lookups, well under a millisecond for ~120 arcs: it can run on the control tick.
 
 It is the paper's move_base-like baseline when a study runs without ROS (in the simulator).
 """
@@ -15,14 +16,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from policy_runtime.node.clearance import CAP_M, ClearanceField
 from policy_runtime.node.config import ClassicalPlanner as ClassicalParams
 from policy_runtime.node.config import SafetyConfig
 from policy_runtime.node.planners.base import STOP, Observation, Plan
 
 _SIM_STEP_S = 0.1
-_CLEARANCE_CAP_M = 1.5
 _PLAN_POINTS = 5
 
 
@@ -81,7 +81,7 @@ class DynamicWindowPlanner:
         poses = rollout(v, omega, self.times)
         stretch = np.maximum(1.0, self.checked_length / np.maximum(v * self.times[-1], 1e-9))
         checked = rollout(v, omega, stretch[:, None] * self.times[None, :])
-        clearance = self._clearance(checked, observation.obstacles)
+        clearance = self._clearance(checked, observation.clearance)
         admissible = (clearance > self.radius) | in_place
         # Heading and progress are judged where each arc comes closest to the goal, so that an
         # arc passing through the goal is not penalised for what it would do after reaching it.
@@ -96,7 +96,7 @@ class DynamicWindowPlanner:
         p = self.params
         score = (
             p.heading_weight * (1.0 - heading_error / math.pi)
-            + p.clearance_weight * np.minimum(clearance, _CLEARANCE_CAP_M) / _CLEARANCE_CAP_M
+            + p.clearance_weight * np.minimum(clearance, CAP_M) / CAP_M
             + p.progress_weight * progress
             - np.where(in_place, 1.0, 0.0)
         )
@@ -104,18 +104,11 @@ class DynamicWindowPlanner:
         marks = np.linspace(0, len(self.times) - 1, _PLAN_POINTS).round().astype(int)
         return Plan(float(v[best]), float(omega[best]), poses[best, marks, :2].copy())
 
-    def _clearance(self, poses: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
-        """Per arc, the smallest distance from the robot's centre or front-edge midpoint to an
-        obstacle point along the arc, capped at 1.5 m (farther is equally good)."""
-        front = self.safety.robot_front_m
+    def _clearance(self, poses: np.ndarray, field: ClearanceField) -> np.ndarray:
+        """Per arc, the smallest clearance of the robot's centre or front-edge midpoint along it
+        (capped: farther than the cap is equally good)."""
         heading = poses[:, :, 2]
-        fronts = poses[:, :, :2] + front * np.stack((np.cos(heading), np.sin(heading)), axis=2)
-        probes = np.concatenate((poses[:, :, :2], fronts), axis=1)
-        extent = float(np.abs(probes).max()) + _CLEARANCE_CAP_M
-        near = obstacles[np.einsum("ij,ij->i", obstacles, obstacles) < extent * extent]
-        if near.shape[0] == 0:
-            return np.full(poses.shape[0], _CLEARANCE_CAP_M)
-        distances, _ = cKDTree(near).query(
-            probes.reshape(-1, 2), k=1, distance_upper_bound=_CLEARANCE_CAP_M
+        fronts = poses[:, :, :2] + self.safety.robot_front_m * np.stack(
+            (np.cos(heading), np.sin(heading)), axis=2
         )
-        return np.minimum(distances, _CLEARANCE_CAP_M).reshape(probes.shape[:2]).min(axis=1)
+        return np.minimum(field.at(poses[:, :, :2]), field.at(fronts)).min(axis=1)

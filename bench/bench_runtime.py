@@ -1,0 +1,236 @@
+"""Latency and jitter of the policy runtime on loopback, as the issue's speed targets ask.
+
+The runtime runs as its own process (``python -m policy_runtime runtime``, listening on a unix
+socket); this process is the robot: a scripted peer (tests/robot_peer.py) with real CDR streams,
+a VLP-16-sized cloud (28,800 points) at 10 Hz, a 640x480 JPEG camera at 10 Hz, odometry at
+50 Hz. Figures, each as median and p99:
+
+1. planner switch as a raw zenoh query (target p99 < 5 ms);
+2. e-stop request sent -> first zero Twist received on cmd_vel (target p99 < 20 ms);
+3. last LiDAR frame -> first zero Twist (watchdog 0.3 s; target: 0.3 s + at most one tick);
+4. control tick jitter at 10 Hz, idle and while the untrained multimodal model encodes every
+   LiDAR and camera frame during a trial (target p99 < 5 ms). Jitter is each cmd_vel arrival's
+   lateness against the ideal 100 ms grid fitted to the earliest arrivals, so it includes
+   zenoh's delivery as well as the tick's own lateness;
+5. the classical planner's tick on obstacles from the 28,800-point cloud (in this process).
+
+Usage: ``python bench/bench_runtime.py [--quick]`` (``--quick``: fewer repetitions).
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import math
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # the robot peer lives with the tests
+
+from policy_runtime.node.clearance import clearance_field  # noqa: E402
+from policy_runtime.node.config import ClassicalPlanner, RuntimeConfig  # noqa: E402
+from policy_runtime.node.planners.base import Observation  # noqa: E402
+from policy_runtime.node.planners.classical import DynamicWindowPlanner  # noqa: E402
+from policy_runtime.node.sensors import obstacle_points  # noqa: E402
+from tests.robot_peer import LIDAR_HEIGHT_M, RobotPeer, person_points  # noqa: E402
+
+RATE_HZ = 10.0
+CONFIG = """
+control_rate_hz: 10
+safety: {max_accel_mps2: 10.0, max_angular_accel_radps2: 30.0, event_interval_s: 0.0}
+planners:
+  multimodal: {kind: learned}
+  classical: {kind: classical}
+  external: {kind: external}
+  idle: {kind: idle}
+"""
+
+
+def vlp16_cloud(person: tuple[float, float] = (4.0, 0.5)) -> np.ndarray:
+    """28,800 points (16 rings x 1800) of a 6 m wide walkway and its floor, plus a person,
+    in the base frame."""
+    elevation = np.radians(np.linspace(-15.0, 15.0, 16))[:, None]
+    azimuth = np.linspace(-math.pi, math.pi, 1800, endpoint=False)[None, :]
+    with np.errstate(divide="ignore"):
+        wall = np.where(np.abs(np.sin(azimuth)) > 1e-6, 3.0 / np.abs(np.sin(azimuth)), np.inf)
+        floor = np.where(elevation < 0, LIDAR_HEIGHT_M / np.tan(-elevation), np.inf)
+    horizontal = np.minimum(np.minimum(wall, floor), 30.0)
+    points = np.stack(
+        (
+            horizontal * np.cos(azimuth),
+            horizontal * np.sin(azimuth),
+            LIDAR_HEIGHT_M + horizontal * np.tan(elevation),
+        ),
+        axis=2,
+    ).reshape(-1, 3)
+    body = person_points(*person)
+    points[: len(body)] = body
+    return points
+
+
+def camera_jpeg() -> bytes:
+    rng = np.random.default_rng(0)
+    pixels = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    buffer = io.BytesIO()
+    Image.fromarray(pixels).save(buffer, "JPEG", quality=80)
+    return buffer.getvalue()
+
+
+def summary(name: str, samples_s: list[float], target: str) -> None:
+    ms = np.asarray(samples_s) * 1e3
+    median, p99 = np.median(ms), np.percentile(ms, 99)
+    print(
+        f"{name:<52} n={len(ms):<4} median {median:8.2f} ms   p99 {p99:8.2f} ms"
+        f"   max {ms.max():8.2f} ms   {target}"
+    )
+
+
+def start_runtime(endpoint: str, config_path: Path) -> subprocess.Popen[str]:
+    process = subprocess.Popen(
+        [
+            sys.executable, "-m", "policy_runtime", "runtime", "--robot", "jackal1",
+            "--listen", endpoint, "--config", str(config_path), "--allow-untrained",
+            "--device", "cpu", "--log-level", "WARNING",
+        ],
+        cwd=ROOT, stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    ready: list[str] = []
+    reader = threading.Thread(target=lambda: ready.append(process.stdout.readline()), daemon=True)
+    reader.start()
+    reader.join(120.0)
+    if not ready or "ready" not in ready[0]:
+        process.kill()
+        raise SystemExit(f"runtime did not start: {ready!r}")
+    return process
+
+
+def bench_switch(robot: RobotPeer, repetitions: int) -> None:
+    names = ["classical", "external", "idle"]
+    samples = []
+    for i in range(repetitions):
+        start = time.perf_counter()
+        reply = robot.switch(names[i % 3])
+        samples.append(time.perf_counter() - start)
+        assert reply["ok"], reply
+    summary("planner switch, raw zenoh query", samples, "target p99 < 5 ms")
+
+
+def relaying(robot: RobotPeer, since: float) -> None:
+    robot.wait_command(lambda c: c.v > 0.0, since=since, timeout=5.0)
+
+
+def bench_estop(robot: RobotPeer, repetitions: int) -> None:
+    assert robot.switch("external")["ok"]
+    replies, first_zero = [], []
+    for _ in range(repetitions):
+        relaying(robot, time.monotonic())
+        sent = time.monotonic()
+        reply = robot.estop(True)
+        replied = time.monotonic()
+        zero = robot.wait_command(lambda c: c.v == 0.0, since=sent, timeout=5.0)
+        assert reply["engaged"]
+        replies.append(replied - sent)
+        first_zero.append(zero.at - sent)
+        robot.estop(False)
+    summary("e-stop request -> reply", replies, "")
+    summary("e-stop request -> first zero Twist", first_zero, "target p99 < 20 ms")
+
+
+def bench_watchdog(robot: RobotPeer, cloud: np.ndarray, repetitions: int) -> None:
+    latencies = []
+    for _ in range(repetitions):
+        lidar = robot.stream_lidar(rate_hz=10.0, points=cloud)
+        relaying(robot, time.monotonic())
+        lidar.stop()
+        last_frame = lidar.last_at
+        zero = robot.wait_command(lambda c: c.v == 0.0, since=last_frame, timeout=5.0)
+        latencies.append(zero.at - last_frame)
+    summary(
+        "last LiDAR frame -> first zero Twist", latencies, "target 300 ms + at most one 100 ms tick"
+    )
+
+
+def lateness(arrivals: list[float], period: float) -> np.ndarray:
+    """Each arrival's delay against the ideal grid t0 + k * period (t0: the earliest fit)."""
+    times = np.asarray(arrivals)
+    k = np.round((times - times[0]) / period)
+    offsets = times - k * period
+    return offsets - offsets.min()
+
+
+def bench_jitter(robot: RobotPeer, seconds: float, planner: str, label: str) -> None:
+    assert robot.switch(planner)["ok"], planner
+    trial = robot.start_trial(f"bench-{planner}", goal_distance_m=20.0, timeout_s=600.0)
+    assert trial["ok"], trial
+    start = time.monotonic() + 1.0  # let the encoders warm up
+    plans_before = len(robot.plans())
+    commands = robot.wait_commands(int(seconds * RATE_HZ), since=start, timeout=seconds + 30.0)
+    plans = len(robot.plans()) - plans_before
+    assert robot.stop_trial(f"bench-{planner}")["ok"]
+    jitter = lateness([c.at for c in commands], 1.0 / RATE_HZ)
+    summary(f"tick jitter at 10 Hz, {label} ({plans} plans)", list(jitter), "target p99 < 5 ms")
+
+
+def bench_classical(cloud: np.ndarray, repetitions: int) -> None:
+    config = RuntimeConfig()
+    planner = DynamicWindowPlanner(ClassicalPlanner(kind="classical"), config.safety)
+    sensor = (cloud - (0.0, 0.0, LIDAR_HEIGHT_M)).astype(np.float32)
+    extract, plan = [], []
+    for _ in range(repetitions):
+        start = time.perf_counter()
+        obstacles = obstacle_points(sensor, config.lidar.matrix(), config.safety)
+        field = clearance_field(obstacles)
+        middle = time.perf_counter()
+        planner.plan(Observation(0.0, (6.0, 0.0), obstacles, field, (0.5, 0.0)))
+        extract.append(middle - start)
+        plan.append(time.perf_counter() - middle)
+    print(f"classical planner: {len(cloud)} points -> {len(obstacles)} obstacle cells")
+    summary("  obstacles + clearance field (sensor thread)", extract, "per LiDAR frame")
+    summary("  dynamic-window plan (control tick)", plan, "target < 5 ms")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions")
+    args = parser.parse_args()
+    reps = 0.3 if args.quick else 1.0
+    cloud = vlp16_cloud()
+    print(f"policy runtime benchmark (loopback unix socket, {len(cloud)}-point cloud)")
+    bench_classical(cloud, int(200 * reps))
+    folder = Path(tempfile.mkdtemp(prefix="nzb-", dir="/tmp"))
+    endpoint = f"unixsock-stream/{folder / 'runtime.sock'}"
+    config_path = folder / "runtime.yaml"
+    config_path.write_text(CONFIG)
+    process = start_runtime(endpoint, config_path)
+    try:
+        with RobotPeer(endpoint) as robot:
+            robot.wait_until(robot.runtime_alive, 10.0, "runtime liveliness")
+            robot.stream_odom(rate_hz=50.0)
+            robot.stream_move_base(0.3, 0.0, rate_hz=20.0)
+            lidar = robot.stream_lidar(rate_hz=10.0, points=cloud)
+            robot.wait_status(lambda s: s["sensor_age_s"]["lidar"] is not None, timeout=10.0)
+            bench_switch(robot, int(1000 * reps))
+            bench_estop(robot, int(100 * reps))
+            lidar.stop()
+            bench_watchdog(robot, cloud, int(20 * reps))
+            robot.stream_lidar(rate_hz=10.0, points=cloud)
+            robot.stream_image(rate_hz=10.0, jpeg=camera_jpeg())
+            bench_jitter(robot, 30.0 * reps, "classical", "classical planner")
+            bench_jitter(robot, 30.0 * reps, "multimodal", "multimodal model encoding")
+    finally:
+        process.terminate()
+        process.wait(timeout=30.0)
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
