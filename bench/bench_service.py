@@ -1,0 +1,205 @@
+"""Service-side latencies of the study control plane on loopback.
+
+A runtime (in this process, the classical planner) listens on a unix socket; the service runs
+under uvicorn in a thread with its robot link connected; a scripted robot peer streams odometry
+and LiDAR. Figures, median and p99:
+
+1. planner switch through the HTTP API: ``POST /api/trials/{id}/arm`` (switch query, simulator
+   probe, database writes, audit) - target p99 under 20 ms; the trial is disarmed between arms;
+2. the same switch as the robot link's raw zenoh query, for the service's overhead;
+3. a runtime killed mid-trial (a subprocess, SIGKILL) until the trial reads ``aborted`` in the
+   API - target under 1 s.
+
+Usage: ``python bench/bench_service.py [--arms 200] [--kills 3]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+import uvicorn
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # the robot peer and the test accounts live with the tests
+
+from policy_runtime.node.config import load_config as load_runtime_config  # noqa: E402
+from policy_runtime.node.node import RuntimeNode  # noqa: E402
+from policy_runtime.protocol.zenoh_config import load_config  # noqa: E402
+from service.app import create_app  # noqa: E402
+from service.settings import Settings  # noqa: E402
+from tests.robot_peer import RobotPeer, wall_points  # noqa: E402
+from tests.service.api_client import create_accounts, token_of  # noqa: E402
+from tests.system.processes import free_port, wait_for  # noqa: E402
+
+PROTOCOL = {
+    "slug": "bench",
+    "title": "bench",
+    "robot_id": "jackal1",
+    "seed": 1,
+    "goal_distance_m": 30.0,
+    "trial_timeout_s": 600,
+    "instrument": "pirk2022-social-navigation",
+    "counterbalancing": "none",
+    "planners": [{"name": "classical", "kind": "classical"}],
+    "scenarios": [{"name": "one_person", "approaches": ["frontal"]}],
+}
+
+
+def ms(values: list[float]) -> str:
+    data = np.array(values) * 1000
+    return (
+        f"median {np.median(data):7.2f} ms   p99 {np.percentile(data, 99):7.2f} ms  (n={len(data)})"
+    )
+
+
+class Server:
+    """uvicorn in a thread; ``stop`` ends it and its lifespan (closing the robot link)."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.port = free_port()
+        config = uvicorn.Config(create_app(settings), port=self.port, log_level="warning")
+        self.server = uvicorn.Server(config)
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+        self.thread.start()
+        wait_for(lambda: self.server.started, 30, "uvicorn")
+        self.url = f"http://127.0.0.1:{self.port}"
+
+    def stop(self) -> None:
+        self.server.should_exit = True
+        self.thread.join(timeout=10)
+
+
+def open_trial(http: httpx.Client) -> int:
+    protocol = {**PROTOCOL, "slug": f"b{time.time_ns()}"}
+    study = http.post("/api/studies", json={"protocol": protocol})
+    participant = http.post(
+        f"/api/studies/{study.json()['id']}/participants",
+        json={"consent_given": True, "consent_form_version": "1"},
+    ).json()
+    http.post(f"/api/participants/{participant['id']}/sessions")
+    return http.get(f"/api/participants/{participant['id']}/schedule").json()[0]["id"]
+
+
+def sensing(http: httpx.Client) -> bool:
+    view = http.get("/api/robots/jackal1/status").json()
+    ages = (view["status"] or {}).get("sensor_age_s", {})
+    return view["alive"] and ages.get("odom") is not None and ages.get("lidar") is not None
+
+
+def bench_switch(folder: Path, arms: int) -> None:
+    endpoint = f"unixsock-stream/{folder / 'switch.sock'}"
+    url = f"sqlite:///{folder / 'switch.db'}"
+    create_accounts(url)
+    runtime = RuntimeNode("jackal1", load_runtime_config(None), load_config(listen=[endpoint]))
+    server = Server(Settings(data_dir=folder, database_url=url, zenoh_connect=[endpoint]))
+    headers = {"Authorization": f"Bearer {token_of('exp')}"}
+    try:
+        with (
+            RobotPeer(endpoint) as robot,
+            httpx.Client(base_url=server.url, headers=headers) as http,
+        ):
+            robot.stream_odom(rate_hz=50)
+            robot.stream_lidar(rate_hz=10, world=wall_points())
+            wait_for(lambda: sensing(http), 20, "the runtime to see the robot")
+            trial = open_trial(http)
+            http_times, raw_times = [], []
+            link = server.server.config.app.state.robot
+            for _ in range(arms):
+                started = time.perf_counter()
+                reply = http.post(f"/api/trials/{trial}/arm", json={})
+                http_times.append(time.perf_counter() - started)
+                assert reply.status_code == 200, reply.text
+                http.post(f"/api/trials/{trial}/disarm")
+                started = time.perf_counter()
+                link.switch_planner("jackal1", "classical")
+                raw_times.append(time.perf_counter() - started)
+            print(f"planner switch, HTTP API (arm)   {ms(http_times)}   target p99 < 20 ms")
+            print(f"planner switch, raw zenoh query  {ms(raw_times)}")
+            ratio = np.median(http_times) / np.median(raw_times)
+            print(f"service overhead (median ratio)  {ratio:.1f}x")
+    finally:
+        server.stop()
+        runtime.close()
+
+
+def bench_runtime_lost(folder: Path, kills: int) -> None:
+    times = []
+    for attempt in range(kills):
+        endpoint = f"unixsock-stream/{folder / f'kill{attempt}.sock'}"
+        url = f"sqlite:///{folder / f'kill{attempt}.db'}"
+        create_accounts(url)
+        log = folder / f"runtime{attempt}.log"
+        with log.open("wb") as out:
+            runtime = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "policy_runtime",
+                    "runtime",
+                    "--robot",
+                    "jackal1",
+                    "--listen",
+                    endpoint,
+                    "--log-level",
+                    "WARNING",
+                ],
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            )
+        wait_for(lambda log=log: "ready" in log.read_text(), 60, "the runtime")
+        server = Server(Settings(data_dir=folder, database_url=url, zenoh_connect=[endpoint]))
+        headers = {"Authorization": f"Bearer {token_of('exp')}"}
+        try:
+            with (
+                RobotPeer(endpoint) as robot,
+                httpx.Client(base_url=server.url, headers=headers) as http,
+            ):
+                robot.stream_odom(rate_hz=50)
+                robot.stream_lidar(rate_hz=10, world=wall_points())
+                wait_for(lambda http=http: sensing(http), 20, "the runtime to see the robot")
+                trial = open_trial(http)
+                http.post(f"/api/trials/{trial}/arm", json={})
+                http.post(f"/api/trials/{trial}/start")
+                killed = time.perf_counter()
+                runtime.send_signal(signal.SIGKILL)
+                path = f"/api/trials/{trial}"
+                wait_for(
+                    lambda http=http, path=path: http.get(path).json()["state"] == "aborted",
+                    10,
+                    "the abort",
+                )
+                times.append(time.perf_counter() - killed)
+        finally:
+            server.stop()
+            runtime.kill()
+            runtime.wait()
+    print(
+        f"runtime killed -> trial aborted   median {statistics.median(times) * 1000:7.1f} ms   "
+        f"max {max(times) * 1000:7.1f} ms  (n={len(times)})   target < 1000 ms"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--arms", type=int, default=200)
+    parser.add_argument("--kills", type=int, default=3)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="navstudy-bench-") as tmp:
+        bench_switch(Path(tmp), args.arms)
+        bench_runtime_lost(Path(tmp), args.kills)
+
+
+if __name__ == "__main__":
+    main()
