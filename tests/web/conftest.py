@@ -52,3 +52,7 @@ def api_client(base_url: str, username: str) -> httpx.Client:
     return httpx.Client(
         base_url=base_url, headers={"Authorization": f"Bearer {token_of(username)}"}, timeout=10
     )
+
+
+# The service tests' app on SQLite and PostgreSQL, for the page endpoints tested without a browser.
+from tests.service.conftest import clients  # noqa: E402, F401

@@ -50,6 +50,8 @@ planners:
 scenarios:
   - name: one_person
     approaches: [frontal]
+  - name: two_person
+    approaches: [direct, diverge, one_side]
 """
 PLANNER_NAMES = ("classical", "external")
 ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1}  # q5 is answered with the keyboard
@@ -167,7 +169,7 @@ def test_a_session_from_login_to_the_export(
 
         card = console.locator("#trial-card")
         expect(card.locator("#trial-condition")).to_have_text(re.compile(r"^Condition [AB]$"))
-        expect(card.locator("#trial-instruction")).to_contain_text("Walk towards the robot")
+        expect(card.locator("#trial-instruction")).to_contain_text(re.compile("walk", re.I))
         card.get_by_role("button", name="Arm").click()
         expect(card.locator("#trial-ack")).to_contain_text("Runtime confirmed: Condition")
         condition = card.locator("#trial-condition").inner_text()
@@ -202,7 +204,8 @@ def test_a_session_from_login_to_the_export(
         assert rows["q1"]["participant"] == code
 
         engage_and_release_the_estop(console)
-        analyst_page(browser, lab, study_id, screenshots)
+        answered = (rows["q1"]["scenario"], rows["q1"]["planner"])
+        analyst_page(browser, lab, study_id, answered, screenshots)
     finally:
         experimenter.close()
         console_context.close()
@@ -265,14 +268,17 @@ def engage_and_release_the_estop(console: Page) -> None:
     )
 
 
-def analyst_page(browser: Browser, lab: Lab, study_id: int, screenshots: Path) -> None:
+def analyst_page(
+    browser: Browser, lab: Lab, study_id: int, answered: tuple[str, str], screenshots: Path
+) -> None:
+    """Seven more participants answer every trial; the analyst sees counts, figure, files."""
     answered_participants(lab.settings.database_url, study_id, count=7)
     context = new_context(browser, lab, viewport={"width": 1280, "height": 1000})
     try:
         page = context.new_page()
         log_in(page, "ana")
         page.goto(f"/studies/{study_id}/analysis")
-        expect(page.get_by_text("15 questionnaire responses in all")).to_be_visible()
+        expect(page.get_by_text("57 questionnaire responses in all")).to_be_visible()
         figure = page.locator("img.figure")
         expect(figure).to_be_visible()
         page.wait_for_function("document.querySelector('img.figure').naturalWidth > 0")
@@ -282,8 +288,13 @@ def analyst_page(browser: Browser, lab: Lab, study_id: int, screenshots: Path) -
             reply = page.request.get(f"{files}/{name}")
             assert reply.ok and kind in reply.headers["content-type"]
         body = page.request.get(f"/api/studies/{study_id}/analysis").json()
-        assert body["responses"] == 15  # the browser's participant once, 7 seeded twice each
-        assert sorted(c["responses"] for c in body["counts"]) == [7, 8]
+        assert body["responses"] == 1 + 7 * 8  # the browser's participant once, 7 seeded
+        approaches = {"one_person": 1, "two_person": 3}
+        assert {(c["scenario"], c["planner"]): c["responses"] for c in body["counts"]} == {
+            (s, p): 7 * approaches[s] + ((s, p) == answered)
+            for s in approaches
+            for p in PLANNER_NAMES
+        }
         assert {r["planner"] for r in body["summary"]} == set(PLANNER_NAMES)
     finally:
         context.close()

@@ -1,0 +1,101 @@
+"""Tablet pairing and the next-questionnaire endpoint, without a browser (SQLite and PostgreSQL)."""
+
+from __future__ import annotations
+
+import json
+
+from fastapi.testclient import TestClient
+
+from tests.service.api_client import Api
+from tests.service.conftest import Clients
+
+INSTRUMENT = "pirk2022-social-navigation"
+ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1, "q5": 3}
+
+
+def enrolled_with_session(exp: Api, study_id: int) -> tuple[dict, dict]:
+    participant = exp.check(
+        "POST",
+        f"/api/studies/{study_id}/participants",
+        201,
+        json={"consent_given": True, "consent_form_version": "1.0"},
+    )
+    session = exp.check("POST", f"/api/participants/{participant['id']}/sessions", 201)
+    return participant, session
+
+
+def pair(http: TestClient, code: str) -> dict[str, str]:
+    reply = http.post("/api/tablet/pair", json={"code": code})
+    assert reply.status_code == 200, reply.text
+    return {"X-Tablet-Token": reply.json()["token"]}
+
+
+def run_first_trial(exp: Api, participant: dict) -> dict:
+    trial = exp.check("GET", f"/api/participants/{participant['id']}/schedule")[0]
+    for action in ("arm", "start", "complete"):
+        exp.check("POST", f"/api/trials/{trial['id']}/{action}")
+    return trial
+
+
+def test_a_pairing_code_is_spent_once_and_scopes_the_tablet_to_its_session(
+    clients: Clients,
+) -> None:
+    exp, http = clients.experimenter, clients.anonymous
+    study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
+    first, first_session = enrolled_with_session(exp, study["id"])
+    second, _ = enrolled_with_session(exp, study["id"])
+    pairing = exp.check("POST", f"/api/sessions/{first_session['id']}/pairing", 201)
+    assert len(pairing["code"]) == 6 and pairing["qr_svg"].startswith("<svg")
+    assert pairing["url"].endswith(f"/tablet?code={pairing['code']}")
+    clients.analyst.check("POST", f"/api/sessions/{first_session['id']}/pairing", 403)
+
+    typed = f"{pairing['code'][:3].lower()}-{pairing['code'][3:].lower()}"
+    tablet = pair(http, typed)  # typed in lower case with a dash: still the code
+    assert http.post("/api/tablet/pair", json={"code": pairing["code"]}).status_code == 401
+    assert http.post("/api/tablet/pair", json={"code": "ZZZZZZ"}).status_code == 401
+    assert exp.check("GET", f"/api/sessions/{first_session['id']}/pairing")["paired"] is True
+    assert http.get("/api/tablet/next", headers=tablet).json()["state"] == "waiting"
+    assert http.get("/api/studies", headers=tablet).status_code == 403
+
+    trial = run_first_trial(exp, first)
+    shown = http.get("/api/tablet/next", headers=tablet).json()
+    assert shown["state"] == "questionnaire" and shown["trial_id"] == trial["id"]
+    assert [i["id"] for i in shown["instrument"]["items"]] == list(ANSWERS)
+    assert shown["instrument"]["scale"][0] == {"value": 1, "label": "Strongly disagree"}
+    text = json.dumps(shown)
+    for planner in study["planners"]:  # blind: neither the name nor the code
+        assert planner["name"] not in text
+    assert "planner" not in text and "reversed" not in text
+
+    sheet = {"idempotency_key": "tab-sheet-0001", "instrument": INSTRUMENT, "answers": ANSWERS}
+    path = f"/api/trials/{trial['id']}/responses"
+    stored = http.post(path, json=sheet, headers=tablet)
+    again = http.post(path, json=sheet, headers=tablet)  # the retry after a lost reply
+    assert (stored.status_code, again.status_code) == (201, 200)
+    assert stored.json()["id"] == again.json()["id"]
+    assert http.get("/api/tablet/next", headers=tablet).json()["state"] == "waiting"
+
+    other = run_first_trial(exp, second)  # another participant's session
+    foreign = http.post(
+        f"/api/trials/{other['id']}/responses",
+        json={**sheet, "idempotency_key": "tab-sheet-0002"},
+        headers=tablet,
+    )
+    assert foreign.status_code == 403
+    assert http.get("/api/tablet/next", headers=tablet).json()["state"] == "waiting"
+
+    exp.check("POST", f"/api/sessions/{first_session['id']}/end")
+    assert http.get("/api/tablet/next", headers=tablet).status_code == 401
+
+
+def test_a_new_code_unpairs_the_previous_tablet(clients: Clients) -> None:
+    exp, http = clients.experimenter, clients.anonymous
+    study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
+    _, session = enrolled_with_session(exp, study["id"])
+    path = f"/api/sessions/{session['id']}/pairing"
+    old = pair(http, exp.check("POST", path, 201)["code"])
+    new = pair(http, exp.check("POST", path, 201)["code"])
+    assert http.get("/api/tablet/next", headers=old).status_code == 401
+    assert http.get("/api/tablet/next", headers=new).status_code == 200
+    exp.check("POST", f"/api/sessions/{session['id']}/end")
+    assert exp.check("POST", path, 409)["detail"].startswith(f"session {session['id']} has ended")
