@@ -24,6 +24,8 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import httpx
@@ -97,11 +99,11 @@ def sensing(http: httpx.Client) -> bool:
     return view["alive"] and ages.get("odom") is not None and ages.get("lidar") is not None
 
 
-def bench_switch(folder: Path, arms: int) -> None:
-    endpoint = f"unixsock-stream/{folder / 'switch.sock'}"
-    url = f"sqlite:///{folder / 'switch.db'}"
+@contextmanager
+def stack(folder: Path, endpoint: str, name: str) -> Iterator[tuple[Server, httpx.Client]]:
+    """The service (own database) and a streaming robot peer around a runtime at ``endpoint``."""
+    url = f"sqlite:///{folder / f'{name}.db'}"
     create_accounts(url)
-    runtime = RuntimeNode("jackal1", load_runtime_config(None), load_config(listen=[endpoint]))
     server = Server(Settings(data_dir=folder, database_url=url, zenoh_connect=[endpoint]))
     headers = {"Authorization": f"Bearer {token_of('exp')}"}
     try:
@@ -112,6 +114,16 @@ def bench_switch(folder: Path, arms: int) -> None:
             robot.stream_odom(rate_hz=50)
             robot.stream_lidar(rate_hz=10, world=wall_points())
             wait_for(lambda: sensing(http), 20, "the runtime to see the robot")
+            yield server, http
+    finally:
+        server.stop()
+
+
+def bench_switch(folder: Path, arms: int) -> None:
+    endpoint = f"unixsock-stream/{folder / 'switch.sock'}"
+    runtime = RuntimeNode("jackal1", load_runtime_config(None), load_config(listen=[endpoint]))
+    try:
+        with stack(folder, endpoint, "switch") as (server, http):
             trial = open_trial(http)
             http_times, raw_times = [], []
             link = server.server.config.app.state.robot
@@ -124,51 +136,30 @@ def bench_switch(folder: Path, arms: int) -> None:
                 started = time.perf_counter()
                 link.switch_planner("jackal1", "classical")
                 raw_times.append(time.perf_counter() - started)
-            print(f"planner switch, HTTP API (arm)   {ms(http_times)}   target p99 < 20 ms")
-            print(f"planner switch, raw zenoh query  {ms(raw_times)}")
-            ratio = np.median(http_times) / np.median(raw_times)
-            print(f"service overhead (median ratio)  {ratio:.1f}x")
+        print(f"planner switch, HTTP API (arm)   {ms(http_times)}   target p99 < 20 ms")
+        print(f"planner switch, raw zenoh query  {ms(raw_times)}")
+        ratio = np.median(http_times) / np.median(raw_times)
+        print(f"service overhead (median ratio)  {ratio:.1f}x")
     finally:
-        server.stop()
         runtime.close()
 
 
 def bench_runtime_lost(folder: Path, kills: int) -> None:
     times = []
+    command = [sys.executable, "-m", "policy_runtime", "runtime", "--robot", "jackal1"]
     for attempt in range(kills):
         endpoint = f"unixsock-stream/{folder / f'kill{attempt}.sock'}"
-        url = f"sqlite:///{folder / f'kill{attempt}.db'}"
-        create_accounts(url)
         log = folder / f"runtime{attempt}.log"
         with log.open("wb") as out:
             runtime = subprocess.Popen(
-                [
-                    sys.executable,
-                    "-m",
-                    "policy_runtime",
-                    "runtime",
-                    "--robot",
-                    "jackal1",
-                    "--listen",
-                    endpoint,
-                    "--log-level",
-                    "WARNING",
-                ],
+                [*command, "--listen", endpoint, "--log-level", "WARNING"],
                 stdout=out,
                 stderr=subprocess.STDOUT,
                 env={**os.environ, "PYTHONUNBUFFERED": "1"},
             )
-        wait_for(lambda log=log: "ready" in log.read_text(), 60, "the runtime")
-        server = Server(Settings(data_dir=folder, database_url=url, zenoh_connect=[endpoint]))
-        headers = {"Authorization": f"Bearer {token_of('exp')}"}
         try:
-            with (
-                RobotPeer(endpoint) as robot,
-                httpx.Client(base_url=server.url, headers=headers) as http,
-            ):
-                robot.stream_odom(rate_hz=50)
-                robot.stream_lidar(rate_hz=10, world=wall_points())
-                wait_for(lambda http=http: sensing(http), 20, "the runtime to see the robot")
+            wait_for(lambda log=log: "ready" in log.read_text(), 60, "the runtime")
+            with stack(folder, endpoint, f"kill{attempt}") as (_, http):
                 trial = open_trial(http)
                 http.post(f"/api/trials/{trial}/arm", json={})
                 http.post(f"/api/trials/{trial}/start")
@@ -182,7 +173,6 @@ def bench_runtime_lost(folder: Path, kills: int) -> None:
                 )
                 times.append(time.perf_counter() - killed)
         finally:
-            server.stop()
             runtime.kill()
             runtime.wait()
     print(

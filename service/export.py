@@ -1,6 +1,7 @@
 """The tidy export: one row per item response, the one format ``analysis`` reads.
 
-The column names are a contract; ``analysis`` and analysts' own scripts depend on them.
+The column names are a contract that ``analysis`` defines (``analysis.tidy.COLUMNS``) and
+analysts' own scripts depend on; the export writes exactly those, in that order.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from typing import Any
 from sqlalchemy.orm import aliased
 from sqlmodel import Session, select
 
+from analysis.tidy import COLUMNS
 from service.db.models import (
     ItemResponse,
     Participant,
@@ -24,22 +26,7 @@ from service.db.models import (
 )
 from service.timestamps import utc_iso
 
-TIDY_COLUMNS = (
-    "study",
-    "participant",
-    "session",
-    "trial",
-    "scenario",
-    "approach",
-    "planner",
-    "repetition",
-    "instrument",
-    "item",
-    "raw",
-    "reversed",
-    "coded",
-    "submitted_at",
-)
+TIDY_COLUMNS = COLUMNS  # re-exported for the service's own modules
 
 
 def tidy_rows(db: Session, study_id: int) -> Iterator[dict[str, Any]]:

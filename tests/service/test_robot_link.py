@@ -11,10 +11,8 @@ import os
 import signal
 import subprocess
 import sys
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
@@ -26,6 +24,7 @@ from service.app import create_app
 from service.settings import Settings
 from tests.robot_peer import RobotPeer, wall_points
 from tests.service.api_client import Api, create_accounts
+from tests.system.processes import wait_for
 
 PROTOCOL = {
     "slug": "robot-flow",
@@ -41,16 +40,6 @@ PROTOCOL = {
     ],
     "scenarios": [{"name": "one_person", "approaches": ["frontal"]}],
 }
-
-
-def wait_for(condition: Callable[[], Any], timeout: float, what: str) -> Any:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise TimeoutError(f"waited {timeout} s for {what}")
 
 
 @pytest.fixture
