@@ -59,7 +59,7 @@ def _decode(data: bytes, size: int) -> Image.Image:
             scale = size / min(width, height)
             image.draft("RGB", (math.ceil(width * scale), math.ceil(height * scale)))
         return image.convert("RGB")
-    except (UnidentifiedImageError, OSError, ValueError) as exc:
+    except (UnidentifiedImageError, Image.DecompressionBombError, OSError, ValueError) as exc:
         raise ValueError(f"image data: not a decodable JPEG/PNG ({exc})") from exc
 
 
