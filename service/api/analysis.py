@@ -34,6 +34,7 @@ from service.studies import get_study, planners_of, scenarios_of
 router = APIRouter(prefix="/api", tags=["analysis"])
 READER = require("experimenter", "analyst")
 TABLES = ("summary", "tests", "reliability")
+KEEP_RUNS = 4  # analyses of older exports kept per study (a download may still be reading one)
 DOWNLOADS: dict[str, str] = {
     "summary.csv": "text/csv; charset=utf-8",
     "tests.csv": "text/csv; charset=utf-8",
@@ -103,6 +104,7 @@ def analyse(
             )
             (scratch / "warnings.json").write_text(json.dumps(result.warnings))
             scratch.rename(folder)
+            _prune(root)
         except TidyDataError as exc:
             raise Conflict(f"the study's data cannot be analysed: {exc}") from exc
         except OSError:
@@ -117,6 +119,17 @@ def analyse(
         tables={name: pd.read_csv(folder / f"{name}.csv") for name in TABLES},
         warnings=json.loads((folder / "warnings.json").read_text()),
     )
+
+
+def _prune(root: Path) -> None:
+    """Drop all but the newest runs: every new response makes a new folder."""
+    runs = sorted(
+        (p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")),
+        key=lambda p: p.stat().st_mtime,
+        reverse=True,
+    )
+    for old in runs[KEEP_RUNS:]:
+        shutil.rmtree(old, ignore_errors=True)
 
 
 def _records(table: pd.DataFrame) -> list[dict[str, Any]]:

@@ -273,7 +273,7 @@ def analyst_page(
 ) -> None:
     """Seven more participants answer every trial; the analyst sees counts, figure, files."""
     answered_participants(lab.settings.database_url, study_id, count=7)
-    context = new_context(browser, lab, viewport={"width": 1280, "height": 1000})
+    context = new_context(browser, lab, viewport={"width": 1280, "height": 1180})
     try:
         page = context.new_page()
         log_in(page, "ana")
@@ -282,7 +282,7 @@ def analyst_page(
         figure = page.locator("img.figure")
         expect(figure).to_be_visible()
         page.wait_for_function("document.querySelector('img.figure').naturalWidth > 0")
-        page.screenshot(path=screenshots / "analyst.png", full_page=True)
+        page.screenshot(path=screenshots / "analyst.png")  # counts and figure
         files = f"/api/studies/{study_id}/analysis/files"
         for name, kind in (("per_question.svg", "image/svg+xml"), ("per_question.pdf", "pdf")):
             reply = page.request.get(f"{files}/{name}")

@@ -99,3 +99,29 @@ def test_a_new_code_unpairs_the_previous_tablet(clients: Clients) -> None:
     assert http.get("/api/tablet/next", headers=new).status_code == 200
     exp.check("POST", f"/api/sessions/{session['id']}/end")
     assert exp.check("POST", path, 409)["detail"].startswith(f"session {session['id']} has ended")
+
+
+def test_a_two_person_trial_asks_each_respondent_in_turn(clients: Clients) -> None:
+    exp, http = clients.experimenter, clients.anonymous
+    study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
+    owner, session = enrolled_with_session(exp, study["id"])
+    partner, _ = enrolled_with_session(exp, study["id"])
+    tablet = pair(http, exp.check("POST", f"/api/sessions/{session['id']}/pairing", 201)["code"])
+    schedule = exp.check("GET", f"/api/participants/{owner['id']}/schedule")
+    trial = next(t for t in schedule if t["scenario"] == "two_person")
+    exp.check("POST", f"/api/trials/{trial['id']}/arm", json={"partner": partner["code"]})
+    for action in ("start", "complete"):
+        exp.check("POST", f"/api/trials/{trial['id']}/{action}")
+    path = f"/api/trials/{trial['id']}/responses"
+    for respondent in (owner["code"], partner["code"]):
+        shown = http.get("/api/tablet/next", headers=tablet).json()
+        assert (shown["respondent"], shown["two_person"]) == (respondent, True)
+        sheet = {
+            "idempotency_key": f"tab-{respondent}",
+            "participant": respondent,
+            "instrument": INSTRUMENT,
+            "answers": ANSWERS,
+        }
+        assert http.post(path, json=sheet, headers=tablet).status_code == 201
+    assert http.get("/api/tablet/next", headers=tablet).json()["state"] == "waiting"
+    assert exp.check("GET", f"/api/trials/{trial['id']}")["state"] == "responded"
