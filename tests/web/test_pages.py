@@ -62,7 +62,8 @@ WAIT_MS = 10_000
 class Lab:
     url: str
     settings: Settings
-    peer: RobotPeer | None
+    peer: RobotPeer | None = None
+    runtime: RuntimeNode | None = None
 
 
 @pytest.fixture
@@ -82,10 +83,11 @@ def lab(sqlite_url: str, tmp_path: Path, zenoh_endpoint: str) -> Iterator[Lab]:
             data_dir=tmp_path / "data",
             database_url=sqlite_url,
             zenoh_connect=[zenoh_endpoint],
+            robot_timeout_s=1.0,
             secret_key="browser-test-signing-key",
         )
         with serve(settings) as url:
-            yield Lab(url, settings, peer)
+            yield Lab(url, settings, peer, runtime)
     finally:
         if peer is not None:
             peer.close()
@@ -99,7 +101,7 @@ def offline_lab(sqlite_url: str, tmp_path: Path) -> Iterator[Lab]:
         data_dir=tmp_path / "data", database_url=sqlite_url, secret_key="browser-test-key"
     )
     with serve(settings) as url:
-        yield Lab(url, settings, None)
+        yield Lab(url, settings)
 
 
 def new_context(browser: Browser, lab: Lab, **options: object) -> BrowserContext:
@@ -204,6 +206,7 @@ def test_a_session_from_login_to_the_export(
         assert rows["q1"]["participant"] == code
 
         engage_and_release_the_estop(console)
+        arm_with_the_runtime_gone(console, lab)
         answered = (rows["q1"]["scenario"], rows["q1"]["planner"])
         analyst_page(browser, lab, study_id, answered, screenshots)
     finally:
@@ -266,6 +269,18 @@ def engage_and_release_the_estop(console: Page) -> None:
     expect(console.locator("#estop-result")).to_have_text(
         "E-stop released: confirmed by the runtime."
     )
+
+
+def arm_with_the_runtime_gone(console: Page, lab: Lab) -> None:
+    lab.runtime.close()
+    expect(console.locator("#robot-alive")).to_contain_text("Runtime not reachable")
+    card = console.locator("#trial-card")
+    expect(card.locator("#trial-heading")).to_have_text("Trial 2 of 8")
+    card.get_by_role("button", name="Arm").click()
+    message = card.locator("#trial-message")
+    expect(message).to_contain_text("robot 'jackal1' is not reachable")
+    expect(message).to_contain_text("Check that the runtime is running on the robot")
+    expect(card.locator("#trial-state")).to_have_text("Scheduled")
 
 
 def analyst_page(
