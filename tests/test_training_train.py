@@ -15,7 +15,7 @@ import pytest
 import torch
 
 from policy_runtime.model import load_checkpoint
-from policy_runtime.training import evaluate_command, train_command
+from policy_runtime.training import evaluate_command, export_command, train_command
 from policy_runtime.training.shards import Dataset
 from policy_runtime.training.trainer import Trainer, TrainingError, TrainSettings
 from tests.test_training_dataset import build, write_drive_bag
@@ -150,3 +150,21 @@ def test_train_and_evaluate_commands(dataset: Path, tmp_path: Path) -> None:
         run_command(evaluate_command, [*argv[:2], "--dataset", str(tmp_path), "--out", str(out)])
         == 2
     )
+
+
+def test_export_half_loads_as_float32_with_the_same_outputs(dataset: Path, tmp_path: Path) -> None:
+    Trainer(settings(dataset, tmp_path / "run", epochs=1), log=lambda _m: None).run()
+    source, target = tmp_path / "run" / "best.pt", tmp_path / "shipped.pt"
+    assert run_command(export_command, [str(source), str(target), "--half"]) == 0
+    assert target.stat().st_size < 0.6 * source.stat().st_size
+    original, _ = load_checkpoint(source)
+    shipped, info = load_checkpoint(target)
+    assert next(shipped.parameters()).dtype == torch.float32
+    assert info.metadata["storage_dtype"] == "float16"
+    assert info.metadata["dataset_manifest_sha256"] == Dataset(dataset).sha256
+    voxels = torch.zeros(2, 1, 160, 120, 50, dtype=torch.bool)
+    voxels[:, :, 20:40, 50:60, 5:30] = True
+    goal = torch.tensor([[2.5, 0.0], [2.0, 1.0]])
+    with torch.no_grad():
+        for a, b in zip(original(voxels, None, goal), shipped(voxels, None, goal), strict=True):
+            torch.testing.assert_close(a, b, atol=5e-3, rtol=1e-2)
