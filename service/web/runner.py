@@ -92,8 +92,6 @@ def runner_state(
         .order_by(StudySession.id.desc())
     ).first()
     return {
-        "participant": participant.code,
-        "withdrawn": participant.withdrawn_at is not None,
         "session_id": session.id if session else None,
         "tablet_paired": bool(session and session.tablet_token_hash),
         "trials": trials,

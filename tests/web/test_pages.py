@@ -186,6 +186,7 @@ def test_a_session_from_login_to_the_export(
         trial_id = first_trial(experimenter, study_id)
         card.get_by_role("button", name="Complete").click()
         expect(card.locator("#trial-state")).to_have_text("Waiting for the questionnaire")
+        expect(card.locator("#trial-ack")).to_contain_text("Waiting for the participant's answers")
 
         answer_on_the_tablet(tablet, screenshots)
         submit_offline_then_online(tablet_context, tablet, experimenter, trial_id)
@@ -356,6 +357,12 @@ def test_forged_anonymous_and_wrong_role_requests_are_refused(
         page.get_by_role("button", name="Arm").evaluate("b => b.disabled = false")
         page.get_by_role("button", name="Arm").click()
         expect(page.locator("#trial-message")).to_contain_text("cannot arm a trial that is armed")
+        page.get_by_role("button", name="Abort trial").click()
+        expect(page.locator("#trial-message")).to_contain_text("Type the reason for aborting")
+        page.get_by_label("Abort reason").fill("participant felt unwell")
+        page.get_by_role("button", name="Abort trial").click()
+        expect(page.locator("#schedule tr").first).to_contain_text("Aborted")
+        expect(page.locator("#trial-heading")).to_have_text(re.compile(r"^Trial 2 of"))
         page.get_by_role("button", name="Emergency stop").click()
         expect(page.locator("#estop-result")).to_contain_text("NOT confirmed")
     finally:

@@ -33,11 +33,29 @@ document.addEventListener("DOMContentLoaded", () => {
     $("trial-message").hidden = !text;
   }
 
+  /* What the runtime reported about the drive (its trial-ended telemetry). */
+  function driveText(trial) {
+    const t = trial.telemetry;
+    if (!t) return "";
+    const parts = [];
+    if (t.duration_s !== undefined) parts.push(`${t.duration_s.toFixed(1)} s`);
+    if (t.path_length_m !== undefined) parts.push(`${t.path_length_m.toFixed(2)} m driven`);
+    if (t.nearest_obstacle_m !== undefined && t.nearest_obstacle_m !== null) {
+      parts.push(`nearest obstacle ${t.nearest_obstacle_m.toFixed(2)} m`);
+    }
+    if (t.safety_stops !== undefined) parts.push(`${t.safety_stops} safety stops`);
+    const end = trial.end_reason ? ` (${trial.end_reason.replaceAll("_", " ")})` : "";
+    return ` Robot${end}: ${parts.join(", ")}.`;
+  }
+
   function ackText(trial) {
     if (trial.state === "awaiting_response") {
-      return view.tablet_paired
-        ? "Waiting for the participant's answers on the tablet…"
-        : "Waiting for the participant's answers: pair a tablet to collect them.";
+      return (
+        (view.tablet_paired
+          ? "Waiting for the participant's answers on the tablet…"
+          : "Waiting for the participant's answers: pair a tablet to collect them.") +
+        driveText(trial)
+      );
     }
     if (!trial.armed) return "";
     if (!trial.ack) {
