@@ -84,6 +84,10 @@ def record_response(
     if replay is not None:
         return replay
     if trial.state != S.awaiting_response:
+        # A twin of this request (same key) may have committed since the replay check above.
+        replay = _replay(db, idempotency_key, trial_id, digest)
+        if replay is not None:
+            return replay
         raise Conflict(
             f"trial {trial.id} is {trial.state}, not awaiting a response",
             state=trial.state,
@@ -103,6 +107,9 @@ def record_response(
         )
     ).first()
     if already is not None:
+        replay = _replay(db, idempotency_key, trial_id, digest)
+        if replay is not None:
+            return replay
         raise Conflict(
             f"participant {respondent.code} has already answered trial {trial.id}",
             response_id=already.id,
