@@ -165,6 +165,7 @@ def test_a_session_from_login_to_the_export(
         log_in(console, "exp")
         study_id = create_study(console, protocol_file)
         code = enrol(console)
+        console.screenshot(path=screenshots / "study.png")
         console.locator(f'tr[data-code="{code}"]').get_by_role("button", name="Run session").click()
         expect(console.locator("#robot-alive")).to_have_text("Runtime alive")
         pair_tablet(console, tablet)
@@ -242,6 +243,7 @@ def answer_on_the_tablet(tablet: Page, screenshots: Path) -> None:
     tablet.screenshot(path=screenshots / "tablet.png", full_page=True)
     tablet.set_viewport_size({"width": 800, "height": 1280})  # portrait: still every option
     expect(tablet.locator('input[name="q1"][value="5"]')).to_be_in_viewport(ratio=0.5)
+    tablet.screenshot(path=screenshots / "tablet-portrait.png")
     tablet.set_viewport_size({"width": 1280, "height": 800})
 
 
