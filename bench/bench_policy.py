@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import io
 import math
+import os
 import time
 from collections.abc import Callable
 
@@ -114,6 +115,11 @@ def main() -> None:
     sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
     name = torch.cuda.get_device_name(device) if device.type == "cuda" else "CPU"
     print(f"device {device} ({name}), torch {torch.__version__}, {args.threads} threads, batch 1")
+    print(
+        "load average at start: {:.1f} {:.1f} {:.1f} (other processes share the CPU)".format(
+            *os.getloadavg()
+        )
+    )
 
     vlp16 = spinning_lidar(16, 1800, (-15.0, 15.0), seed=1)
     os64 = spinning_lidar(64, 2048, (-22.5, 22.5), seed=2)
@@ -184,3 +190,4 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+    print("load average at end: {:.1f} {:.1f} {:.1f}".format(*os.getloadavg()))

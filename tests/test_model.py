@@ -100,6 +100,8 @@ def test_stages_compose_to_forward(multimodal: FusionPolicy) -> None:
         camera = multimodal.encode_image(image[:, 0]).unsqueeze(1)
         staged = multimodal.decide(lidar, camera, goal)
     assert lidar.shape == (2, 1, 256) and camera.shape == (2, 1, 256)
+    with torch.inference_mode():  # bool and float occupancy are the same input
+        assert torch.equal(multimodal.encode_lidar(voxels[:, 0].float()), lidar[:, 0])
     for a, b in zip(whole, staged, strict=True):
         assert torch.allclose(a, b, atol=1e-6)
 
