@@ -22,7 +22,10 @@ ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts" / "screenshots"
 @pytest.fixture(scope="session")
 def browser() -> Iterator[Browser]:
     if not CHROMIUM.exists():
-        pytest.skip(f"{CHROMIUM} is missing: run scripts/ensure-chromium (Debian's chromium)")
+        reason = f"{CHROMIUM} is missing: run scripts/ensure-chromium (Debian's chromium)"
+        if os.environ.get("NAVSTUDY_REQUIRE_BROWSER") == "1":
+            pytest.fail(f"{reason} (NAVSTUDY_REQUIRE_BROWSER=1)")
+        pytest.skip(reason)
     with sync_playwright() as playwright:
         launched = playwright.chromium.launch(
             executable_path=str(CHROMIUM),
