@@ -8,10 +8,11 @@ a VLP-16-sized cloud (28,800 points) at 10 Hz, a 640x480 JPEG camera at 10 Hz, o
 1. planner switch as a raw zenoh query (target p99 < 5 ms);
 2. e-stop request sent -> first zero Twist received on cmd_vel (target p99 < 20 ms);
 3. last LiDAR frame -> first zero Twist (watchdog 0.3 s; target: 0.3 s + at most one tick);
-4. control tick jitter at 10 Hz, idle and while the untrained multimodal model encodes every
-   LiDAR and camera frame during a trial (target p99 < 5 ms). Jitter is each cmd_vel arrival's
-   lateness against the ideal 100 ms grid fitted to the earliest arrivals, so it includes
-   zenoh's delivery as well as the tick's own lateness;
+4. control tick jitter at 10 Hz during a trial with the idle planner (the machine's baseline),
+   the classical planner, and the untrained multimodal model, which encodes every LiDAR and
+   camera frame on the runtime's encoder threads (target p99 < 5 ms). Jitter is each cmd_vel
+   arrival's distance from the ideal 100 ms grid (through the median arrival), so it includes
+   the tick's lateness, the planner head's run time and zenoh's delivery;
 5. the classical planner's tick on obstacles from the 28,800-point cloud (in this process).
 
 Usage: ``python bench/bench_runtime.py [--quick]`` (``--quick``: fewer repetitions).
@@ -22,6 +23,7 @@ from __future__ import annotations
 import argparse
 import io
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -159,12 +161,12 @@ def bench_watchdog(robot: RobotPeer, cloud: np.ndarray, repetitions: int) -> Non
     )
 
 
-def lateness(arrivals: list[float], period: float) -> np.ndarray:
-    """Each arrival's delay against the ideal grid t0 + k * period (t0: the earliest fit)."""
+def grid_deviation(arrivals: list[float], period: float) -> np.ndarray:
+    """How far each arrival is from the ideal grid ``t0 + k * period``, in absolute value, with
+    ``t0`` the median offset (so one odd sample does not shift the grid)."""
     times = np.asarray(arrivals)
-    k = np.round((times - times[0]) / period)
-    offsets = times - k * period
-    return offsets - offsets.min()
+    offsets = times - np.round((times - times[0]) / period) * period
+    return np.abs(offsets - np.median(offsets))
 
 
 def bench_jitter(robot: RobotPeer, seconds: float, planner: str, label: str) -> None:
@@ -176,7 +178,7 @@ def bench_jitter(robot: RobotPeer, seconds: float, planner: str, label: str) -> 
     commands = robot.wait_commands(int(seconds * RATE_HZ), since=start, timeout=seconds + 30.0)
     plans = len(robot.plans()) - plans_before
     assert robot.stop_trial(f"bench-{planner}")["ok"]
-    jitter = lateness([c.at for c in commands], 1.0 / RATE_HZ)
+    jitter = grid_deviation([c.at for c in commands], 1.0 / RATE_HZ)
     summary(f"tick jitter at 10 Hz, {label} ({plans} plans)", list(jitter), "target p99 < 5 ms")
 
 
@@ -204,7 +206,11 @@ def main() -> None:
     args = parser.parse_args()
     reps = 0.3 if args.quick else 1.0
     cloud = vlp16_cloud()
-    print(f"policy runtime benchmark (loopback unix socket, {len(cloud)}-point cloud)")
+    load = ", ".join(f"{value:.1f}" for value in os.getloadavg())
+    print(
+        f"policy runtime benchmark (loopback unix socket, {len(cloud)}-point cloud; "
+        f"{os.cpu_count()} CPUs, load average {load})"
+    )
     bench_classical(cloud, int(200 * reps))
     folder = Path(tempfile.mkdtemp(prefix="nzb-", dir="/tmp"))
     endpoint = f"unixsock-stream/{folder / 'runtime.sock'}"
@@ -219,11 +225,12 @@ def main() -> None:
             lidar = robot.stream_lidar(rate_hz=10.0, points=cloud)
             robot.wait_status(lambda s: s["sensor_age_s"]["lidar"] is not None, timeout=10.0)
             bench_switch(robot, int(1000 * reps))
-            bench_estop(robot, int(100 * reps))
+            bench_estop(robot, int(60 * reps))
             lidar.stop()
-            bench_watchdog(robot, cloud, int(20 * reps))
+            bench_watchdog(robot, cloud, int(15 * reps))
             robot.stream_lidar(rate_hz=10.0, points=cloud)
             robot.stream_image(rate_hz=10.0, jpeg=camera_jpeg())
+            bench_jitter(robot, 30.0 * reps, "idle", "idle planner (baseline)")
             bench_jitter(robot, 30.0 * reps, "classical", "classical planner")
             bench_jitter(robot, 30.0 * reps, "multimodal", "multimodal model encoding")
     finally:

@@ -97,3 +97,13 @@ def test_unreadable_and_invalid_files(tmp_path: Path) -> None:
     listed.write_text("- 1\n- 2\n")
     with pytest.raises(ConfigError, match="top level must be a mapping"):
         load_config(listed)
+
+
+def test_the_shipped_example_is_valid_and_shows_the_defaults() -> None:
+    path = Path(__file__).resolve().parents[1] / "policy_runtime/node/runtime.example.yaml"
+    config = load_config(path)
+    defaults = RuntimeConfig()
+    for section in ("topics", "safety", "lidar", "control_rate_hz", "status_rate_hz"):
+        assert getattr(config, section) == getattr(defaults, section), section
+    assert list(config.planners) == ["multimodal", "lidar", "move_base", "external", "idle"]
+    assert config.planners["lidar"].checkpoint == path.parent / "checkpoints/lidar.pt"

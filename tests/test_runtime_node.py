@@ -327,3 +327,43 @@ def test_bridge_namespace_prefixes_every_robot_key(
         sensors_up(robot)
         relaying(robot)
         assert robot.commands()[-1].v == pytest.approx(RELAYED)
+
+
+def test_estop_during_a_trial_ends_it(robot: RobotPeer) -> None:
+    sensors_up(robot)
+    assert robot.switch("classical")["ok"]
+    assert robot.start_trial("t-stop", goal_distance_m=5.0)["ok"]
+    robot.wait_command(lambda c: c.v > 0.0)
+    assert robot.estop(True)["engaged"]
+    ended = robot.wait_event(lambda e: e["event"] == "trial_ended")
+    assert (ended["trial_id"], ended["reason"]) == ("t-stop", "estop")
+    assert ended["telemetry"]["safety_stops"] == 1
+    stop = robot.wait_event(lambda e: e.get("rule") == "estop")
+    assert stop["trial_id"] == "t-stop"
+
+
+class RaisingEncoder(RaisingPlanner):
+    """A learned-like planner whose LiDAR encoder raises on the first frame."""
+
+    uses_lidar = True
+    uses_image = False
+
+    def encode_lidar(self, points: np.ndarray) -> None:
+        raise RuntimeError(f"encoder bug on {len(points)} points")
+
+    def encode_image(self, image: rosmsg.Image) -> None:
+        raise AssertionError("never called: the planner uses no camera")
+
+
+def test_an_encoder_that_raises_faults_its_planner(
+    start_runtime: Callable[..., RuntimeNode], zenoh_endpoint: str
+) -> None:
+    start_runtime(extra_planners={"encoder_bug": RaisingEncoder()})
+    with RobotPeer(zenoh_endpoint) as robot:
+        assert robot.switch("encoder_bug")["ok"]
+        sensors_up(robot)
+        fault = robot.wait_event(lambda e: e.get("rule") == "fault")
+        assert "encoder RuntimeError: encoder bug on 360 points" in fault["detail"]
+        status = robot.wait_status(lambda s: s["state"] == "faulted")
+        assert status["active"] == "encoder_bug"
+        assert robot.switch("classical")["ok"]

@@ -13,5 +13,13 @@ Threads and who owns what:
 - :mod:`.control_plane` -- queryable threads that parse requests, hand them to the loop, wait for
   its answer and reply.
 - :mod:`.safety` -- the rules every planner's command passes through.
+- :mod:`.planners` -- learned (fusion policy), classical (dynamic window), external (relay of
+  move_base), idle; :mod:`.clearance` -- the per-frame distance field the classical one reads.
+- :mod:`.config` -- the YAML configuration (``runtime.example.yaml`` shows every field).
 - :mod:`.node` -- wiring and shutdown; :mod:`.command` -- ``navstudy runtime``.
+
+Decisions: switching planner is refused while a trial runs (``trial running``), so a trial's
+telemetry names one planner; the learned and classical planners drive only during a trial (they
+plan to its goal), the external one whenever it is active (move_base has its own goal); a
+faulted planner stays refused until the runtime restarts.
 """

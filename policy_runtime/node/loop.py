@@ -118,8 +118,6 @@ class ControlLoop:
         self.trial: Trial | None = None
         self.last_cmd: tuple[float, float] = (0.0, 0.0)
         self.nearest_obstacle_m: float | None = None
-        self.lateness_s: collections.deque[float] = collections.deque(maxlen=100_000)
-        self.tick_duration_s: collections.deque[float] = collections.deque(maxlen=100_000)
         self._sent_at: collections.deque[float] = collections.deque()
         self._fault_seen: PlannerEntry | None = None
         self._next_status = 0.0
@@ -176,9 +174,7 @@ class ControlLoop:
             now = time.monotonic()
             if now < deadline:
                 continue
-            self.lateness_s.append(now - deadline)
             self._tick(now)
-            self.tick_duration_s.append(time.monotonic() - now)
             k = max(k + 1, math.floor((time.monotonic() - start) / self.period_s) + 1)
 
     # --- requests --------------------------------------------------------------------------
