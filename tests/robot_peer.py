@@ -150,13 +150,24 @@ class RobotPeer:
         self._changed = threading.Condition(self._lock)
         self._streams: list[Stream] = []
         self._threads: list[threading.Thread] = []
+        self._subscribers: list[zenoh.Subscriber] = []
         self.session = zenoh.open(zenoh.Config.from_json5(loopback_config(connect=endpoints)))
-        self._subscribers = [
-            self._record(self.robot_key("cmd_vel"), self._on_cmd),
-            self._record(self.robot_key("plan"), self._on_plan),
-            self._record(self.keys.events, self._on_event),
-            self._record(self.keys.status, self._on_status),
-        ]
+        try:
+            for key_expr, on_sample in (
+                (self.robot_key("cmd_vel"), self._on_cmd),
+                (self.robot_key("plan"), self._on_plan),
+                (self.keys.events, self._on_event),
+                (self.keys.status, self._on_status),
+            ):
+                self._subscribers.append(self._record(key_expr, on_sample))
+        except BaseException:
+            self.close()
+            raise
+
+    def set_pose(self, x: float = 0.0, y: float = 0.0, yaw: float = 0.0) -> None:
+        """Place the robot in its odometry frame (at rest)."""
+        with self._lock:
+            self.pose = Pose(x=x, y=y, yaw=yaw)
 
     # --- keys and raw publishing ------------------------------------------------------------
 

@@ -207,7 +207,7 @@ def test_goal_reached_ends_the_trial_with_telemetry(
         {**FAST, "planners": {"move_base": {"kind": "classical"}, "idle": {"kind": "idle"}}}
     )
     with RobotPeer(zenoh_endpoint) as robot:
-        robot.pose.yaw = 0.3
+        robot.set_pose(yaw=0.3)
         robot.stream_odom(rate_hz=50, follow_commands=True)
         sensors_up(robot, world=np.concatenate((wall_points(), person_points(4.0, 2.5))))
         assert robot.switch("move_base")["ok"]
