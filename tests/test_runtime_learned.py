@@ -9,13 +9,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 import zenoh
 
 from policy_runtime.model import FusionPolicy, PolicyConfig, save_checkpoint
+from policy_runtime.node.clearance import EMPTY
 from policy_runtime.node.config import parse_config
 from policy_runtime.node.node import RuntimeNode
+from policy_runtime.node.planners.base import STOP, Observation
+from policy_runtime.node.planners.learned import LearnedPolicyPlanner
 from policy_runtime.protocol.zenoh_config import loopback_config
 from tests.robot_peer import RobotPeer, person_points
 
@@ -101,3 +105,29 @@ def test_checkpoints_are_loaded_checked_and_identified(
         assert listed["rgb"]["available"] is False and "modality" in listed["rgb"]["reason"]
         ended = drive_trial(robot, "t-ckpt")
         assert ended["telemetry"]["checkpoint_sha256"] == sha
+
+
+def test_the_model_gets_the_local_goal_it_was_trained_on() -> None:
+    seen: list[torch.Tensor] = []
+
+    class Recording(FusionPolicy):
+        def decide(self, lidar, image, goal):  # type: ignore[no-untyped-def, override]
+            seen.append(goal)
+            return super().decide(lidar, image, goal)
+
+    torch.manual_seed(0)
+    planner = LearnedPolicyPlanner(
+        Recording("lidar", TINY).eval(),
+        lidar_to_base=np.eye(4),
+        device=torch.device("cpu"),
+        checkpoint_sha256=None,
+        untrained=True,
+    )
+    observation = Observation(0.0, (8.0, 6.0), np.empty((0, 2)), EMPTY, (0.0, 0.0))
+    assert planner.plan(observation) == STOP  # no LiDAR feature yet: it does not guess
+    planner.encode_lidar(person_points(2.0, 0.0))
+    plan = planner.plan(observation)
+    assert plan.waypoints is not None and plan.waypoints.shape == (5, 2)
+    assert seen[-1][0].tolist() == pytest.approx([2.0, 1.5])  # 2.5 m towards (8, 6)
+    near = planner.plan(Observation(0.0, (1.0, -0.5), np.empty((0, 2)), EMPTY, (0.0, 0.0)))
+    assert near.waypoints is not None and seen[-1][0].tolist() == pytest.approx([1.0, -0.5])

@@ -125,6 +125,7 @@ class LearnedPlanner(_Section):
     checkpoint: Path | None = None
     modality: Literal["multimodal", "lidar", "rgb"] | None = None
     seed: int = 0
+    local_goal_m: float = Field(2.5, gt=0.0, le=20.0)
 
 
 class ClassicalPlanner(_Section):

@@ -41,7 +41,8 @@ lidar:                        # the LiDAR's mount on base_link (the simulator us
 # The complete planner list when given (the default list is multimodal, lidar, rgb without
 # checkpoints, classical, external, idle). Names are free; kinds:
 #   learned:   checkpoint (relative paths are relative to this file), modality (multimodal,
-#              lidar or rgb; defaults to the planner's name), seed (for --allow-untrained)
+#              lidar or rgb; defaults to the planner's name), seed (for --allow-untrained),
+#              local_goal_m (2.5: the model gets the goal's direction at most this far away)
 #   classical: dynamic-window planner; max_speed_mps, horizon_s, window_s, speed_samples,
 #              turn_samples, clearance_margin_m, heading_weight, clearance_weight,
 #              progress_weight

@@ -7,12 +7,17 @@ voxelised / preprocessed and encoded to a feature vector on an encoder thread
 planner has a feature of every modality it uses, and whenever its newest one is older than
 ``MAX_FEATURE_AGE_S`` (an encoder that fell far behind), it commands a stop.
 
+The model sees the goal the way it was trained: the paper's local goal, the trial goal's
+direction at most ``local_goal_m`` (2.5 m) away, not a goal 10 m off that it never saw in
+training.
+
 This module imports torch; the registry imports it only when a learned planner is configured.
 """
 
 from __future__ import annotations
 
 import collections
+import math
 import threading
 import time
 
@@ -55,8 +60,10 @@ class LearnedPolicyPlanner:
         device: torch.device,
         checkpoint_sha256: str | None,
         untrained: bool,
+        local_goal_m: float = 2.5,
     ) -> None:
         self.policy = policy
+        self.local_goal_m = local_goal_m
         self.device = device
         self.lidar_to_base = lidar_to_base
         self.checkpoint_sha256 = checkpoint_sha256
@@ -114,7 +121,9 @@ class LearnedPolicyPlanner:
         inputs = self._inputs(observation.now)
         if inputs is None:
             return STOP
-        goal = torch.tensor([observation.goal], dtype=torch.float32, device=self.device)
+        gx, gy = observation.goal
+        scale = min(1.0, self.local_goal_m / max(math.hypot(gx, gy), 1e-9))
+        goal = torch.tensor([[gx * scale, gy * scale]], dtype=torch.float32, device=self.device)
         with torch.inference_mode():
             waypoints, action = self.policy.decide(inputs[0], inputs[1], goal)
         v, omega = action[0].tolist()
@@ -151,5 +160,6 @@ def build_learned(
         device=torch_device,
         checkpoint_sha256=sha,
         untrained=untrained,
+        local_goal_m=params.local_goal_m,
     )
     return planner, None
