@@ -80,8 +80,9 @@ def timed(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Wall-clock and process-CPU milliseconds per call after a warm-up, one sample per call.
 
-    The CPU time is printed too because the machine is shared: when wall time is far above
-    CPU time / threads, other processes took the cores, not this code.
+    The minimum and the CPU time are printed too because the machine is shared: the minimum is
+    what the code costs when it has the cores, and when wall time is far above CPU time /
+    threads, other processes took the cores, not this code.
     """
     for _ in range(max(5, repeats // 20)):
         work()
@@ -100,7 +101,7 @@ def report(name: str, samples: tuple[np.ndarray, np.ndarray], target: str = "") 
     wall, cpu = samples
     print(
         f"{name:<44} median {np.median(wall):7.2f} ms  p99 {np.percentile(wall, 99):7.2f} ms"
-        f"  (cpu {np.median(cpu):7.2f} ms)  {target}"
+        f"  min {wall.min():7.2f} ms  (cpu {np.median(cpu):7.2f} ms)  {target}"
     )
 
 
