@@ -22,13 +22,23 @@ import os
 import time
 from collections.abc import Callable
 
+# Before torch loads OpenMP: idle OpenMP threads sleep instead of spinning. On a CPU shared with
+# other processes (the runtime's zenoh and sensor threads, here other jobs) spinning threads
+# wait for a descheduled peer and multiply step times by up to 10x; passive waiting does not.
+# OMP_WAIT_POLICY=ACTIVE in the environment measures the spinning default instead.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 import numpy as np
 import torch
 from PIL import Image
 
 from policy_runtime import rosmsg
 from policy_runtime.model import FusionPolicy, select_device
-from policy_runtime.perception import points_from_pointcloud2, preprocess_image, voxelize
+from policy_runtime.perception import (
+    points_from_pointcloud2,
+    preprocess_image,
+    voxelize,
+)
 
 LIDAR_TO_BASE = np.array(  # a VLP-16 0.45 m above base_link, 0.1 m ahead (as on a Jackal)
     [[1.0, 0.0, 0.0, 0.1], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.45], [0.0, 0.0, 0.0, 1.0]]
