@@ -21,7 +21,7 @@ from policy_runtime.model import (
 )
 from policy_runtime.perception import ImageSpec, VoxelSpec
 
-torch.set_num_threads(2)
+torch.set_num_threads(1)  # no OpenMP spin-waiting on a shared 2-core CPU
 
 # Small enough to train in seconds on a CPU; every other test uses the production defaults.
 TINY = PolicyConfig(
