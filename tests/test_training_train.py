@@ -144,7 +144,7 @@ def test_train_and_evaluate_commands(dataset: Path, tmp_path: Path) -> None:
         ("classical", "right", "4"),
     ]
     assert all(float(r["global_plan_loss"]) >= 0 and float(r["local_plan_loss"]) >= 0 for r in rows)
-    for figure in ("test_loss_per_bag.png", "average_test_loss.png"):
+    for figure in ("test_loss_per_bag.png", "average_test_loss.png", "learning_curves.png"):
         assert (out / figure).read_bytes().startswith(b"\x89PNG")
     assert (
         run_command(evaluate_command, [*argv[:2], "--dataset", str(tmp_path), "--out", str(out)])

@@ -2,7 +2,8 @@
 
 For each checkpoint, and for the runtime's dynamic-window planner on the same inputs, the
 global-plan loss (waypoint MSE) and local-plan loss ((v, omega) L1) on each test bag; written as
-``test_loss.csv`` and the paper's plots (``test_loss_per_bag.png``, ``average_test_loss.png``).
+``test_loss.csv`` and the paper's plots (``test_loss_per_bag.png``, ``average_test_loss.png``, and
+``learning_curves.png`` from the ``history.csv`` beside checkpoints that ``navstudy train`` wrote).
 Test bags default to those no given checkpoint trained on.
 """
 
@@ -42,6 +43,13 @@ def run(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     evaluation.write_csv(args.out / "test_loss.csv", results)
     figures = evaluation.plot(results, args.out)
+    histories = {
+        row.planner: Path(row.checkpoint).parent / "history.csv"
+        for row in results
+        if row.checkpoint and (Path(row.checkpoint).parent / "history.csv").exists()
+    }
+    curves = evaluation.plot_learning_curves(histories, args.out)
+    figures += [curves] if curves is not None else []
     print(f"{'planner':<14}{'bag':<24}{'samples':>8}{'global':>10}{'local':>10}")
     for row in results:
         print(

@@ -77,6 +77,7 @@ def evaluate_checkpoints(
     device: torch.device,
     batch_size: int = 16,
 ) -> list[BagLoss]:
+    """Test loss per bag of every checkpoint, labelled by modality (``lidar-2`` for a second)."""
     results: list[BagLoss] = []
     labels: set[str] = {CLASSICAL}
     shards = [dataset.shards[name] for name in bags]
@@ -237,3 +238,47 @@ def plot(results: Sequence[BagLoss], out: Path) -> list[Path]:
     fig.savefig(figures[-1], dpi=120)
     plt.close(fig)
     return figures
+
+
+def plot_learning_curves(histories: dict[str, Path], out: Path) -> Path | None:
+    """Validation loss per bag over the epochs, one line per (planner, bag), for the global and
+    the local plan: the paper's learning-curve figure, from the ``history.csv`` that ``navstudy
+    train`` writes beside its checkpoints. None when no checkpoint has a history with
+    validation bags."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curves: dict[tuple[str, str], list[tuple[int, float, float]]] = {}
+    for planner, path in histories.items():
+        with open(path, newline="") as handle:
+            for row in csv.DictReader(handle):
+                if row["split"] == "val":
+                    curves.setdefault((planner, row["bag"]), []).append(
+                        (int(row["epoch"]), float(row["plan"]), float(row["action"]))
+                    )
+    if not curves:
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    planners = list(histories)
+    for (planner, _bag), points in curves.items():
+        epochs, plan, action = zip(*sorted(points), strict=True)
+        colour = f"C{planners.index(planner)}"
+        axes[0].plot(epochs, plan, color=colour, alpha=0.7, label=planner)
+        axes[1].plot(epochs, action, color=colour, alpha=0.7, label=planner)
+    for ax, title in zip(
+        axes, ("Global plan (waypoint MSE, m²)", "Local plan ((v, ω) L1)"), strict=True
+    ):
+        ax.set_title(title)
+        ax.set_xlabel("epoch")
+        ax.set_ylabel("validation loss per bag")
+    handles, labels = axes[0].get_legend_handles_labels()
+    unique = dict(zip(labels, handles, strict=True))
+    axes[0].legend(unique.values(), unique.keys())
+    fig.suptitle("Validation loss per bag over training")
+    fig.tight_layout()
+    path = out / "learning_curves.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
