@@ -6,21 +6,13 @@ import argparse
 import csv
 from pathlib import Path
 
-import pytest
 import torch
 
 from policy_runtime.model import FusionPolicy, save_checkpoint
 from policy_runtime.training import sim_evaluate_command
-from policy_runtime.training.sim_trials import local_goal
 from policy_runtime.training.trainer import COMPACT
 
 torch.set_num_threads(2)
-
-
-def test_local_goal_is_the_direction_at_most_the_goal_distance_away() -> None:
-    assert local_goal((10.0, 0.0), 2.5) == (2.5, 0.0)
-    assert local_goal((3.0, 4.0), 2.5) == pytest.approx((1.5, 2.0))
-    assert local_goal((1.0, -1.0), 2.5) == (1.0, -1.0)  # nearer than 2.5 m: the goal itself
 
 
 def test_trials_of_classical_and_learned_planners(tmp_path: Path) -> None:

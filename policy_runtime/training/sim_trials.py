@@ -6,9 +6,9 @@ planner class of the runtime node (``LearnedPolicyPlanner``, encoding each senso
 arrives), the dynamic-window planner, the LiDAR mount, the obstacle extraction and the safety
 layer, at the runtime's 10 Hz; the simulator's ``TrialRecorder`` measures the trial.
 
-The learned policies get the *local* goal the paper's model is trained on: the trial goal's
-direction, at most ``PlanSpec.goal_distance`` (2.5 m) away. The classical planner gets the trial
-goal itself, as in the runtime.
+Every planner gets the trial goal in the robot frame, as in the runtime; the learned planner
+itself turns it into the local goal the model was trained on (its direction, at most
+``PlanSpec.goal_distance`` = 2.5 m away).
 """
 
 from __future__ import annotations
@@ -67,19 +67,12 @@ class TrialOutcome:
     path_length_m: float
 
 
-def local_goal(goal: tuple[float, float], distance: float) -> tuple[float, float]:
-    """The goal's direction at most ``distance`` away: the model's input, 2.5 m ahead."""
-    norm = math.hypot(*goal)
-    scale = 1.0 if norm <= distance else distance / norm
-    return goal[0] * scale, goal[1] * scale
-
-
-def make_planner(spec: str, device: torch.device) -> tuple[str, str, Planner, bool]:
-    """(label, checkpoint sha256, planner, gets a local goal) for ``classical``, a checkpoint
-    path, or ``untrained:PATH`` (the checkpoint's architecture, freshly initialised, seed 0)."""
+def make_planner(spec: str, device: torch.device) -> tuple[str, str, Planner]:
+    """(label, checkpoint sha256, planner) for ``classical``, a checkpoint path, or
+    ``untrained:PATH`` (the checkpoint's architecture, freshly initialised, seed 0)."""
     if spec == CLASSICAL:
         planner = DynamicWindowPlanner(ClassicalPlanner(kind="classical"), SafetyConfig())
-        return CLASSICAL, "", planner, False
+        return CLASSICAL, "", planner
     untrained = spec.startswith(UNTRAINED)
     path = Path(spec.removeprefix(UNTRAINED))
     policy, info = load_checkpoint(path, map_location=device)
@@ -95,12 +88,13 @@ def make_planner(spec: str, device: torch.device) -> tuple[str, str, Planner, bo
         device=device,
         checkpoint_sha256=None if untrained else info.sha256,
         untrained=untrained,
+        local_goal_m=PlanSpec().goal_distance,
     )
     label = f"untrained {info.modality}" if untrained else info.modality
-    return label, "" if untrained else info.sha256, learned, True
+    return label, "" if untrained else info.sha256, learned
 
 
-def run_trial(planner: Planner, local: bool, settings: TrialSettings, trial: int) -> TrialMetrics:
+def run_trial(planner: Planner, settings: TrialSettings, trial: int) -> TrialMetrics:
     """One seeded trial of ``planner``; the simulator's metrics of it."""
     scenario = SCENARIOS[settings.approach]
     seed = episode_seed(settings.seed, trial)
@@ -115,7 +109,6 @@ def run_trial(planner: Planner, local: bool, settings: TrialSettings, trial: int
     )
     planner.activate()
     command = (0.0, 0.0)
-    goal_distance = PlanSpec().goal_distance
     while sim.time < settings.timeout_s:
         r = sim.robot
         odom = rosmsg.Odom(sim.time, r.x, r.y, r.yaw, r.v, r.omega)
@@ -129,8 +122,6 @@ def run_trial(planner: Planner, local: bool, settings: TrialSettings, trial: int
             if planner.uses_image:
                 planner.encode_image(rosmsg.Image(sim.time, "camera", "jpeg", sim.camera_jpeg()))
         target = to_robot_frame(goal, odom)
-        if local:
-            target = local_goal(target, goal_distance)
         observation = Observation(
             time.monotonic(), target, obstacles, clearance_field(obstacles), command
         )
@@ -159,9 +150,9 @@ def run_trials(
 ) -> list[TrialOutcome]:
     outcomes = []
     for spec in specs:
-        label, sha256, planner, local = make_planner(spec, device)
+        label, sha256, planner = make_planner(spec, device)
         for trial in range(settings.trials):
-            metrics = run_trial(planner, local, settings, trial)
+            metrics = run_trial(planner, settings, trial)
             outcome = TrialOutcome(
                 planner=label,
                 checkpoint_sha256=sha256,
