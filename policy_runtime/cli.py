@@ -15,6 +15,21 @@ from collections.abc import Sequence
 COMMANDS: dict[str, tuple[str, str]] = {
     "runtime": ("policy_runtime.node.command", "run the policy runtime node that drives a robot"),
     "sim": ("policy_runtime.sim.command", "run the simulated robot, people and sensors"),
+    "dataset": ("policy_runtime.training.dataset_command", "build demonstrations from ROS bags"),
+    "train": ("policy_runtime.training.train_command", "train a policy by behaviour cloning"),
+    "evaluate": (
+        "policy_runtime.training.evaluate_command",
+        "test loss per bag of checkpoints and of the classical planner",
+    ),
+    "sim-record": (
+        "policy_runtime.training.record_command",
+        "record simulator demonstrations as SCAND-style ROS 1 bags",
+    ),
+    "sim-evaluate": (
+        "policy_runtime.training.sim_evaluate_command",
+        "closed-loop simulator trials of planners",
+    ),
+    "export": ("policy_runtime.training.export_command", "copy a checkpoint for shipping"),
 }
 
 

@@ -17,7 +17,16 @@ from pathlib import Path
 
 from service.settings import Settings
 
-ROBOT_COMMANDS = ("runtime", "sim")
+ROBOT_COMMANDS = (
+    "runtime",
+    "sim",
+    "dataset",
+    "train",
+    "evaluate",
+    "sim-record",
+    "sim-evaluate",
+    "export",
+)
 ANALYSIS_COMMAND = "analysis.cli"
 
 

@@ -65,21 +65,21 @@ def prepare_database(database_url: str) -> str:
     return protocol.slug
 
 
-def runtime_config(data_dir: Path) -> tuple[Path, bool]:
-    """The demo runtime's planners; learned ones without a shipped checkpoint run untrained.
+def runtime_config(data_dir: Path) -> tuple[Path, list[str]]:
+    """The demo runtime's planners, and the learned ones that run untrained (no checkpoint).
 
     ``move_base`` is the paper's classical baseline; the simulator has no move_base, so the
     runtime's built-in dynamic-window planner stands in under that name.
     """
     planners: dict[str, dict[str, str]] = {}
-    untrained = False
+    untrained = []
     for modality in ("multimodal", "lidar", "rgb"):
         checkpoint = CHECKPOINTS / f"{modality}.pt"
         planners[modality] = {"kind": "learned", "modality": modality}
         if checkpoint.exists():
             planners[modality]["checkpoint"] = str(checkpoint)
         else:
-            untrained = True
+            untrained.append(modality)
     planners["move_base"] = {"kind": "classical"}
     planners["idle"] = {"kind": "idle"}
     path = data_dir / "demo-runtime.yaml"
@@ -193,7 +193,7 @@ def run_demo(port: int, data_dir: Path, host: str = "127.0.0.1") -> int:
         print(
             f"\nnavstudy demo is up: {url}/  (study '{slug}', robot '{ROBOT_ID}' simulated)\n"
             f"log in as {DEMO_USER} / {DEMO_PASSWORD}; "
-            + ("learned planners run UNTRAINED (no checkpoints found); " if untrained else "")
+            + (f"untrained (no checkpoint): {', '.join(untrained)}; " if untrained else "")
             + "press Ctrl-C to stop.\n",
             flush=True,
         )

@@ -59,3 +59,14 @@ def test_robot_commands_run_in_the_policy_runtime(command: str) -> None:
     )
     assert result.returncode == 0, result.stderr
     assert "--robot" in result.stdout and "--zenoh-config" in result.stdout
+
+
+def test_training_commands_run_in_the_policy_runtime() -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "service.cli", "train", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "--modality" in result.stdout
