@@ -11,6 +11,11 @@ multimodal step < 60 ms median and < 100 ms p99; LiDAR-only step < 35 ms median;
 multimodal model < 20 M parameters.
 
     python bench/bench_policy.py [--device cpu|cuda|auto] [--threads 2] [--repeats 200]
+
+On a CPU that other processes keep busy, OpenMP's spinning threads wait for a descheduled peer
+and steps take up to 10x longer; ``OMP_WAIT_POLICY=PASSIVE`` (set before the run) makes idle
+threads sleep, which helps there but costs wake-up latency on an idle machine (about 1.5x).
+The policy in effect and the load average are printed with the figures.
 """
 
 from __future__ import annotations
@@ -21,12 +26,6 @@ import math
 import os
 import time
 from collections.abc import Callable
-
-# Before torch loads OpenMP: idle OpenMP threads sleep instead of spinning. On a CPU shared with
-# other processes (the runtime's zenoh and sensor threads, here other jobs) spinning threads
-# wait for a descheduled peer and multiply step times by up to 10x; passive waiting does not.
-# OMP_WAIT_POLICY=ACTIVE in the environment measures the spinning default instead.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numpy as np
 import torch
