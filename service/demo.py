@@ -150,7 +150,8 @@ def run_demo(port: int, data_dir: Path, host: str = "127.0.0.1") -> int:
     if untrained:
         runtime_cmd.append("--allow-untrained")
     plans = [
-        ("runtime", runtime_cmd, env),
+        # Three processes share this machine's cores: torch must not spin waiting for them.
+        ("runtime", runtime_cmd, {"OMP_WAIT_POLICY": "PASSIVE", **env}),
         (
             "simulator",
             [*python, "policy_runtime", "sim", "--robot", ROBOT_ID, "--connect", endpoint],
