@@ -16,10 +16,8 @@ Usage: ``python bench/bench_service.py [--arms 200] [--kills 3]``.
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import statistics
-import subprocess
 import sys
 import tempfile
 import threading
@@ -42,7 +40,7 @@ from service.app import create_app  # noqa: E402
 from service.settings import Settings  # noqa: E402
 from tests.robot_peer import RobotPeer, wall_points  # noqa: E402
 from tests.service.api_client import create_accounts, token_of  # noqa: E402
-from tests.system.processes import free_port, wait_for  # noqa: E402
+from tests.system.processes import free_port, spawn_runtime, wait_for  # noqa: E402
 
 PROTOCOL = {
     "slug": "bench",
@@ -146,19 +144,10 @@ def bench_switch(folder: Path, arms: int) -> None:
 
 def bench_runtime_lost(folder: Path, kills: int) -> None:
     times = []
-    command = [sys.executable, "-m", "policy_runtime", "runtime", "--robot", "jackal1"]
     for attempt in range(kills):
         endpoint = f"unixsock-stream/{folder / f'kill{attempt}.sock'}"
-        log = folder / f"runtime{attempt}.log"
-        with log.open("wb") as out:
-            runtime = subprocess.Popen(
-                [*command, "--listen", endpoint, "--log-level", "WARNING"],
-                stdout=out,
-                stderr=subprocess.STDOUT,
-                env={**os.environ, "PYTHONUNBUFFERED": "1"},
-            )
+        runtime = spawn_runtime(endpoint, folder / f"runtime{attempt}.log")
         try:
-            wait_for(lambda log=log: "ready" in log.read_text(), 60, "the runtime")
             with stack(folder, endpoint, f"kill{attempt}") as (_, http):
                 trial = open_trial(http)
                 http.post(f"/api/trials/{trial}/arm", json={})

@@ -7,10 +7,7 @@ base from the runtime's ``cmd_vel``; the service talks to the runtime through it
 
 from __future__ import annotations
 
-import os
 import signal
-import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -24,7 +21,7 @@ from service.app import create_app
 from service.settings import Settings
 from tests.robot_peer import RobotPeer, wall_points
 from tests.service.api_client import Api, create_accounts
-from tests.system.processes import wait_for
+from tests.system.processes import spawn_runtime, wait_for
 
 PROTOCOL = {
     "slug": "robot-flow",
@@ -128,17 +125,8 @@ def test_absent_runtime_answers_503_naming_the_robot_and_estop_still_answers(
 def test_runtime_killed_mid_trial_aborts_it(
     zenoh_endpoint: str, service: Api, tmp_path: Path
 ) -> None:
-    command = [sys.executable, "-m", "policy_runtime", "runtime", "--robot", "jackal1"]
-    log = tmp_path / "runtime.log"
-    with log.open("wb") as out:
-        runtime = subprocess.Popen(
-            [*command, "--listen", zenoh_endpoint, "--log-level", "WARNING"],
-            stdout=out,
-            stderr=subprocess.STDOUT,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"},
-        )
+    runtime = spawn_runtime(zenoh_endpoint, tmp_path / "runtime.log")
     try:
-        wait_for(lambda: "ready" in log.read_text(), 60, "the runtime subprocess to listen")
         with RobotPeer(zenoh_endpoint) as robot:
             robot.stream_odom(rate_hz=50, follow_commands=False)
             robot.stream_lidar(rate_hz=10, world=wall_points())

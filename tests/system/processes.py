@@ -32,6 +32,25 @@ def wait_for(condition: Callable[[], Any], timeout: float, what: str) -> Any:
     raise TimeoutError(f"waited {timeout} s for {what}")
 
 
+def spawn_runtime(endpoint: str, log: Path, *extra: str) -> subprocess.Popen[bytes]:
+    """``navstudy runtime`` for robot ``jackal1`` listening on ``endpoint``, once it is ready."""
+    command = [sys.executable, "-m", "policy_runtime", "runtime", "--robot", "jackal1"]
+    with log.open("wb") as out:
+        runtime = subprocess.Popen(
+            [*command, "--listen", endpoint, "--log-level", "WARNING", *extra],
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
+    try:
+        wait_for(lambda: "ready" in log.read_text(), 60, "the runtime subprocess to listen")
+    except TimeoutError:
+        runtime.kill()
+        runtime.wait()
+        raise
+    return runtime
+
+
 class Processes:
     """Child processes with their output in files; closing SIGINTs, then kills, every child."""
 
