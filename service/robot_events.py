@@ -13,7 +13,7 @@ from sqlalchemy import Engine
 from sqlmodel import Session, select
 
 from policy_runtime import protocol as p
-from service import trials
+from service import audit, trials
 from service.db.models import Study, Trial
 from service.db.models import TrialState as S
 from service.errors import DomainError
@@ -38,8 +38,23 @@ class DatabaseSink:
         telemetry = event.telemetry.model_dump(mode="json")
         with Session(self.engine, expire_on_commit=False) as db:
             trial = db.get(Trial, trial_id)
-            if trial is None or trial.state != S.running:
-                log.info("trial_ended for trial %s ignored (not running)", event.trial_id)
+            if trial is None:
+                return
+            if trial.state != S.running:
+                # The experimenter completed or aborted it first; keep what the robot measured.
+                if trial.telemetry is None and trial.started_at is not None:
+                    trial.telemetry = telemetry
+                    db.add(trial)
+                    audit.record(
+                        db,
+                        actor,
+                        "trial.telemetry",
+                        "trial",
+                        trial.id,
+                        study_id=trial.study_id,
+                        reason=event.reason,
+                    )
+                    db.commit()
                 return
             try:
                 if event.reason in COMPLETING:

@@ -206,22 +206,40 @@ def stop_robot(db: Session, trial_id: int, actor: str, robot: Robot | None) -> T
     return trial
 
 
+def _halt(db: Session, trial: Trial, robot: Robot | None, reason: str) -> str | None:
+    """Stop the robot's side of a running trial; what went wrong, if anything.
+
+    Ending a trial must always work, also when the runtime is gone (that may be *why* it is
+    ended), so a refusal or an absent runtime is returned for the audit trail, not raised.
+    """
+    if trial.state != S.running or robot is None:
+        return None
+    try:
+        robot.stop_trial(_robot_id(db, trial), trial.id, reason)
+    except (RobotUnavailable, Conflict) as exc:
+        return str(exc)
+    return None
+
+
 def complete(
     db: Session,
     trial_id: int,
     actor: str,
+    robot: Robot | None = None,
     *,
     end_reason: str = "completed_by_experimenter",
     telemetry: dict[str, Any] | None = None,
 ) -> Trial:
-    """Complete a running trial and open its questionnaire."""
+    """Complete a running trial (stopping the robot) and open its questionnaire."""
+    _check(get_trial(db, trial_id), "complete")
+    robot_note = _halt(db, get_trial(db, trial_id), robot, end_reason)
     trial = get_trial(db, trial_id, lock=True)
     _check(trial, "complete")
     trial.ended_at = datetime.now(UTC)
     trial.end_reason = end_reason
     if telemetry is not None:
         trial.telemetry = telemetry
-    _move(db, trial, "complete", actor, end_reason=end_reason)
+    _move(db, trial, "complete", actor, end_reason=end_reason, robot=robot_note)
     return _move(db, trial, "request_response", actor)
 
 
@@ -230,14 +248,7 @@ def abort(db: Session, trial_id: int, actor: str, reason: str, robot: Robot | No
         raise FieldError(["reason"], "an abort needs a reason")
     trial = get_trial(db, trial_id)
     _check(trial, "abort")
-    robot_note = None
-    if trial.state == S.running and robot is not None:
-        try:
-            robot.stop_trial(_robot_id(db, trial), trial.id, reason)
-        except (RobotUnavailable, Conflict) as exc:
-            # Aborting must always work: the experimenter may be aborting *because* the
-            # runtime is gone. What the robot said is kept in the audit trail.
-            robot_note = str(exc)
+    robot_note = _halt(db, trial, robot, reason)
     trial = get_trial(db, trial_id, lock=True)
     trial.abort_reason = reason
     trial.ended_at = datetime.now(UTC)

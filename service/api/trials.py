@@ -89,9 +89,13 @@ def stop(
 
 @router.post("/{trial_id}/complete", response_model=TrialOut)
 def complete(
-    trial_id: int, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
+    trial_id: int,
+    request: Request,
+    actor: Actor = Depends(EXPERIMENTER),
+    db: Session = Depends(get_db),
 ) -> TrialOut:
-    return _done(db, trials.complete(db, trial_id, actor.name))
+    """Complete a running trial: the robot stops, the questionnaire opens."""
+    return _done(db, trials.complete(db, trial_id, actor.name, robot_of(request)))
 
 
 @router.post("/{trial_id}/abort", response_model=TrialOut)

@@ -50,8 +50,9 @@ def service(zenoh_endpoint: str, tmp_path: Path) -> Iterator[Api]:
         yield Api.as_user(http, "exp")
 
 
-def first_trials(api: Api) -> list[dict]:
-    study = api.check("POST", "/api/studies", 201, json={"protocol": PROTOCOL})
+def first_trials(api: Api, **changes: object) -> list[dict]:
+    protocol = {**PROTOCOL, **changes}
+    study = api.check("POST", "/api/studies", 201, json={"protocol": protocol})
     participant = api.check(
         "POST",
         f"/api/studies/{study['id']}/participants",
@@ -109,6 +110,33 @@ def test_arm_start_and_goal_reached_complete_the_trial(zenoh_endpoint: str, serv
         assert service.check("POST", "/api/robots/jackal1/estop", json={"engage": False})[
             "confirmed"
         ]
+
+
+def test_completing_by_hand_stops_the_robot_and_keeps_its_telemetry(
+    zenoh_endpoint: str, service: Api
+) -> None:
+    with (
+        RuntimeNode("jackal1", load_runtime_config(None), load_config(listen=[zenoh_endpoint])),
+        RobotPeer(zenoh_endpoint) as robot,
+    ):
+        robot.stream_odom(rate_hz=50, follow_commands=True)
+        robot.stream_lidar(rate_hz=10, world=wall_points())
+        wait_for(lambda: sensing(service), 10, "the runtime to see the robot")
+        trial = first_trials(service, goal_distance_m=20.0)[0]
+        service.check("POST", f"/api/trials/{trial['id']}/arm")
+        service.check("POST", f"/api/trials/{trial['id']}/start")
+        robot.wait_until(lambda: robot.pose.x > 0.3, 10, "the robot to drive")
+        done = service.check("POST", f"/api/trials/{trial['id']}/complete")
+        assert done["state"] == "awaiting_response"
+        assert done["end_reason"] == "completed_by_experimenter"
+        completed_at = robot.commands()[-1].at
+        robot.wait_command(lambda c: c.v == 0.0, since=completed_at, timeout=2)
+        kept = wait_for(
+            lambda: service.check("GET", f"/api/trials/{trial['id']}")["telemetry"],
+            5,
+            "the runtime's telemetry of the trial",
+        )
+        assert kept["planner"] == "classical" and kept["path_length_m"] > 0.0
 
 
 def test_absent_runtime_answers_503_naming_the_robot_and_estop_still_answers(

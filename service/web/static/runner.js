@@ -171,16 +171,9 @@ document.addEventListener("DOMContentLoaded", () => {
     }
   }
 
-  /* Complete = stop the robot, then close the trial. The runtime's trial-ended event may close
-     it first; a 409 then only means the work is already done. */
+  /* Complete: the service stops the robot and closes the trial. The runtime's trial-ended event
+     may have closed it first; a 409 then only means the work is already done. */
   async function complete(trial, path) {
-    if (link === "on") {
-      try {
-        await navstudy.api("POST", `${path}/stop`);
-      } catch (error) {
-        if (error.status !== 409) showMessage(`${error.message} (completing anyway)`);
-      }
-    }
     try {
       await navstudy.api("POST", `${path}/complete`);
     } catch (error) {
