@@ -361,10 +361,7 @@ class RobotPeer:
         since: float = 0.0,
         timeout: float = 5.0,
     ) -> dict[str, Any]:
-        def found() -> dict[str, Any] | None:
-            return next((e for e in self.events() if e["_at"] >= since and predicate(e)), None)
-
-        return self.wait_until(found, timeout, "matching event")
+        return self._wait_record(self.events, predicate, since, timeout, "matching event")
 
     def wait_status(
         self,
@@ -373,10 +370,22 @@ class RobotPeer:
         since: float = 0.0,
         timeout: float = 5.0,
     ) -> dict[str, Any]:
-        def found() -> dict[str, Any] | None:
-            return next((s for s in self.statuses() if s["_at"] >= since and predicate(s)), None)
+        return self._wait_record(self.statuses, predicate, since, timeout, "matching status")
 
-        return self.wait_until(found, timeout, "matching status")
+    def _wait_record(
+        self,
+        records: Callable[[], list[dict[str, Any]]],
+        predicate: Callable[[dict[str, Any]], bool],
+        since: float,
+        timeout: float,
+        what: str,
+    ) -> dict[str, Any]:
+        """The first recorded JSON message at or after ``since`` that satisfies ``predicate``."""
+
+        def found() -> dict[str, Any] | None:
+            return next((r for r in records() if r["_at"] >= since and predicate(r)), None)
+
+        return self.wait_until(found, timeout, what)
 
     # --- control plane ----------------------------------------------------------------------
 
