@@ -213,22 +213,28 @@ def _booleans(values: pd.Series, row_name: RowName) -> pd.Series:
     return categories.map(mapping).astype(bool)
 
 
+def _single_value(frame: pd.DataFrame, column: str, row_name: RowName) -> str:
+    """The one value ``column`` holds in every row; an export mixes no studies or instruments."""
+    values = frame[column]
+    first = str(values.iloc[0]) if len(values) else ""
+    other = (values != first).to_numpy()
+    if other.any():
+        position = _first(other)
+        raise TidyDataError(
+            f"names {column} {values.iloc[position]!r} but earlier rows name {first!r}: "
+            f"analyse one {column} at a time",
+            row=row_name(position),
+            column=column,
+        )
+    return first
+
+
 def _resolve_instrument(
     frame: pd.DataFrame, instrument: str | Instrument | None, row_name: RowName
 ) -> Instrument:
     ids = frame["instrument"]
     if instrument is None:
-        first = str(ids.iloc[0]) if len(ids) else ""
-        other = (ids != first).to_numpy()
-        if other.any():
-            position = _first(other)
-            raise TidyDataError(
-                f"names instrument {ids.iloc[position]!r} but earlier rows name {first!r}: "
-                "analyse one instrument at a time",
-                row=row_name(position),
-                column="instrument",
-            )
-        instrument = first
+        instrument = _single_value(frame, "instrument", row_name)
     if isinstance(instrument, str):
         try:
             instrument = load_instrument(instrument)
@@ -388,16 +394,7 @@ def _validate(
 ) -> TidyData:
     if frame.empty:
         raise TidyDataError(f"{source} holds no responses")
-    studies = frame["study"]
-    other_study = (studies != studies.iloc[0]).to_numpy()
-    if other_study.any():
-        position = _first(other_study)
-        raise TidyDataError(
-            f"is study {studies.iloc[position]!r} but earlier rows are {studies.iloc[0]!r}: "
-            "analyse one study at a time",
-            row=row_name(position),
-            column="study",
-        )
+    _single_value(frame, "study", row_name)
     resolved = _resolve_instrument(frame, instrument, row_name)
     _check_items(frame, resolved, row_name)
     _check_duplicates(frame, row_name)
