@@ -365,6 +365,8 @@ def test_forged_anonymous_and_wrong_role_requests_are_refused(
         page.get_by_role("button", name="Abort trial").click()
         expect(page.locator("#schedule tr").first).to_contain_text("Aborted")
         expect(page.locator("#trial-heading")).to_have_text(re.compile(r"^Trial 2 of"))
+        page.get_by_role("button", name="Ask for the rating of trial 1").click()
+        expect(page.locator("#schedule tr").first).to_contain_text("Waiting for the questionnaire")
         page.get_by_role("button", name="Emergency stop").click()
         expect(page.locator("#estop-result")).to_contain_text("NOT confirmed")
     finally:

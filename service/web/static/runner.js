@@ -113,10 +113,30 @@ document.addEventListener("DOMContentLoaded", () => {
         badge.textContent = STATE_LABELS[t.state] || t.state;
         if (t.abort_reason) badge.title = t.abort_reason;
         state.append(badge);
+        if (t.state === "aborted") state.append(ratingButton(t));
         row.append(state);
         return row;
       }),
     );
+  }
+
+  /* An aborted trial can still be rated: the participant walked, and what they felt counts. */
+  function ratingButton(trial) {
+    const button = document.createElement("button");
+    button.type = "button";
+    button.className = "small";
+    button.textContent = "Ask for rating";
+    button.setAttribute("aria-label", `Ask for the rating of trial ${trial.position}`);
+    button.addEventListener("click", async () => {
+      button.disabled = true;
+      try {
+        await navstudy.api("POST", `/api/trials/${trial.id}/request-response`);
+      } catch (error) {
+        showMessage(error.message);
+      }
+      await refresh();
+    });
+    return button;
   }
 
   function renderTablet() {
