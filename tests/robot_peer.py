@@ -150,6 +150,7 @@ class RobotPeer:
         self._changed = threading.Condition(self._lock)
         self._streams: list[Stream] = []
         self._threads: list[threading.Thread] = []
+        self.undecodable = 0
         self._subscribers: list[zenoh.Subscriber] = []
         self.session = zenoh.open(zenoh.Config.from_json5(loopback_config(connect=endpoints)))
         try:
@@ -280,7 +281,10 @@ class RobotPeer:
                     sample = handler.recv()
                 except zenoh.ZError:
                     return
-                on_sample(sample.payload.to_bytes(), time.monotonic())
+                try:
+                    on_sample(sample.payload.to_bytes(), time.monotonic())
+                except (ValueError, TypeError):  # garbage on a key (a test may send it): skip
+                    self.undecodable += 1
 
         thread = threading.Thread(target=read, name=f"peer-read-{key}", daemon=True)
         thread.start()

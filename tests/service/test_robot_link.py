@@ -12,6 +12,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+import zenoh
 from fastapi.testclient import TestClient
 
 from policy_runtime.node.config import load_config as load_runtime_config
@@ -137,6 +138,33 @@ def test_completing_by_hand_stops_the_robot_and_keeps_its_telemetry(
             "the runtime's telemetry of the trial",
         )
         assert kept["planner"] == "classical" and kept["path_length_m"] > 0.0
+
+
+def test_malformed_control_plane_messages_do_not_stop_the_link(
+    zenoh_endpoint: str, service: Api
+) -> None:
+    with (
+        RuntimeNode("jackal1", load_runtime_config(None), load_config(listen=[zenoh_endpoint])),
+        RobotPeer(zenoh_endpoint) as robot,
+        zenoh.open(load_config(connect=[zenoh_endpoint])) as vandal,
+    ):
+        robot.stream_odom(rate_hz=50, follow_commands=True)
+        robot.stream_lidar(rate_hz=10, world=wall_points())
+        wait_for(lambda: sensing(service), 10, "the runtime to see the robot")
+        for leaf in ("status", "events", "sim/metrics"):
+            for payload in (b"not json", b'{"v": 2}', b'{"v": 1, "event": "nonsense"}', b"\xff"):
+                vandal.put(f"navstudy/jackal1/{leaf}", payload)
+        trial = first_trials(service)[0]
+        service.check("POST", f"/api/trials/{trial['id']}/arm")
+        service.check("POST", f"/api/trials/{trial['id']}/start")
+        done = wait_for(
+            lambda: (t := service.check("GET", f"/api/trials/{trial['id']}"))["end_reason"] and t,
+            30,
+            "the trial to end after the malformed messages",
+        )
+        assert done["end_reason"] == "goal_reached" and done["state"] == "awaiting_response"
+        status = service.check("GET", "/api/robots/jackal1/status")
+        assert status["status"]["active"] == "classical" and status["status_age_s"] < 1.0
 
 
 def test_absent_runtime_answers_503_naming_the_robot_and_estop_still_answers(
