@@ -113,15 +113,20 @@ def save_checkpoint(
         },
     }
     target = Path(path)
-    handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.")
+    atomic_torch_save(content, target)
+    return checkpoint_sha256(target)
+
+
+def atomic_torch_save(content: dict[str, Any], path: Path) -> None:
+    """``torch.save`` through a temporary file and a rename: a crash never leaves half a file."""
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     try:
         with os.fdopen(handle, "wb") as out:
             torch.save(content, out)
-        os.replace(temporary, target)
+        os.replace(temporary, path)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
-    return checkpoint_sha256(target)
 
 
 def _read(path: Path) -> tuple[dict[str, Any], str]:

@@ -23,7 +23,13 @@ from policy_runtime.training.demonstrations import (
     read_demonstrations,
 )
 from policy_runtime.training.profiles import TopicProfile
-from policy_runtime.training.shards import FORMAT, MANIFEST, ShardWriter, write_manifest
+from policy_runtime.training.shards import (
+    FORMAT,
+    MANIFEST,
+    ShardWriter,
+    unique_name,
+    write_manifest,
+)
 
 
 def build_dataset(
@@ -74,11 +80,7 @@ def build_dataset(
 def _unique_name(bag: Path, taken: set[str]) -> str:
     """The bag's file (ROS 1) or folder (ROS 2) name without suffix, made unique in the set."""
     stem = bag.name[: -len(bag.suffix)] if bag.suffix == ".bag" else bag.name
-    name, number = stem, 2
-    while name in taken:
-        name, number = f"{stem}-{number}", number + 1
-    taken.add(name)
-    return name
+    return unique_name(stem, taken)
 
 
 def _build_one(

@@ -24,7 +24,7 @@ from policy_runtime.model import bc_loss, load_checkpoint
 from policy_runtime.perception import VoxelSpec
 from policy_runtime.training.batches import DemonstrationSamples, loader
 from policy_runtime.training.labels import PlanSpec
-from policy_runtime.training.shards import Dataset
+from policy_runtime.training.shards import Dataset, unique_name
 
 CLASSICAL = "classical"
 
@@ -62,14 +62,6 @@ def test_bags(dataset: Dataset, checkpoints: Sequence[Path], requested: Sequence
     return chosen
 
 
-def _label(modality: str, taken: set[str]) -> str:
-    label, number = modality, 2
-    while label in taken:
-        label, number = f"{modality}-{number}", number + 1
-    taken.add(label)
-    return label
-
-
 def evaluate_checkpoints(
     dataset: Dataset,
     checkpoints: Sequence[Path],
@@ -83,7 +75,7 @@ def evaluate_checkpoints(
     shards = [dataset.shards[name] for name in bags]
     for path in checkpoints:
         policy, info = load_checkpoint(path, map_location=device)
-        label = _label(info.modality, labels)
+        label = unique_name(info.modality, labels)
         samples = DemonstrationSamples(
             shards,
             lidar=policy.uses_lidar,

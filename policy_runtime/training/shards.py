@@ -192,6 +192,15 @@ class DatasetError(ValueError):
     """A dataset folder that cannot be used: missing or foreign manifest, damaged shard."""
 
 
+def unique_name(base: str, taken: set[str]) -> str:
+    """``base``, else ``base-2``, ``base-3``, ...: the first not in ``taken``, which it joins."""
+    name, number = base, 2
+    while name in taken:
+        name, number = f"{base}-{number}", number + 1
+    taken.add(name)
+    return name
+
+
 def sha256_file(path: Path) -> str:
     digest = hashlib.sha256()
     with open(path, "rb") as handle:

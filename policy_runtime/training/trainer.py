@@ -19,9 +19,7 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 import sys
-import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
@@ -35,6 +33,7 @@ from tqdm import tqdm
 from policy_runtime.model import (
     FusionPolicy,
     PolicyConfig,
+    atomic_torch_save,
     bc_loss,
     checkpoint_sha256,
     load_checkpoint,
@@ -322,7 +321,7 @@ class Trainer:
             "settings": _settings_key(self.settings),
             "dataset_manifest_sha256": self.dataset.sha256,
         }
-        _atomic_torch_save(state, out / STATE)
+        atomic_torch_save(state, out / STATE)
         _write_history(out / HISTORY, self.curve)
 
     def _resume(self) -> None:
@@ -363,17 +362,6 @@ def _settings_key(settings: TrainSettings) -> dict[str, Any]:
         "image_size",
     )
     return {key: list(v) if isinstance(v := getattr(settings, key), tuple) else v for key in keep}
-
-
-def _atomic_torch_save(content: dict[str, Any], path: Path) -> None:
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(handle, "wb") as out:
-            torch.save(content, out)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
 
 
 def _write_history(path: Path, history: list[EpochLosses]) -> None:
