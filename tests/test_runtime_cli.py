@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from tests.robot_peer import RobotPeer
+from tests.system.processes import wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -23,6 +24,15 @@ def start(*args: str) -> subprocess.Popen[str]:
         stderr=subprocess.PIPE,
         text=True,
     )
+
+
+def start_configured(
+    endpoint: str, tmp_path: Path, config: str, *extra: str
+) -> subprocess.Popen[str]:
+    """The runtime for robot ``jackal1`` listening on ``endpoint`` with ``config`` as YAML."""
+    path = tmp_path / "runtime.yaml"
+    path.write_text(config)
+    return start("--robot", "jackal1", "--listen", endpoint, "--config", str(path), *extra)
 
 
 def wait_ready(process: subprocess.Popen[str], timeout: float = 30.0) -> str:
@@ -41,11 +51,11 @@ def wait_ready(process: subprocess.Popen[str], timeout: float = 30.0) -> str:
 def test_signal_stops_the_runtime_cleanly(
     zenoh_endpoint: str, tmp_path: Path, signum: signal.Signals
 ) -> None:
-    config = tmp_path / "runtime.yaml"
-    config.write_text(
-        "control_rate_hz: 20\nplanners: {move_base: {kind: classical}, idle: {kind: idle}}\n"
+    process = start_configured(
+        zenoh_endpoint,
+        tmp_path,
+        "control_rate_hz: 20\nplanners: {move_base: {kind: classical}, idle: {kind: idle}}\n",
     )
-    process = start("--robot", "jackal1", "--listen", zenoh_endpoint, "--config", str(config))
     try:
         assert "move_base, idle" in wait_ready(process)
         with RobotPeer(zenoh_endpoint) as robot:
@@ -83,3 +93,48 @@ def test_bad_config_exits_2_naming_the_field(tmp_path: Path) -> None:
     )
     assert result.returncode == 2
     assert "safety.max_speed_mps: Input should be greater than 0" in result.stderr
+
+
+def children_of(pid: int) -> list[int]:
+    """The processes ``pid`` started (the encoder process and multiprocessing's tracker)."""
+    text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
+    return [int(child) for child in text.split()]
+
+
+def gone(pid: int) -> bool:
+    """True once ``pid`` has exited (reaped, or a zombie nobody waits for)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(")")[1].split()[0] == "Z"
+    except FileNotFoundError:
+        return True
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGKILL])
+def test_the_encoder_process_ends_with_the_runtime_even_mid_encode(
+    zenoh_endpoint: str, tmp_path: Path, signum: signal.Signals
+) -> None:
+    process = start_configured(
+        zenoh_endpoint,
+        tmp_path,
+        "control_rate_hz: 20\nplanners: {lidar: {kind: learned}, idle: {kind: idle}}\n",
+        "--allow-untrained",
+        "--device",
+        "cpu",
+    )
+    try:
+        wait_ready(process, timeout=60.0)
+        children = children_of(process.pid)
+        assert children, "the runtime runs its encoders in a child process"
+        with RobotPeer(zenoh_endpoint) as robot:
+            robot.wait_until(robot.runtime_alive, 5.0, "runtime liveliness")
+            assert robot.switch("lidar")["untrained"] is True
+            robot.stream_odom(rate_hz=50)
+            robot.stream_lidar(rate_hz=20)
+            robot.wait_status(lambda s: s["encoded_hz"]["lidar"] > 0.0, timeout=10.0)
+            process.send_signal(signum)
+            assert process.wait(timeout=15.0) == (0 if signum == signal.SIGTERM else -signum)
+        wait_for(lambda: all(gone(child) for child in children), 15.0, "encoder process exit")
+    finally:
+        if process.poll() is None:
+            process.kill()
+        process.communicate()

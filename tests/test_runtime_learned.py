@@ -125,7 +125,7 @@ def test_the_model_gets_the_local_goal_it_was_trained_on() -> None:
     )
     observation = Observation(0.0, (8.0, 6.0), np.empty((0, 2)), EMPTY, (0.0, 0.0))
     assert planner.plan(observation) == STOP  # no LiDAR feature yet: it does not guess
-    planner.encode_lidar(person_points(2.0, 0.0))
+    planner.store("lidar", planner.extractor.lidar(person_points(2.0, 0.0)))
     plan = planner.plan(observation)
     assert plan.waypoints is not None and plan.waypoints.shape == (5, 2)
     assert seen[-1][0].tolist() == pytest.approx([2.0, 1.5])  # 2.5 m towards (8, 6)

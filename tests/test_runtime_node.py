@@ -7,7 +7,9 @@ wait is for a condition, with a deadline.
 
 from __future__ import annotations
 
+import os
 import re
+import signal
 import time
 from collections.abc import Callable, Iterator
 
@@ -342,17 +344,49 @@ def test_estop_during_a_trial_ends_it(robot: RobotPeer) -> None:
     assert stop["trial_id"] == "t-stop"
 
 
+class RaisingExtractor:
+    """A LiDAR encoder with a bug; its message names the process it runs in."""
+
+    def lidar(self, points: np.ndarray) -> np.ndarray:
+        raise RuntimeError(f"encoder bug on {len(points)} points in process {os.getpid()}")
+
+    def image(self, jpeg: bytes) -> np.ndarray:
+        raise AssertionError("never called: the planner uses no camera")
+
+
+class CountingExtractor:
+    """A LiDAR encoder whose feature is the process id it ran in."""
+
+    def lidar(self, points: np.ndarray) -> np.ndarray:
+        return np.array([os.getpid()], dtype=np.float64)
+
+    def image(self, jpeg: bytes) -> np.ndarray:
+        raise AssertionError("never called: the planner uses no camera")
+
+
 class RaisingEncoder(RaisingPlanner):
     """A learned-like planner whose LiDAR encoder raises on the first frame."""
 
     uses_lidar = True
     uses_image = False
+    extractor = RaisingExtractor()
 
-    def encode_lidar(self, points: np.ndarray) -> None:
-        raise RuntimeError(f"encoder bug on {len(points)} points")
+    def store(self, modality: str, feature: np.ndarray) -> None:
+        raise AssertionError("never called: the encoder raises")
 
-    def encode_image(self, image: rosmsg.Image) -> None:
-        raise AssertionError("never called: the planner uses no camera")
+
+class StoringEncoder(RaisingPlanner):
+    """A learned-like planner that keeps the features it is given."""
+
+    uses_lidar = True
+    uses_image = False
+    extractor = CountingExtractor()
+
+    def __init__(self) -> None:
+        self.features: list[np.ndarray] = []
+
+    def store(self, modality: str, feature: np.ndarray) -> None:
+        self.features.append(feature)
 
 
 def test_an_encoder_that_raises_faults_its_planner(
@@ -363,7 +397,33 @@ def test_an_encoder_that_raises_faults_its_planner(
         assert robot.switch("encoder_bug")["ok"]
         sensors_up(robot)
         fault = robot.wait_event(lambda e: e.get("rule") == "fault")
-        assert "encoder RuntimeError: encoder bug on 360 points" in fault["detail"]
+        assert "encoder RuntimeError: encoder bug on 360 points in process" in fault["detail"]
+        pid = int(fault["detail"].rsplit(" ", 1)[1])
+        assert pid != os.getpid()  # encoded in the encoder process, not beside the control loop
         status = robot.wait_status(lambda s: s["state"] == "faulted")
         assert status["active"] == "encoder_bug"
         assert robot.switch("classical")["ok"]
+
+
+def test_features_come_from_the_encoder_process_and_its_death_faults_only_learned_planners(
+    start_runtime: Callable[..., RuntimeNode], zenoh_endpoint: str
+) -> None:
+    encoder = StoringEncoder()
+    node = start_runtime(extra_planners={"learned_like": encoder})
+    assert node.encoders.process is not None and node.encoders.process.pid is not None
+    child = node.encoders.process.pid
+    with RobotPeer(zenoh_endpoint) as robot:
+        assert robot.switch("learned_like")["ok"]
+        sensors_up(robot)
+        status = robot.wait_status(lambda s: s["encoded_hz"].get("lidar", 0.0) > 0.0)
+        assert status["encoded_hz"]["image"] == 0.0  # the planner uses no camera
+        assert status["tick_late_p99_ms"] is not None
+        assert {int(f[0]) for f in encoder.features} == {child}
+        os.kill(child, signal.SIGKILL)
+        fault = robot.wait_event(lambda e: e.get("rule") == "fault")
+        assert "encoder process exited with code -9" in fault["detail"]
+        robot.wait_status(lambda s: s["state"] == "faulted")
+        assert "'learned_like' faulted" in robot.switch("learned_like")["error"]
+        assert robot.switch("classical")["ok"]
+        assert robot.start_trial("t-after", goal_distance_m=5.0)["ok"]
+        robot.wait_command(lambda c: c.v > 0.0)  # the runtime drives on with its other planners

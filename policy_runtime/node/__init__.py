@@ -4,8 +4,10 @@ Threads and who owns what:
 
 - :mod:`.sensors` -- one worker thread per subscribed robot topic reads a zenoh
   ``RingChannel(1)`` (newest sample only), decodes the CDR sample and stores the latest frame;
-  malformed samples are counted and dropped. Encoder threads turn new LiDAR and camera frames into
-  per-frame features of the active learned planner, so slow encoding never touches a tick.
+  malformed samples are counted and dropped.
+- :mod:`.encoders` and :mod:`.encoder_process` -- two threads hand each new LiDAR and camera
+  frame to a child process that encodes it for the active learned planner (its own GIL, lower
+  priority), so slow encoding never touches a tick.
 - :mod:`.loop` -- the control loop thread: the only owner of the active planner, the trial and
   the e-stop latch, and the only publisher of ``cmd_vel``, the plan, ``status`` and ``events``.
   It ticks on monotonic deadlines; control-plane requests are handed to it through a mailbox and

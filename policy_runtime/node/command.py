@@ -56,8 +56,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=max(1, (os.cpu_count() or 2) - 1),
         metavar="N",
-        help="torch CPU threads for the models (default: all cores but one, which the control "
-        "loop and the sensor threads keep)",
+        help="torch CPU threads of the encoder process (default: all cores but one, which the "
+        "control loop and the sensor threads keep)",
     )
     parser.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING"])
 
@@ -84,7 +84,9 @@ def _prepare(args: argparse.Namespace) -> tuple[RuntimeConfig, zenoh.Config, str
     from policy_runtime.model import select_device
     from policy_runtime.protocol.zenoh_config import load_config as load_zenoh_config
 
-    torch.set_num_threads(args.torch_threads)
+    # This process runs only the models' heads (a GRU step and an MLP, on the control tick);
+    # one thread runs them without waking a pool. The encoders have their own process.
+    torch.set_num_threads(1)
     try:
         device = select_device(args.device)
         zenoh_config = load_zenoh_config(
@@ -105,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
     from policy_runtime.node.node import RuntimeNode
 
     # A thread waiting for the GIL waits up to the switch interval (5 ms by default) while a
-    # sensor or encoder thread runs Python code; 1 ms keeps the control tick on time.
+    # sensor thread runs Python code; 1 ms keeps the control tick on time.
     sys.setswitchinterval(0.001)
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
@@ -116,6 +118,7 @@ def run(args: argparse.Namespace) -> int:
         zenoh_config,
         allow_untrained=args.allow_untrained,
         device=device,
+        torch_threads=args.torch_threads,
     ) as node:
         for entry in node.planners.values():
             if entry.refusal is not None:

@@ -1,92 +1,154 @@
 """Encoder threads: each new LiDAR or camera frame is encoded for the active learned planner.
 
-One thread per modality waits for a newer frame than the one it encoded last, then hands it to
-the active planner if that planner encodes this modality. Frames that arrive while an encode is
-running are skipped (only the newest counts), so a slow encoder lags but never queues, and the
-control tick only reads the cached features. An encoder that raises marks its planner faulted;
-the control loop stops the robot at its next tick.
+One thread per modality waits for a newer frame than the one it encoded last and, if the active
+planner encodes this modality, hands the frame to the encoder process
+(:mod:`.encoder_process`) and stores the feature that comes back on the planner. The thread
+waits on a pipe, without the GIL, so the encoding itself costs the control loop nothing. Frames
+that arrive while an encode is running are skipped (only the newest counts), so a slow encoder
+lags but never queues, and the control tick only reads the stored features. An encoder that
+raises, or an encoder process that dies, marks the planner faulted; the control loop stops the
+robot at its next tick.
 
-Encoder threads lower their own scheduling priority (Linux ``nice`` +10, no privileges needed),
-so that on a small computer a busy encoder yields the CPU to the control loop, not the reverse.
+A runtime without learned planners starts neither the threads nor the process.
 """
 
 from __future__ import annotations
 
+import collections
 import logging
-import os
 import threading
+import time
 from collections.abc import Callable
-from typing import TypeVar
+from typing import TYPE_CHECKING, Any
 
-from policy_runtime import rosmsg
 from policy_runtime.node.planners import PlannerEntry
-from policy_runtime.node.planners.base import FeatureEncoder
-from policy_runtime.node.sensors import Latest, LidarFrame, SensorHub
+from policy_runtime.node.planners.base import FeatureEncoder, Modality
+from policy_runtime.node.sensors import Latest, SensorHub
+
+if TYPE_CHECKING:  # imports torch: only loaded when a learned planner is configured
+    from policy_runtime.node.encoder_process import EncoderProcess
 
 log = logging.getLogger(__name__)
 
-T = TypeVar("T")
-
 _POLL_S = 0.5
-_NICENESS = 10
+_RATE_WINDOW_S = 2.0
 
 
-def _lower_priority() -> None:
-    """Make the calling thread yield the CPU to the control loop (best effort, Linux)."""
-    try:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), _NICENESS)
-    except (AttributeError, OSError) as exc:  # not Linux, or not allowed: run at normal priority
-        log.debug("could not lower the encoder thread's priority: %s", exc)
+class EncoderError(RuntimeError):
+    """An encode that failed, in the extractor (its exception, as ``Type: message``) or because
+    the encoder process is gone."""
 
 
 class EncoderThreads:
-    """The LiDAR and camera encoder threads of one runtime."""
+    """The LiDAR and camera encoder threads of one runtime, and the process they feed.
 
-    def __init__(self, hub: SensorHub, active: Callable[[], PlannerEntry]) -> None:
-        self.hub = hub
-        self.active = active
+    The constructor starts the encoder process (seconds: it imports torch) so that a runtime is
+    ready only once its encoders are; :meth:`start` starts the threads once the control loop,
+    which says which planner is active, exists.
+    """
+
+    def __init__(
+        self, hub: SensorHub, planners: dict[str, PlannerEntry], *, torch_threads: int = 1
+    ) -> None:
         self._stop = threading.Event()
-        self._threads = [
-            threading.Thread(target=self._lidar, name="encode-lidar", daemon=True),
-            threading.Thread(target=self._image, name="encode-image", daemon=True),
-        ]
-        for thread in self._threads:
+        self._threads: list[threading.Thread] = []
+        self._done: dict[Modality, collections.deque[float]] = {
+            "lidar": collections.deque(),
+            "image": collections.deque(),
+        }
+        self._done_lock = threading.Lock()
+        self._slots: list[Latest[Any]] = [hub.lidar, hub.image]
+        self.process: EncoderProcess | None = None
+        encoders = {
+            name: entry
+            for name, entry in planners.items()
+            if isinstance(entry.planner, FeatureEncoder)
+        }
+        if not encoders:
+            return
+        from policy_runtime.node.encoder_process import EncoderProcess
+
+        try:
+            self.process = EncoderProcess(
+                {name: entry.planner.extractor for name, entry in encoders.items()},  # type: ignore[union-attr]
+                torch_threads=torch_threads,
+            )
+        except EncoderError as exc:  # the learned planners are refused; the others still work
+            log.error("encoder process did not start: %s", exc)
+            for entry in encoders.values():
+                entry.fault = f"encoder process did not start: {exc}"
+            return
+
+    def start(self, active: Callable[[], PlannerEntry]) -> None:
+        """Start encoding the frames of whichever planner ``active`` returns."""
+        if self.process is None:
+            return
+        hub_lidar, hub_image = self._slots
+        streams: tuple[tuple[Modality, Latest[Any], Callable[[Any], Any]], ...] = (
+            ("lidar", hub_lidar, lambda frame: frame.points),
+            ("image", hub_image, lambda image: image.data),
+        )
+        for modality, slot, payload in streams:
+            thread = threading.Thread(
+                target=self._follow,
+                args=(active, modality, slot, payload),
+                name=f"encode-{modality}",
+                daemon=True,
+            )
+            self._threads.append(thread)
             thread.start()
 
-    def _lidar(self) -> None:
-        def encode(planner: FeatureEncoder, frame: LidarFrame) -> None:
-            if planner.uses_lidar:
-                planner.encode_lidar(frame.points)
-
-        self._follow(self.hub.lidar, encode)
-
-    def _image(self) -> None:
-        def encode(planner: FeatureEncoder, image: rosmsg.Image) -> None:
-            if planner.uses_image:
-                planner.encode_image(image)
-
-        self._follow(self.hub.image, encode)
-
-    def _follow(self, slot: Latest[T], encode: Callable[[FeatureEncoder, T], None]) -> None:
-        _lower_priority()
+    def _follow(
+        self,
+        active: Callable[[], PlannerEntry],
+        modality: Modality,
+        slot: Latest[Any],
+        payload: Callable[[Any], Any],
+    ) -> None:
+        assert self.process is not None
         seq = 0
         while not self._stop.is_set():
             if not slot.wait_newer(seq, _POLL_S):
                 continue
             value, _, seq = slot.get()
-            entry = self.active()
+            entry = active()
             planner = entry.planner
             if value is None or entry.fault is not None or not isinstance(planner, FeatureEncoder):
                 continue
+            if not (planner.uses_lidar if modality == "lidar" else planner.uses_image):
+                continue
             try:
-                encode(planner, value)
+                planner.store(modality, self.process.encode(modality, entry.name, payload(value)))
             except Exception as exc:  # the planner is faulted; the runtime keeps running
-                log.exception("encoder of planner %s raised", entry.name)
-                entry.fault = f"encoder {type(exc).__name__}: {exc}"
+                detail = (
+                    str(exc) if isinstance(exc, EncoderError) else f"{type(exc).__name__}: {exc}"
+                )
+                log.error("encoder of planner %s failed: %s", entry.name, detail)
+                entry.fault = f"encoder {detail}"
+                continue
+            self._count(modality)
+
+    def _count(self, modality: Modality) -> None:
+        now = time.monotonic()
+        with self._done_lock:
+            done = self._done[modality]
+            done.append(now)
+            while done[0] < now - _RATE_WINDOW_S:
+                done.popleft()
+
+    def rates_hz(self, now: float) -> dict[str, float]:
+        """Frames encoded per second over the last two seconds, per modality (status)."""
+        with self._done_lock:
+            return {
+                modality: sum(1 for t in done if t >= now - _RATE_WINDOW_S) / _RATE_WINDOW_S
+                for modality, done in self._done.items()
+            }
 
     def close(self) -> None:
         self._stop.set()
-        for slot in (self.hub.lidar, self.hub.image):
-            slot.close()
+        for slot in self._slots:
+            slot.close()  # wakes the threads now rather than at their next poll
         for thread in self._threads:
             thread.join(timeout=5.0)
+        if self.process is not None:
+            self.process.close()

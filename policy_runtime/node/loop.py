@@ -55,6 +55,7 @@ log = logging.getLogger(__name__)
 
 _NO_OBSTACLES = np.empty((0, 2), dtype=np.float32)
 _RATE_WINDOW_S = 1.0
+_LATENESS_WINDOW = 100
 
 
 @dataclass(frozen=True)
@@ -104,12 +105,14 @@ class ControlLoop:
         hub: SensorHub,
         planners: dict[str, PlannerEntry],
         outputs: Outputs,
+        encode_rates: Callable[[float], dict[str, float]] = lambda now: {},
     ) -> None:
         self.robot_id = robot_id
         self.config = config
         self.hub = hub
         self.planners = planners
         self.outputs = outputs
+        self.encode_rates = encode_rates
         self.period_s = 1.0 / config.control_rate_hz
         self.safety = SafetyLayer(config.safety, self.period_s)
         self.stops = StopMonitor(config.safety.event_interval_s)
@@ -119,6 +122,7 @@ class ControlLoop:
         self.last_cmd: tuple[float, float] = (0.0, 0.0)
         self.nearest_obstacle_m: float | None = None
         self._sent_at: collections.deque[float] = collections.deque()
+        self._late_s: collections.deque[float] = collections.deque(maxlen=_LATENESS_WINDOW)
         self._fault_seen: PlannerEntry | None = None
         self._next_status = 0.0
         self._cond = threading.Condition()
@@ -174,7 +178,7 @@ class ControlLoop:
             now = time.monotonic()
             if now < deadline:
                 continue
-            self._tick(now)
+            self._tick(now, deadline)
             k = max(k + 1, math.floor((time.monotonic() - start) / self.period_s) + 1)
 
     # --- requests --------------------------------------------------------------------------
@@ -282,7 +286,7 @@ class ControlLoop:
 
     # --- ticks -----------------------------------------------------------------------------
 
-    def _tick(self, now: float) -> None:
+    def _tick(self, now: float, deadline: float) -> None:
         frame, _, _ = self.hub.lidar.get()
         odom, _, _ = self.hub.odom.get()
         obstacles = frame.obstacles if frame is not None else _NO_OBSTACLES
@@ -310,6 +314,7 @@ class ControlLoop:
         else:
             self.stops.observe(None, now)
         self._send(verdict.v, verdict.omega, now)
+        self._late_s.append(time.monotonic() - deadline)
         if plan.waypoints is not None:
             self.outputs.plan(rosmsg.encode_path(plan.waypoints, time.time()))
         if now >= self._next_status:
@@ -426,4 +431,8 @@ class ControlLoop:
             malformed=self.hub.malformed_counts(),
             estop=self.estop,
             time=time.time(),
+            encoded_hz=self.encode_rates(now),
+            tick_late_p99_ms=(
+                round(float(np.percentile(self._late_s, 99)) * 1e3, 3) if self._late_s else None
+            ),
         )

@@ -1,9 +1,9 @@
 """The runtime node: one zenoh session, its subscriptions, publishers, queryables and threads.
 
-Start order makes the liveliness token mean "ready": planners are built (checkpoints loaded)
-and the control loop is ticking before ``navstudy/<robot>/runtime`` is declared. Close order is
-the reverse, ending with a zero Twist and the session's close (an unclosed session keeps a
-process alive).
+Start order makes the liveliness token mean "ready": planners are built (checkpoints loaded),
+the encoder process holds their extractors and the control loop is ticking before
+``navstudy/<robot>/runtime`` is declared. Close order is the reverse, ending with a zero Twist
+and the session's close (an unclosed session keeps a process alive).
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ class RuntimeNode:
         *,
         allow_untrained: bool = False,
         device: str = "cpu",
+        torch_threads: int = 1,
         extra_planners: dict[str, Planner] | None = None,
     ) -> None:
         self.robot_id = robot_id
@@ -47,12 +48,14 @@ class RuntimeNode:
         self.session = zenoh.open(zenoh_config)
         self._closers: list = []
         try:
-            self._start(allow_untrained, device, extra_planners or {})
+            self._start(allow_untrained, device, torch_threads, extra_planners or {})
         except BaseException:
             self.close()
             raise
 
-    def _start(self, allow_untrained: bool, device: str, extra: dict[str, Planner]) -> None:
+    def _start(
+        self, allow_untrained: bool, device: str, torch_threads: int, extra: dict[str, Planner]
+    ) -> None:
         session, config = self.session, self.config
         self.hub = SensorHub(session, config)
         self._closers.append(self.hub.close)
@@ -61,6 +64,8 @@ class RuntimeNode:
         )
         for name, planner in extra.items():
             self.planners[name] = PlannerEntry(name, planner.kind, planner)
+        self.encoders = EncoderThreads(self.hub, self.planners, torch_threads=torch_threads)
+        self._closers.append(self.encoders.close)
         publishers = [
             session.declare_publisher(key)
             for key in (
@@ -78,9 +83,10 @@ class RuntimeNode:
             hub=self.hub,
             planners=self.planners,
             outputs=Outputs(cmd_vel.put, plan.put, status.put, events.put),
+            encode_rates=self.encoders.rates_hz,
         )
-        self.encoders = EncoderThreads(self.hub, lambda: self.loop.active)
-        self._closers.append(self.encoders.close)
+        loop = self.loop
+        self.encoders.start(lambda: loop.active)
         self.loop.start()
         self._closers.append(self.loop.stop)
         self.control_plane = ControlPlane(session, self.keys, self.loop)

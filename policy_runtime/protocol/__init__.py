@@ -159,6 +159,10 @@ class RuntimeStatus(Message):
     malformed: dict[str, int]
     estop: bool
     time: float
+    # frames the encoder process encoded per second, per modality (empty: no learned planner)
+    encoded_hz: dict[str, float] = {}
+    # how late the tick's cmd_vel went out after its deadline, p99 over the last 100 ticks
+    tick_late_p99_ms: float | None = None
 
 
 class Telemetry(BaseModel):

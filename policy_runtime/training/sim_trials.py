@@ -118,9 +118,9 @@ def run_trial(planner: Planner, settings: TrialSettings, trial: int) -> TrialMet
         obstacles = obstacle_points(points, mount, safety_config)
         if isinstance(planner, FeatureEncoder):
             if planner.uses_lidar:
-                planner.encode_lidar(points)
+                planner.store("lidar", planner.extractor.lidar(points))
             if planner.uses_image:
-                planner.encode_image(rosmsg.Image(sim.time, "camera", "jpeg", sim.camera_jpeg()))
+                planner.store("image", planner.extractor.image(sim.camera_jpeg()))
         target = to_robot_frame(goal, odom)
         observation = Observation(
             time.monotonic(), target, obstacles, clearance_field(obstacles), command

@@ -1,19 +1,20 @@
 """What every planner gets each tick and what it gives back.
 
 A planner is called only by the control loop, once per tick, and must return quickly: anything
-slow (a neural encoder) happens on the sensor-side threads through :class:`FeatureEncoder`, and
-the tick only reads its cached result.
+slow (a neural encoder) happens in the encoder process through :class:`FeatureEncoder`, and the
+tick only reads its cached result.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 
-from policy_runtime import rosmsg
 from policy_runtime.node.clearance import ClearanceField
+
+Modality = Literal["lidar", "image"]
 
 
 @dataclass(frozen=True)
@@ -59,13 +60,23 @@ class Planner(Protocol):
         ...
 
 
+class FrameExtractor(Protocol):
+    """Turns one sensor frame into a feature vector. It must pickle (module-level class, plain
+    fields): it runs in the encoder process, not beside the control loop."""
+
+    def lidar(self, points: np.ndarray) -> np.ndarray: ...
+
+    def image(self, jpeg: bytes) -> np.ndarray: ...
+
+
 @runtime_checkable
 class FeatureEncoder(Protocol):
-    """A planner whose sensor frames are encoded off the control thread, as they arrive."""
+    """A planner whose sensor frames are encoded off the control process, as they arrive: the
+    encoder process runs ``extractor`` on each new frame of a modality the planner ``uses_``, and
+    the planner ``store``s the result for its next tick."""
 
     uses_lidar: bool
     uses_image: bool
+    extractor: FrameExtractor
 
-    def encode_lidar(self, points: np.ndarray) -> None: ...
-
-    def encode_image(self, image: rosmsg.Image) -> None: ...
+    def store(self, modality: Modality, feature: np.ndarray) -> None: ...

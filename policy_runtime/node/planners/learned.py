@@ -1,11 +1,12 @@
 """The learned planners (multimodal, LiDAR-only, RGB-only fusion policies) on the control tick.
 
-The policy is split the way the model allows: every new LiDAR cloud and camera frame is
-voxelised / preprocessed and encoded to a feature vector on an encoder thread
-(:class:`~policy_runtime.node.encoders.EncoderThreads`), and the tick runs only
-``policy.decide`` over the last ``history`` features and the goal, a few milliseconds. Until a
-planner has a feature of every modality it uses, and whenever its newest one is older than
-``MAX_FEATURE_AGE_S`` (an encoder that fell far behind), it commands a stop.
+The policy is split the way the model allows: a :class:`FeatureExtractor` voxelises /
+preprocesses every new LiDAR cloud and camera frame and encodes it to a feature vector (in the
+runtime's encoder process, :mod:`~policy_runtime.node.encoder_process`), the planner stores the
+features, and the tick runs only ``policy.decide`` over the last ``history`` features and the
+goal, a few milliseconds. Until a planner has a feature of every modality it uses, and whenever
+its newest one is older than ``MAX_FEATURE_AGE_S`` (an encoder that fell far behind), it commands
+a stop.
 
 The model sees the goal the way it was trained: the paper's local goal, the trial goal's
 direction at most ``local_goal_m`` (2.5 m) away, not a goal 10 m off that it never saw in
@@ -20,18 +21,43 @@ import collections
 import math
 import threading
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 
-from policy_runtime import rosmsg
 from policy_runtime.model import CheckpointError, FusionPolicy, load_checkpoint
 from policy_runtime.node.config import LearnedPlanner as LearnedParams
 from policy_runtime.node.config import RuntimeConfig
-from policy_runtime.node.planners.base import STOP, Observation, Plan
+from policy_runtime.node.planners.base import STOP, Modality, Observation, Plan
 from policy_runtime.perception import preprocess_image, voxelize
 
 MAX_FEATURE_AGE_S = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class FeatureExtractor:
+    """Sensor frame to feature vector for one policy: the slow, stateless half of a learned
+    planner. It holds nothing but the policy and the LiDAR mount, so it pickles into the
+    encoder process (the weights travel as shared memory, not as a copy)."""
+
+    policy: FusionPolicy
+    lidar_to_base: np.ndarray
+    device: torch.device
+
+    def lidar(self, points: np.ndarray) -> np.ndarray:
+        """The LiDAR feature of one cloud (``(N, 3+)`` points in the LiDAR frame)."""
+        grid = voxelize(points, self.policy.voxel_spec, self.lidar_to_base, as_torch=True)
+        with torch.inference_mode():
+            feature = self.policy.encode_lidar(grid.unsqueeze(0).to(self.device))[0]
+        return feature.cpu().numpy()
+
+    def image(self, jpeg: bytes) -> np.ndarray:
+        """The camera feature of one compressed frame."""
+        pixels = preprocess_image(jpeg, spec=self.policy.image_spec)
+        with torch.inference_mode():
+            feature = self.policy.encode_image(pixels.unsqueeze(0).to(self.device))[0]
+        return feature.cpu().numpy()
 
 
 class _Features:
@@ -63,9 +89,9 @@ class LearnedPolicyPlanner:
         local_goal_m: float = 2.5,
     ) -> None:
         self.policy = policy
+        self.extractor = FeatureExtractor(policy, lidar_to_base, device)
         self.local_goal_m = local_goal_m
         self.device = device
-        self.lidar_to_base = lidar_to_base
         self.checkpoint_sha256 = checkpoint_sha256
         self.untrained = untrained
         self.uses_lidar = policy.uses_lidar
@@ -81,21 +107,12 @@ class LearnedPolicyPlanner:
             self._lidar = _Features(self.history)
             self._image = _Features(self.history)
 
-    def encode_lidar(self, points: np.ndarray) -> None:
-        grid = voxelize(points, self.policy.voxel_spec, self.lidar_to_base, as_torch=True)
-        with torch.inference_mode():
-            feature = self.policy.encode_lidar(grid.unsqueeze(0).to(self.device))[0]
-        self._store(self._lidar, feature)
-
-    def encode_image(self, image: rosmsg.Image) -> None:
-        pixels = preprocess_image(image.data, spec=self.policy.image_spec)
-        with torch.inference_mode():
-            feature = self.policy.encode_image(pixels.unsqueeze(0).to(self.device))[0]
-        self._store(self._image, feature)
-
-    def _store(self, features: _Features, feature: torch.Tensor) -> None:
+    def store(self, modality: Modality, feature: np.ndarray) -> None:
+        """Keep ``feature`` (from :attr:`extractor`) as the newest frame of ``modality``."""
+        tensor = torch.from_numpy(feature).to(self.device)
         with self._lock:
-            features.frames.append(feature)
+            features = self._lidar if modality == "lidar" else self._image
+            features.frames.append(tensor)
             features.at = time.monotonic()
 
     def _inputs(self, now: float) -> tuple[torch.Tensor | None, torch.Tensor | None] | None:
