@@ -10,18 +10,25 @@ a VLP-16-sized cloud (28,800 points) at 10 Hz, a 640x480 JPEG camera at 10 Hz, o
 3. last LiDAR frame -> first zero Twist (watchdog 0.3 s; target: 0.3 s + at most one tick);
 4. control tick jitter at 10 Hz during a trial with the idle planner (the machine's baseline),
    the classical planner, and the untrained multimodal model, which encodes every LiDAR and
-   camera frame on the runtime's encoder threads (target p99 < 5 ms). Jitter is each cmd_vel
+   camera frame in the runtime's encoder process (target p99 < 5 ms). Jitter is each cmd_vel
    arrival's distance from the ideal 100 ms grid (through the median arrival), so it includes
-   the tick's lateness, the planner head's run time and zenoh's delivery;
+   the tick's lateness, the planner head's run time and zenoh's delivery; arrivals are taken in
+   a process that only listens (bench/cmd_vel_listener.py), not in the busy robot peer. Each
+   line also gives the frames encoded per second and the runtime's own command lateness p99
+   (cmd_vel published vs the tick's deadline), both from its status;
 5. the classical planner's tick on obstacles from the 28,800-point cloud (in this process).
 
-Usage: ``python bench/bench_runtime.py [--quick]`` (``--quick``: fewer repetitions).
+``--load N`` runs N busy-looping processes during the jitter phases, the way other jobs on a
+robot's computer (a ROS driver, a bridge) take CPU from the runtime.
+
+Usage: ``python bench/bench_runtime.py [--quick] [--load N]`` (``--quick``: fewer repetitions).
 """
 
 from __future__ import annotations
 
 import argparse
 import io
+import json
 import math
 import os
 import shutil
@@ -169,17 +176,42 @@ def grid_deviation(arrivals: list[float], period: float) -> np.ndarray:
     return np.abs(offsets - np.median(offsets))
 
 
-def bench_jitter(robot: RobotPeer, seconds: float, planner: str, label: str) -> None:
+def listen_cmd_vel(endpoint: str, count: int) -> subprocess.Popen[str]:
+    """Start bench/cmd_vel_listener.py for ``count`` samples; return once it is subscribed."""
+    key = RuntimeConfig().robot_key("cmd_vel")  # the default topics, as CONFIG keeps them
+    listener = subprocess.Popen(
+        [sys.executable, str(ROOT / "bench" / "cmd_vel_listener.py"), endpoint, key, str(count)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert listener.stdout is not None and listener.stdout.readline().strip() == "ready"
+    return listener
+
+
+def bench_jitter(robot: RobotPeer, endpoint: str, seconds: float, planner: str, label: str) -> None:
     assert robot.switch(planner)["ok"], planner
     trial = robot.start_trial(f"bench-{planner}", goal_distance_m=20.0, timeout_s=600.0)
     assert trial["ok"], trial
-    start = time.monotonic() + 1.0  # let the encoders warm up
+    warm_up = int(RATE_HZ)  # the first second: let the encoders warm up
+    count = int(seconds * RATE_HZ)
+    listener = listen_cmd_vel(endpoint, warm_up + count)
     plans_before = len(robot.plans())
-    commands = robot.wait_commands(int(seconds * RATE_HZ), since=start, timeout=seconds + 30.0)
+    output, _ = listener.communicate(timeout=seconds + 60.0)
     plans = len(robot.plans()) - plans_before
+    status = robot.wait_status(lambda s: True, since=time.monotonic())
     assert robot.stop_trial(f"bench-{planner}")["ok"]
-    jitter = grid_deviation([c.at for c in commands], 1.0 / RATE_HZ)
-    summary(f"tick jitter at 10 Hz, {label} ({plans} plans)", list(jitter), "target p99 < 5 ms")
+    jitter = grid_deviation(json.loads(output)[warm_up:], 1.0 / RATE_HZ)
+    summary(f"tick jitter at 10 Hz, {label}", list(jitter), "target p99 < 5 ms")
+    rates = ", ".join(f"{k} {v:.1f}/s" for k, v in status["encoded_hz"].items()) or "none"
+    print(
+        f"  {plans} plans; frames encoded: {rates}; the runtime's own command lateness p99 over "
+        f"its last 100 ticks: {status['tick_late_p99_ms']:.2f} ms"
+    )
+
+
+def busy_loops(count: int) -> list[subprocess.Popen[bytes]]:
+    """``count`` processes that keep one CPU each busy until killed."""
+    return [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(count)]
 
 
 def bench_classical(cloud: np.ndarray, repetitions: int) -> None:
@@ -203,6 +235,9 @@ def bench_classical(cloud: np.ndarray, repetitions: int) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions")
+    parser.add_argument(
+        "--load", type=int, default=0, metavar="N", help="busy processes during the jitter runs"
+    )
     args = parser.parse_args()
     reps = 0.3 if args.quick else 1.0
     cloud = vlp16_cloud()
@@ -230,9 +265,20 @@ def main() -> None:
             bench_watchdog(robot, cloud, int(15 * reps))
             robot.stream_lidar(rate_hz=10.0, points=cloud)
             robot.stream_image(rate_hz=10.0, jpeg=camera_jpeg())
-            bench_jitter(robot, 30.0 * reps, "idle", "idle planner (baseline)")
-            bench_jitter(robot, 30.0 * reps, "classical", "classical planner")
-            bench_jitter(robot, 30.0 * reps, "multimodal", "multimodal model encoding")
+            hogs = busy_loops(args.load)
+            if hogs:
+                print(f"jitter runs with {len(hogs)} busy-looping process(es) beside the runtime")
+            try:
+                for planner, label in (
+                    ("idle", "idle planner (baseline)"),
+                    ("classical", "classical planner"),
+                    ("multimodal", "multimodal model encoding"),
+                ):
+                    bench_jitter(robot, endpoint, 30.0 * reps, planner, label)
+            finally:
+                for hog in hogs:
+                    hog.kill()
+                    hog.wait()
     finally:
         process.terminate()
         process.wait(timeout=30.0)
