@@ -7,12 +7,14 @@ checkpoint's identity.
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 import zenoh
+from PIL import Image
 
 from policy_runtime.model import FusionPolicy, PolicyConfig, save_checkpoint
 from policy_runtime.node.clearance import EMPTY
@@ -107,17 +109,19 @@ def test_checkpoints_are_loaded_checked_and_identified(
         assert ended["telemetry"]["checkpoint_sha256"] == sha
 
 
-def test_the_model_gets_the_local_goal_it_was_trained_on() -> None:
-    seen: list[torch.Tensor] = []
+def camera_jpeg() -> bytes:
+    buffer = io.BytesIO()
+    pixels = np.random.default_rng(0).integers(0, 255, (120, 160, 3), dtype=np.uint8)
+    Image.fromarray(pixels).save(buffer, "JPEG")
+    return buffer.getvalue()
 
-    class Recording(FusionPolicy):
-        def decide(self, lidar, image, goal):  # type: ignore[no-untyped-def, override]
-            seen.append(goal)
-            return super().decide(lidar, image, goal)
 
+@pytest.mark.parametrize("modality", ["lidar", "rgb", "multimodal"])
+def test_the_traced_head_gets_the_local_goal_and_matches_decide(modality: str) -> None:
     torch.manual_seed(0)
+    policy = FusionPolicy(modality, TINY).eval()  # type: ignore[arg-type]
     planner = LearnedPolicyPlanner(
-        Recording("lidar", TINY).eval(),
+        policy,
         lidar_to_base=np.eye(4),
         device=torch.device("cpu"),
         checkpoint_sha256=None,
@@ -125,9 +129,25 @@ def test_the_model_gets_the_local_goal_it_was_trained_on() -> None:
     )
     observation = Observation(0.0, (8.0, 6.0), np.empty((0, 2)), EMPTY, (0.0, 0.0))
     assert planner.plan(observation) == STOP  # no LiDAR feature yet: it does not guess
-    planner.store("lidar", planner.extractor.lidar(person_points(2.0, 0.0)))
-    plan = planner.plan(observation)
-    assert plan.waypoints is not None and plan.waypoints.shape == (5, 2)
-    assert seen[-1][0].tolist() == pytest.approx([2.0, 1.5])  # 2.5 m towards (8, 6)
-    near = planner.plan(Observation(0.0, (1.0, -0.5), np.empty((0, 2)), EMPTY, (0.0, 0.0)))
-    assert near.waypoints is not None and seen[-1][0].tolist() == pytest.approx([1.0, -0.5])
+    sequences: dict[str, torch.Tensor | None] = {"lidar": None, "image": None}
+    frames = {"lidar": person_points(2.0, 0.0), "image": camera_jpeg()}
+    for name, uses in (("lidar", policy.uses_lidar), ("image", policy.uses_image)):
+        if uses:
+            feature = getattr(planner.extractor, name)(frames[name])
+            planner.store(name, feature)  # type: ignore[arg-type]
+            sequences[name] = torch.from_numpy(feature).view(1, 1, -1)
+
+    def eager(goal: tuple[float, float]) -> tuple[np.ndarray, list[float]]:
+        with torch.inference_mode():
+            waypoints, action = policy.decide(
+                sequences["lidar"], sequences["image"], torch.tensor([goal])
+            )
+        return waypoints[0].numpy(), action[0].tolist()
+
+    for goal, local in (((8.0, 6.0), (2.0, 1.5)), ((1.0, -0.5), (1.0, -0.5))):  # 2.5 m at most
+        plan = planner.plan(Observation(0.0, goal, np.empty((0, 2)), EMPTY, (0.0, 0.0)))
+        waypoints, action = eager(local)
+        assert plan.waypoints is not None and plan.waypoints.shape == (5, 2)
+        np.testing.assert_allclose(plan.waypoints, waypoints, atol=1e-5)
+        assert [plan.v, plan.omega] == pytest.approx(action, abs=1e-5)
+    assert eager((2.0, 1.5))[1] != pytest.approx(eager((1.0, -0.5))[1], abs=1e-5)
