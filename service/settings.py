@@ -34,6 +34,9 @@ class Settings(BaseSettings):
     robot_timeout_s: float = Field(default=2.0, gt=0, description="zenoh query timeout")
     runtime_lost_abort_s: float = Field(default=1.0, gt=0)
     secret_key: str | None = Field(default=None, description="cookie signing key")
+    pairing_code_ttl_s: int = Field(
+        default=600, gt=0, description="how long a tablet pairing code can be used"
+    )
     apply_migrations: bool = True
 
     @field_validator("zenoh_connect", mode="before")

@@ -1,15 +1,17 @@
 """Pairing a participant tablet with a session, and the one thing a paired tablet asks: what next.
 
-The console asks for a short code (shown with a QR code); the tablet trades it once for a tablet
-token that authenticates it as role ``tablet`` for that session only. The token travels in the
-``X-Tablet-Token`` header from the tablet's local storage, never in a cookie, so a cross-site page
-cannot make a browser use it (the header is the tablet's CSRF defence). Answers themselves go
-through ``POST /api/trials/{id}/responses``, which already restricts a tablet to its session.
+The console asks for a short code (shown with a QR code, valid for ``pairing_code_ttl_s``, ten
+minutes by default); the tablet trades it once for a tablet token that authenticates it as role
+``tablet`` for that session only. The token travels in the ``X-Tablet-Token`` header from the
+tablet's local storage, never in a cookie, so a cross-site page cannot make a browser use it (the
+header is the tablet's CSRF defence). Answers themselves go through
+``POST /api/trials/{id}/responses``, which already restricts a tablet to its session.
 """
 
 from __future__ import annotations
 
 import secrets
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 import qrcode
@@ -28,6 +30,7 @@ from service.deps import get_db
 from service.errors import Conflict
 from service.security import token_digest
 from service.studies import CODE_ALPHABET
+from service.timestamps import as_utc, utc_iso
 
 router = APIRouter(prefix="/api", tags=["tablet"])
 TABLET_HEADER = "x-tablet-token"
@@ -82,6 +85,11 @@ def pairing_state(db: Session, session: StudySession) -> dict[str, Any]:
         "participant": participant.code,
         "paired": session.tablet_token_hash is not None,
         "code": session.pairing_code,
+        "code_expires_at": (
+            utc_iso(session.pairing_expires_at)
+            if session.pairing_code and session.pairing_expires_at
+            else None
+        ),
         "ended": session.ended_at is not None,
     }
 
@@ -98,6 +106,8 @@ def create_pairing(
     if session.ended_at is not None:
         raise Conflict(f"session {session_id} has ended; open a new session to pair a tablet")
     session.pairing_code = _new_pairing_code(db)
+    ttl = timedelta(seconds=request.app.state.settings.pairing_code_ttl_s)
+    session.pairing_expires_at = datetime.now(UTC) + ttl
     session.tablet_token_hash = None
     db.add(session)
     audit.record(
@@ -116,8 +126,14 @@ def read_pairing(
     return pairing_state(db, get_session(db, session_id))
 
 
+def _minutes(seconds: int) -> str:
+    return f"{seconds // 60} minutes" if seconds % 60 == 0 else f"{seconds} s"
+
+
 @router.post("/tablet/pair")
-def pair_tablet(body: PairRequest | None = None, db: Session = Depends(get_db)) -> dict[str, Any]:
+def pair_tablet(
+    request: Request, body: PairRequest | None = None, db: Session = Depends(get_db)
+) -> dict[str, Any]:
     """Trade a pairing code for a tablet token (shown once, stored hashed); the code is spent."""
     code = normalise_code(body.code or "") if body else ""
     session = None
@@ -130,8 +146,17 @@ def pair_tablet(body: PairRequest | None = None, db: Session = Depends(get_db)) 
             "this pairing code is not valid (used, replaced, or its session ended): "
             "ask the experimenter for the code shown on the console",
         )
+    expires = session.pairing_expires_at
+    if expires is None or as_utc(expires) <= datetime.now(UTC):
+        raise HTTPException(
+            status.HTTP_401_UNAUTHORIZED,
+            "code: this pairing code has expired (codes last "
+            f"{_minutes(request.app.state.settings.pairing_code_ttl_s)}): "
+            "ask the experimenter for a new one",
+        )
     token = TABLET_TOKEN_PREFIX + secrets.token_urlsafe(32)
     session.pairing_code = None
+    session.pairing_expires_at = None
     session.tablet_token_hash = token_digest(token)
     db.add(session)
     audit.record(db, "tablet", "tablet.paired", "session", session.id, study_id=session.study_id)

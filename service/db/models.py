@@ -128,6 +128,7 @@ class StudySession(SQLModel, table=True):
     started_at: datetime = _ts(nullable=False, default_factory=utcnow)
     ended_at: datetime | None = _ts(default=None)
     pairing_code: str | None = Field(default=None, max_length=16, unique=True)
+    pairing_expires_at: datetime | None = _ts(default=None)
     tablet_token_hash: str | None = Field(default=None, max_length=64, unique=True)
     created_by: str = Field(max_length=64)
 

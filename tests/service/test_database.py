@@ -29,7 +29,58 @@ def test_migrations_create_the_schema_and_are_idempotent(database_url: str) -> N
         } <= tables
         with engine.connect() as connection:
             version = connection.execute(sa.text("select version_num from alembic_version"))
-            assert version.scalar_one() == "0001"
+            assert version.scalar_one() == "0002"
+    finally:
+        engine.dispose()
+
+
+def test_the_schema_the_migrations_make_is_the_schema_the_models_describe(
+    database_url: str,
+) -> None:
+    from alembic.autogenerate import compare_metadata
+    from alembic.migration import MigrationContext
+    from sqlmodel import SQLModel
+
+    engine = make_engine(database_url)
+    try:
+        upgrade(engine)
+        with engine.connect() as connection:
+            differences = compare_metadata(
+                MigrationContext.configure(connection), SQLModel.metadata
+            )
+        assert differences == []
+    finally:
+        engine.dispose()
+
+
+def test_a_0001_database_upgrades_in_place_and_its_old_pairing_code_is_refused(
+    database_url: str,
+) -> None:
+    engine = make_engine(database_url)
+    try:
+        upgrade(engine, "0001")
+        with engine.begin() as connection:
+            for statement in (
+                "insert into study (slug, title, robot_id, seed, goal_distance_m,"
+                " trial_timeout_s, repetitions, counterbalancing, blinded, instrument_id,"
+                " instrument_version, protocol_yaml, created_at, created_by) values ('s', 's',"
+                " 'jackal1', 1, 5.0, 60, 1, 'none', true, 'i', '1', '{}', CURRENT_TIMESTAMP,"
+                " 'test')",
+                "insert into participant (study_id, code, enrolment_index, order_row,"
+                " planner_order, scenario_order, consent_given_at, consent_form_version,"
+                " created_at) select id, 'P001', 0, 0, '[]', '[]', CURRENT_TIMESTAMP, '1',"
+                " CURRENT_TIMESTAMP from study",
+                "insert into study_session (study_id, participant_id, started_at, pairing_code,"
+                " created_by) select study_id, id, CURRENT_TIMESTAMP, 'ABC234', 'test'"
+                " from participant",
+            ):
+                connection.execute(sa.text(statement))
+        upgrade(engine)
+        with engine.connect() as connection:
+            row = connection.execute(
+                sa.text("select pairing_code, pairing_expires_at from study_session")
+            ).one()
+        assert tuple(row) == ("ABC234", None)  # kept, with no expiry: pairing refuses it
     finally:
         engine.dispose()
 

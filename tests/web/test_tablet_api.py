@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import json
+from datetime import UTC, datetime, timedelta
 
 from fastapi.testclient import TestClient
+from sqlmodel import update
 
+from service.db.engine import make_engine
+from service.db.models import StudySession
 from tests.service.api_client import Api
 from tests.service.conftest import Clients
 
@@ -125,3 +129,33 @@ def test_a_two_person_trial_asks_each_respondent_in_turn(clients: Clients) -> No
         assert http.post(path, json=sheet, headers=tablet).status_code == 201
     assert http.get("/api/tablet/next", headers=tablet).json()["state"] == "waiting"
     assert exp.check("GET", f"/api/trials/{trial['id']}")["state"] == "responded"
+
+
+def test_a_pairing_code_expires_and_a_new_one_pairs(clients: Clients) -> None:
+    exp, http = clients.experimenter, clients.anonymous
+    study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
+    _, session = enrolled_with_session(exp, study["id"])
+    path = f"/api/sessions/{session['id']}/pairing"
+    pairing = exp.check("POST", path, 201)
+    expires = datetime.fromisoformat(pairing["code_expires_at"].replace("Z", "+00:00"))
+    assert timedelta(minutes=9) < expires - datetime.now(UTC) <= timedelta(minutes=10)
+
+    engine = make_engine(clients.settings.resolved_database_url)
+    with engine.begin() as connection:  # ten minutes later, as far as the service can tell
+        connection.execute(
+            update(StudySession)
+            .where(StudySession.id == session["id"])
+            .values(pairing_expires_at=datetime.now(UTC) - timedelta(seconds=1))
+        )
+    engine.dispose()
+    reply = http.post("/api/tablet/pair", json={"code": pairing["code"]})
+    assert reply.status_code == 401
+    assert "code: this pairing code has expired (codes last 10 minutes)" in reply.json()["detail"]
+    assert exp.check("GET", path)["paired"] is False
+
+    fresh = exp.check("POST", path, 201)
+    assert fresh["code"] != pairing["code"]
+    tablet = pair(http, fresh["code"])
+    assert http.get("/api/tablet/next", headers=tablet).status_code == 200
+    state = exp.check("GET", path)
+    assert state["paired"] is True and state["code_expires_at"] is None  # spent: nothing to expire
