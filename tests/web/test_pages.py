@@ -141,6 +141,7 @@ def pair_tablet(console: Page, tablet: Page) -> None:
     code_box = console.locator("#pair-code")
     expect(code_box).to_have_text(re.compile(r"^[A-Z0-9]{6}$"))
     expect(console.locator("#pair-qr svg")).to_be_visible()
+    expect(console.locator("#pair-expires")).to_have_text(re.compile(r"^valid until \d"))
     tablet.goto("/tablet")
     tablet.get_by_label("Pairing code").fill(code_box.inner_text().lower())
     tablet.get_by_role("button", name="Connect").click()
