@@ -1,12 +1,14 @@
 """Service-side latencies of the study control plane on loopback.
 
-A runtime (in this process, the classical planner) listens on a unix socket; the service runs
-under uvicorn in a thread with its robot link connected; a scripted robot peer streams odometry
-and LiDAR. Figures, median and p99:
+As deployed, each part is its own process: the runtime (``python -m policy_runtime runtime``,
+default planners) listens on a unix socket, the service (``python -m service.cli serve``, SQLite)
+connects to it, and this process is the robot (a scripted peer streaming odometry and LiDAR) and
+the experimenter's browser (an HTTP client). Figures, median and p99:
 
-1. planner switch through the HTTP API: ``POST /api/trials/{id}/arm`` (switch query, simulator
-   probe, database writes, audit) - target p99 under 20 ms; the trial is disarmed between arms;
-2. the same switch as the robot link's raw zenoh query, for the service's overhead;
+1. planner switch through the HTTP API: ``POST /api/trials/{id}/arm`` (switch query and
+   simulator probe in flight together, database writes, audit) - target p99 under 20 ms; the
+   trial is disarmed between arms;
+2. the same switch as a raw zenoh query from this process, for the service's overhead;
 3. a runtime killed mid-trial (a subprocess, SIGKILL) until the trial reads ``aborted`` in the
    API - target under 1 s.
 
@@ -20,7 +22,6 @@ import signal
 import statistics
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -28,19 +29,19 @@ from pathlib import Path
 
 import httpx
 import numpy as np
-import uvicorn
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # the robot peer and the test accounts live with the tests
 
-from policy_runtime.node.config import load_config as load_runtime_config  # noqa: E402
-from policy_runtime.node.node import RuntimeNode  # noqa: E402
-from policy_runtime.protocol.zenoh_config import load_config  # noqa: E402
-from service.app import create_app  # noqa: E402
-from service.settings import Settings  # noqa: E402
 from tests.robot_peer import RobotPeer, wall_points  # noqa: E402
 from tests.service.api_client import create_accounts, token_of  # noqa: E402
-from tests.system.processes import free_port, spawn_runtime, wait_for  # noqa: E402
+from tests.system.processes import (  # noqa: E402
+    Processes,
+    free_port,
+    spawn_runtime,
+    wait_for,
+    wait_for_http,
+)
 
 PROTOCOL = {
     "slug": "bench",
@@ -63,23 +64,6 @@ def ms(values: list[float]) -> str:
     )
 
 
-class Server:
-    """uvicorn in a thread; ``stop`` ends it and its lifespan (closing the robot link)."""
-
-    def __init__(self, settings: Settings) -> None:
-        self.port = free_port()
-        config = uvicorn.Config(create_app(settings), port=self.port, log_level="warning")
-        self.server = uvicorn.Server(config)
-        self.thread = threading.Thread(target=self.server.run, daemon=True)
-        self.thread.start()
-        wait_for(lambda: self.server.started, 30, "uvicorn")
-        self.url = f"http://127.0.0.1:{self.port}"
-
-    def stop(self) -> None:
-        self.server.should_exit = True
-        self.thread.join(timeout=10)
-
-
 def open_trial(http: httpx.Client) -> int:
     protocol = {**PROTOCOL, "slug": f"b{time.time_ns()}"}
     study = http.post("/api/studies", json={"protocol": protocol})
@@ -98,33 +82,45 @@ def sensing(http: httpx.Client) -> bool:
 
 
 @contextmanager
-def stack(folder: Path, endpoint: str, name: str) -> Iterator[tuple[Server, httpx.Client]]:
-    """The service (own database) and a streaming robot peer around a runtime at ``endpoint``."""
+def stack(folder: Path, endpoint: str, name: str) -> Iterator[tuple[RobotPeer, httpx.Client]]:
+    """The service (own process and database) connected to the runtime at ``endpoint``, and a
+    robot peer streaming to that runtime."""
     url = f"sqlite:///{folder / f'{name}.db'}"
     create_accounts(url)
-    server = Server(Settings(data_dir=folder, database_url=url, zenoh_connect=[endpoint]))
+    port = free_port()
+    processes = Processes(folder)
+    processes.start(
+        f"service-{name}",
+        ["service.cli", "serve", "--port", str(port)],
+        env={
+            "NAVSTUDY_DATABASE_URL": url,
+            "NAVSTUDY_DATA_DIR": str(folder),
+            "NAVSTUDY_ZENOH_CONNECT": endpoint,
+        },
+    )
+    base = f"http://127.0.0.1:{port}"
     headers = {"Authorization": f"Bearer {token_of('exp')}"}
     try:
+        wait_for_http(f"{base}/api/health", processes, timeout=60)
         with (
             RobotPeer(endpoint) as robot,
-            httpx.Client(base_url=server.url, headers=headers) as http,
+            httpx.Client(base_url=base, headers=headers) as http,
         ):
             robot.stream_odom(rate_hz=50)
             robot.stream_lidar(rate_hz=10, world=wall_points())
             wait_for(lambda: sensing(http), 20, "the runtime to see the robot")
-            yield server, http
+            yield robot, http
     finally:
-        server.stop()
+        processes.close()
 
 
 def bench_switch(folder: Path, arms: int) -> None:
     endpoint = f"unixsock-stream/{folder / 'switch.sock'}"
-    runtime = RuntimeNode("jackal1", load_runtime_config(None), load_config(listen=[endpoint]))
+    runtime = spawn_runtime(endpoint, folder / "runtime-switch.log")
     try:
-        with stack(folder, endpoint, "switch") as (server, http):
+        with stack(folder, endpoint, "switch") as (robot, http):
             trial = open_trial(http)
             http_times, raw_times = [], []
-            link = server.server.config.app.state.robot
             for _ in range(arms):
                 started = time.perf_counter()
                 reply = http.post(f"/api/trials/{trial}/arm", json={})
@@ -132,14 +128,15 @@ def bench_switch(folder: Path, arms: int) -> None:
                 assert reply.status_code == 200, reply.text
                 http.post(f"/api/trials/{trial}/disarm")
                 started = time.perf_counter()
-                link.switch_planner("jackal1", "classical")
+                assert robot.switch("classical")["ok"]
                 raw_times.append(time.perf_counter() - started)
         print(f"planner switch, HTTP API (arm)   {ms(http_times)}   target p99 < 20 ms")
         print(f"planner switch, raw zenoh query  {ms(raw_times)}")
         ratio = np.median(http_times) / np.median(raw_times)
         print(f"service overhead (median ratio)  {ratio:.1f}x")
     finally:
-        runtime.close()
+        runtime.kill()
+        runtime.wait()
 
 
 def bench_runtime_lost(folder: Path, kills: int) -> None:
@@ -177,7 +174,8 @@ def main() -> None:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="navstudy-bench-") as tmp:
         bench_switch(Path(tmp), args.arms)
-        bench_runtime_lost(Path(tmp), args.kills)
+        if args.kills:
+            bench_runtime_lost(Path(tmp), args.kills)
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ imports torch and Ctrl-C reaches the runtime directly.
 from __future__ import annotations
 
 import argparse
+import gc
 import getpass
 import importlib
 import os
@@ -44,7 +45,13 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
     from service.app import create_app
 
-    uvicorn.run(create_app(_settings(args)), host=args.host, port=args.port, log_level="info")
+    app = create_app(_settings(args))
+    # What is loaded by now (FastAPI, SQLAlchemy, pydantic, zenoh: ~200k objects) lives as long
+    # as the process; freezing it keeps a full collection of it, 90-140 ms on this 2-core
+    # machine, off the requests that come later, an e-stop among them.
+    gc.collect()
+    gc.freeze()
+    uvicorn.run(app, host=args.host, port=args.port, log_level="info")
     return 0
 
 

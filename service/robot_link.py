@@ -233,19 +233,30 @@ class RobotLink:
 
     def query(self, robot_id: str, leaf: str, message: p.Message) -> dict[str, Any]:
         """Send a control-plane request and return the runtime's JSON reply (ok or error)."""
+        return self._reply(robot_id, leaf, self._ask(robot_id, leaf, message))
+
+    def _ask(self, robot_id: str, leaf: str, message: p.Message) -> Any:
+        """Send a query and return its reply channel at once (iterating it waits)."""
         if self._session is None:
             raise RobotUnavailable(robot_id, "the service is not connected to the zenoh network")
-        key = p.key(robot_id, leaf)
-        replies = self._session.get(key, payload=message.to_bytes(), timeout=self.timeout)
+        return self._session.get(
+            p.key(robot_id, leaf), payload=message.to_bytes(), timeout=self.timeout
+        )
+
+    def _reply(self, robot_id: str, leaf: str, replies: Any) -> dict[str, Any]:
         for reply in replies:
             if reply.ok is not None:
                 return p.decode(reply.ok.payload.to_bytes(), dict[str, Any])
             raise RobotUnavailable(robot_id, f"runtime error: {reply.err.payload.to_string()}")
         reason = "no runtime answers" if not self._view(robot_id).alive else "no reply in time"
+        key = p.key(robot_id, leaf)
         raise RobotUnavailable(robot_id, f"{reason} on {key} (timeout {self.timeout:g} s)")
 
     def _checked(self, robot_id: str, leaf: str, message: p.Message) -> dict[str, Any]:
-        reply = self.query(robot_id, leaf, message)
+        return self._accepted(robot_id, self.query(robot_id, leaf, message))
+
+    @staticmethod
+    def _accepted(robot_id: str, reply: dict[str, Any]) -> dict[str, Any]:
         if not reply.get("ok"):
             raise Conflict(
                 f"the runtime of {robot_id!r} refused: {reply.get('error', 'no reason given')}",
@@ -255,6 +266,17 @@ class RobotLink:
 
     def switch_planner(self, robot_id: str, planner: str) -> dict[str, Any]:
         return self._checked(robot_id, "planner", p.PlannerRequest(planner=planner))
+
+    def prepare_trial(
+        self, robot_id: str, planner: str, scenario: str, approach: str, seed: int
+    ) -> tuple[dict[str, Any], dict[str, Any] | None]:
+        """Switch the planner and set up the simulated world (``None``: no simulator), with both
+        queries in flight at once, so arming waits for the slower of the two, not their sum."""
+        switching = self._ask(robot_id, "planner", p.PlannerRequest(planner=planner))
+        world = p.ScenarioLoad(scenario=scenario, approach=approach, seed=seed)
+        loading = self._ask(robot_id, "sim/scenario", world)
+        ack = self._accepted(robot_id, self._reply(robot_id, "planner", switching))
+        return ack, self._world(loading)
 
     def start_trial(
         self, robot_id: str, trial_id: int, goal_distance_m: float, timeout_s: float
@@ -267,20 +289,13 @@ class RobotLink:
     def stop_trial(self, robot_id: str, trial_id: int, reason: str) -> dict[str, Any]:
         return self._checked(robot_id, "trial", p.TrialStop(trial_id=str(trial_id), reason=reason))
 
-    def load_scenario(
-        self, robot_id: str, scenario: str, approach: str, seed: int
-    ) -> dict[str, Any] | None:
-        """Set up a simulated world for the trial; ``None`` when no simulator answers.
+    @staticmethod
+    def _world(replies: Any) -> dict[str, Any] | None:
+        """The simulator's answer to a scenario load; ``None`` when no simulator answers.
 
         A real robot has no ``sim/scenario`` queryable, and a query nobody serves comes back
         empty at once, so the same arming code serves the robot and the simulator.
         """
-        if self._session is None:
-            return None
-        message = p.ScenarioLoad(scenario=scenario, approach=approach, seed=seed)
-        replies = self._session.get(
-            p.key(robot_id, "sim/scenario"), payload=message.to_bytes(), timeout=self.timeout
-        )
         for reply in replies:
             if reply.ok is None:
                 return None

@@ -30,17 +30,15 @@ from service.trial_states import ACTIVE_STATES, IllegalTransition, next_state
 class Robot(Protocol):
     """What the trial flow needs from the robot link (see ``service.robot_link``)."""
 
-    def switch_planner(self, robot_id: str, planner: str) -> dict[str, Any]: ...
+    def prepare_trial(
+        self, robot_id: str, planner: str, scenario: str, approach: str, seed: int
+    ) -> tuple[dict[str, Any], dict[str, Any] | None]: ...
 
     def start_trial(
         self, robot_id: str, trial_id: int, goal_distance_m: float, timeout_s: float
     ) -> dict[str, Any]: ...
 
     def stop_trial(self, robot_id: str, trial_id: int, reason: str) -> dict[str, Any]: ...
-
-    def load_scenario(
-        self, robot_id: str, scenario: str, approach: str, seed: int
-    ) -> dict[str, Any] | None: ...
 
 
 def _robot_id(db: Session, trial: Trial) -> str:
@@ -137,10 +135,13 @@ def arm(
     ack = world = None
     if robot is not None:
         study = db.get(Study, trial.study_id)
-        ack = robot.switch_planner(study.robot_id, planner.runtime_planner)
         scenario = db.get(Scenario, trial.scenario_id)
-        world = robot.load_scenario(
-            study.robot_id, scenario.name, trial.approach, seed=study.seed * 1000 + trial.id
+        ack, world = robot.prepare_trial(
+            study.robot_id,
+            planner.runtime_planner,
+            scenario.name,
+            trial.approach,
+            seed=study.seed * 1000 + trial.id,
         )
     trial = get_trial(db, trial_id, lock=True)
     trial.session_id = session.id
