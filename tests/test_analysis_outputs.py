@@ -57,11 +57,19 @@ def test_every_file_is_written(result):
           for fmt in ("png", "svg", "pdf")),
     }  # fmt: skip
     assert expected <= names
-    assert ("tidy.parquet" in names) == parquet_available()
+    assert "tidy.parquet" in names  # the dev extra installs pyarrow
     assert all(path.stat().st_size > 0 for path in result.files)
     written = pd.read_csv(_out(result) / "summary.csv")
     pd.testing.assert_frame_equal(written, result.summary, check_dtype=False)
     assert list(pd.read_csv(_out(result) / "tests.csv").columns) == list(result.tests.columns)
+
+
+def test_the_parquet_export_reads_back_as_the_tidy_data_with_its_types(export, result):
+    assert parquet_available()
+    stored = pd.read_parquet(_out(result) / "tidy.parquet")
+    expected = load(export).frame.reset_index(drop=True)
+    pd.testing.assert_frame_equal(stored, expected)
+    assert list(stored.columns) == list(expected.columns)
 
 
 def test_png_is_a_150_dpi_figure_in_the_planner_colours(result):
