@@ -35,13 +35,7 @@ sys.path.insert(0, str(ROOT))  # the robot peer and the test accounts live with 
 
 from tests.robot_peer import RobotPeer, wall_points  # noqa: E402
 from tests.service.api_client import create_accounts, token_of  # noqa: E402
-from tests.system.processes import (  # noqa: E402
-    Processes,
-    free_port,
-    spawn_runtime,
-    wait_for,
-    wait_for_http,
-)
+from tests.system.processes import Processes, spawn_runtime, wait_for  # noqa: E402
 
 PROTOCOL = {
     "slug": "bench",
@@ -87,21 +81,12 @@ def stack(folder: Path, endpoint: str, name: str) -> Iterator[tuple[RobotPeer, h
     robot peer streaming to that runtime."""
     url = f"sqlite:///{folder / f'{name}.db'}"
     create_accounts(url)
-    port = free_port()
     processes = Processes(folder)
-    processes.start(
-        f"service-{name}",
-        ["service.cli", "serve", "--port", str(port)],
-        env={
-            "NAVSTUDY_DATABASE_URL": url,
-            "NAVSTUDY_DATA_DIR": str(folder),
-            "NAVSTUDY_ZENOH_CONNECT": endpoint,
-        },
-    )
-    base = f"http://127.0.0.1:{port}"
     headers = {"Authorization": f"Bearer {token_of('exp')}"}
     try:
-        wait_for_http(f"{base}/api/health", processes, timeout=60)
+        base = processes.start_service(
+            f"service-{name}", database_url=url, data_dir=folder, connect=endpoint
+        )
         with (
             RobotPeer(endpoint) as robot,
             httpx.Client(base_url=base, headers=headers) as http,

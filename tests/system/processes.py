@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -14,11 +15,24 @@ from typing import Any
 
 import httpx
 
+_LISTEN_PORTS = range(20000, 32768)  # below Linux's ephemeral range (32768-60999)
+
 
 def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
+    """A port nothing listens on, for a child process to listen on.
+
+    Not one the kernel hands out (port 0): until the child binds it, any outgoing connection, a
+    zenoh client's say, can take that port as its own source port. Outgoing connections take
+    ports from the ephemeral range only, so a port below it stays free for the child.
+    """
+    for port in random.sample(_LISTEN_PORTS, 50):
+        with socket.socket() as probe:
+            try:
+                probe.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return port
+    raise OSError("no free port found below the ephemeral range")
 
 
 def wait_for(condition: Callable[[], Any], timeout: float, what: str) -> Any:
@@ -66,6 +80,25 @@ class Processes:
             stderr=subprocess.STDOUT,
             env={**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})},
         )
+
+    def start_service(
+        self, name: str, *, database_url: str, data_dir: Path, connect: str, timeout: float = 60
+    ) -> str:
+        """``navstudy serve`` on a free port, connected to the zenoh endpoint ``connect``;
+        returns its base URL once ``/api/health`` answers."""
+        port = free_port()
+        self.start(
+            name,
+            ["service.cli", "serve", "--port", str(port)],
+            env={
+                "NAVSTUDY_DATABASE_URL": database_url,
+                "NAVSTUDY_DATA_DIR": str(data_dir),
+                "NAVSTUDY_ZENOH_CONNECT": connect,
+            },
+        )
+        base = f"http://127.0.0.1:{port}"
+        wait_for_http(f"{base}/api/health", self, timeout=timeout)
+        return base
 
     def log(self, name: str) -> str:
         return (self.folder / f"{name}.log").read_text(errors="replace")

@@ -17,7 +17,7 @@ import pytest
 import yaml
 
 from tests.service.api_client import create_accounts, token_of
-from tests.system.processes import Processes, free_port, wait_for, wait_for_http
+from tests.system.processes import Processes, free_port, wait_for
 
 pytestmark = pytest.mark.slow
 
@@ -52,7 +52,6 @@ def stack(tmp_path: Path) -> Iterator[httpx.Client]:
     url = f"sqlite:///{tmp_path / 'navstudy.db'}"
     create_accounts(url)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    port = free_port()
     config = tmp_path / "runtime.yaml"
     config.write_text(yaml.safe_dump(RUNTIME_CONFIG))
     processes = Processes(tmp_path)
@@ -76,17 +75,9 @@ def stack(tmp_path: Path) -> Iterator[httpx.Client]:
         processes.start(
             "sim", ["policy_runtime", "sim", "--robot", "simbot", "--connect", endpoint]
         )
-        processes.start(
-            "service",
-            ["service.cli", "serve", "--port", str(port)],
-            env={
-                "NAVSTUDY_DATABASE_URL": url,
-                "NAVSTUDY_DATA_DIR": str(tmp_path),
-                "NAVSTUDY_ZENOH_CONNECT": endpoint,
-            },
+        base = processes.start_service(
+            "service", database_url=url, data_dir=tmp_path, connect=endpoint
         )
-        base = f"http://127.0.0.1:{port}"
-        wait_for_http(f"{base}/api/health", processes, timeout=60)
         headers = {"Authorization": f"Bearer {token_of('exp')}"}
         with httpx.Client(base_url=base, headers=headers, timeout=30) as http:
 
