@@ -3,6 +3,11 @@
 Runs on the robot link's threads with a database session of its own. A report about a trial
 that is not (or no longer) in the matching state is logged and ignored: events can arrive twice or
 late (a runtime restarting), and the experimenter may have aborted the trial by hand already.
+
+A trial the runtime ended as ``stopped`` was stopped at someone's request, the service's own when
+the experimenter completes, aborts or stops it; its event only brings the telemetry. The request
+that asked decides what becomes of the trial: were the event to complete the trial, it would race
+the experimenter's own complete or abort, which is still in flight when the event arrives.
 """
 
 from __future__ import annotations
@@ -19,7 +24,8 @@ from service.db.models import TrialState as S
 from service.errors import DomainError
 
 log = logging.getLogger(__name__)
-COMPLETING = {"goal_reached", "stopped", "timeout"}
+COMPLETING = {"goal_reached", "timeout"}
+REQUESTED = "stopped"
 
 
 def _trial_id(text: str) -> int | None:
@@ -40,8 +46,8 @@ class DatabaseSink:
             trial = db.get(Trial, trial_id)
             if trial is None:
                 return
-            if trial.state != S.running:
-                # The experimenter completed or aborted it first; keep what the robot measured.
+            if trial.state != S.running or event.reason == REQUESTED:
+                # The experimenter ended it, or is ending it: keep what the robot measured.
                 if trial.telemetry is None and trial.started_at is not None:
                     trial.telemetry = telemetry
                     db.add(trial)

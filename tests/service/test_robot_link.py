@@ -140,6 +140,35 @@ def test_completing_by_hand_stops_the_robot_and_keeps_its_telemetry(
         assert kept["planner"] == "classical" and kept["path_length_m"] > 0.0
 
 
+def test_stopping_the_robot_keeps_the_trial_running_until_the_experimenter_ends_it(
+    zenoh_endpoint: str, service: Api
+) -> None:
+    with (
+        RuntimeNode("jackal1", load_runtime_config(None), load_config(listen=[zenoh_endpoint])),
+        RobotPeer(zenoh_endpoint) as robot,
+    ):
+        robot.stream_odom(rate_hz=50, follow_commands=True)
+        robot.stream_lidar(rate_hz=10, world=wall_points())
+        wait_for(lambda: sensing(service), 10, "the runtime to see the robot")
+        trial = first_trials(service, goal_distance_m=20.0)[0]
+        path = f"/api/trials/{trial['id']}"
+        service.check("POST", f"{path}/arm")
+        service.check("POST", f"{path}/start")
+        robot.wait_until(lambda: robot.pose.x > 0.3, 10, "the robot to drive")
+        assert service.check("POST", f"{path}/stop")["state"] == "running"
+        ended = robot.wait_event(lambda e: e["event"] == "trial_ended")
+        assert ended["reason"] == "stopped"  # the runtime's word: stopped at our request
+        kept = wait_for(lambda: service.check("GET", path)["telemetry"], 5, "the telemetry")
+        assert kept["path_length_m"] > 0.0
+        assert service.check("GET", path)["state"] == "running"  # the experimenter decides
+        done = service.check("POST", f"{path}/complete")
+        assert (done["state"], done["end_reason"]) == (
+            "awaiting_response",
+            "completed_by_experimenter",
+        )
+        assert done["telemetry"] == kept
+
+
 def test_malformed_control_plane_messages_do_not_stop_the_link(
     zenoh_endpoint: str, service: Api
 ) -> None:
