@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import signal
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -113,36 +114,10 @@ def test_arm_start_and_goal_reached_complete_the_trial(zenoh_endpoint: str, serv
         ]
 
 
-def test_completing_by_hand_stops_the_robot_and_keeps_its_telemetry(
-    zenoh_endpoint: str, service: Api
-) -> None:
-    with (
-        RuntimeNode("jackal1", load_runtime_config(None), load_config(listen=[zenoh_endpoint])),
-        RobotPeer(zenoh_endpoint) as robot,
-    ):
-        robot.stream_odom(rate_hz=50, follow_commands=True)
-        robot.stream_lidar(rate_hz=10, world=wall_points())
-        wait_for(lambda: sensing(service), 10, "the runtime to see the robot")
-        trial = first_trials(service, goal_distance_m=20.0)[0]
-        service.check("POST", f"/api/trials/{trial['id']}/arm")
-        service.check("POST", f"/api/trials/{trial['id']}/start")
-        robot.wait_until(lambda: robot.pose.x > 0.3, 10, "the robot to drive")
-        done = service.check("POST", f"/api/trials/{trial['id']}/complete")
-        assert done["state"] == "awaiting_response"
-        assert done["end_reason"] == "completed_by_experimenter"
-        completed_at = robot.commands()[-1].at
-        robot.wait_command(lambda c: c.v == 0.0, since=completed_at, timeout=2)
-        kept = wait_for(
-            lambda: service.check("GET", f"/api/trials/{trial['id']}")["telemetry"],
-            5,
-            "the runtime's telemetry of the trial",
-        )
-        assert kept["planner"] == "classical" and kept["path_length_m"] > 0.0
-
-
-def test_stopping_the_robot_keeps_the_trial_running_until_the_experimenter_ends_it(
-    zenoh_endpoint: str, service: Api
-) -> None:
+@contextmanager
+def driving(zenoh_endpoint: str, service: Api) -> Iterator[tuple[RobotPeer, str]]:
+    """A trial of the classical planner, 20 m to go, started and under way: the robot peer
+    and the trial's API path."""
     with (
         RuntimeNode("jackal1", load_runtime_config(None), load_config(listen=[zenoh_endpoint])),
         RobotPeer(zenoh_endpoint) as robot,
@@ -155,6 +130,30 @@ def test_stopping_the_robot_keeps_the_trial_running_until_the_experimenter_ends_
         service.check("POST", f"{path}/arm")
         service.check("POST", f"{path}/start")
         robot.wait_until(lambda: robot.pose.x > 0.3, 10, "the robot to drive")
+        yield robot, path
+
+
+def test_completing_by_hand_stops_the_robot_and_keeps_its_telemetry(
+    zenoh_endpoint: str, service: Api
+) -> None:
+    with driving(zenoh_endpoint, service) as (robot, path):
+        done = service.check("POST", f"{path}/complete")
+        assert done["state"] == "awaiting_response"
+        assert done["end_reason"] == "completed_by_experimenter"
+        completed_at = robot.commands()[-1].at
+        robot.wait_command(lambda c: c.v == 0.0, since=completed_at, timeout=2)
+        kept = wait_for(
+            lambda: service.check("GET", path)["telemetry"],
+            5,
+            "the runtime's telemetry of the trial",
+        )
+        assert kept["planner"] == "classical" and kept["path_length_m"] > 0.0
+
+
+def test_stopping_the_robot_keeps_the_trial_running_until_the_experimenter_ends_it(
+    zenoh_endpoint: str, service: Api
+) -> None:
+    with driving(zenoh_endpoint, service) as (robot, path):
         assert service.check("POST", f"{path}/stop")["state"] == "running"
         ended = robot.wait_event(lambda e: e["event"] == "trial_ended")
         assert ended["reason"] == "stopped"  # the runtime's word: stopped at our request
