@@ -75,6 +75,9 @@ services:
 
   runtime:
     <<: *runtime
+    # The encoder process gets the models' weights as shared memory (/dev/shm): the multimodal,
+    # LiDAR and RGB models take about 130 MB there, beyond Docker's default of 64 MB.
+    shm_size: 512m
     # NAVSTUDY_RUNTIME_FLAGS adds runtime flags: --allow-untrained runs learned planners without
     # their checkpoints (random weights), for trying the stack in simulation, never on a robot
     # with people; --device cuda insists on the GPU.
