@@ -264,9 +264,6 @@ class RobotLink:
             )
         return reply
 
-    def switch_planner(self, robot_id: str, planner: str) -> dict[str, Any]:
-        return self._checked(robot_id, "planner", p.PlannerRequest(planner=planner))
-
     def prepare_trial(
         self, robot_id: str, planner: str, scenario: str, approach: str, seed: int
     ) -> tuple[dict[str, Any], dict[str, Any] | None]:

@@ -28,7 +28,7 @@ import signal
 import threading
 from collections.abc import Mapping
 from multiprocessing.connection import Connection
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 import torch
@@ -39,7 +39,7 @@ from policy_runtime.node.planners.base import FrameExtractor, Modality
 
 log = logging.getLogger(__name__)
 
-MODALITIES: tuple[Modality, ...] = ("lidar", "image")
+MODALITIES: tuple[Modality, ...] = get_args(Modality)
 _READY = "ready"
 _CLOSE_TIMEOUT_S = 5.0
 

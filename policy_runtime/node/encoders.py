@@ -57,7 +57,10 @@ class EncoderThreads:
             "image": collections.deque(),
         }
         self._done_lock = threading.Lock()
-        self._slots: list[Latest[Any]] = [hub.lidar, hub.image]
+        self._streams: tuple[tuple[Modality, Latest[Any], Callable[[Any], Any]], ...] = (
+            ("lidar", hub.lidar, lambda frame: frame.points),
+            ("image", hub.image, lambda image: image.data),
+        )
         self.process: EncoderProcess | None = None
         encoders = {
             name: entry
@@ -83,12 +86,7 @@ class EncoderThreads:
         """Start encoding the frames of whichever planner ``active`` returns."""
         if self.process is None:
             return
-        hub_lidar, hub_image = self._slots
-        streams: tuple[tuple[Modality, Latest[Any], Callable[[Any], Any]], ...] = (
-            ("lidar", hub_lidar, lambda frame: frame.points),
-            ("image", hub_image, lambda image: image.data),
-        )
-        for modality, slot, payload in streams:
+        for modality, slot, payload in self._streams:
             thread = threading.Thread(
                 target=self._follow,
                 args=(active, modality, slot, payload),
@@ -146,7 +144,7 @@ class EncoderThreads:
 
     def close(self) -> None:
         self._stop.set()
-        for slot in self._slots:
+        for _, slot, _ in self._streams:
             slot.close()  # wakes the threads now rather than at their next poll
         for thread in self._threads:
             thread.join(timeout=5.0)

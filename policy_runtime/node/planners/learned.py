@@ -136,7 +136,6 @@ class LearnedPolicyPlanner:
         untrained: bool,
         local_goal_m: float = 2.5,
     ) -> None:
-        self.policy = policy
         self.extractor = FeatureExtractor(policy, lidar_to_base, device)
         self.local_goal_m = local_goal_m
         self.device = device
