@@ -80,6 +80,7 @@ class RobotLink:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._opener: threading.Thread | None = None
+        self._token: zenoh.LivelinessToken | None = None
 
     # --- lifecycle -----------------------------------------------------------------------
 
@@ -141,6 +142,9 @@ class RobotLink:
             )
             thread.start()
             self._threads.append(thread)
+        # Declared last, so a runtime that sees the service arrive can re-send what it missed
+        # to subscribers that are already there.
+        self._token = session.liveliness().declare_token(p.SERVICE_TOKEN)
 
     def close(self) -> None:
         """Stop connecting, close the session; the pump threads end when their channels close."""

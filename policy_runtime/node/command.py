@@ -68,7 +68,7 @@ class _StartError(Exception):
 
 def _prepare(args: argparse.Namespace) -> tuple[RuntimeConfig, zenoh.Config, str]:
     """Validated runtime config, zenoh config and torch device name, or _StartError."""
-    if not re.match(ROBOT_ID_PATTERN, args.robot):
+    if not re.fullmatch(ROBOT_ID_PATTERN, args.robot):
         raise _StartError(f"--robot: {args.robot!r} must match {ROBOT_ID_PATTERN}")
     if args.torch_threads < 1:
         raise _StartError("--torch-threads: must be at least 1")

@@ -435,4 +435,7 @@ class ControlLoop:
             tick_late_p99_ms=(
                 round(float(np.percentile(self._late_s, 99)) * 1e3, 3) if self._late_s else None
             ),
+            active_checkpoint_sha256=(
+                self.active.planner.checkpoint_sha256 if self.active.planner else None
+            ),
         )

@@ -14,7 +14,13 @@ Keys live under ``navstudy/<robot_id>/`` (requests -> replies; errors are :class
 - ``events``: publication, :class:`TrialStarted`, :class:`TrialEnded`, :class:`SafetyStop`,
   :class:`PlannerSwitched`;
 - ``sim/scenario``: queryable (simulator), :class:`ScenarioLoad` / :class:`ScenarioReset`;
-- ``sim/metrics``: publication (simulator), :class:`TrialMetrics`.
+- ``sim/metrics``: publication (simulator), :class:`TrialMetrics`;
+
+and one key outside any robot, ``navstudy/service``: the study service's liveliness token, which
+runtimes follow so that a trial whose service has gone away stops the robot.
+
+Every payload is bounded before it is parsed (:data:`MAX_PAYLOAD_BYTES`, :data:`MAX_DEPTH`), so a
+peer that sends a huge or deeply nested body gets an error reply, never a dead serving thread.
 """
 
 from __future__ import annotations
@@ -30,7 +36,26 @@ ROBOT_ID_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
 PLANNER_KINDS = ("learned", "classical", "external", "idle")
 SCENARIOS = ("one_person", "two_person")
 APPROACHES = {"one_person": ("frontal",), "two_person": ("direct", "diverge", "one_side")}
-TRIAL_END_REASONS = ("goal_reached", "stopped", "timeout", "estop", "fault", "runtime_lost")
+TRIAL_END_REASONS = (
+    "goal_reached",
+    "stopped",
+    "timeout",
+    "estop",
+    "fault",
+    "runtime_lost",
+    "service_lost",
+)
+TrialEndReason = Literal[
+    "goal_reached", "stopped", "timeout", "estop", "fault", "runtime_lost", "service_lost"
+]
+
+SERVICE_TOKEN = "navstudy/service"
+"""Liveliness token of the study service (one per service session, whatever the robot)."""
+
+MAX_PAYLOAD_BYTES = 64 * 1024
+"""Largest control-plane JSON body accepted; every message of this protocol is far smaller."""
+MAX_DEPTH = 16
+"""Deepest nesting of arrays and objects accepted; the deepest message here nests 3 levels."""
 
 
 class ProtocolError(ValueError):
@@ -163,6 +188,11 @@ class RuntimeStatus(Message):
     encoded_hz: dict[str, float] = {}
     # how late the tick's cmd_vel went out after its deadline, p99 over the last 100 ticks
     tick_late_p99_ms: float | None = None
+    # the sha256 of the active planner's checkpoint (None: no checkpoint), checked by the service
+    # against the armed trial's during a running trial
+    active_checkpoint_sha256: str | None = None
+    # serving threads that died and were restarted, per thread name
+    thread_restarts: dict[str, int] = {}
 
 
 class Telemetry(BaseModel):
@@ -188,7 +218,7 @@ class TrialStarted(Message):
 class TrialEnded(Message):
     event: Literal["trial_ended"] = "trial_ended"
     trial_id: str
-    reason: Literal["goal_reached", "stopped", "timeout", "estop", "fault", "runtime_lost"]
+    reason: TrialEndReason
     detail: str | None = None
     telemetry: Telemetry
     time: float
@@ -259,20 +289,45 @@ class TrialMetrics(Message):
 _ADAPTERS: dict[Any, TypeAdapter[Any]] = {}
 
 
+def _depth_exceeds(data: Any, limit: int) -> bool:
+    """Whether ``data`` nests arrays and objects deeper than ``limit`` (iterative: no recursion)."""
+    stack: list[tuple[Any, int]] = [(data, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if isinstance(node, dict):
+            children: Any = node.values()
+        elif isinstance(node, list):
+            children = node
+        else:
+            continue
+        if depth > limit:
+            return True
+        stack.extend((child, depth + 1) for child in children)
+    return False
+
+
 def decode(payload: bytes | bytearray | memoryview | str, schema: Any) -> Any:
     """Parse a JSON payload into ``schema`` (a message class or a discriminated union).
 
-    Raises :class:`ProtocolError` naming the offending field, so that a queryable can reply with
-    a useful error and keep running.
+    The size is checked before anything is parsed and the nesting before anything is validated;
+    every failure raises :class:`ProtocolError` naming the offending field or bound, so that a
+    queryable can reply with a useful error and keep running.
     """
     adapter = _ADAPTERS.get(schema)
     if adapter is None:
         adapter = _ADAPTERS[schema] = TypeAdapter(schema)
+    size = len(payload.encode() if isinstance(payload, str) else payload)
+    if size > MAX_PAYLOAD_BYTES:
+        raise ProtocolError(f"(body): {size} bytes, more than the {MAX_PAYLOAD_BYTES} allowed")
     try:
         text = payload if isinstance(payload, str) else bytes(payload).decode("utf-8")
         data = json.loads(text)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except ValueError as exc:  # not UTF-8, not JSON, or an integer of more than 4300 digits
         raise ProtocolError(f"payload is not JSON: {exc}") from exc
+    except RecursionError as exc:
+        raise ProtocolError(f"(body): nested deeper than {MAX_DEPTH} levels") from exc
+    if _depth_exceeds(data, MAX_DEPTH):
+        raise ProtocolError(f"(body): nested deeper than {MAX_DEPTH} levels")
     if isinstance(data, dict) and data.get("v") != VERSION:
         raise ProtocolError(f"v: must be {VERSION}, got {data.get('v')!r}")
     try:
