@@ -12,6 +12,7 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
+from policy_runtime.protocol.local_only import check_local
 from service.api import accounts, analysis, robots, studies, tablet, trials
 from service.db.engine import make_engine, upgrade
 from service.errors import DomainError
@@ -23,6 +24,8 @@ from service.web import install_web
 
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
+    if settings.robot_link_enabled and settings.zenoh_config is None:
+        check_local(settings.zenoh_connect)  # no config, no login: this machine only
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:

@@ -96,6 +96,27 @@ def cmd_user_add(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_zenoh_credentials(args: argparse.Namespace) -> int:
+    from policy_runtime.protocol.zenoh_access import parse_robot, write_lab_configs
+
+    try:
+        robots = [parse_robot(text) for text in args.robot]
+    except ValueError as exc:
+        print(f"navstudy zenoh credentials: --{exc}", file=sys.stderr)
+        return 2
+    written = write_lab_configs(
+        args.out,
+        robots,
+        router_listen=args.listen or ["tcp/0.0.0.0:7447"],
+        router_endpoint=args.router,
+        dictionary_path=args.dictionary_path or str((args.out / "users.txt").resolve()),
+    )
+    for path in written:
+        print(f"wrote {path}")
+    print(f"passwords: {args.out / 'users.txt'} (0600; existing ones kept)")
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from service.demo import run_demo
 
@@ -140,6 +161,47 @@ def build_parser() -> argparse.ArgumentParser:
     add.add_argument("--password-env", help="read the password from this environment variable")
     _add_db_options(add)
     add.set_defaults(_run=cmd_user_add)
+
+    zenoh = sub.add_parser("zenoh", help="zenoh logins and access control").add_subparsers(
+        dest="zenoh", required=True
+    )
+    credentials = zenoh.add_parser(
+        "credentials",
+        help="make (or extend) a lab's zenoh logins: router config with the access list, one "
+        "client config per identity",
+        description="Writes, into --out: users.txt (every identity's password, 0600; existing "
+        "passwords are kept, so run it again to add a robot), router.json5 (logins and the "
+        "default-deny access list) and <identity>.json5 for service, observer and, per robot, "
+        "runtime-<id>, robot-<id> (its zenoh-bridge-ros2dds) and sim-<id>.",
+    )
+    credentials.add_argument("--out", type=Path, required=True, help="folder to write into")
+    credentials.add_argument(
+        "--robot",
+        action="append",
+        required=True,
+        metavar="ID[=NAMESPACE]",
+        help="a robot, with its bridge namespace if it has one (repeat for several)",
+    )
+    credentials.add_argument(
+        "--router",
+        default="tcp/zenoh-router:7447",
+        metavar="EP",
+        help="the endpoint clients connect to (default: the compose router)",
+    )
+    credentials.add_argument(
+        "--listen",
+        action="append",
+        default=None,
+        metavar="EP",
+        help="the router's listen endpoints (default tcp/0.0.0.0:7447)",
+    )
+    credentials.add_argument(
+        "--dictionary-path",
+        metavar="PATH",
+        help="where the router will read users.txt (default: its path here; compose: "
+        "/etc/navstudy/zenoh/users.txt)",
+    )
+    credentials.set_defaults(_run=cmd_zenoh_credentials)
 
     analysis_cli = importlib.import_module(ANALYSIS_COMMAND)
     analyze = sub.add_parser("analyze", help="summaries, statistics and plots from a tidy export")

@@ -1,7 +1,9 @@
 """``navstudy demo``: the service, the runtime and the simulator on one machine, on SQLite.
 
 The three run as separate processes, exactly as in a lab (the runtime would run on the robot):
-the runtime listens on a loopback zenoh endpoint, the simulator and the service connect to it.
+the runtime listens on a loopback zenoh endpoint, the simulator and the service connect to it,
+each logging in with its own identity (passwords made on the first start, kept in
+``<data-dir>/zenoh/users.txt``, 0600), and the runtime enforces the access-control list.
 Children get their own process groups, so Ctrl-C reaches only this process, which stops them in
 order and waits for each; a child that dies early takes the demo down with a clear message.
 """
@@ -23,6 +25,7 @@ from pathlib import Path
 import yaml
 from sqlmodel import Session, select
 
+from policy_runtime.protocol.zenoh_access import Robot, write_demo_configs
 from service.db.engine import make_engine, upgrade
 from service.db.models import Study, User
 from service.studies import create_study
@@ -143,10 +146,12 @@ def run_demo(port: int, data_dir: Path, host: str = "127.0.0.1") -> int:
     slug = prepare_database(database_url)
     config, untrained = runtime_config(data_dir)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
+    zenoh = write_demo_configs(data_dir / "zenoh", Robot(ROBOT_ID), endpoint)
     python = [sys.executable, "-m"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     runtime_cmd = [*python, "policy_runtime", "runtime", "--robot", ROBOT_ID]
-    runtime_cmd += ["--listen", endpoint, "--config", str(config), "--log-level", "WARNING"]
+    runtime_cmd += ["--zenoh-config", str(zenoh["runtime"]), "--config", str(config)]
+    runtime_cmd += ["--log-level", "WARNING"]
     if untrained:
         runtime_cmd.append("--allow-untrained")
     plans = [
@@ -154,7 +159,8 @@ def run_demo(port: int, data_dir: Path, host: str = "127.0.0.1") -> int:
         ("runtime", runtime_cmd, {"OMP_WAIT_POLICY": "PASSIVE", **env}),
         (
             "simulator",
-            [*python, "policy_runtime", "sim", "--robot", ROBOT_ID, "--connect", endpoint],
+            [*python, "policy_runtime", "sim", "--robot", ROBOT_ID]
+            + ["--zenoh-config", str(zenoh["sim"])],
             env,
         ),
         (
@@ -165,7 +171,7 @@ def run_demo(port: int, data_dir: Path, host: str = "127.0.0.1") -> int:
                 "NAVSTUDY_DATABASE_URL": database_url,
                 "NAVSTUDY_DATA_DIR": str(data_dir),
                 "NAVSTUDY_ROBOT_ID": ROBOT_ID,
-                "NAVSTUDY_ZENOH_CONNECT": endpoint,
+                "NAVSTUDY_ZENOH_CONFIG": str(zenoh["service"]),
             },
         ),
     ]

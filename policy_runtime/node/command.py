@@ -19,6 +19,7 @@ import threading
 from typing import TYPE_CHECKING
 
 from policy_runtime.protocol import ROBOT_ID_PATTERN
+from policy_runtime.protocol.local_only import LOCAL_FLAG_HELP, LOCAL_LISTEN, zenoh_source
 
 if TYPE_CHECKING:  # imported for real inside run(): --help must not load torch or zenoh
     import zenoh
@@ -33,8 +34,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--zenoh-config",
         metavar="FILE",
-        help="zenoh JSON5 config (peer or client of a router); zenoh's defaults when omitted",
+        help="zenoh JSON5 config with this runtime's login (see 'navstudy zenoh credentials'); "
+        "required unless --local",
     )
+    parser.add_argument("--local", action="store_true", help=LOCAL_FLAG_HELP)
     parser.add_argument(
         "--config", metavar="YAML", help="runtime config: topics, rates, safety, planners"
     )
@@ -45,7 +48,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "demos); their acks say untrained: true",
     )
     parser.add_argument(
-        "--listen", action="append", default=[], metavar="EP", help="zenoh endpoint to listen on"
+        "--listen",
+        action="append",
+        default=[],
+        metavar="EP",
+        help=f"zenoh endpoint to listen on (with --local: default {LOCAL_LISTEN})",
     )
     parser.add_argument(
         "--connect", action="append", default=[], metavar="EP", help="zenoh endpoint to connect to"
@@ -89,9 +96,10 @@ def _prepare(args: argparse.Namespace) -> tuple[RuntimeConfig, zenoh.Config, str
     torch.set_num_threads(1)
     try:
         device = select_device(args.device)
-        zenoh_config = load_zenoh_config(
-            args.zenoh_config, listen=args.listen, connect=args.connect
+        path, listen, connect = zenoh_source(
+            args.zenoh_config, args.local, args.listen, args.connect, default_listen=[LOCAL_LISTEN]
         )
+        zenoh_config = load_zenoh_config(path, listen=listen, connect=connect)
     except (ValueError, OSError, zenoh.ZError) as exc:
         raise _StartError(str(exc)) from exc
     return config, zenoh_config, str(device)
@@ -105,6 +113,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"navstudy runtime: {exc}", file=sys.stderr)
         return 2
     from policy_runtime.node.node import RuntimeNode
+    from policy_runtime.protocol.zenoh_log import accepts_logins, start_refusal_log
+
+    if accepts_logins(zenoh_config):
+        start_refusal_log()
 
     # A thread waiting for the GIL waits up to the switch interval (5 ms by default) while a
     # sensor thread runs Python code; 1 ms keeps the control tick on time.

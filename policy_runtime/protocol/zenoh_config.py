@@ -15,7 +15,9 @@ from pathlib import Path
 
 import zenoh
 
-CONNECT_ATTEMPT_MS = 1000
+from policy_runtime.protocol.local_only import check_local
+from policy_runtime.protocol.zenoh_access import CONNECT_ATTEMPT_MS
+
 RETRY_PAUSE_S = 0.25
 
 
@@ -52,16 +54,17 @@ def load_config(
     listen: Sequence[str] = (),
     connect: Sequence[str] = (),
 ) -> zenoh.Config:
-    """A zenoh config from a file (or zenoh's defaults), with extra endpoints added on top.
+    """A zenoh config from a file, with extra endpoints added on top; or a local-only one.
 
     Endpoints given here replace the file's ``listen``/``connect`` lists, so a command line flag
-    such as ``--connect tcp/127.0.0.1:7447`` wins over the file. Without a file, the isolated
-    loopback config of :func:`loopback_config` is used (zenoh's defaults if no endpoint either).
+    such as ``--connect tcp/127.0.0.1:7447`` wins over the file. Without a file, the session is
+    the isolated loopback config of :func:`loopback_config` and every endpoint must be local:
+    zenoh's own defaults (peer mode, multicast scouting, listening on every interface, nobody
+    authenticated) are never used, since they let anyone on the network drive the robot.
     """
     if path is None:
-        if listen or connect:
-            return zenoh.Config.from_json5(loopback_config(listen=listen, connect=connect))
-        return zenoh.Config()
+        check_local([*listen, *connect])
+        return zenoh.Config.from_json5(loopback_config(listen=listen, connect=connect))
     config = zenoh.Config.from_file(str(path))
     if listen:
         config.insert_json5("listen/endpoints", json.dumps(list(listen)))

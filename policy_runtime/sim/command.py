@@ -13,9 +13,16 @@ import argparse
 import logging
 import re
 import signal
+import sys
 import threading
 
 from policy_runtime.protocol import ROBOT_ID_PATTERN
+from policy_runtime.protocol.local_only import (
+    LOCAL_FLAG_HELP,
+    LOCAL_LISTEN,
+    ZenohConfigError,
+    zenoh_source,
+)
 
 POLL_S = 0.2
 
@@ -41,13 +48,21 @@ def _factor(value: str) -> float:
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robot", required=True, type=_robot_id, help="robot id of the keys")
     parser.add_argument(
-        "--zenoh-config", metavar="FILE", help="zenoh JSON5 config (default: zenoh's defaults)"
+        "--zenoh-config",
+        metavar="FILE",
+        help="zenoh JSON5 config with the simulator's login (see 'navstudy zenoh credentials'); "
+        "required unless --local",
     )
+    parser.add_argument("--local", action="store_true", help=LOCAL_FLAG_HELP)
     parser.add_argument(
         "--listen", action="append", default=[], metavar="EP", help="zenoh endpoint to listen on"
     )
     parser.add_argument(
-        "--connect", action="append", default=[], metavar="EP", help="zenoh endpoint to connect to"
+        "--connect",
+        action="append",
+        default=[],
+        metavar="EP",
+        help=f"zenoh endpoint to connect to (with --local: default {LOCAL_LISTEN})",
     )
     parser.add_argument(
         "--namespace", default="", help="bridge namespace prefixed to the robot topics (e.g. bot1)"
@@ -67,11 +82,21 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from zenoh import ZError
+
     from policy_runtime.protocol.zenoh_config import load_config, open_session
     from policy_runtime.sim.node import SimNode
     from policy_runtime.sim.simulation import Simulation
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s sim %(levelname)s %(message)s")
+    try:
+        path, listen, connect = zenoh_source(
+            args.zenoh_config, args.local, args.listen, args.connect, default_connect=[LOCAL_LISTEN]
+        )
+        load_config(path, listen=listen, connect=connect)  # refuse a bad file before waiting
+    except (ZenohConfigError, OSError, ZError) as exc:
+        print(f"navstudy sim: {exc}", file=sys.stderr)
+        return 2
     stop = threading.Event()
 
     def request_stop(signum: int, _frame: object) -> None:
@@ -82,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         # The hub (the robot's router, or the demo's runtime) may come up after the simulator.
         session = open_session(
-            lambda: load_config(args.zenoh_config, listen=args.listen, connect=args.connect),
+            lambda: load_config(path, listen=listen, connect=connect),
             stop=stop,
         )
         if session is None:

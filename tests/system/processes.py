@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import random
 import signal
@@ -10,10 +11,21 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import httpx
+import zenoh
+
+from policy_runtime.protocol.zenoh_access import (
+    DICTIONARY_FILE,
+    Robot,
+    client_config,
+    load_or_create_passwords,
+    write_demo_configs,
+)
+from policy_runtime.protocol.zenoh_config import loopback_config
 
 _LISTEN_PORTS = range(20000, 32768)  # below Linux's ephemeral range (32768-60999)
 
@@ -46,12 +58,55 @@ def wait_for(condition: Callable[[], Any], timeout: float, what: str) -> Any:
     raise TimeoutError(f"waited {timeout} s for {what}")
 
 
-def spawn_runtime(endpoint: str, log: Path, *extra: str) -> subprocess.Popen[bytes]:
-    """``navstudy runtime`` for robot ``jackal1`` listening on ``endpoint``, once it is ready."""
-    command = [sys.executable, "-m", "policy_runtime", "runtime", "--robot", "jackal1"]
+@dataclass(frozen=True)
+class Network:
+    """How each process joins zenoh: with its own login, as the demo and a lab do, or (``folder``
+    None) local-only without authentication, which benchmarks compare against."""
+
+    endpoint: str
+    robot_id: str = "jackal1"
+    folder: Path | None = None
+
+    @classmethod
+    def with_logins(cls, folder: Path, endpoint: str, robot_id: str = "jackal1") -> Network:
+        write_demo_configs(folder, Robot(robot_id), endpoint)
+        return cls(endpoint, robot_id, folder)
+
+    def runtime_args(self) -> list[str]:
+        if self.folder is None:
+            return ["--local", "--listen", self.endpoint]
+        return ["--zenoh-config", str(self.folder / "runtime.json5")]
+
+    def sim_args(self) -> list[str]:
+        if self.folder is None:
+            return ["--local", "--connect", self.endpoint]
+        return ["--zenoh-config", str(self.folder / "sim.json5")]
+
+    def service_env(self) -> dict[str, str]:
+        if self.folder is None:
+            return {"NAVSTUDY_ZENOH_CONNECT": self.endpoint}
+        return {"NAVSTUDY_ZENOH_CONFIG": str(self.folder / "service.json5")}
+
+    def password(self, identity: str) -> str:
+        assert self.folder is not None and (self.folder / DICTIONARY_FILE).exists()
+        return load_or_create_passwords(self.folder, [identity])[identity]
+
+    def config(self, identity: str | None, password: str | None = None) -> zenoh.Config:
+        """A client config for a test's own session: as ``identity`` (with its password unless
+        one is given), or with no login at all (``identity`` None)."""
+        if identity is None:
+            return zenoh.Config.from_json5(loopback_config(connect=[self.endpoint]))
+        secret = self.password(identity) if password is None else password
+        config = client_config(identity, secret, [self.endpoint], wait_for_hub=False)
+        return zenoh.Config.from_json5(json.dumps(config))
+
+
+def spawn_runtime(network: Network, log: Path, *extra: str) -> subprocess.Popen[bytes]:
+    """``navstudy runtime`` for ``network``'s robot, the hub of ``network``, once it is ready."""
+    command = [sys.executable, "-m", "policy_runtime", "runtime", "--robot", network.robot_id]
     with log.open("wb") as out:
         runtime = subprocess.Popen(
-            [*command, "--listen", endpoint, "--log-level", "WARNING", *extra],
+            [*command, *network.runtime_args(), "--log-level", "WARNING", *extra],
             stdout=out,
             stderr=subprocess.STDOUT,
             env={**os.environ, "PYTHONUNBUFFERED": "1"},
@@ -82,10 +137,16 @@ class Processes:
         )
 
     def start_service(
-        self, name: str, *, database_url: str, data_dir: Path, connect: str, timeout: float = 60
+        self,
+        name: str,
+        *,
+        database_url: str,
+        data_dir: Path,
+        network: Network,
+        timeout: float = 60,
     ) -> str:
-        """``navstudy serve`` on a free port, connected to the zenoh endpoint ``connect``;
-        returns its base URL once ``/api/health`` answers."""
+        """``navstudy serve`` on a free port, a client of ``network``; returns its base URL once
+        ``/api/health`` answers."""
         port = free_port()
         self.start(
             name,
@@ -93,7 +154,7 @@ class Processes:
             env={
                 "NAVSTUDY_DATABASE_URL": database_url,
                 "NAVSTUDY_DATA_DIR": str(data_dir),
-                "NAVSTUDY_ZENOH_CONNECT": connect,
+                **network.service_env(),
             },
         )
         base = f"http://127.0.0.1:{port}"

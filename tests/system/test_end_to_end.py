@@ -17,7 +17,7 @@ import pytest
 import yaml
 
 from tests.service.api_client import create_accounts, token_of
-from tests.system.processes import Processes, free_port, wait_for
+from tests.system.processes import Network, Processes, free_port, wait_for
 
 pytestmark = pytest.mark.slow
 
@@ -51,7 +51,9 @@ RUNTIME_CONFIG = {
 def stack(tmp_path: Path) -> Iterator[httpx.Client]:
     url = f"sqlite:///{tmp_path / 'navstudy.db'}"
     create_accounts(url)
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    network = Network.with_logins(
+        tmp_path / "zenoh", f"tcp/127.0.0.1:{free_port()}", robot_id="simbot"
+    )
     config = tmp_path / "runtime.yaml"
     config.write_text(yaml.safe_dump(RUNTIME_CONFIG))
     processes = Processes(tmp_path)
@@ -63,8 +65,7 @@ def stack(tmp_path: Path) -> Iterator[httpx.Client]:
                 "runtime",
                 "--robot",
                 "simbot",
-                "--listen",
-                endpoint,
+                *network.runtime_args(),
                 "--config",
                 str(config),
                 "--allow-untrained",
@@ -72,11 +73,9 @@ def stack(tmp_path: Path) -> Iterator[httpx.Client]:
                 "WARNING",
             ],
         )
-        processes.start(
-            "sim", ["policy_runtime", "sim", "--robot", "simbot", "--connect", endpoint]
-        )
+        processes.start("sim", ["policy_runtime", "sim", "--robot", "simbot", *network.sim_args()])
         base = processes.start_service(
-            "service", database_url=url, data_dir=tmp_path, connect=endpoint
+            "service", database_url=url, data_dir=tmp_path, network=network
         )
         headers = {"Authorization": f"Bearer {token_of('exp')}"}
         with httpx.Client(base_url=base, headers=headers, timeout=30) as http:

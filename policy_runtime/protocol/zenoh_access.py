@@ -1,0 +1,313 @@
+"""Who may say what on the zenoh network: identities, their access-control list, their configs.
+
+Every zenoh link navstudy opens authenticates with zenoh's own user/password extension
+(``transport/auth/usrpwd``: a challenge and response, the password never crosses the wire), and
+the session that accepts connections (the demo's runtime, or a lab's router) enforces a
+default-deny ``access_control`` list built here from one table, :func:`grants`. The identities:
+
+- ``service``: the study service. Alone it queries ``planner``, ``trial``, ``estop`` and
+  ``sim/scenario``, and declares the ``navstudy/service`` token that runtimes watch;
+- ``runtime-<robot>``: that robot's policy runtime. Alone it serves the control plane and
+  publishes ``cmd_vel``, the plan, ``status`` and ``events``;
+- ``robot-<robot>``: the robot's zenoh-bridge-ros2dds. It publishes the sensors and
+  ``move_base/cmd_vel`` and hears ``cmd_vel`` and the plan;
+- ``sim-<robot>``: the simulator in its place, which also serves ``sim/scenario`` and publishes
+  ``sim/metrics``;
+- ``observer``: subscribes to everything (a bag recorder, a dashboard), publishes nothing.
+
+A key nobody is granted is refused to everyone. A new key gets its grant here in the change that
+adds it; tests check the table against the keys the code declares.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from policy_runtime.protocol import ROBOT_ID_PATTERN, SERVICE_TOKEN, Keys
+
+CONNECT_ATTEMPT_MS = 1000
+
+SERVICE = "service"
+OBSERVER = "observer"
+ROLES = ("runtime", "robot", "sim")
+"""Per-robot roles; an identity is ``<role>-<robot>``."""
+
+DATA_TOPICS = {
+    "lidar": "velodyne_points",
+    "image": "image_raw/compressed",
+    "odom": "odom",
+    "external_cmd": "move_base/cmd_vel",
+    "cmd_vel": "cmd_vel",
+    "plan": "navstudy/plan",
+}
+"""The robot's data-plane topics (zenoh keys of zenoh-bridge-ros2dds, before any namespace)."""
+
+DICTIONARY_FILE = "users.txt"
+
+# What a grant lets an identity do, as the zenoh message kinds (and flows, seen from the session
+# that enforces the list) that the action needs, in a star topology (clients of one hub).
+_ACTIONS: dict[str, tuple[tuple[str, str], ...]] = {
+    "publish": (("put", "ingress"), ("declare_subscriber", "egress")),
+    "subscribe": (("declare_subscriber", "ingress"), ("put", "egress")),
+    "serve": (("declare_queryable", "ingress"), ("query", "egress"), ("reply", "ingress")),
+    "ask": (("query", "ingress"), ("declare_queryable", "egress"), ("reply", "egress")),
+    "declare_token": (("liveliness_token", "ingress"),),
+    "watch_token": (
+        ("declare_liveliness_subscriber", "ingress"),
+        ("liveliness_query", "ingress"),
+        ("liveliness_token", "egress"),
+        ("reply", "egress"),
+    ),
+}
+
+
+@dataclass(frozen=True)
+class Grant:
+    """``identity`` may ``action`` on ``keys``."""
+
+    identity: str
+    action: str
+    keys: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Robot:
+    """One robot of a lab: its id and the bridge namespace of its topics ("" for none)."""
+
+    robot_id: str
+    namespace: str = ""
+
+    def topic(self, name: str) -> str:
+        prefix = self.namespace.strip("/")
+        return f"{prefix}/{DATA_TOPICS[name]}" if prefix else DATA_TOPICS[name]
+
+
+def identity(role: str, robot_id: str) -> str:
+    return f"{role}-{robot_id}"
+
+
+def grants(robots: Sequence[Robot]) -> list[Grant]:
+    """The whole access-control table: every grant of every identity, for these robots."""
+    table: list[Grant] = []
+    for robot in robots:
+        k = Keys(robot.robot_id)
+        runtime, bridge, sim = (identity(role, robot.robot_id) for role in ROLES)
+        sensors = tuple(robot.topic(name) for name in ("lidar", "image", "odom"))
+        control = (k.planner, k.trial, k.estop)
+        outputs = (robot.topic("cmd_vel"), robot.topic("plan"), k.status, k.events)
+        table += [
+            Grant(runtime, "serve", control),
+            Grant(runtime, "publish", outputs),
+            Grant(runtime, "declare_token", (k.runtime,)),
+            Grant(runtime, "subscribe", (*sensors, robot.topic("external_cmd"))),
+            Grant(runtime, "watch_token", (SERVICE_TOKEN,)),
+            Grant(bridge, "publish", (*sensors, robot.topic("external_cmd"))),
+            Grant(bridge, "subscribe", (robot.topic("cmd_vel"), robot.topic("plan"))),
+            Grant(sim, "publish", (*sensors, k.sim_metrics)),
+            Grant(sim, "serve", (k.sim_scenario,)),
+            Grant(sim, "subscribe", (robot.topic("cmd_vel"), k.events)),
+        ]
+    every = Keys("*")  # the service follows and controls every robot of the lab
+    table += [
+        Grant(SERVICE, "ask", (every.planner, every.trial, every.estop, every.sim_scenario)),
+        Grant(SERVICE, "subscribe", (every.status, every.events, every.sim_metrics)),
+        Grant(SERVICE, "watch_token", (every.runtime,)),
+        Grant(SERVICE, "declare_token", (SERVICE_TOKEN,)),
+        Grant(OBSERVER, "subscribe", ("**",)),
+        Grant(OBSERVER, "watch_token", ("navstudy/**",)),
+    ]
+    return table
+
+
+def identities(robots: Sequence[Robot]) -> list[str]:
+    """Every identity of the table, in a stable order."""
+    return list(dict.fromkeys(grant.identity for grant in grants(robots)))
+
+
+def access_control(robots: Sequence[Robot]) -> dict[str, Any]:
+    """The ``access_control`` section for the session that accepts connections: default deny."""
+    rules: list[dict[str, Any]] = []
+    by_identity: dict[str, list[str]] = {}
+    for number, grant in enumerate(grants(robots)):
+        for flow in ("ingress", "egress"):
+            messages = [m for m, f in _ACTIONS[grant.action] if f == flow]
+            if not messages:
+                continue
+            rule_id = f"{grant.identity}.{grant.action}.{flow}.{number}"
+            rules.append(
+                {
+                    "id": rule_id,
+                    "messages": messages,
+                    "flows": [flow],
+                    "permission": "allow",
+                    "key_exprs": list(grant.keys),
+                }
+            )
+            by_identity.setdefault(grant.identity, []).append(rule_id)
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": [{"id": name, "usernames": [name]} for name in by_identity],
+        "policies": [
+            {"id": f"{name}.policy", "rules": ids, "subjects": [name]}
+            for name, ids in by_identity.items()
+        ],
+    }
+
+
+# --- credentials and configs ---------------------------------------------------------------
+
+
+def parse_robot(text: str) -> Robot:
+    """``jackal1`` or ``jackal1=bot1`` (robot id, bridge namespace), as the CLI takes it."""
+    import re
+
+    robot_id, _, namespace = text.partition("=")
+    if not re.fullmatch(ROBOT_ID_PATTERN, robot_id):
+        raise ValueError(f"robot: {robot_id!r} must match {ROBOT_ID_PATTERN}")
+    if namespace and not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_/-]{0,63}", namespace.strip("/")):
+        raise ValueError(f"robot {robot_id}: namespace {namespace!r} is not a key prefix")
+    return Robot(robot_id, namespace.strip("/"))
+
+
+def _write_private(path: Path, text: str) -> None:
+    """Write ``text`` to a file only its owner can read, created so from the start."""
+    path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
+    descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(descriptor, "w") as out:
+        out.write(text)
+    path.chmod(0o600)
+
+
+def load_or_create_passwords(folder: Path, names: Iterable[str]) -> dict[str, str]:
+    """The passwords of ``names`` from ``folder/users.txt``, new ones made for those missing.
+
+    Existing passwords are kept, so adding a robot to a lab does not log everyone else out.
+    """
+    path = folder / DICTIONARY_FILE
+    passwords: dict[str, str] = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            user, sep, password = line.partition(":")
+            if sep and user:
+                passwords[user] = password
+    wanted = list(names)
+    missing = [name for name in wanted if name not in passwords]
+    for name in missing:
+        passwords[name] = secrets.token_urlsafe(24)
+    if missing or not path.exists():
+        _write_private(path, "".join(f"{u}:{p}\n" for u, p in passwords.items()))
+    return {name: passwords[name] for name in wanted}
+
+
+_NO_SCOUTING = {"multicast": {"enabled": False}, "gossip": {"enabled": False}}
+
+
+def hub_config(
+    robots: Sequence[Robot], dictionary: str, listen: Sequence[str], *, mode: str
+) -> dict[str, Any]:
+    """The session that accepts connections: ``router`` for a lab, ``peer`` for the demo's runtime.
+
+    It checks every login against ``dictionary`` and enforces the access-control list. The demo
+    runtime's own publications are its local session's and need no grant; a router has none.
+    """
+    return {
+        "mode": mode,
+        "listen": {"endpoints": list(listen)},
+        "scouting": _NO_SCOUTING,
+        "transport": {"auth": {"usrpwd": {"dictionary_file": dictionary}}},
+        "access_control": access_control(robots),
+    }
+
+
+def client_config(
+    user: str, password: str, connect: Sequence[str], *, wait_for_hub: bool = True
+) -> dict[str, Any]:
+    """A client of the hub that logs in as ``user``.
+
+    A long-lived process waits for the hub and reconnects by itself after it restarts; with
+    ``wait_for_hub`` False, opening fails after a second instead (tests, one-shot tools).
+    """
+    return {
+        "mode": "client",
+        "connect": {
+            "endpoints": list(connect),
+            "timeout_ms": {"client": -1 if wait_for_hub else CONNECT_ATTEMPT_MS},
+            "exit_on_failure": {"client": not wait_for_hub},
+        },
+        "scouting": _NO_SCOUTING,
+        "transport": {"auth": {"usrpwd": {"user": user, "password": password}}},
+    }
+
+
+def write_config(path: Path, config: dict[str, Any], comment: str) -> Path:
+    """A zenoh JSON5 file (plain JSON after whole-line comments), readable by its owner only."""
+    lines = "".join(f"// {line}\n" for line in comment.splitlines())
+    _write_private(path, lines + json.dumps(config, indent=2) + "\n")
+    return path
+
+
+def write_demo_configs(folder: Path, robot: Robot, endpoint: str) -> dict[str, Path]:
+    """The demo's three configs: the runtime as the hub on ``endpoint``, service and simulator as
+    its clients. Passwords are made on the first start and kept; the files are rewritten on
+    every start, since the endpoint's port is chosen anew."""
+    passwords = load_or_create_passwords(folder, identities([robot]))
+    sim = identity("sim", robot.robot_id)
+    note = "navstudy demo: written on every start; the passwords live in users.txt (0600)."
+    return {
+        "runtime": write_config(
+            folder / "runtime.json5",
+            hub_config([robot], str(folder / DICTIONARY_FILE), [endpoint], mode="peer"),
+            f"{note}\nThe runtime is the hub: it checks logins and enforces the access list.",
+        ),
+        "service": write_config(
+            folder / "service.json5", client_config(SERVICE, passwords[SERVICE], [endpoint]), note
+        ),
+        "sim": write_config(
+            folder / "sim.json5", client_config(sim, passwords[sim], [endpoint]), note
+        ),
+    }
+
+
+def write_lab_configs(
+    folder: Path,
+    robots: Sequence[Robot],
+    *,
+    router_listen: Sequence[str],
+    router_endpoint: str,
+    dictionary_path: str,
+) -> list[Path]:
+    """A lab's configs: the router's (logins and the access list) and one client config per
+    identity, each connecting to ``router_endpoint``; the passwords already in ``folder`` stay."""
+    names = identities(robots)
+    passwords = load_or_create_passwords(folder, names)
+    written = [
+        write_config(
+            folder / "router.json5",
+            hub_config(robots, dictionary_path, router_listen, mode="router"),
+            "zenoh router of a navstudy lab (zenohd -c router.json5): checks every login against\n"
+            f"{dictionary_path} and enforces the access list, default deny.\n"
+            "Made by 'navstudy zenoh credentials'; run it again to add a robot.",
+        )
+    ]
+    namespaces = {identity("robot", robot.robot_id): robot.namespace for robot in robots}
+    for name in names:
+        config = client_config(name, passwords[name], [router_endpoint])
+        if namespaces.get(name):  # zenoh-bridge-ros2dds reads its namespace from here
+            config["plugins"] = {"ros2dds": {"namespace": f"/{namespaces[name]}"}}
+        written.append(
+            write_config(
+                folder / f"{name}.json5",
+                config,
+                f"zenoh client config of the identity {name!r} (keep it secret: it holds the\n"
+                "password). Made by 'navstudy zenoh credentials'.",
+            )
+        )
+    return written
