@@ -4,7 +4,9 @@ The runtime, the simulator, the tests and the dataset tools all go through this 
 there is one definition of what a Twist or a PointCloud2 looks like on the wire. Serialisation is
 done by ``rosbags`` (no ROS install); payloads include the 4-byte CDR encapsulation header.
 Decoding failures of any kind surface as :class:`MessageDecodeError`, so that a long-running node
-can count and drop a malformed sample instead of dying on it.
+can count and drop a malformed sample instead of dying on it. Every decode is bounded first:
+:data:`MAX_BYTES` gives the largest sample accepted per type, far above what a real sensor sends
+and far below what would let one sample cost a subscriber seconds or gigabytes.
 """
 
 from __future__ import annotations
@@ -43,6 +45,16 @@ _Path = _T[PATH]
 
 FLOAT32 = 7
 FLOAT64 = 8
+
+_KIB, _MIB = 1024, 1024 * 1024
+MAX_BYTES: dict[str, int] = {
+    TWIST: 1 * _KIB,  # 52 bytes
+    ODOMETRY: 64 * _KIB,  # about 700 bytes plus two frame ids
+    POINTCLOUD2: 16 * _MIB,  # a VLP-16 scan is 0.5 MB, a 128-beam Ouster's about 12 MB
+    COMPRESSED_IMAGE: 8 * _MIB,  # a 1080p JPEG is well under 1 MB
+    PATH: 1 * _MIB,  # a plan of a few waypoints; RViz paths of some thousand poses
+}
+"""Largest CDR sample :func:`deserialize` accepts, per type name."""
 
 
 class MessageDecodeError(ValueError):
@@ -100,8 +112,17 @@ def serialize(msg: Any, typename: str) -> bytes:
     return bytes(TYPESTORE.serialize_cdr(msg, typename))
 
 
+def check_size(size: int, typename: str) -> None:
+    """Refuse a sample of ``size`` bytes larger than :data:`MAX_BYTES` allows for its type
+    (callers that hold a zenoh payload call it before copying the bytes out)."""
+    limit = MAX_BYTES.get(typename)
+    if limit is not None and size > limit:
+        raise MessageDecodeError(f"{typename}: {size} bytes, more than the {limit} allowed")
+
+
 def deserialize(raw: bytes | bytearray | memoryview, typename: str) -> Any:
     """Deserialise CDR bytes, mapping every failure to :class:`MessageDecodeError`."""
+    check_size(len(raw), typename)
     data = bytes(raw) if not isinstance(raw, bytes) else raw
     if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
         raise MessageDecodeError(f"{typename}: missing or unknown CDR encapsulation header")

@@ -5,7 +5,10 @@ PointCloud2, CompressedImage, Odometry and move_base Twists on the robot keys, r
 Twist the runtime sends on ``cmd_vel`` with its monotonic arrival time, and records the runtime's
 plans, status and events. It can also play a minimal robot: odometry that integrates the received
 commands, and a LiDAR that sees a fixed world from the current pose. Control-plane helpers send
-JSON requests the way the service does.
+JSON requests the way the service does, and like the service the peer declares the liveliness
+token ``navstudy/service`` (``service=False`` leaves it out; :meth:`RobotPeer.drop_service` and
+:meth:`RobotPeer.declare_service` take it away and bring it back), because a runtime refuses to
+start a trial without one.
 
 Usage::
 
@@ -36,7 +39,7 @@ import zenoh
 from PIL import Image
 
 from policy_runtime import rosmsg
-from policy_runtime.protocol import Keys, key
+from policy_runtime.protocol import SERVICE_TOKEN, Event, Keys, RuntimeStatus, decode, key
 from policy_runtime.protocol.zenoh_config import loopback_config
 
 T = TypeVar("T")
@@ -136,6 +139,7 @@ class RobotPeer:
         robot_id: str = "jackal1",
         namespace: str = "",
         topics: dict[str, str] | None = None,
+        service: bool = True,
     ) -> None:
         endpoints = [endpoint] if isinstance(endpoint, str) else list(endpoint)
         self.keys = Keys(robot_id)
@@ -152,6 +156,7 @@ class RobotPeer:
         self._threads: list[threading.Thread] = []
         self.undecodable = 0
         self._subscribers: list[zenoh.Subscriber] = []
+        self._service_token: zenoh.LivelinessToken | None = None
         self.session = zenoh.open(zenoh.Config.from_json5(loopback_config(connect=endpoints)))
         try:
             for key_expr, on_sample in (
@@ -161,9 +166,22 @@ class RobotPeer:
                 (self.keys.status, self._on_status),
             ):
                 self._subscribers.append(self._record(key_expr, on_sample))
+            if service:  # after the subscribers, as the service does: resent events are heard
+                self.declare_service()
         except BaseException:
             self.close()
             raise
+
+    def declare_service(self) -> None:
+        """Declare the study service's liveliness token (idempotent)."""
+        if self._service_token is None:
+            self._service_token = self.session.liveliness().declare_token(SERVICE_TOKEN)
+
+    def drop_service(self) -> None:
+        """Undeclare the service token, as a service that went away would (idempotent)."""
+        if self._service_token is not None:
+            self._service_token.undeclare()
+            self._service_token = None
 
     def set_pose(self, x: float = 0.0, y: float = 0.0, yaw: float = 0.0) -> None:
         """Place the robot in its odometry frame (at rest)."""
@@ -283,7 +301,7 @@ class RobotPeer:
                     return
                 try:
                     on_sample(sample.payload.to_bytes(), time.monotonic())
-                except (ValueError, TypeError):  # garbage on a key (a test may send it): skip
+                except Exception:  # garbage on a key (a test may send any): skip it
                     self.undecodable += 1
 
         thread = threading.Thread(target=read, name=f"peer-read-{key}", daemon=True)
@@ -304,9 +322,11 @@ class RobotPeer:
         self._append(self._plans, (at, rosmsg.decode_path(payload)))
 
     def _on_event(self, payload: bytes, at: float) -> None:
+        decode(payload, Event)  # only real events are recorded, so predicates may index them
         self._append(self._events, {**json.loads(payload), "_at": at})
 
     def _on_status(self, payload: bytes, at: float) -> None:
+        decode(payload, RuntimeStatus)
         self._append(self._statuses, {**json.loads(payload), "_at": at})
 
     def commands(self) -> list[Command]:
@@ -436,6 +456,7 @@ class RobotPeer:
     def close(self) -> None:
         for stream in self._streams:
             stream.stop()
+        self.drop_service()
         for subscriber in self._subscribers:
             subscriber.undeclare()
         for thread in self._threads:

@@ -32,7 +32,9 @@ def start_configured(
     """The runtime for robot ``jackal1`` listening on ``endpoint`` with ``config`` as YAML."""
     path = tmp_path / "runtime.yaml"
     path.write_text(config)
-    return start("--robot", "jackal1", "--listen", endpoint, "--config", str(path), *extra)
+    return start(
+        "--robot", "jackal1", "--local", "--listen", endpoint, "--config", str(path), *extra
+    )
 
 
 def wait_ready(process: subprocess.Popen[str], timeout: float = 30.0) -> str:

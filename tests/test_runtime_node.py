@@ -289,6 +289,7 @@ def test_malformed_payloads_on_every_topic_are_dropped_and_counted(robot: RobotP
             robot.publish_raw(role, payload)  # one at a time: a sensor keeps only its newest
             robot.wait_status(lambda s, r=role, n=count: s["malformed"][r] >= n)
     expected = {role: len(payloads) for role, payloads in bad.items()}
+    expected |= {"planner": 0, "trial": 0, "estop": 0}  # the control plane's own refusals
     status = robot.wait_status(lambda s: s["malformed"] == expected, timeout=5.0)
     assert status["state"] == "idle" and status["sensor_age_s"]["lidar"] is None
     sensors_up(robot)  # and good samples still get through

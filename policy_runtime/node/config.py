@@ -10,7 +10,7 @@ Example::
 
     bridge_namespace: bot1          # robot keys become bot1/velodyne_points, bot1/cmd_vel, ...
     control_rate_hz: 10
-    safety: {max_speed_mps: 0.8, stop_distance_m: 0.6}
+    safety: {max_speed_mps: 0.8, stop_distance_m: 0.6, service_loss_s: 2.0}
     lidar: {frame_id: velodyne, translation_m: [0.0, 0.0, 0.35]}
     planners:
       multimodal: {kind: learned, checkpoint: checkpoints/multimodal.pt}
@@ -18,6 +18,10 @@ Example::
       move_base: {kind: classical, max_speed_mps: 0.7}
       external: {kind: external}
       idle: {kind: idle}
+
+``safety.service_loss_s`` (default 2 s) is how long a running trial outlives the study service:
+when no service liveliness token (``navstudy/service``) has been present for longer than that,
+the trial ends with ``service_lost`` and the robot stops; a trial cannot start without a token.
 """
 
 from __future__ import annotations
@@ -74,6 +78,7 @@ class SafetyConfig(_Section):
     obstacle_max_height_m: float = Field(2.0, gt=0.0, le=5.0)
     obstacle_range_m: float = Field(6.0, gt=0.0, le=50.0)
     event_interval_s: float = Field(1.0, ge=0.0, le=60.0)
+    service_loss_s: float = Field(2.0, gt=0.0, le=60.0)
 
     @model_validator(mode="after")
     def _band(self) -> SafetyConfig:

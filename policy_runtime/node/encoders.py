@@ -9,12 +9,15 @@ lags but never queues, and the control tick only reads the stored features. An e
 raises, or an encoder process that dies, marks the planner faulted; the control loop stops the
 robot at its next tick.
 
-A runtime without learned planners starts neither the threads nor the process.
+The threads run under the runtime's supervisor, so a bug outside the encode call restarts the
+thread instead of silently ending the encoding. A runtime without learned planners starts
+neither the threads nor the process.
 """
 
 from __future__ import annotations
 
 import collections
+import functools
 import logging
 import threading
 import time
@@ -24,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 from policy_runtime.node.planners import PlannerEntry
 from policy_runtime.node.planners.base import FeatureEncoder, Modality
 from policy_runtime.node.sensors import Latest, SensorHub
+from policy_runtime.protocol.supervised import Supervisor
 
 if TYPE_CHECKING:  # imports torch: only loaded when a learned planner is configured
     from policy_runtime.node.encoder_process import EncoderProcess
@@ -48,8 +52,14 @@ class EncoderThreads:
     """
 
     def __init__(
-        self, hub: SensorHub, planners: dict[str, PlannerEntry], *, torch_threads: int = 1
+        self,
+        hub: SensorHub,
+        planners: dict[str, PlannerEntry],
+        *,
+        supervisor: Supervisor,
+        torch_threads: int = 1,
     ) -> None:
+        self._supervisor = supervisor
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
         self._done: dict[Modality, collections.deque[float]] = {
@@ -87,14 +97,8 @@ class EncoderThreads:
         if self.process is None:
             return
         for modality, slot, payload in self._streams:
-            thread = threading.Thread(
-                target=self._follow,
-                args=(active, modality, slot, payload),
-                name=f"encode-{modality}",
-                daemon=True,
-            )
-            self._threads.append(thread)
-            thread.start()
+            follow = functools.partial(self._follow, active, modality, slot, payload)
+            self._threads.append(self._supervisor.start(f"encode-{modality}", follow))
 
     def _follow(
         self,

@@ -5,11 +5,26 @@ base sees a steady stream and its own timeout never fires while the runtime is u
 ``start + k * period`` on the monotonic clock, so a late tick does not shift the later ones; a
 tick that overruns a whole period skips the deadlines it missed instead of bursting.
 
-Control-plane requests (switch planner, start or stop a trial, e-stop) are handed to the loop
-through :meth:`ControlLoop.submit`; the loop wakes at once, applies them between two ticks and
-answers. Because only this thread reads the active planner, "the ack was sent" implies "every
-later command comes from the new planner". An e-stop publishes its zero Twist right away, without
-waiting for the next tick.
+Control-plane requests (switch planner, start or stop a trial) are handed to the loop through
+:meth:`ControlLoop.submit`; the loop wakes at once, applies them between two ticks and answers.
+Because only this thread reads the active planner, "the ack was sent" implies "every later
+command comes from the new planner".
+
+The e-stop does not queue behind them: :meth:`ControlLoop.set_estop` runs in the e-stop's own
+serving thread, latches (or releases) the flag and publishes the zero Twist itself, under the
+lock every publication of ``cmd_vel`` takes, so that no command computed before the e-stop can go
+out after its zero. The loop then does the bookkeeping (the safety-stop event, ending the trial)
+at its next turn.
+
+The study service is followed through :class:`~policy_runtime.node.link.ServiceWatch`: a running
+trial ends with ``service_lost`` once no service token has been present for
+``safety.service_loss_s``, and trial-ended events sent while no token is present are kept (the
+last :data:`KEPT_EVENTS`) and sent again when one appears, so that a service restarted after a
+crash learns how the trial it was running ended.
+
+The loop runs under the runtime's :class:`~policy_runtime.protocol.supervised.Supervisor`: a bug
+that escapes a tick stops the robot at once (a zero Twist from the failure hook), and the
+restarted loop ends the trial that was running with ``fault``.
 """
 
 from __future__ import annotations
@@ -28,6 +43,7 @@ import numpy as np
 from policy_runtime import rosmsg
 from policy_runtime.node.clearance import EMPTY as EMPTY_CLEARANCE
 from policy_runtime.node.config import RuntimeConfig
+from policy_runtime.node.link import ServiceWatch
 from policy_runtime.node.planners import PlannerEntry
 from policy_runtime.node.planners.base import STOP, Observation, Plan
 from policy_runtime.node.safety import SafetyLayer, StopMonitor
@@ -50,12 +66,16 @@ from policy_runtime.protocol import (
     TrialStarted,
     TrialStop,
 )
+from policy_runtime.protocol.supervised import Supervisor
 
 log = logging.getLogger(__name__)
 
 _NO_OBSTACLES = np.empty((0, 2), dtype=np.float32)
 _RATE_WINDOW_S = 1.0
 _LATENESS_WINDOW = 100
+KEPT_EVENTS = 32
+"""Trial-ended events kept while the study service is away, to be sent again when it is back."""
+NO_SERVICE = "trial: the study service is not present (no liveliness token on navstudy/service)"
 
 
 @dataclass(frozen=True)
@@ -68,12 +88,16 @@ class Outputs:
     events: Callable[[bytes], None]
 
 
+class _EstopEngaged:
+    """The loop's share of an e-stop that :meth:`ControlLoop.set_estop` already applied."""
+
+
 @dataclass
 class _Pending:
     """A request waiting for the loop. ``claim`` and ``cancel`` race under a lock, so a request
     whose caller gave up is never applied afterwards."""
 
-    request: Message
+    request: Message | _EstopEngaged
     done: threading.Event = field(default_factory=threading.Event)
     result: Message | None = None
     _lock: threading.Lock = field(default_factory=threading.Lock)
@@ -105,6 +129,8 @@ class ControlLoop:
         hub: SensorHub,
         planners: dict[str, PlannerEntry],
         outputs: Outputs,
+        service: ServiceWatch,
+        supervisor: Supervisor,
         encode_rates: Callable[[float], dict[str, float]] = lambda now: {},
     ) -> None:
         self.robot_id = robot_id
@@ -113,10 +139,15 @@ class ControlLoop:
         self.planners = planners
         self.outputs = outputs
         self.encode_rates = encode_rates
+        self.service = service
+        self.supervisor = supervisor
+        self.malformed_sources: list[Callable[[], dict[str, int]]] = [hub.malformed_counts]
         self.period_s = 1.0 / config.control_rate_hz
         self.safety = SafetyLayer(config.safety, self.period_s)
         self.stops = StopMonitor(config.safety.event_interval_s)
         self.active: PlannerEntry = planners[config.start_planner]
+        # The e-stop latch and every cmd_vel publication share this lock (see the module doc).
+        self._send_lock = threading.RLock()
         self.estop = False
         self.trial: Trial | None = None
         self.last_cmd: tuple[float, float] = (0.0, 0.0)
@@ -128,20 +159,24 @@ class ControlLoop:
         self._cond = threading.Condition()
         self._mailbox: list[_Pending] = []
         self._stopping = False
-        self._thread = threading.Thread(target=self._run, name="control-loop", daemon=True)
+        self._crash: str | None = None
+        self._kept: collections.deque[bytes] = collections.deque(maxlen=KEPT_EVENTS)
+        self._service_appearances = 0
+        self._thread: threading.Thread | None = None
 
     # --- lifecycle -------------------------------------------------------------------------
 
     def start(self) -> None:
-        self._thread.start()
+        self._thread = self.supervisor.start("control-loop", self._run, on_failure=self._crashed)
 
     def stop(self) -> None:
         """Stop ticking and send one last zero Twist, so the robot is left standing."""
         with self._cond:
             self._stopping = True
             self._cond.notify_all()
-        self._thread.join(timeout=5.0)
-        self._send(0.0, 0.0, time.monotonic())
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        self._send(0.0, 0.0)
 
     def submit(self, request: Message, timeout_s: float = 2.0) -> Message:
         """Hand a request to the loop and wait for its answer (called from query threads)."""
@@ -157,7 +192,37 @@ class ControlLoop:
         assert pending.result is not None
         return pending.result
 
+    def set_estop(self, engage: bool) -> EstopReply:
+        """Engage (latched) or release the e-stop now, from the caller's thread.
+
+        Engaging publishes the zero Twist before it returns and leaves the safety-stop event and
+        the end of a running trial to the loop. Called from one thread (the e-stop queryable's),
+        so engagements and releases take effect in the order they were asked for.
+        """
+        with self._send_lock:
+            fresh = engage and not self.estop
+            self.estop = engage
+            if engage:
+                self._send(0.0, 0.0)
+        if fresh:
+            with self._cond:
+                self._mailbox.append(_Pending(_EstopEngaged()))
+                self._cond.notify_all()
+        return EstopReply(engaged=engage, at=time.time())
+
+    def _crashed(self, exc: Exception) -> None:
+        """Failure hook: the robot stops now, before the supervisor's back-off; the restarted
+        loop ends the trial."""
+        self._send(0.0, 0.0)
+        self._crash = f"{type(exc).__name__}: {exc}"
+
     def _run(self) -> None:
+        if self._crash is not None:
+            detail, self._crash = self._crash, None
+            self._safety_event(
+                "fault", f"control loop restarted after {detail}", time.monotonic(), force=True
+            )
+            self._end_trial("fault", f"control loop failed: {detail}")
         start = time.monotonic()
         k = 0
         while True:
@@ -192,7 +257,9 @@ class ControlLoop:
             if isinstance(request, TrialStop):
                 return self._stop_trial(request)
             if isinstance(request, EstopRequest):
-                return self._set_estop(request.engage)
+                return self.set_estop(request.engage)
+            if isinstance(request, _EstopEngaged):
+                return self._after_estop()
             return ErrorReply(error=f"unsupported request {type(request).__name__}")
         except Exception as exc:  # a bug answering one request must not stop the loop
             log.exception("control loop failed to answer %r", request)
@@ -228,6 +295,8 @@ class ControlLoop:
         )
 
     def _start_trial(self, request: TrialStart) -> Message:
+        if not self.service.present():
+            return ErrorReply(error=NO_SERVICE)
         if self.estop:
             return ErrorReply(error="trial: e-stop engaged; release it before starting a trial")
         if self.trial is not None:
@@ -272,16 +341,11 @@ class ControlLoop:
             self._end_trial("stopped", request.reason)
         return TrialReply(trial_id=request.trial_id, state="stopped")
 
-    def _set_estop(self, engage: bool) -> Message:
-        now = time.monotonic()
-        if engage and not self.estop:
-            self.estop = True
-            self._send(0.0, 0.0, now)
-            self._safety_event("estop", "e-stop engaged by request", now)
-            if self.trial is not None:
-                self._end_trial("estop", "e-stop engaged")
-        elif not engage:
-            self.estop = False
+    def _after_estop(self) -> Message:
+        """Report an e-stop engaged by :meth:`set_estop` and end the trial it interrupted."""
+        self._safety_event("estop", "e-stop engaged by request", time.monotonic())
+        if self.trial is not None:
+            self._end_trial("estop", "e-stop engaged")
         return EstopReply(engaged=self.estop, at=time.time())
 
     # --- ticks -----------------------------------------------------------------------------
@@ -297,6 +361,7 @@ class ControlLoop:
             else None
         )
         self._check_fault(now)
+        self._follow_service(now)
         self._update_trial(now, odom)
         plan = self._plan(Observation(now, None, obstacles, clearance, self.last_cmd), odom)
         ages = self.hub.ages(now)
@@ -309,11 +374,13 @@ class ControlLoop:
             obstacles=obstacles,
             estop=self.estop,
         )
-        if verdict.rule is not None:
+        if verdict.rule == "estop":
+            pass  # counted and reported once, when the e-stop was engaged (_after_estop)
+        elif verdict.rule is not None:
             self._safety_event(verdict.rule, verdict.detail, now)
         else:
             self.stops.observe(None, now)
-        self._send(verdict.v, verdict.omega, now)
+        self._send(verdict.v, verdict.omega)
         self._late_s.append(time.monotonic() - deadline)
         if plan.waypoints is not None:
             self.outputs.plan(rosmsg.encode_path(plan.waypoints, time.time()))
@@ -353,6 +420,22 @@ class ControlLoop:
         if self.trial is not None:
             self._end_trial("fault", entry.fault)
 
+    def _follow_service(self, now: float) -> None:
+        """End the trial of a service that is gone; resend kept events to one that is back."""
+        absent, appearances = self.service.state(now)
+        if absent is None and appearances != self._service_appearances:
+            self._service_appearances = appearances
+            while self._kept:
+                self.outputs.events(self._kept.popleft())
+        if (
+            self.trial is not None
+            and absent is not None
+            and absent > self.config.safety.service_loss_s
+        ):
+            self._end_trial(
+                "service_lost", f"no study service token on navstudy/service for {absent:.1f} s"
+            )
+
     def _update_trial(self, now: float, odom: rosmsg.Odom | None) -> None:
         trial = self.trial
         if trial is None:
@@ -375,7 +458,7 @@ class ControlLoop:
         self.trial = None
         now = time.monotonic()
         if self.active.planner is not None and self.active.planner.needs_goal:
-            self._send(0.0, 0.0, now)
+            self._send(0.0, 0.0)
         self._event(
             TrialEnded(
                 trial_id=trial.trial_id,
@@ -388,12 +471,17 @@ class ControlLoop:
 
     # --- publishing ------------------------------------------------------------------------
 
-    def _send(self, v: float, omega: float, now: float) -> None:
-        self.outputs.cmd_vel(rosmsg.encode_twist(v, omega))
-        self.last_cmd = (v, omega)
-        self._sent_at.append(now)
-        while self._sent_at and self._sent_at[0] < now - _RATE_WINDOW_S:
-            self._sent_at.popleft()
+    def _send(self, v: float, omega: float) -> None:
+        """Publish one Twist; zero while the e-stop is engaged, whatever was computed."""
+        with self._send_lock:
+            if self.estop:
+                v = omega = 0.0
+            self.outputs.cmd_vel(rosmsg.encode_twist(v, omega))
+            self.last_cmd = (v, omega)
+            now = time.monotonic()
+            self._sent_at.append(now)
+            while self._sent_at and self._sent_at[0] < now - _RATE_WINDOW_S:
+                self._sent_at.popleft()
 
     def _safety_event(self, rule: str, detail: str, now: float, *, force: bool = False) -> None:
         if self.stops.observe(rule, now) or force:
@@ -401,7 +489,10 @@ class ControlLoop:
             self._event(SafetyStop(rule=rule, detail=detail, trial_id=trial_id, time=time.time()))  # type: ignore[arg-type]
 
     def _event(self, message: Message) -> None:
-        self.outputs.events(message.to_bytes())
+        payload = message.to_bytes()
+        self.outputs.events(payload)
+        if isinstance(message, TrialEnded) and not self.service.present():
+            self._kept.append(payload)
 
     def state(self) -> str:
         if self.estop:
@@ -415,7 +506,11 @@ class ControlLoop:
 
     def status(self, now: float) -> RuntimeStatus:
         ages = self.hub.ages(now)
-        recent = [t for t in self._sent_at if t >= now - _RATE_WINDOW_S]
+        with self._send_lock:
+            recent = [t for t in self._sent_at if t >= now - _RATE_WINDOW_S]
+        malformed: dict[str, int] = {}
+        for source in self.malformed_sources:
+            malformed.update(source())
         return RuntimeStatus(
             robot_id=self.robot_id,
             state=self.state(),  # type: ignore[arg-type]
@@ -428,7 +523,7 @@ class ControlLoop:
             cmd_rate_hz=len(recent) / _RATE_WINDOW_S,
             safety_stops=self.stops.count,
             nearest_obstacle_m=self.nearest_obstacle_m,
-            malformed=self.hub.malformed_counts(),
+            malformed=malformed,
             estop=self.estop,
             time=time.time(),
             encoded_hz=self.encode_rates(now),
@@ -438,4 +533,5 @@ class ControlLoop:
             active_checkpoint_sha256=(
                 self.active.planner.checkpoint_sha256 if self.active.planner else None
             ),
+            thread_restarts=self.supervisor.restarts(),
         )

@@ -4,6 +4,10 @@ Start order makes the liveliness token mean "ready": planners are built (checkpo
 the encoder process holds their extractors and the control loop is ticking before
 ``navstudy/<robot>/runtime`` is declared. Close order is the reverse, ending with a zero Twist
 and the session's close (an unclosed session keeps a process alive).
+
+Every long-lived thread runs under one :class:`~policy_runtime.protocol.supervised.Supervisor`,
+whose restart counts the status reports; closing stops the supervision first, so that a thread
+that fails while the node shuts down is not started again.
 """
 
 from __future__ import annotations
@@ -15,11 +19,13 @@ import zenoh
 from policy_runtime.node.config import RuntimeConfig
 from policy_runtime.node.control_plane import ControlPlane
 from policy_runtime.node.encoders import EncoderThreads
+from policy_runtime.node.link import ServiceWatch
 from policy_runtime.node.loop import ControlLoop, Outputs
 from policy_runtime.node.planners import PlannerEntry, build_planners
 from policy_runtime.node.planners.base import Planner
 from policy_runtime.node.sensors import SensorHub
 from policy_runtime.protocol import Keys
+from policy_runtime.protocol.supervised import Supervisor
 
 log = logging.getLogger(__name__)
 
@@ -45,6 +51,7 @@ class RuntimeNode:
         self.robot_id = robot_id
         self.config = config
         self.keys = Keys(robot_id)
+        self.supervisor = Supervisor()
         self.session = zenoh.open(zenoh_config)
         self._closers: list = []
         try:
@@ -56,15 +63,17 @@ class RuntimeNode:
     def _start(
         self, allow_untrained: bool, device: str, torch_threads: int, extra: dict[str, Planner]
     ) -> None:
-        session, config = self.session, self.config
-        self.hub = SensorHub(session, config)
+        session, config, supervisor = self.session, self.config, self.supervisor
+        self.hub = SensorHub(session, config, supervisor)
         self._closers.append(self.hub.close)
         self.planners: dict[str, PlannerEntry] = build_planners(
             config, self.hub, allow_untrained=allow_untrained, device=device
         )
         for name, planner in extra.items():
             self.planners[name] = PlannerEntry(name, planner.kind, planner)
-        self.encoders = EncoderThreads(self.hub, self.planners, torch_threads=torch_threads)
+        self.encoders = EncoderThreads(
+            self.hub, self.planners, supervisor=supervisor, torch_threads=torch_threads
+        )
         self._closers.append(self.encoders.close)
         publishers = [
             session.declare_publisher(key)
@@ -77,19 +86,24 @@ class RuntimeNode:
         ]
         self._closers.append(lambda: [p.undeclare() for p in publishers])
         cmd_vel, plan, status, events = publishers
+        self.service = ServiceWatch(session, supervisor)
+        self._closers.append(self.service.close)
         self.loop = ControlLoop(
             robot_id=self.robot_id,
             config=config,
             hub=self.hub,
             planners=self.planners,
             outputs=Outputs(cmd_vel.put, plan.put, status.put, events.put),
+            service=self.service,
+            supervisor=supervisor,
             encode_rates=self.encoders.rates_hz,
         )
         loop = self.loop
         self.encoders.start(lambda: loop.active)
         self.loop.start()
         self._closers.append(self.loop.stop)
-        self.control_plane = ControlPlane(session, self.keys, self.loop)
+        self.control_plane = ControlPlane(session, self.keys, self.loop, self.service, supervisor)
+        self.loop.malformed_sources.append(self.control_plane.malformed_counts)
         self._closers.append(self.control_plane.close)
         token = session.liveliness().declare_token(self.keys.runtime)
         self._closers.append(token.undeclare)
@@ -102,6 +116,7 @@ class RuntimeNode:
 
     def close(self) -> None:
         """Undeclare everything in reverse order and close the session (idempotent)."""
+        self.supervisor.stop()
         while self._closers:
             closer = self._closers.pop()
             try:

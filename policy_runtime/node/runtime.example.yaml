@@ -32,6 +32,8 @@ safety:                       # applied to every planner's command
   obstacle_max_height_m: 2.0
   obstacle_range_m: 6.0
   event_interval_s: 1.0       # at most one safety_stop event per rule in this interval
+  service_loss_s: 2.0         # a running trial ends (service_lost) once the study service's
+                              # liveliness token navstudy/service has been gone this long
 
 lidar:                        # the LiDAR's mount on base_link (the simulator uses the same)
   frame_id: velodyne

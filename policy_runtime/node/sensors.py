@@ -1,9 +1,13 @@
 """Robot topics in: one decoding thread per subscription, the newest frame of each kept.
 
 Each subscription has a zenoh ``RingChannel(1)`` handler, so zenoh itself drops frames the
-runtime is too slow for (a queue would only add latency), and a worker thread of ours blocks on
-it: nothing runs inside zenoh's callbacks. A sample that does not decode is counted per topic and
-dropped. Arrival times are monotonic, so sensor ages never depend on the robot's clock.
+runtime is too slow for (a queue would only add latency), and a supervised worker thread of ours
+blocks on it: nothing runs inside zenoh's callbacks. A sample larger than its type's bound
+(:data:`policy_runtime.rosmsg.MAX_BYTES`, checked before its bytes are copied), or one that does
+not decode for any reason, is counted per topic and dropped. Camera frames must also be JPEG or
+PNG of a sane size (read from the image header, not decoded), so that an undecodable frame is
+dropped here rather than faulting the learned planner whose encoder would choke on it. Arrival
+times are monotonic, so sensor ages never depend on the robot's clock.
 
 LiDAR frames are reduced here, once per frame, to the 2D obstacle points (base frame, within the
 obstacle height band and range, one point per 5 cm cell) that the safety layer and the classical
@@ -12,6 +16,8 @@ planner read every tick, and to their clearance field (:mod:`.clearance`).
 
 from __future__ import annotations
 
+import functools
+import io
 import logging
 import threading
 import time
@@ -21,11 +27,13 @@ from typing import Generic, TypeVar
 
 import numpy as np
 import zenoh
+from PIL import Image as PILImage
 
 from policy_runtime import rosmsg
 from policy_runtime.node.clearance import ClearanceField, clearance_field
 from policy_runtime.node.config import RuntimeConfig, SafetyConfig
 from policy_runtime.perception.pointcloud import points_from_pointcloud2
+from policy_runtime.protocol.supervised import Supervisor
 
 log = logging.getLogger(__name__)
 
@@ -33,6 +41,27 @@ T = TypeVar("T")
 
 LIDAR, IMAGE, ODOM, EXTERNAL = "lidar", "image", "odom", "external_cmd"
 _OBSTACLE_CELL_M = 0.05
+MAX_IMAGE_SIDE = 8192
+"""Widest or tallest camera frame accepted, in pixels."""
+_IMAGE_FORMATS = {b"\xff\xd8\xff": "JPEG", b"\x89PNG\r\n\x1a\n": "PNG"}
+
+
+def decode_camera_frame(raw: bytes) -> rosmsg.Image:
+    """A CompressedImage whose data is a JPEG or PNG of at most :data:`MAX_IMAGE_SIDE` pixels a
+    side; only the image header is parsed (microseconds), the pixels are left to the encoder."""
+    image = rosmsg.decode_compressed_image(raw)
+    if not any(image.data.startswith(magic) for magic in _IMAGE_FORMATS):
+        raise rosmsg.MessageDecodeError("CompressedImage.data: not a JPEG or PNG image")
+    try:
+        with PILImage.open(io.BytesIO(image.data)) as header:
+            width, height = header.size
+    except Exception as exc:  # Pillow raises OSError, SyntaxError, ValueError... on bad headers
+        raise rosmsg.MessageDecodeError(f"CompressedImage.data: bad image header: {exc}") from exc
+    if not (0 < width <= MAX_IMAGE_SIDE and 0 < height <= MAX_IMAGE_SIDE):
+        raise rosmsg.MessageDecodeError(
+            f"CompressedImage.data: {width}x{height} pixels, at most {MAX_IMAGE_SIDE} a side"
+        )
+    return image
 
 
 @dataclass(frozen=True)
@@ -109,8 +138,11 @@ class Latest(Generic[T]):
 class SensorHub:
     """Subscriptions to the robot's sensor topics (and the external planners' command topics)."""
 
-    def __init__(self, session: zenoh.Session, config: RuntimeConfig) -> None:
+    def __init__(
+        self, session: zenoh.Session, config: RuntimeConfig, supervisor: Supervisor
+    ) -> None:
         self.config = config
+        self._supervisor = supervisor
         self.lidar_to_base = config.lidar.matrix()
         self.lidar: Latest[LidarFrame] = Latest()
         self.image: Latest[rosmsg.Image] = Latest()
@@ -121,13 +153,19 @@ class SensorHub:
         self._subscribers: list[zenoh.Subscriber] = []
         self._threads: list[threading.Thread] = []
         topics = config.topics
-        self._subscribe(session, topics.lidar, LIDAR, self._decode_lidar, self.lidar)
-        self._subscribe(session, topics.image, IMAGE, rosmsg.decode_compressed_image, self.image)
-        self._subscribe(session, topics.odom, ODOM, rosmsg.decode_odometry, self.odom)
+        self._subscribe(
+            session, topics.lidar, LIDAR, rosmsg.POINTCLOUD2, self._decode_lidar, self.lidar
+        )
+        self._subscribe(
+            session, topics.image, IMAGE, rosmsg.COMPRESSED_IMAGE, decode_camera_frame, self.image
+        )
+        self._subscribe(
+            session, topics.odom, ODOM, rosmsg.ODOMETRY, rosmsg.decode_odometry, self.odom
+        )
         for topic in external_topics(config):
             slot: Latest[tuple[float, float]] = Latest()
             self.external[topic] = slot
-            self._subscribe(session, topic, EXTERNAL, rosmsg.decode_twist, slot)
+            self._subscribe(session, topic, EXTERNAL, rosmsg.TWIST, rosmsg.decode_twist, slot)
 
     def _decode_lidar(self, raw: bytes) -> LidarFrame:
         points = points_from_pointcloud2(raw)
@@ -139,24 +177,25 @@ class SensorHub:
         session: zenoh.Session,
         topic: str,
         role: str,
+        typename: str,
         decode: Callable[[bytes], T],
         slot: Latest[T],
     ) -> None:
         subscriber = session.declare_subscriber(
             self.config.robot_key(topic), zenoh.handlers.RingChannel(1)
         )
-        thread = threading.Thread(
-            target=self._read,
-            args=(subscriber.handler, role, decode, slot),
-            name=f"sensor-{role}",
-            daemon=True,
-        )
         self._subscribers.append(subscriber)
-        self._threads.append(thread)
-        thread.start()
+        read = functools.partial(self._read, subscriber.handler, role, typename, decode, slot)
+        name = f"sensor-{role}" if role != EXTERNAL else f"sensor-{role}:{topic}"
+        self._threads.append(self._supervisor.start(name, read))
 
     def _read(
-        self, handler: zenoh.Handler, role: str, decode: Callable[[bytes], T], slot: Latest[T]
+        self,
+        handler: zenoh.Handler,
+        role: str,
+        typename: str,
+        decode: Callable[[bytes], T],
+        slot: Latest[T],
     ) -> None:
         while True:
             try:
@@ -164,6 +203,7 @@ class SensorHub:
             except zenoh.ZError:  # the subscriber was undeclared: shutting down
                 return
             try:
+                rosmsg.check_size(len(sample.payload), typename)
                 value = decode(sample.payload.to_bytes())
             except Exception as exc:  # any undecodable sample is dropped; the node keeps running
                 with self._malformed_lock:
