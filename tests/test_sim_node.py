@@ -226,7 +226,16 @@ def test_the_command_exits_cleanly_on_a_stop_signal(zenoh_endpoint: str, signum:
             "command.configure(parser)\n"
             "sys.exit(command.run(parser.parse_args(sys.argv[1:])))\n"
         )
-        argv = [sys.executable, "-c", script, "--robot", ROBOT, "--connect", zenoh_endpoint]
+        argv = [
+            sys.executable,
+            "-c",
+            script,
+            "--robot",
+            ROBOT,
+            "--local",
+            "--connect",
+            zenoh_endpoint,
+        ]
         process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             assert arrived.wait(30.0), "the simulator never published odometry"

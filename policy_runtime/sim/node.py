@@ -2,10 +2,17 @@
 
 One thread steps the :class:`Simulation` on monotonic deadlines (fixed dt, scaled by the
 real-time factor) and, between two steps, serves everything that changes the world: scenario
-queries, trial events and the latest ``cmd_vel``. Doing that work in one thread keeps the world
-free of locks and never calls zenoh from a zenoh callback; the only callback (``cmd_vel``) decodes
-a Twist into a slot under a lock. Sensors are published from the same thread at their rates.
-Malformed input of any kind is counted, logged and dropped; the node never dies on it.
+queries, trial events and the newest ``cmd_vel``. Doing that work in one thread keeps the world
+free of locks and runs nothing inside zenoh's callbacks: every input arrives through a
+``RingChannel``, which drops the oldest entry when the thread falls behind instead of blocking
+zenoh's own thread (a dropped scenario query gets an empty reply at once). Sensors are published
+from the same thread at their rates.
+
+Malformed input of any kind (empty, too large, not JSON or CDR, deeply nested, of the wrong
+shape) is counted, logged and dropped, and a scenario query gets an :class:`ErrorReply` naming
+the field or the bound; sizes are checked before a payload's bytes are copied out of zenoh. The
+stepping thread runs under a :class:`~policy_runtime.protocol.supervised.Supervisor`, so even a
+bug that escapes all of that restarts the stepping instead of ending it.
 """
 
 from __future__ import annotations
@@ -20,6 +27,7 @@ import zenoh
 
 from policy_runtime import rosmsg
 from policy_runtime.protocol import (
+    MAX_PAYLOAD_BYTES,
     ErrorReply,
     Event,
     Keys,
@@ -31,6 +39,7 @@ from policy_runtime.protocol import (
     TrialStarted,
     decode,
 )
+from policy_runtime.protocol.supervised import Supervisor
 from policy_runtime.sim.metrics import TrialRecorder
 from policy_runtime.sim.simulation import Simulation
 
@@ -51,6 +60,21 @@ MAX_LAG_S = 0.25
 
 LIDAR_FRAME = "velodyne"
 CAMERA_FRAME = "camera"
+
+CMD_RING = 16
+EVENT_RING = 256
+SCENARIO_RING = 32
+"""Channel sizes: more than one step's worth of honest traffic, so only a flood loses entries."""
+
+
+def _payload(payload: zenoh.ZBytes | None, limit: int, what: str) -> bytes:
+    """The bytes of a payload of at most ``limit`` bytes, else ProtocolError (nothing copied)."""
+    size = 0 if payload is None else len(payload)
+    if payload is None or size == 0:
+        raise ProtocolError(f"(body): {what} is required")
+    if size > limit:
+        raise ProtocolError(f"(body): {size} bytes, more than the {limit} allowed")
+    return payload.to_bytes()
 
 
 @dataclass(frozen=True)
@@ -99,13 +123,15 @@ class SimNode:
         """Inputs dropped: undecodable Twists and events, refused scenario requests."""
         self.published = {"odom": 0, "lidar": 0, "camera": 0, "metrics": 0}
         self.overruns = 0
-        self._cmd_lock = threading.Lock()
         self._cmd: tuple[float, float, float] | None = None
         self._recorder: TrialRecorder | None = None
         self._stop = threading.Event()
+        self._supervisor = Supervisor()
         self.stopped = threading.Event()
         """Set when the stepping thread has ended, after :meth:`close` or because it failed."""
         self.failure: BaseException | None = None
+        """What ended the stepping thread other than :meth:`close` (its supervisor restarts it
+        after any Exception, so only e.g. SystemExit)."""
         self._thread: threading.Thread | None = None
         self._declared: list[Any] = []
 
@@ -119,9 +145,15 @@ class SimNode:
         self._metrics = s.declare_publisher(
             self.keys.sim_metrics, congestion_control=zenoh.CongestionControl.BLOCK
         )
-        self._cmd_sub = s.declare_subscriber(self.topics.cmd_vel, self._on_cmd_vel)
-        self._events = s.declare_subscriber(self.keys.events, zenoh.handlers.FifoChannel(256))
-        self._scenario = s.declare_queryable(self.keys.sim_scenario, zenoh.handlers.FifoChannel(32))
+        self._cmd_sub = s.declare_subscriber(
+            self.topics.cmd_vel, zenoh.handlers.RingChannel(CMD_RING)
+        )
+        self._events = s.declare_subscriber(
+            self.keys.events, zenoh.handlers.RingChannel(EVENT_RING)
+        )
+        self._scenario = s.declare_queryable(
+            self.keys.sim_scenario, zenoh.handlers.RingChannel(SCENARIO_RING)
+        )
         self._declared = [
             self._cmd_sub,
             self._events,
@@ -137,6 +169,7 @@ class SimNode:
 
     def close(self) -> None:
         """Stop stepping and undeclare everything (the session itself stays open)."""
+        self._supervisor.stop()
         self._stop.set()
         if self._thread is not None:
             self._thread.join()
@@ -146,31 +179,38 @@ class SimNode:
 
     # --- inputs ------------------------------------------------------------------------------
 
-    def _on_cmd_vel(self, sample: zenoh.Sample) -> None:
-        try:
-            v, omega = rosmsg.decode_twist(sample.payload.to_bytes())
-        except rosmsg.MessageDecodeError as exc:
-            with self._cmd_lock:
+    def restarts(self) -> dict[str, int]:
+        """How often the stepping thread was restarted after a failure (``sim-step``)."""
+        return self._supervisor.restarts()
+
+    def _read_commands(self) -> None:
+        """Take every Twist that arrived since the last step; the newest valid one drives."""
+        while (sample := self._cmd_sub.try_recv()) is not None:
+            try:
+                rosmsg.check_size(len(sample.payload), rosmsg.TWIST)
+                v, omega = rosmsg.decode_twist(sample.payload.to_bytes())
+            except Exception as exc:  # rosmsg raises MessageDecodeError; anything else is a bug
                 self.malformed["cmd_vel"] += 1
                 count = self.malformed["cmd_vel"]
-            if count == 1 or count % 100 == 0:
-                log.warning("malformed cmd_vel dropped (%d so far): %s", count, exc)
-            return
-        with self._cmd_lock:
+                if count == 1 or count % 100 == 0:
+                    log.warning("malformed cmd_vel dropped (%d so far): %s", count, exc)
+                continue
             self._cmd = (v, omega, time.monotonic())
 
     def _command(self) -> tuple[float, float]:
-        with self._cmd_lock:
-            cmd = self._cmd
+        cmd = self._cmd
         if cmd is None or time.monotonic() - cmd[2] > CMD_TIMEOUT_S / self.realtime_factor:
             return 0.0, 0.0
         return cmd[0], cmd[1]
 
     def _serve_scenarios(self) -> None:
         while (query := self._scenario.try_recv()) is not None:
-            reply = self._handle_scenario(query.payload)
-            query.reply(query.key_expr, reply.to_bytes())
-            query.drop()
+            with query:  # dropping the query sends the final reply marker, whatever happens
+                reply = self._handle_scenario(query.payload)
+                try:
+                    query.reply(query.key_expr, reply.to_bytes())
+                except zenoh.ZError as exc:  # the asker went away
+                    log.info("could not reply on %s: %s", query.key_expr, exc)
 
     def _handle_scenario(self, payload: zenoh.ZBytes | None) -> ScenarioReply | ErrorReply:
         """Load or reset the world; a trial being measured restarts its measurement from there.
@@ -179,9 +219,8 @@ class SimNode:
         an experimenter can load a scenario first and start the trial when ready.
         """
         try:
-            if payload is None:
-                raise ProtocolError("(body): a ScenarioLoad or ScenarioReset is required")
-            request = decode(payload.to_bytes(), ScenarioRequest)
+            raw = _payload(payload, MAX_PAYLOAD_BYTES, "a ScenarioLoad or ScenarioReset")
+            request = decode(raw, ScenarioRequest)
             walking = self._recorder is not None
             if isinstance(request, ScenarioLoad):
                 self.sim.load(request.scenario, request.approach, request.seed, walking=walking)
@@ -191,8 +230,11 @@ class SimNode:
             self.malformed["scenario"] += 1
             log.warning("scenario request refused: %s", exc)
             return ErrorReply(error=str(exc))
-        with self._cmd_lock:
-            self._cmd = None  # the reset robot stands still until the next command arrives
+        except Exception as exc:  # a bug loading this request must not cost the next ones
+            self.malformed["scenario"] += 1
+            log.exception("scenario request failed")
+            return ErrorReply(error=f"internal error: {type(exc).__name__}: {exc}")
+        self._cmd = None  # the reset robot stands still until the next command arrives
         if self._recorder is not None:
             self._restart_recorder(self._recorder.trial_id, self._recorder.goal)
         scenario, approach, seed = self.sim.scenario or (None, None, None)
@@ -202,7 +244,7 @@ class SimNode:
     def _handle_events(self) -> None:
         while (sample := self._events.try_recv()) is not None:
             try:
-                event = decode(sample.payload.to_bytes(), Event)
+                event = decode(_payload(sample.payload, MAX_PAYLOAD_BYTES, "an event"), Event)
             except ProtocolError as exc:
                 self.malformed["events"] += 1
                 log.warning("malformed event dropped: %s", exc)
@@ -248,8 +290,8 @@ class SimNode:
 
     def _loop(self) -> None:
         try:
-            self._step_until_stopped()
-        except BaseException as exc:  # a bug: make it visible to the process, never hang silently
+            self._supervisor.run("sim-step", self._step_until_stopped)
+        except BaseException as exc:  # not restartable: make it visible, never hang silently
             self.failure = exc
             log.exception("simulation thread failed")
         finally:
@@ -262,6 +304,7 @@ class SimNode:
             try:
                 self._serve_scenarios()
                 self._handle_events()
+                self._read_commands()
             except zenoh.ZError as exc:
                 log.error("zenoh error while serving control keys (continuing): %s", exc)
             self.sim.step(*self._command())
