@@ -140,7 +140,9 @@ class RobotPeer:
         namespace: str = "",
         topics: dict[str, str] | None = None,
         service: bool = True,
+        zenoh_config: zenoh.Config | None = None,
     ) -> None:
+        """``zenoh_config`` replaces the isolated loopback client config of ``endpoint``."""
         endpoints = [endpoint] if isinstance(endpoint, str) else list(endpoint)
         self.keys = Keys(robot_id)
         self.topics = {**DEFAULT_TOPICS, **(topics or {})}
@@ -157,7 +159,9 @@ class RobotPeer:
         self.undecodable = 0
         self._subscribers: list[zenoh.Subscriber] = []
         self._service_token: zenoh.LivelinessToken | None = None
-        self.session = zenoh.open(zenoh.Config.from_json5(loopback_config(connect=endpoints)))
+        if zenoh_config is None:
+            zenoh_config = zenoh.Config.from_json5(loopback_config(connect=endpoints))
+        self.session = zenoh.open(zenoh_config)
         try:
             for key_expr, on_sample in (
                 (self.robot_key("cmd_vel"), self._on_cmd),

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import re
 import signal
+import threading
 import time
 from collections.abc import Callable, Iterator
 
@@ -21,6 +22,7 @@ from policy_runtime import rosmsg
 from policy_runtime.node.config import parse_config
 from policy_runtime.node.node import RuntimeNode
 from policy_runtime.node.planners.base import Observation, Plan
+from policy_runtime.protocol import SERVICE_TOKEN
 from policy_runtime.protocol.zenoh_config import loopback_config
 from tests.robot_peer import RobotPeer, person_points, wall_points
 
@@ -428,3 +430,133 @@ def test_features_come_from_the_encoder_process_and_its_death_faults_only_learne
         assert robot.switch("classical")["ok"]
         assert robot.start_trial("t-after", goal_distance_m=5.0)["ok"]
         robot.wait_command(lambda c: c.v > 0.0)  # the runtime drives on with its other planners
+
+
+class StatusBug(RaisingPlanner):
+    """A planner that drives straight on, and whose checkpoint property raises once when armed:
+    the control loop reads it for every status, so arming it crashes the loop's thread."""
+
+    def __init__(self) -> None:
+        self.armed = threading.Event()
+
+    @property
+    def checkpoint_sha256(self) -> str | None:  # type: ignore[override]
+        if self.armed.is_set():
+            self.armed.clear()
+            raise RuntimeError("status bug")
+        return None
+
+    def plan(self, observation: Observation) -> Plan:
+        return Plan(0.3, 0.0)
+
+
+def test_a_crashed_control_loop_stops_the_robot_restarts_and_ends_the_trial(
+    start_runtime: Callable[..., RuntimeNode], zenoh_endpoint: str
+) -> None:
+    bug = StatusBug()
+    start_runtime(extra_planners={"status_bug": bug})
+    with RobotPeer(zenoh_endpoint) as robot:
+        sensors_up(robot)
+        assert robot.switch("status_bug")["ok"]
+        assert robot.start_trial("t-crash")["ok"]
+        moving = robot.wait_command(lambda c: c.v > 0.0)
+        bug.armed.set()
+        zero = robot.wait_command(lambda c: c.v == 0.0, since=moving.at)
+        ended = robot.wait_event(lambda e: e["event"] == "trial_ended")
+        assert (ended["trial_id"], ended["reason"]) == ("t-crash", "fault")
+        assert ended["detail"] == "control loop failed: RuntimeError: status bug"
+        assert zero.at <= ended["_at"]  # the failure hook stopped the robot before the restart
+        fault = robot.wait_event(lambda e: e.get("rule") == "fault")
+        assert fault["detail"] == "control loop restarted after RuntimeError: status bug"
+        status = robot.wait_status(lambda s: s["thread_restarts"].get("control-loop") == 1)
+        assert sum(status["thread_restarts"].values()) == 1
+        assert all(c.v == 0.0 for c in robot.wait_commands(5, since=ended["_at"]))
+        assert robot.start_trial("t-after-crash")["ok"]  # the restarted loop drives again
+        robot.wait_command(lambda c: c.v > 0.0, since=ended["_at"])
+
+
+def test_every_long_lived_thread_is_supervised_and_reported(robot: RobotPeer) -> None:
+    status = robot.wait_status(lambda s: True)
+    assert status["thread_restarts"] == {
+        "control-loop": 0,
+        "query-planner": 0,
+        "query-trial": 0,
+        "query-estop": 0,
+        "sensor-lidar": 0,
+        "sensor-image": 0,
+        "sensor-odom": 0,
+        "sensor-external_cmd:move_base/cmd_vel": 0,
+        "service-watch": 0,
+    }
+
+
+# --- the study service's liveliness token ----------------------------------------------------
+
+LOSS_S = 0.5
+
+
+def declare_service(endpoint: str) -> tuple[zenoh.Session, zenoh.LivelinessToken]:
+    """A session holding the study service's token, as a running service does."""
+    session = zenoh.open(zenoh.Config.from_json5(loopback_config(connect=[endpoint])))
+    return session, session.liveliness().declare_token(SERVICE_TOKEN)
+
+
+def test_a_trial_does_not_start_without_the_study_service(
+    start_runtime: Callable[..., RuntimeNode], zenoh_endpoint: str
+) -> None:
+    start_runtime()
+    with RobotPeer(zenoh_endpoint, service=False) as robot:
+        sensors_up(robot)
+        assert robot.switch("classical")["ok"]
+        refused = robot.start_trial("t-alone")
+        assert refused == {
+            "v": 1,
+            "ok": False,
+            "error": "trial: the study service is not present "
+            "(no liveliness token on navstudy/service)",
+        }
+        robot.declare_service()
+        assert robot.start_trial("t-served")["ok"]  # at once: the runtime asks when in doubt
+
+
+def test_a_lost_service_ends_its_trial_and_hears_of_it_when_back(
+    start_runtime: Callable[..., RuntimeNode], zenoh_endpoint: str
+) -> None:
+    start_runtime({**FAST, "safety": {**FAST["safety"], "service_loss_s": LOSS_S}})
+    session, _token = declare_service(zenoh_endpoint)
+    try:
+        with RobotPeer(zenoh_endpoint, service=False) as robot:
+            sensors_up(robot)
+            assert robot.switch("classical")["ok"]
+            assert robot.start_trial("t-lost", goal_distance_m=10.0)["ok"]
+            robot.wait_command(lambda c: c.v > 0.0)
+            gone_at = time.monotonic()
+            session.close()  # the service crashed
+            ended = robot.wait_event(lambda e: e["event"] == "trial_ended", timeout=5.0)
+            assert (ended["trial_id"], ended["reason"]) == ("t-lost", "service_lost")
+            assert "navstudy/service" in ended["detail"]
+            assert LOSS_S <= ended["_at"] - gone_at < LOSS_S + 1 / 20 + 0.15  # and one tick
+            commands = robot.wait_commands(5, since=ended["_at"])
+            assert all(c.v == 0.0 and c.omega == 0.0 for c in commands)
+            assert "not present" in robot.start_trial("t-meanwhile")["error"]
+
+            back_at = time.monotonic()
+            session, _token = declare_service(zenoh_endpoint)  # the service restarted
+            resent = robot.wait_event(lambda e: e["event"] == "trial_ended", since=back_at)
+            assert {k: v for k, v in resent.items() if k != "_at"} == {
+                k: v for k, v in ended.items() if k != "_at"
+            }
+            assert robot.start_trial("t-again", goal_distance_m=10.0)["ok"]
+            again = time.monotonic()
+            robot.wait_command(lambda c: c.v > 0.0, since=again)
+            assert robot.stop_trial("t-again")["ok"]
+            robot.wait_event(
+                lambda e: e["event"] == "trial_ended" and e["trial_id"] == "t-again", since=again
+            )
+            assert [e["trial_id"] for e in robot.events() if e["event"] == "trial_ended"] == [
+                "t-lost",
+                "t-lost",
+                "t-again",
+            ]  # an event sent while the service was there is not sent again
+    finally:
+        session.close()

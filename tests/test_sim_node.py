@@ -111,7 +111,7 @@ def robot(zenoh_endpoint: str) -> Iterator[Robot]:
             yield robot
         finally:
             node.close()
-    assert node.failure is None
+    assert node.failure is None and node.restarts() == {"sim-step": 0}
 
 
 def test_topics_follow_the_bridge_namespace():
