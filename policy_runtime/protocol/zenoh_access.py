@@ -53,7 +53,7 @@ DICTIONARY_FILE = "users.txt"
 # What a grant lets an identity do, as the zenoh message kinds (and flows, seen from the session
 # that enforces the list) that the action needs, in a star topology (clients of one hub).
 _ACTIONS: dict[str, tuple[tuple[str, str], ...]] = {
-    "publish": (("put", "ingress"), ("declare_subscriber", "egress")),
+    "publish": (("put", "ingress"),),
     "subscribe": (("declare_subscriber", "ingress"), ("put", "egress")),
     "serve": (("declare_queryable", "ingress"), ("query", "egress"), ("reply", "ingress")),
     "ask": (("query", "ingress"), ("declare_queryable", "egress"), ("reply", "egress")),
@@ -150,6 +150,20 @@ def access_control(robots: Sequence[Robot]) -> dict[str, Any]:
                 }
             )
             by_identity.setdefault(grant.identity, []).append(rule_id)
+    # A publisher must hear of the subscriptions to send to them, whatever their key expression
+    # (the service's ``navstudy/*/status``, an observer's ``**``); knowing that someone listens
+    # lets it say nothing that its own grants do not allow.
+    rules.append(
+        {
+            "id": "everyone.hears_interest.egress",
+            "messages": ["declare_subscriber"],
+            "flows": ["egress"],
+            "permission": "allow",
+            "key_exprs": ["**"],
+        }
+    )
+    for ids in by_identity.values():
+        ids.append("everyone.hears_interest.egress")
     return {
         "enabled": True,
         "default_permission": "deny",
