@@ -54,10 +54,10 @@ def demo(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Demo]:
     folder = tmp_path_factory.mktemp("attacked-demo")
     port = free_port()
     log = folder / "demo.log"
+    command = ["service.cli", "demo", "--port", str(port), "--data-dir", str(folder / "data")]
     with log.open("wb") as out:
         process = subprocess.Popen(
-            [sys.executable, "-m", "service.cli", "demo", "--port", str(port)]
-            + ["--data-dir", str(folder / "data")],
+            [sys.executable, "-m", *command],
             stdout=out,
             stderr=subprocess.STDOUT,
             env={**os.environ, "PYTHONUNBUFFERED": "1"},
@@ -266,9 +266,7 @@ def test_wrong_roles_have_no_effect_and_every_refusal_is_logged(demo: Demo) -> N
             "REFUSED service: Put (ingress) on cmd_vel",
             "REFUSED service: Put (ingress) on navstudy/jackal1/status",
         ]
-        wait_for(
-            lambda: all(line in demo.text() for line in refusals), 20, "the logged refusals"
-        )
+        wait_for(lambda: all(line in demo.text() for line in refusals), 20, "the logged refusals")
         released = ok(http.post(f"/api/robots/{ROBOT}/estop", json={"engage": False}))
         assert released["confirmed"] and released["reply"]["engaged"] is False
         assert not observer.wait_statuses(2)[-1]["estop"]
