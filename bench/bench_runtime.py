@@ -18,10 +18,16 @@ a VLP-16-sized cloud (28,800 points) at 10 Hz, a 640x480 JPEG camera at 10 Hz, o
    (cmd_vel published vs the tick's deadline), both from its status;
 5. the classical planner's tick on obstacles from the 28,800-point cloud (in this process).
 
+Figures 1, 2 and 4 are measured twice in one run: with the logins and access-control list of
+``navstudy demo`` (the runtime is the hub; this process is the service and the robot's bridge,
+two logins, and the listener logs in as the observer), and local-only without authentication,
+for the overhead; ``--mode`` measures one of them only.
+
 ``--load N`` runs N busy-looping processes during the jitter phases, the way other jobs on a
 robot's computer (a ROS driver, a bridge) take CPU from the runtime.
 
-Usage: ``python bench/bench_runtime.py [--quick] [--load N]`` (``--quick``: fewer repetitions).
+Usage: ``python bench/bench_runtime.py [--quick] [--load N] [--mode logins|local|both]``
+(``--quick``: fewer repetitions).
 """
 
 from __future__ import annotations
@@ -35,8 +41,10 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +59,7 @@ from policy_runtime.node.planners.base import Observation  # noqa: E402
 from policy_runtime.node.planners.classical import DynamicWindowPlanner  # noqa: E402
 from policy_runtime.node.sensors import obstacle_points  # noqa: E402
 from tests.robot_peer import LIDAR_HEIGHT_M, RobotPeer, person_points  # noqa: E402
+from tests.system.processes import Network, spawn_runtime  # noqa: E402
 
 RATE_HZ = 10.0
 CONFIG = """
@@ -103,55 +112,65 @@ def summary(name: str, samples_s: list[float], target: str) -> None:
     )
 
 
-def start_runtime(endpoint: str, config_path: Path) -> subprocess.Popen[str]:
-    process = subprocess.Popen(
-        [
-            sys.executable, "-m", "policy_runtime", "runtime", "--robot", "jackal1",
-            "--listen", endpoint, "--config", str(config_path), "--allow-untrained",
-            "--device", "cpu", "--log-level", "WARNING",
-        ],
-        cwd=ROOT, stdout=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    ready: list[str] = []
-    reader = threading.Thread(target=lambda: ready.append(process.stdout.readline()), daemon=True)
-    reader.start()
-    reader.join(120.0)
-    if not ready or "ready" not in ready[0]:
-        process.kill()
-        raise SystemExit(f"runtime did not start: {ready!r}")
-    return process
+@dataclass(frozen=True)
+class Peers:
+    """Who talks to the runtime: ``control`` plays the service (switches, trials, e-stops, and
+    hears status), ``robot`` the robot's bridge (sensors in, cmd_vel and plans out). Without
+    logins both are one unauthenticated peer."""
+
+    control: RobotPeer
+    robot: RobotPeer
+    network: Network
 
 
-def bench_switch(robot: RobotPeer, repetitions: int) -> None:
+@contextmanager
+def peers(network: Network) -> Iterator[Peers]:
+    if network.folder is None:
+        with RobotPeer(network.endpoint) as both:
+            yield Peers(both, both, network)
+        return
+    with (
+        RobotPeer(network.endpoint, zenoh_config=network.config("service")) as control,
+        RobotPeer(
+            network.endpoint, zenoh_config=network.config("robot-jackal1"), service=False
+        ) as robot,
+    ):
+        yield Peers(control, robot, network)
+
+
+def bench_switch(peers: Peers, repetitions: int, label: str) -> list[float]:
     names = ["classical", "external", "idle"]
     samples = []
     for i in range(repetitions):
         start = time.perf_counter()
-        reply = robot.switch(names[i % 3])
+        reply = peers.control.switch(names[i % 3])
         samples.append(time.perf_counter() - start)
         assert reply["ok"], reply
-    summary("planner switch, raw zenoh query", samples, "target p99 < 5 ms")
+    summary(f"planner switch, raw zenoh query{label}", samples, "target p99 < 5 ms")
+    return samples
 
 
 def relaying(robot: RobotPeer, since: float) -> None:
     robot.wait_command(lambda c: c.v > 0.0, since=since, timeout=5.0)
 
 
-def bench_estop(robot: RobotPeer, repetitions: int) -> None:
-    assert robot.switch("external")["ok"]
+def bench_estop(peers: Peers, repetitions: int, label: str) -> list[float]:
+    control, robot = peers.control, peers.robot
+    assert control.switch("external")["ok"]
     replies, first_zero = [], []
     for _ in range(repetitions):
         relaying(robot, time.monotonic())
         sent = time.monotonic()
-        reply = robot.estop(True)
+        reply = control.estop(True)
         replied = time.monotonic()
         zero = robot.wait_command(lambda c: c.v == 0.0, since=sent, timeout=5.0)
         assert reply["engaged"]
         replies.append(replied - sent)
         first_zero.append(zero.at - sent)
-        robot.estop(False)
-    summary("e-stop request -> reply", replies, "")
-    summary("e-stop request -> first zero Twist", first_zero, "target p99 < 20 ms")
+        control.estop(False)
+    summary(f"e-stop request -> reply{label}", replies, "")
+    summary(f"e-stop request -> first zero Twist{label}", first_zero, "target p99 < 20 ms")
+    return first_zero
 
 
 def bench_watchdog(robot: RobotPeer, cloud: np.ndarray, repetitions: int) -> None:
@@ -176,11 +195,13 @@ def grid_deviation(arrivals: list[float], period: float) -> np.ndarray:
     return np.abs(offsets - np.median(offsets))
 
 
-def listen_cmd_vel(endpoint: str, count: int) -> subprocess.Popen[str]:
-    """Start bench/cmd_vel_listener.py for ``count`` samples; return once it is subscribed."""
+def listen_cmd_vel(network: Network, count: int) -> subprocess.Popen[str]:
+    """Start bench/cmd_vel_listener.py for ``count`` samples, logged in as the observer; return
+    once it is subscribed."""
     key = RuntimeConfig().robot_key("cmd_vel")  # the default topics, as CONFIG keeps them
+    config = str(network.client_file("observer"))
     listener = subprocess.Popen(
-        [sys.executable, str(ROOT / "bench" / "cmd_vel_listener.py"), endpoint, key, str(count)],
+        [sys.executable, str(ROOT / "bench" / "cmd_vel_listener.py"), config, key, str(count)],
         stdout=subprocess.PIPE,
         text=True,
     )
@@ -188,25 +209,27 @@ def listen_cmd_vel(endpoint: str, count: int) -> subprocess.Popen[str]:
     return listener
 
 
-def bench_jitter(robot: RobotPeer, endpoint: str, seconds: float, planner: str, label: str) -> None:
-    assert robot.switch(planner)["ok"], planner
-    trial = robot.start_trial(f"bench-{planner}", goal_distance_m=20.0, timeout_s=600.0)
+def bench_jitter(peers: Peers, seconds: float, planner: str, label: str) -> list[float]:
+    control, robot = peers.control, peers.robot
+    assert control.switch(planner)["ok"], planner
+    trial = control.start_trial(f"bench-{planner}", goal_distance_m=20.0, timeout_s=600.0)
     assert trial["ok"], trial
     warm_up = int(RATE_HZ)  # the first second: let the encoders warm up
     count = int(seconds * RATE_HZ)
-    listener = listen_cmd_vel(endpoint, warm_up + count)
+    listener = listen_cmd_vel(peers.network, warm_up + count)
     plans_before = len(robot.plans())
     output, _ = listener.communicate(timeout=seconds + 60.0)
     plans = len(robot.plans()) - plans_before
-    status = robot.wait_status(lambda s: True, since=time.monotonic())
-    assert robot.stop_trial(f"bench-{planner}")["ok"]
-    jitter = grid_deviation(json.loads(output)[warm_up:], 1.0 / RATE_HZ)
-    summary(f"tick jitter at 10 Hz, {label}", list(jitter), "target p99 < 5 ms")
+    status = control.wait_status(lambda s: True, since=time.monotonic())
+    assert control.stop_trial(f"bench-{planner}")["ok"]
+    jitter = list(grid_deviation(json.loads(output)[warm_up:], 1.0 / RATE_HZ))
+    summary(f"tick jitter at 10 Hz, {label}", jitter, "target p99 < 5 ms")
     rates = ", ".join(f"{k} {v:.1f}/s" for k, v in status["encoded_hz"].items()) or "none"
     print(
         f"  {plans} plans; frames encoded: {rates}; the runtime's own command lateness p99 over "
         f"its last 100 ticks: {status['tick_late_p99_ms']:.2f} ms"
     )
+    return jitter
 
 
 def busy_loops(count: int) -> list[subprocess.Popen[bytes]]:
@@ -232,49 +255,40 @@ def bench_classical(cloud: np.ndarray, repetitions: int) -> None:
     summary("  dynamic-window plan (control tick)", plan, "target < 5 ms")
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="fewer repetitions")
-    parser.add_argument(
-        "--load", type=int, default=0, metavar="N", help="busy processes during the jitter runs"
-    )
-    args = parser.parse_args()
+def run_mode(network: Network, folder: Path, cloud: np.ndarray, args: argparse.Namespace) -> dict:
+    """One runtime process and its peers on ``network``; the figures of this mode by name."""
     reps = 0.3 if args.quick else 1.0
-    cloud = vlp16_cloud()
-    load = ", ".join(f"{value:.1f}" for value in os.getloadavg())
-    print(
-        f"policy runtime benchmark (loopback unix socket, {len(cloud)}-point cloud; "
-        f"{os.cpu_count()} CPUs, load average {load})"
-    )
-    bench_classical(cloud, int(200 * reps))
-    folder = Path(tempfile.mkdtemp(prefix="nzb-", dir="/tmp"))
-    endpoint = f"unixsock-stream/{folder / 'runtime.sock'}"
+    label = " (logins + ACL)" if network.folder is not None else " (local, no auth)"
     config_path = folder / "runtime.yaml"
     config_path.write_text(CONFIG)
-    process = start_runtime(endpoint, config_path)
+    extra = ("--config", str(config_path), "--allow-untrained", "--device", "cpu")
+    process = spawn_runtime(network, folder / f"runtime-{label.strip(' ()')[:5]}.log", *extra)
+    figures: dict[str, list[float]] = {}
     try:
-        with RobotPeer(endpoint) as robot:
-            robot.wait_until(robot.runtime_alive, 10.0, "runtime liveliness")
+        with peers(network) as both:
+            control, robot = both.control, both.robot
+            control.wait_until(control.runtime_alive, 10.0, "runtime liveliness")
             robot.stream_odom(rate_hz=50.0)
             robot.stream_move_base(0.3, 0.0, rate_hz=20.0)
             lidar = robot.stream_lidar(rate_hz=10.0, points=cloud)
-            robot.wait_status(lambda s: s["sensor_age_s"]["lidar"] is not None, timeout=10.0)
-            bench_switch(robot, int(1000 * reps))
-            bench_estop(robot, int(60 * reps))
+            control.wait_status(lambda s: s["sensor_age_s"]["lidar"] is not None, timeout=10.0)
+            figures["switch"] = bench_switch(both, int(1000 * reps), label)
+            figures["estop"] = bench_estop(both, int(60 * reps), label)
             lidar.stop()
-            bench_watchdog(robot, cloud, int(15 * reps))
+            if network.folder is None:  # the same with logins: the watchdog is the runtime's own
+                bench_watchdog(robot, cloud, int(15 * reps))
             robot.stream_lidar(rate_hz=10.0, points=cloud)
             robot.stream_image(rate_hz=10.0, jpeg=camera_jpeg())
             hogs = busy_loops(args.load)
             if hogs:
                 print(f"jitter runs with {len(hogs)} busy-looping process(es) beside the runtime")
             try:
-                for planner, label in (
+                for planner, name in (
                     ("idle", "idle planner (baseline)"),
                     ("classical", "classical planner"),
                     ("multimodal", "multimodal model encoding"),
                 ):
-                    bench_jitter(robot, endpoint, 30.0 * reps, planner, label)
+                    figures[planner] = bench_jitter(both, 30.0 * reps, planner, name + label)
             finally:
                 for hog in hogs:
                     hog.kill()
@@ -282,7 +296,45 @@ def main() -> None:
     finally:
         process.terminate()
         process.wait(timeout=30.0)
+    return figures
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions")
+    parser.add_argument(
+        "--load", type=int, default=0, metavar="N", help="busy processes during the jitter runs"
+    )
+    parser.add_argument("--mode", choices=["both", "logins", "local"], default="both")
+    args = parser.parse_args()
+    cloud = vlp16_cloud()
+    load = ", ".join(f"{value:.1f}" for value in os.getloadavg())
+    print(
+        f"policy runtime benchmark (loopback, {len(cloud)}-point cloud; "
+        f"{os.cpu_count()} CPUs, load average {load})"
+    )
+    bench_classical(cloud, int(200 * (0.3 if args.quick else 1.0)))
+    folder = Path(tempfile.mkdtemp(prefix="nzb-", dir="/tmp"))
+    results = {}
+    try:
+        for mode in ("local", "logins") if args.mode == "both" else (args.mode,):
+            endpoint = f"unixsock-stream/{folder / f'{mode}.sock'}"
+            network = (
+                Network.with_logins(folder / "zenoh", endpoint)
+                if mode == "logins"
+                else Network(endpoint)
+            )
+            results[mode] = run_mode(network, folder, cloud, args)
+    finally:
         shutil.rmtree(folder, ignore_errors=True)
+    if len(results) == 2:
+        print("overhead of logins + ACL (ratio of medians, and of p99s, logins / local):")
+        for name in results["local"]:
+            local, logins = np.asarray(results["local"][name]), np.asarray(results["logins"][name])
+            print(
+                f"  {name:<10} median {np.median(logins) / np.median(local):5.2f}x   "
+                f"p99 {np.percentile(logins, 99) / np.percentile(local, 99):5.2f}x"
+            )
 
 
 if __name__ == "__main__":

@@ -12,6 +12,11 @@ the experimenter's browser (an HTTP client). Figures, median and p99:
 3. a runtime killed mid-trial (a subprocess, SIGKILL) until the trial reads ``aborted`` in the
    API - target under 1 s.
 
+Every process logs in as ``navstudy demo``'s do (the runtime is the hub and enforces the access
+list; this process's robot peer is the robot's bridge, its raw queries the service's login);
+figures 1 and 2 are measured again local-only without authentication, in the same run, for the
+overhead of the logins and the ACL.
+
 Usage: ``python bench/bench_service.py [--arms 200] [--kills 3]``.
 """
 
@@ -35,7 +40,7 @@ sys.path.insert(0, str(ROOT))  # the robot peer and the test accounts live with 
 
 from tests.robot_peer import RobotPeer, wall_points  # noqa: E402
 from tests.service.api_client import create_accounts, token_of  # noqa: E402
-from tests.system.processes import Processes, spawn_runtime, wait_for  # noqa: E402
+from tests.system.processes import Network, Processes, spawn_runtime, wait_for  # noqa: E402
 
 PROTOCOL = {
     "slug": "bench",
@@ -75,20 +80,27 @@ def sensing(http: httpx.Client) -> bool:
     return view["alive"] and ages.get("odom") is not None and ages.get("lidar") is not None
 
 
+def network_of(folder: Path, name: str, logins: bool) -> Network:
+    endpoint = f"unixsock-stream/{folder / f'{name}.sock'}"
+    return Network.with_logins(folder / f"zenoh-{name}", endpoint) if logins else Network(endpoint)
+
+
 @contextmanager
-def stack(folder: Path, endpoint: str, name: str) -> Iterator[tuple[RobotPeer, httpx.Client]]:
-    """The service (own process and database) connected to the runtime at ``endpoint``, and a
-    robot peer streaming to that runtime."""
+def stack(folder: Path, network: Network, name: str) -> Iterator[tuple[RobotPeer, httpx.Client]]:
+    """The service (own process and database) on ``network``, and a robot peer streaming to the
+    runtime there."""
     url = f"sqlite:///{folder / f'{name}.db'}"
     create_accounts(url)
     processes = Processes(folder)
     headers = {"Authorization": f"Bearer {token_of('exp')}"}
     try:
         base = processes.start_service(
-            f"service-{name}", database_url=url, data_dir=folder, connect=endpoint
+            f"service-{name}", database_url=url, data_dir=folder, network=network
         )
         with (
-            RobotPeer(endpoint) as robot,
+            RobotPeer(
+                network.endpoint, zenoh_config=network.config("robot-jackal1"), service=False
+            ) as robot,
             httpx.Client(base_url=base, headers=headers) as http,
         ):
             robot.stream_odom(rate_hz=50)
@@ -99,11 +111,15 @@ def stack(folder: Path, endpoint: str, name: str) -> Iterator[tuple[RobotPeer, h
         processes.close()
 
 
-def bench_switch(folder: Path, arms: int) -> None:
-    endpoint = f"unixsock-stream/{folder / 'switch.sock'}"
-    runtime = spawn_runtime(endpoint, folder / "runtime-switch.log")
+def bench_switch(folder: Path, arms: int, logins: bool) -> list[float]:
+    name = "switch-logins" if logins else "switch-local"
+    network = network_of(folder, name, logins)
+    runtime = spawn_runtime(network, folder / f"runtime-{name}.log")
     try:
-        with stack(folder, endpoint, "switch") as (robot, http):
+        with (
+            stack(folder, network, name) as (_, http),
+            RobotPeer(network.endpoint, zenoh_config=network.config("service")) as service,
+        ):
             trial = open_trial(http)
             http_times, raw_times = [], []
             for _ in range(arms):
@@ -113,12 +129,14 @@ def bench_switch(folder: Path, arms: int) -> None:
                 assert reply.status_code == 200, reply.text
                 http.post(f"/api/trials/{trial}/disarm")
                 started = time.perf_counter()
-                assert robot.switch("classical")["ok"]
+                assert service.switch("classical")["ok"]
                 raw_times.append(time.perf_counter() - started)
-        print(f"planner switch, HTTP API (arm)   {ms(http_times)}   target p99 < 20 ms")
-        print(f"planner switch, raw zenoh query  {ms(raw_times)}")
+        label = "logins + ACL" if logins else "local, no auth"
+        print(f"planner switch, HTTP API (arm), {label:<15} {ms(http_times)}   target p99 < 20 ms")
+        print(f"planner switch, raw zenoh query, {label:<14} {ms(raw_times)}")
         ratio = np.median(http_times) / np.median(raw_times)
-        print(f"service overhead (median ratio)  {ratio:.1f}x")
+        print(f"service overhead (median ratio), {label:<14} {ratio:.1f}x")
+        return http_times
     finally:
         runtime.kill()
         runtime.wait()
@@ -127,10 +145,10 @@ def bench_switch(folder: Path, arms: int) -> None:
 def bench_runtime_lost(folder: Path, kills: int) -> None:
     times = []
     for attempt in range(kills):
-        endpoint = f"unixsock-stream/{folder / f'kill{attempt}.sock'}"
-        runtime = spawn_runtime(endpoint, folder / f"runtime{attempt}.log")
+        network = network_of(folder, f"kill{attempt}", logins=True)
+        runtime = spawn_runtime(network, folder / f"runtime{attempt}.log")
         try:
-            with stack(folder, endpoint, f"kill{attempt}") as (_, http):
+            with stack(folder, network, f"kill{attempt}") as (_, http):
                 trial = open_trial(http)
                 http.post(f"/api/trials/{trial}/arm", json={})
                 http.post(f"/api/trials/{trial}/start")
@@ -158,7 +176,13 @@ def main() -> None:
     parser.add_argument("--kills", type=int, default=3)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="navstudy-bench-") as tmp:
-        bench_switch(Path(tmp), args.arms)
+        local = bench_switch(Path(tmp), args.arms, logins=False)
+        logins = bench_switch(Path(tmp), args.arms, logins=True)
+        print(
+            "overhead of logins + ACL on the HTTP arm (logins / local): median "
+            f"{np.median(logins) / np.median(local):.2f}x, "
+            f"p99 {np.percentile(logins, 99) / np.percentile(local, 99):.2f}x"
+        )
         if args.kills:
             bench_runtime_lost(Path(tmp), args.kills)
 

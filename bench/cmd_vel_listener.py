@@ -5,7 +5,8 @@ threads (building and publishing a 28,800-point cloud, a camera frame and odomet
 its receive callbacks and be counted as the runtime's jitter. The zenoh callback only reads the
 monotonic clock, which is the same clock in every process on a Linux machine.
 
-Usage: ``python bench/cmd_vel_listener.py ENDPOINT KEY COUNT``: prints ``ready`` once subscribed,
+Usage: ``python bench/cmd_vel_listener.py ZENOH_CONFIG KEY COUNT`` (a client config: the observer's
+login, or a local one): prints ``ready`` once subscribed,
 then, after COUNT samples, one JSON list of their arrival times (``time.monotonic()`` seconds).
 """
 
@@ -13,21 +14,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import threading
 import time
-from pathlib import Path
 
 import zenoh
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from policy_runtime.protocol.zenoh_config import loopback_config
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("endpoint")
+    parser.add_argument("zenoh_config")
     parser.add_argument("key")
     parser.add_argument("count", type=int)
     args = parser.parse_args()
@@ -39,7 +34,7 @@ def main() -> None:
         if len(arrivals) >= args.count:
             enough.set()
 
-    with zenoh.open(zenoh.Config.from_json5(loopback_config(connect=[args.endpoint]))) as session:
+    with zenoh.open(zenoh.Config.from_file(args.zenoh_config)) as session:
         subscriber = session.declare_subscriber(args.key, on_sample)
         print("ready", flush=True)
         finished = enough.wait(timeout=args.count * 2.0 + 30.0)

@@ -9,6 +9,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -94,11 +95,22 @@ class Network:
     def config(self, identity: str | None, password: str | None = None) -> zenoh.Config:
         """A client config for a test's own session: as ``identity`` (with its password unless
         one is given), or with no login at all (``identity`` None)."""
-        if identity is None:
-            return zenoh.Config.from_json5(loopback_config(connect=[self.endpoint]))
+        return zenoh.Config.from_json5(self._client_json(identity, password))
+
+    def client_file(self, identity: str | None) -> Path:
+        """The same as :meth:`config`, as a file, for a child process (in a folder of its own
+        when there are no logins)."""
+        folder = self.folder or Path(tempfile.mkdtemp(prefix="nzc-", dir="/tmp"))
+        path = folder / f"{identity or 'anonymous'}.client.json5"
+        path.write_text(self._client_json(identity, None))
+        path.chmod(0o600)
+        return path
+
+    def _client_json(self, identity: str | None, password: str | None) -> str:
+        if identity is None or self.folder is None:
+            return loopback_config(connect=[self.endpoint])
         secret = self.password(identity) if password is None else password
-        config = client_config(identity, secret, [self.endpoint], wait_for_hub=False)
-        return zenoh.Config.from_json5(json.dumps(config))
+        return json.dumps(client_config(identity, secret, [self.endpoint], wait_for_hub=False))
 
 
 def spawn_runtime(network: Network, log: Path, *extra: str) -> subprocess.Popen[bytes]:
