@@ -163,7 +163,7 @@ def test_watchdog_stops_on_stale_lidar_and_on_stale_odometry(robot: RobotPeer) -
         zero = robot.wait_command(lambda c: c.v == 0.0, since=last_moving)
         event = robot.wait_event(lambda e: e.get("rule") == "watchdog", since=last_moving - 0.1)
         age = re.search(rf"{name} age ([0-9.]+) s", event["detail"])
-        assert age is not None and float(age.group(1)) > 0.3, event["detail"]
+        assert age is not None and float(age.group(1)) >= 0.3, event["detail"]  # 2 decimals
         robot.wait_commands(5, since=zero.at)
         assert all(c.v == 0.0 for c in robot.commands_since(zero.at))
         if name == "lidar":

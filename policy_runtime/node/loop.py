@@ -149,6 +149,7 @@ class ControlLoop:
         # The e-stop latch and every cmd_vel publication share this lock (see the module doc).
         self._send_lock = threading.RLock()
         self.estop = False
+        self._estop_unreported = False  # engaged, and the loop has not reported it yet
         self.trial: Trial | None = None
         self.last_cmd: tuple[float, float] = (0.0, 0.0)
         self.nearest_obstacle_m: float | None = None
@@ -204,6 +205,8 @@ class ControlLoop:
             self.estop = engage
             if engage:
                 self._send(0.0, 0.0)
+            if fresh:
+                self._estop_unreported = True
         if fresh:
             with self._cond:
                 self._mailbox.append(_Pending(_EstopEngaged()))
@@ -343,6 +346,7 @@ class ControlLoop:
 
     def _after_estop(self) -> Message:
         """Report an e-stop engaged by :meth:`set_estop` and end the trial it interrupted."""
+        self._estop_unreported = False
         self._safety_event("estop", "e-stop engaged by request", time.monotonic())
         if self.trial is not None:
             self._end_trial("estop", "e-stop engaged")
@@ -374,8 +378,8 @@ class ControlLoop:
             obstacles=obstacles,
             estop=self.estop,
         )
-        if verdict.rule == "estop":
-            pass  # counted and reported once, when the e-stop was engaged (_after_estop)
+        if verdict.rule == "estop" and self._estop_unreported:
+            pass  # engaged a moment ago: _after_estop counts and reports it, as requested
         elif verdict.rule is not None:
             self._safety_event(verdict.rule, verdict.detail, now)
         else:
