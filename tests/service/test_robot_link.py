@@ -23,7 +23,7 @@ from service.app import create_app
 from service.settings import Settings
 from tests.robot_peer import RobotPeer, wall_points
 from tests.service.api_client import Api, create_accounts
-from tests.system.processes import spawn_runtime, wait_for
+from tests.system.processes import Network, spawn_runtime, wait_for
 
 PROTOCOL = {
     "slug": "robot-flow",
@@ -209,7 +209,7 @@ def test_absent_runtime_answers_503_naming_the_robot_and_estop_still_answers(
 def test_runtime_killed_mid_trial_aborts_it(
     zenoh_endpoint: str, service: Api, tmp_path: Path
 ) -> None:
-    runtime = spawn_runtime(zenoh_endpoint, tmp_path / "runtime.log")
+    runtime = spawn_runtime(Network(zenoh_endpoint), tmp_path / "runtime.log")
     try:
         with RobotPeer(zenoh_endpoint) as robot:
             robot.stream_odom(rate_hz=50, follow_commands=False)
