@@ -5,15 +5,32 @@ and events, and the simulator's metrics under ``navstudy/*/...``, and sends plan
 trial starts and stops, and e-stops as queries. Everything zenoh delivers is read by the link's
 own threads (never inside a zenoh callback) and handed to :class:`RobotEventSink`, which writes
 to the database. The session is opened and closed by the FastAPI lifespan, never at import time.
+
+What a robot says counts only for that robot: the robot id is the one in the key
+(``navstudy/<robot>/...``, a valid :data:`~policy_runtime.protocol.ROBOT_ID_PATTERN`), a status
+naming another robot is refused, and the sink checks that a trial a report names belongs to the
+key's robot. Everything refused is logged as a warning naming the robot, the key and why; a kind
+of refusal that could flood is logged the first time and then every 100th time.
+
+The planner check: :class:`TrialWatch` holds, in memory, the trials armed and running on each
+robot with the planner and checkpoint sha256 their arming acknowledged (fed by every committed
+trial move, see :func:`service.trials.follow_commits`). Every status, ``planner_switched`` and
+``trial_started`` event is compared with it without touching the database; on a difference the
+link's guard thread stops the robot's trial (and engages the e-stop when the stop is not
+confirmed) and has the sink abort the trial with the reason ``planner_mismatch``. The e-stop
+never waits for the database or for the guard.
 """
 
 from __future__ import annotations
 
 import logging
+import math
+import queue
+import re
 import threading
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import zenoh
@@ -22,8 +39,51 @@ from policy_runtime import protocol as p
 from policy_runtime.protocol.zenoh_config import load_config, open_session
 from service.errors import Conflict, RobotUnavailable
 from service.settings import Settings
+from service.trials import TrialChange
 
 log = logging.getLogger(__name__)
+
+MAX_ROBOTS = 256
+"""Robots the link keeps a view of; samples under further robot ids are dropped (and logged)."""
+MISMATCH_RETRY_S = 1.0
+"""How soon a planner mismatch whose trial could not be aborted is handled again."""
+_ROBOT_ID = re.compile(p.ROBOT_ID_PATTERN)
+_UNKNOWN = "(not reported)"
+
+
+class WarningThrottle:
+    """Warnings that could flood: each kind is logged the first time, then every ``every``-th
+    time with its count. At most ``max_kinds`` kinds are counted (then the counts start over)."""
+
+    def __init__(self, logger: logging.Logger, every: int = 100, max_kinds: int = 4096) -> None:
+        self.logger = logger
+        self.every = every
+        self.max_kinds = max_kinds
+        self._counts: dict[Hashable, int] = {}
+        self._lock = threading.Lock()
+
+    def warn(
+        self,
+        kind: Hashable,
+        message: str,
+        *args: Any,
+        level: int = logging.WARNING,
+        exc_info: bool = False,
+    ) -> None:
+        with self._lock:
+            if kind not in self._counts and len(self._counts) >= self.max_kinds:
+                self._counts.clear()
+            count = self._counts[kind] = self._counts.get(kind, 0) + 1
+        if count == 1 or count % self.every == 0:
+            self.logger.log(
+                level, f"{message} [seen {count} time(s)]", *args, exc_info=exc_info, stacklevel=2
+            )
+
+
+def short(text: Any, limit: int = 80) -> str:
+    """``repr`` of a value a peer chose, cut to ``limit`` characters for a log line."""
+    shown = repr(text)
+    return shown if len(shown) <= limit else f"{shown[: limit - 3]}..."
 
 
 class RobotEventSink(Protocol):
@@ -34,6 +94,109 @@ class RobotEventSink(Protocol):
     def metrics(self, robot_id: str, metrics: p.TrialMetrics) -> None: ...
 
     def runtime_lost(self, robot_id: str) -> None: ...
+
+    def planner_mismatch(self, robot_id: str, mismatch: PlannerMismatch) -> None:
+        """Abort the mismatching trial (the robot has been stopped already)."""
+        ...
+
+    def follow(self, update: Callable[[TrialChange], None]) -> Callable[[], None]:
+        """Feed ``update`` the armed and running trials now, then every committed change;
+        returns the function that stops it."""
+        ...
+
+
+@dataclass(frozen=True)
+class ArmedTrial:
+    """A trial armed (or running) on a robot and what its arming acknowledged."""
+
+    trial_id: int
+    running: bool
+    planner: str
+    checkpoint_sha256: str | None
+    switched_at: float | None
+
+    @classmethod
+    def of(cls, change: TrialChange) -> ArmedTrial | None:
+        ack = change.ack or {}
+        planner = ack.get("active")
+        if change.state not in ("armed", "running") or not isinstance(planner, str):
+            return None
+        sha = ack.get("checkpoint_sha256")
+        switched_at = ack.get("switched_at")
+        return cls(
+            trial_id=change.trial_id,
+            running=change.state == "running",
+            planner=planner,
+            checkpoint_sha256=sha if isinstance(sha, str) else None,
+            switched_at=float(switched_at) if isinstance(switched_at, int | float) else None,
+        )
+
+
+class TrialWatch:
+    """What each robot should be running, in memory: the check of every status reads only this.
+
+    Updated by :meth:`update` from committed trial changes; its lock is held for a dict
+    operation only, never while the database or zenoh is being waited on.
+    """
+
+    def __init__(self) -> None:
+        self._trials: dict[str, dict[int, ArmedTrial]] = {}
+        self._lock = threading.Lock()
+
+    def update(self, change: TrialChange) -> None:
+        armed = ArmedTrial.of(change)
+        with self._lock:
+            trials = self._trials.setdefault(change.robot_id, {})
+            if armed is not None:
+                trials[change.trial_id] = armed
+            else:
+                trials.pop(change.trial_id, None)
+            if not trials:
+                del self._trials[change.robot_id]
+
+    def of(self, robot_id: str) -> list[ArmedTrial]:
+        with self._lock:
+            return list(self._trials.get(robot_id, {}).values())
+
+    def get(self, robot_id: str, trial_id: int) -> ArmedTrial | None:
+        with self._lock:
+            return self._trials.get(robot_id, {}).get(trial_id)
+
+
+@dataclass(frozen=True)
+class PlannerMismatch:
+    """A runtime that reports another planner or checkpoint than the trial's arming acked."""
+
+    trial_id: int
+    source: str  # "status", "planner_switched event", "trial_started event", "trial_ended event"
+    armed_planner: str
+    armed_checkpoint_sha256: str | None
+    planner: str
+    checkpoint_sha256: str | None
+    stop_confirmed: bool | None = None
+    stop_error: str | None = None
+    estop: dict[str, Any] | None = None
+
+    def describe(self) -> str:
+        return (
+            f"trial {self.trial_id} was armed with planner {self.armed_planner!r} "
+            f"(checkpoint {self.armed_checkpoint_sha256}), the runtime's {self.source} says "
+            f"{self.planner!r} (checkpoint {self.checkpoint_sha256})"
+        )
+
+    def detail(self) -> dict[str, Any]:
+        """For the audit trail."""
+        return {
+            "source": self.source,
+            "armed": {
+                "planner": self.armed_planner,
+                "checkpoint_sha256": self.armed_checkpoint_sha256,
+            },
+            "reported": {"planner": self.planner, "checkpoint_sha256": self.checkpoint_sha256},
+            "stop_confirmed": self.stop_confirmed,
+            "stop_error": self.stop_error,
+            "estop_confirmed": None if self.estop is None else self.estop.get("confirmed"),
+        }
 
 
 @dataclass
@@ -60,9 +223,11 @@ class RobotView:
 
 
 def robot_of_key(key: str) -> str:
-    """``navstudy/<robot>/...`` -> ``<robot>``."""
+    """``navstudy/<robot>/...`` -> ``<robot>``; ``""`` when the key names no valid robot id."""
     parts = str(key).split("/")
-    return parts[1] if len(parts) > 2 and parts[0] == "navstudy" else ""
+    if len(parts) > 2 and parts[0] == "navstudy" and _ROBOT_ID.fullmatch(parts[1]):
+        return parts[1]
+    return ""
 
 
 class RobotLink:
@@ -72,7 +237,9 @@ class RobotLink:
         self.settings = settings
         self.sink = sink
         self.timeout = settings.robot_timeout_s
+        self.watch = TrialWatch()
         self._views: dict[str, RobotView] = {}
+        self._views_lock = threading.Lock()
         self._changed = threading.Condition()
         self._seq = 0
         self._threads: list[threading.Thread] = []
@@ -81,12 +248,26 @@ class RobotLink:
         self._stop = threading.Event()
         self._opener: threading.Thread | None = None
         self._token: zenoh.LivelinessToken | None = None
+        self._warnings = WarningThrottle(log)
+        self._unfollow: Callable[[], None] | None = None
+        self._guard: threading.Thread | None = None
+        self._mismatches: queue.SimpleQueue[tuple[str, PlannerMismatch] | None] = (
+            queue.SimpleQueue()
+        )
+        self._guarding: dict[tuple[str, int], float] = {}  # -> when it may be handled again
+        self._guard_lock = threading.Lock()
+        self.mismatches = 0  # reports that differed from what was armed (monitoring, tests)
 
     # --- lifecycle -----------------------------------------------------------------------
 
     def open(self) -> None:
         """Start connecting in the background: the service must come up while the robot is off."""
         self._stop.clear()
+        self._unfollow = self.sink.follow(self.watch.update)
+        self._guard = threading.Thread(
+            target=self._guard_loop, name="robot-link-guard", daemon=True
+        )
+        self._guard.start()
         self._opener = threading.Thread(target=self._connect, name="robot-link-open", daemon=True)
         self._opener.start()
 
@@ -106,11 +287,13 @@ class RobotLink:
         self._bump()
 
     def _declare(self, session: zenoh.Session) -> None:
+        # Ring channels throughout: a flood drops the oldest samples instead of blocking
+        # zenoh's own threads (which also carry the e-stop's reply).
         channels: list[tuple[str, Any, Callable[[Any], None]]] = [
             (
                 "liveliness",
                 session.liveliness().declare_subscriber(
-                    "navstudy/*/runtime", history=True, handler=zenoh.handlers.FifoChannel(256)
+                    "navstudy/*/runtime", history=True, handler=zenoh.handlers.RingChannel(256)
                 ),
                 self._on_liveliness,
             ),
@@ -124,21 +307,24 @@ class RobotLink:
             (
                 "events",
                 session.declare_subscriber(
-                    "navstudy/*/events", handler=zenoh.handlers.FifoChannel(1024)
+                    "navstudy/*/events", handler=zenoh.handlers.RingChannel(1024)
                 ),
                 self._on_event,
             ),
             (
                 "metrics",
                 session.declare_subscriber(
-                    "navstudy/*/sim/metrics", handler=zenoh.handlers.FifoChannel(256)
+                    "navstudy/*/sim/metrics", handler=zenoh.handlers.RingChannel(256)
                 ),
                 self._on_metrics,
             ),
         ]
         for name, subscriber, handle in channels:
             thread = threading.Thread(
-                target=self._pump, args=(subscriber, handle), name=f"robot-link-{name}", daemon=True
+                target=self._pump,
+                args=(name, subscriber, handle),
+                name=f"robot-link-{name}",
+                daemon=True,
             )
             thread.start()
             self._threads.append(thread)
@@ -158,26 +344,96 @@ class RobotLink:
         for thread in self._threads:
             thread.join(timeout=2)
         self._threads.clear()
+        if self._guard is not None:
+            self._mismatches.put(None)
+            self._guard.join(timeout=5)
+            self._guard = None
+        if self._unfollow is not None:
+            self._unfollow()
+            self._unfollow = None
         self._bump()
 
     @property
     def connected(self) -> bool:
         return self._session is not None
 
-    def _pump(self, subscriber: Any, handle: Callable[[Any], None]) -> None:
+    def _pump(self, name: str, subscriber: Any, handle: Callable[[Any], None]) -> None:
         for sample in subscriber:
             try:
                 handle(sample)
-            except Exception:  # a bad sample or a DB hiccup must not end the pump
-                log.exception("robot link: could not handle a sample on %s", sample.key_expr)
+            except p.ProtocolError as exc:
+                key = str(sample.key_expr)
+                robot_id = robot_of_key(key)
+                self._warnings.warn(
+                    (name, "malformed", robot_id if robot_id in self._views else "?"),
+                    "robot link: refused a malformed %s sample of robot %s on %s: %s",
+                    name,
+                    short(robot_id or key),
+                    short(key, 200),
+                    exc,
+                )
+            except Exception as exc:  # a bug or a DB hiccup must not end the pump
+                self._warnings.warn(
+                    (name, "error", type(exc).__name__),
+                    "robot link: could not handle a %s sample on %s",
+                    name,
+                    short(str(sample.key_expr), 200),
+                    level=logging.ERROR,
+                    exc_info=True,
+                )
+
+    def _refuse(
+        self, robot_id: str, key: str, why: str, *detail: Any, kind: Hashable = None
+    ) -> None:
+        """Log a refused sample: the robot, the key and why. ``why`` is a format string of ours
+        (never a peer's text, which goes in ``detail``); ``kind`` (default: the robot and
+        ``why``) is what is counted for the rate limit."""
+        self._warnings.warn(
+            kind if kind is not None else (robot_id, why),
+            f"robot link: refused a sample of robot %s on %s: {why}",
+            short(robot_id),
+            short(key, 200),
+            *detail,
+        )
 
     # --- what runtimes tell us -----------------------------------------------------------
 
-    def _view(self, robot_id: str) -> RobotView:
+    def _view(self, robot_id: str) -> RobotView | None:
+        """The robot's view, made on first use; ``None`` past :data:`MAX_ROBOTS` robots."""
         view = self._views.get(robot_id)
         if view is None:
-            view = self._views[robot_id] = RobotView(robot_id)
+            with self._views_lock:
+                view = self._views.get(robot_id)
+                if view is None:
+                    if len(self._views) >= MAX_ROBOTS and not self._evict():
+                        return None
+                    view = self._views[robot_id] = RobotView(robot_id)
         return view
+
+    def _evict(self) -> bool:
+        """Make room by forgetting the robot without a runtime that reported least recently."""
+        idle = [v for v in self._views.values() if not v.alive]
+        if not idle:
+            return False
+        oldest = min(idle, key=lambda v: v.status_at or 0.0)
+        del self._views[oldest.robot_id]
+        return True
+
+    def _robot(self, sample: Any, what: str) -> tuple[str, str, RobotView | None]:
+        """The robot of a sample's key and its view; ``("", key, None)`` when refused."""
+        key = str(sample.key_expr)
+        robot_id = robot_of_key(key)
+        if not robot_id:
+            why = f"the key names no valid robot id ({p.ROBOT_ID_PATTERN}); {what} ignored"
+            named = key.split("/")[1] if key.count("/") >= 2 else key
+            self._refuse(named, key, why, kind=("no robot id", what))
+            return "", key, None
+        view = self._view(robot_id)
+        if view is None:
+            why = f"{MAX_ROBOTS} robots are known already; {what} ignored"
+            self._refuse(robot_id, key, why, kind=("too many robots", what))
+            return "", key, None
+        return robot_id, key, view
 
     def _bump(self) -> None:
         with self._changed:
@@ -185,9 +441,10 @@ class RobotLink:
             self._changed.notify_all()
 
     def _on_liveliness(self, sample: Any) -> None:
-        robot_id = robot_of_key(sample.key_expr)
+        robot_id, _, view = self._robot(sample, "liveliness token")
+        if view is None:
+            return
         alive = sample.kind == zenoh.SampleKind.PUT
-        view = self._view(robot_id)
         was_alive = view.alive
         view.alive = alive
         if not alive:
@@ -197,30 +454,150 @@ class RobotLink:
             self.sink.runtime_lost(robot_id)
 
     def _on_status(self, sample: Any) -> None:
+        robot_id, key, view = self._robot(sample, "status")
+        if view is None:
+            return
         status = p.decode(sample.payload.to_bytes(), p.RuntimeStatus)
-        view = self._view(robot_of_key(sample.key_expr))
+        if status.robot_id != robot_id:
+            self._refuse(robot_id, key, "the status names robot %s", short(status.robot_id))
+            return
+        self._check_planner(
+            robot_id,
+            "status",
+            status.active,
+            status.active_checkpoint_sha256,
+            at=status.time,
+        )
+        # Shown after its check: whoever sees this status knows it has been checked.
         view.status = status.model_dump(mode="json")
         view.status_at = time.monotonic()
         self._bump()
 
     def _on_event(self, sample: Any) -> None:
-        robot_id = robot_of_key(sample.key_expr)
+        robot_id, _, view = self._robot(sample, "event")
+        if view is None:
+            return
         event = p.decode(sample.payload.to_bytes(), p.Event)
-        view = self._view(robot_id)
         view.last_event = event.model_dump(mode="json")
         view.events = [*view.events[-49:], view.last_event]
-        self._bump()
         if isinstance(event, p.TrialEnded):
             self.sink.trial_ended(robot_id, event)
+        elif isinstance(event, p.PlannerSwitched):
+            self._check_planner(
+                robot_id,
+                "planner_switched event",
+                event.active,
+                event.checkpoint_sha256,
+                at=event.time,
+            )
+        elif isinstance(event, p.TrialStarted):
+            self._check_planner(
+                robot_id, "trial_started event", event.planner, _UNKNOWN, trial_id=event.trial_id
+            )
+        self._bump()
 
     def _on_metrics(self, sample: Any) -> None:
+        robot_id, _, view = self._robot(sample, "metrics")
+        if view is None:
+            return
         metrics = p.decode(sample.payload.to_bytes(), p.TrialMetrics)
-        self.sink.metrics(robot_of_key(sample.key_expr), metrics)
+        self.sink.metrics(robot_id, metrics)
+
+    # --- the planner check ---------------------------------------------------------------
+
+    def _check_planner(
+        self,
+        robot_id: str,
+        source: str,
+        planner: str,
+        sha: str | None,
+        *,
+        at: float | None = None,
+        trial_id: str | None = None,
+    ) -> None:
+        """Compare what the runtime reports with what was armed (memory only).
+
+        Without ``trial_id``, every trial running on the robot is compared; with it (a
+        ``trial_started`` event), that trial, armed or running. A report older than the
+        arming's switch (``at`` before ``switched_at``, both runtime clock) says nothing.
+        """
+        for armed in self.watch.of(robot_id):
+            if trial_id is None and not armed.running:
+                continue
+            if trial_id is not None and str(armed.trial_id) != trial_id:
+                continue
+            if at is not None and armed.switched_at is not None and at < armed.switched_at:
+                continue
+            same_sha = sha == _UNKNOWN or sha == armed.checkpoint_sha256
+            if planner == armed.planner and same_sha:
+                continue
+            self._mismatch(
+                robot_id,
+                PlannerMismatch(
+                    trial_id=armed.trial_id,
+                    source=source,
+                    armed_planner=armed.planner,
+                    armed_checkpoint_sha256=armed.checkpoint_sha256,
+                    planner=planner[:64],
+                    checkpoint_sha256=None if sha is None else sha[:64],
+                ),
+            )
+
+    def _mismatch(self, robot_id: str, mismatch: PlannerMismatch) -> None:
+        """Hand a mismatch to the guard thread, once per trial (again only if it lasts)."""
+        key = (robot_id, mismatch.trial_id)
+        with self._guard_lock:
+            self.mismatches += 1
+            if self._guarding.get(key, 0.0) > time.monotonic():
+                return
+            self._guarding[key] = math.inf  # in the guard's hands
+        self._mismatches.put((robot_id, mismatch))
+
+    def _guard_loop(self) -> None:
+        while (item := self._mismatches.get()) is not None:
+            robot_id, mismatch = item
+            try:
+                self._halt_mismatched(robot_id, mismatch)
+            except Exception:
+                log.exception("robot link: could not handle the planner mismatch %s", mismatch)
+            finally:
+                now = time.monotonic()
+                with self._guard_lock:
+                    self._guarding[(robot_id, mismatch.trial_id)] = now + MISMATCH_RETRY_S
+                    if len(self._guarding) > 1024:
+                        self._guarding = {k: t for k, t in self._guarding.items() if t > now}
+
+    def _halt_mismatched(self, robot_id: str, mismatch: PlannerMismatch) -> None:
+        """Stop the robot's trial, e-stop it if the stop is not confirmed, then abort the trial."""
+        log.warning(
+            "robot link: planner mismatch on robot %s (key %s): %s; stopping the robot",
+            robot_id,
+            p.key(robot_id, "status" if mismatch.source == "status" else "events"),
+            mismatch.describe(),
+        )
+        confirmed, error = False, None
+        try:
+            reply = self.stop_trial(robot_id, mismatch.trial_id, "planner_mismatch")
+            confirmed = reply.get("state") == "stopped"
+        except Exception as exc:  # absent, refused, undecodable: the e-stop takes over
+            error = str(exc)
+        estop = None
+        if not confirmed:
+            estop = self.estop(robot_id, True)
+            log.warning(
+                "robot link: the trial stop of robot %s was not confirmed (%s); e-stop %s",
+                robot_id,
+                error or "no stopped state in the reply",
+                "engaged" if estop["confirmed"] else f"NOT confirmed: {estop.get('error')}",
+            )
+        self.sink.planner_mismatch(
+            robot_id, replace(mismatch, stop_confirmed=confirmed, stop_error=error, estop=estop)
+        )
 
     # --- what we ask of them -------------------------------------------------------------
 
     def snapshot(self, robot_id: str) -> dict[str, Any]:
-        view = self._view(robot_id).snapshot()
+        view = (self._views.get(robot_id) or RobotView(robot_id)).snapshot()
         if not self.connected:
             view["link"] = "connecting"
         return view
@@ -241,18 +618,18 @@ class RobotLink:
 
     def _ask(self, robot_id: str, leaf: str, message: p.Message) -> Any:
         """Send a query and return its reply channel at once (iterating it waits)."""
-        if self._session is None:
+        session = self._session
+        if session is None:
             raise RobotUnavailable(robot_id, "the service is not connected to the zenoh network")
-        return self._session.get(
-            p.key(robot_id, leaf), payload=message.to_bytes(), timeout=self.timeout
-        )
+        return session.get(p.key(robot_id, leaf), payload=message.to_bytes(), timeout=self.timeout)
 
     def _reply(self, robot_id: str, leaf: str, replies: Any) -> dict[str, Any]:
         for reply in replies:
             if reply.ok is not None:
                 return p.decode(reply.ok.payload.to_bytes(), dict[str, Any])
             raise RobotUnavailable(robot_id, f"runtime error: {reply.err.payload.to_string()}")
-        reason = "no runtime answers" if not self._view(robot_id).alive else "no reply in time"
+        view = self._views.get(robot_id)
+        reason = "no reply in time" if view is not None and view.alive else "no runtime answers"
         key = p.key(robot_id, leaf)
         raise RobotUnavailable(robot_id, f"{reason} on {key} (timeout {self.timeout:g} s)")
 
@@ -282,10 +659,42 @@ class RobotLink:
     def start_trial(
         self, robot_id: str, trial_id: int, goal_distance_m: float, timeout_s: float
     ) -> dict[str, Any]:
+        """Send the goal; refused (409) when the runtime's latest status shows another planner or
+        checkpoint than the trial's arming acknowledged (switched since, by someone else)."""
+        self._check_still_armed(robot_id, trial_id)
         message = p.TrialStart(
             trial_id=str(trial_id), goal_distance_m=goal_distance_m, timeout_s=timeout_s
         )
         return self._checked(robot_id, "trial", message)
+
+    def _check_still_armed(self, robot_id: str, trial_id: int) -> None:
+        armed = self.watch.get(robot_id, trial_id)
+        view = self._views.get(robot_id)
+        status = view.status if view is not None else None
+        if armed is None or status is None:
+            return
+        if armed.switched_at is not None and status["time"] < armed.switched_at:
+            return  # published before the arming's switch: says nothing about it
+        reported = (status["active"], status.get("active_checkpoint_sha256"))
+        if reported == (armed.planner, armed.checkpoint_sha256):
+            return
+        log.warning(
+            "robot link: not starting trial %s on robot %s: its status (%s) reports planner %s "
+            "(checkpoint %s), armed was %r (checkpoint %s)",
+            trial_id,
+            robot_id,
+            p.key(robot_id, "status"),
+            short(reported[0]),
+            short(reported[1]),
+            armed.planner,
+            armed.checkpoint_sha256,
+        )
+        raise Conflict(
+            f"the runtime of {robot_id!r} now runs planner {short(reported[0])} (checkpoint "
+            f"{short(reported[1])}), not the armed {armed.planner!r} (checkpoint "
+            f"{armed.checkpoint_sha256}); disarm the trial and arm it again",
+            planner_mismatch=True,
+        )
 
     def stop_trial(self, robot_id: str, trial_id: int, reason: str) -> dict[str, Any]:
         return self._checked(robot_id, "trial", p.TrialStop(trial_id=str(trial_id), reason=reason))
@@ -310,11 +719,11 @@ class RobotLink:
         """E-stop; never raises, so the button always gets an answer saying what happened."""
         try:
             reply = self.query(robot_id, "estop", p.EstopRequest(engage=engage))
-        except RobotUnavailable as exc:
+        except Exception as exc:  # absent, refused, or an undecodable reply: not confirmed
             return {"robot_id": robot_id, "engage": engage, "confirmed": False, "error": str(exc)}
         return {
             "robot_id": robot_id,
             "engage": engage,
-            "confirmed": bool(reply.get("ok")),
+            "confirmed": reply.get("ok") is True and reply.get("engaged") is engage,
             "reply": reply,
         }

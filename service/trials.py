@@ -4,13 +4,24 @@ Arming switches the runtime's planner and stores its acknowledgement on the tria
 the goal; the runtime's trial-ended event completes the trial with its telemetry. The robot is
 asked before the state changes, and the state is re-checked under a row lock afterwards, so a
 refused switch or a concurrent click never leaves a trial in a state the robot is not in.
+
+Every move into or out of ``armed`` and ``running`` is announced, once its transaction has
+committed, to whoever follows the engine (:func:`follow_commits`): the robot link keeps an
+in-memory record of what each robot should be running from it, whichever path moved the trial
+(the API, the runtime's events, a script), and never reads the database to check a status.
 """
 
 from __future__ import annotations
 
+import logging
+import threading
+import weakref
+from collections.abc import Callable
 from datetime import UTC, datetime
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
+from sqlalchemy import Engine, event
+from sqlalchemy.orm import SessionTransaction
 from sqlmodel import Session, select
 
 from service import audit
@@ -25,6 +36,71 @@ from service.db.models import (
 from service.db.models import TrialState as S
 from service.errors import Conflict, FieldError, NotFound, RobotUnavailable
 from service.trial_states import ACTIVE_STATES, IllegalTransition, next_state
+
+log = logging.getLogger(__name__)
+
+
+class TrialChange(NamedTuple):
+    """A committed move of a trial into or out of ``armed`` / ``running``."""
+
+    robot_id: str
+    trial_id: int
+    state: str
+    ack: dict[str, Any] | None
+
+
+_PENDING = "navstudy.trial_changes"
+_followers: weakref.WeakKeyDictionary[Engine, list[Callable[[TrialChange], None]]] = (
+    weakref.WeakKeyDictionary()
+)
+_followers_lock = threading.Lock()
+
+
+def follow_commits(engine: Engine, follower: Callable[[TrialChange], None]) -> Callable[[], None]:
+    """Call ``follower`` with every :class:`TrialChange` committed on ``engine``; returns the
+    function that stops it. It runs on the committing thread: it must be quick and not block."""
+    with _followers_lock:
+        _followers.setdefault(engine, []).append(follower)
+
+    def unfollow() -> None:
+        with _followers_lock:
+            followers = _followers.get(engine, [])
+            if follower in followers:
+                followers.remove(follower)
+
+    return unfollow
+
+
+def _announce(db: Session, trial: Trial, previous: str) -> None:
+    if trial.state not in ACTIVE_STATES and previous not in ACTIVE_STATES:
+        return
+    change = TrialChange(_robot_id(db, trial), trial.id, str(trial.state), trial.ack)
+    db.info.setdefault(_PENDING, []).append(change)
+
+
+@event.listens_for(Session, "after_commit")
+def _deliver(db: Session) -> None:
+    changes = db.info.pop(_PENDING, None)
+    if not changes:
+        return
+    try:
+        engine = db.get_bind()
+    except Exception:  # a session bound to no single engine: nobody can follow it
+        return
+    with _followers_lock:
+        followers = list(_followers.get(engine, []))
+    for change in changes:
+        for follower in followers:
+            try:
+                follower(change)
+            except Exception:  # a follower's bug must not fail a commit that already happened
+                log.exception("trial change follower failed on %s", change)
+
+
+@event.listens_for(Session, "after_transaction_end")
+def _discard(db: Session, transaction: SessionTransaction) -> None:
+    if transaction.parent is None:  # the outermost transaction ended without a commit
+        db.info.pop(_PENDING, None)
 
 
 class Robot(Protocol):
@@ -77,6 +153,7 @@ def _move(db: Session, trial: Trial, action: str, actor: str, **detail: Any) -> 
         state=target.value,
         **detail,
     )
+    _announce(db, trial, previous)
     return trial
 
 
@@ -266,8 +343,13 @@ def mark_responded(db: Session, trial: Trial, actor: str) -> Trial:
 
 
 def store_metrics(db: Session, trial_id: int, metrics: dict[str, Any], actor: str) -> Trial:
-    """Attach the simulator's ground-truth metrics to a trial (any state after it ran)."""
+    """Attach the simulator's ground-truth metrics to a trial (any state after it ran), once:
+    a trial that never started, or one that has its metrics already, refuses (409)."""
     trial = get_trial(db, trial_id, lock=True)
+    if trial.started_at is None:
+        raise Conflict(f"trial {trial_id} is {trial.state} and never ran", state=trial.state)
+    if trial.metrics is not None:
+        raise Conflict(f"trial {trial_id} has its metrics already", state=trial.state)
     trial.metrics = metrics
     db.add(trial)
     audit.record(db, actor, "trial.metrics", "trial", trial.id, study_id=trial.study_id)
