@@ -152,17 +152,14 @@ def run_demo(port: int, data_dir: Path, host: str = "127.0.0.1") -> int:
     runtime_cmd = [*python, "policy_runtime", "runtime", "--robot", ROBOT_ID]
     runtime_cmd += ["--zenoh-config", str(zenoh["runtime"]), "--config", str(config)]
     runtime_cmd += ["--log-level", "WARNING"]
+    sim_cmd = [*python, "policy_runtime", "sim", "--robot", ROBOT_ID]
+    sim_cmd += ["--zenoh-config", str(zenoh["sim"])]
     if untrained:
         runtime_cmd.append("--allow-untrained")
     plans = [
         # Three processes share this machine's cores: torch must not spin waiting for them.
         ("runtime", runtime_cmd, {"OMP_WAIT_POLICY": "PASSIVE", **env}),
-        (
-            "simulator",
-            [*python, "policy_runtime", "sim", "--robot", ROBOT_ID]
-            + ["--zenoh-config", str(zenoh["sim"])],
-            env,
-        ),
+        ("simulator", sim_cmd, env),
         (
             "service",
             [*python, "service.cli", "serve", "--host", host, "--port", str(port)],
