@@ -10,8 +10,12 @@ publications. Afterwards nothing was restarted, the e-stop still answers within 
 (p99 < 20 ms from request to the first zero Twist, over 200 engagements), a planner switch and a
 trial still work, and the status still comes.
 
-The sessions are opened by :func:`zenoh_config` alone, so that authenticated sessions replace
-the unauthenticated loopback ones in one place.
+Every session is opened from :func:`zenoh_config`, by role (``hub``: the runtime or the
+simulator, listening; ``service``: asks the queries and holds the service token; ``robot``: the
+bridge's sensors and cmd_vel; ``runtime``: the simulator's view of the runtime, which publishes
+``cmd_vel`` and ``events``), so that authenticated sessions, one login per role, replace the
+unauthenticated loopback ones in one place. Garbage comes from the role allowed to publish or
+ask on its key: a buggy or compromised peer, not an outsider (the access list refuses those).
 """
 
 from __future__ import annotations
@@ -59,9 +63,14 @@ ESTOP_ROUNDS = 200
 CONFIG = {"control_rate_hz": 20, "safety": {"event_interval_s": 0.0}}
 
 
-def zenoh_config(endpoint: str, *, listen: bool) -> zenoh.Config:
-    """The config of every session here: the listening hub, or a client of it."""
-    if listen:
+ROLES = ("hub", "service", "robot", "runtime")
+
+
+def zenoh_config(endpoint: str, role: str) -> zenoh.Config:
+    """The config of the session of ``role`` (see the module docstring): the listening hub, or
+    a client of it."""
+    assert role in ROLES, role
+    if role == "hub":
         return zenoh.Config.from_json5(loopback_config(listen=[endpoint]))
     return zenoh.Config.from_json5(loopback_config(connect=[endpoint]))
 
@@ -258,15 +267,27 @@ def cdr_garbage(typename: str, valid: bytes, rng: random.Random, count: int) -> 
 # --- the runtime -----------------------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class Peers:
+    """``control`` plays the study service, ``robot`` the robot's bridge (see the docstring)."""
+
+    control: RobotPeer
+    robot: RobotPeer
+
+
 @pytest.fixture
-def peer(zenoh_endpoint: str) -> Iterator[RobotPeer]:
-    """A runtime listening on the endpoint, and a robot peer (robot and service) connected."""
+def peers(zenoh_endpoint: str) -> Iterator[Peers]:
+    """A runtime listening on the endpoint, and the service and the robot connected to it."""
     config = parse_config(CONFIG)
-    with RuntimeNode("jackal1", config, zenoh_config(zenoh_endpoint, listen=True)):
-        client = zenoh_config(zenoh_endpoint, listen=False)
-        with RobotPeer(zenoh_endpoint, zenoh_config=client) as robot:
-            robot.wait_until(robot.runtime_alive, 5.0, "runtime liveliness")
-            yield robot
+    with (
+        RuntimeNode("jackal1", config, zenoh_config(zenoh_endpoint, "hub")),
+        RobotPeer(zenoh_endpoint, zenoh_config=zenoh_config(zenoh_endpoint, "service")) as control,
+        RobotPeer(
+            zenoh_endpoint, zenoh_config=zenoh_config(zenoh_endpoint, "robot"), service=False
+        ) as robot,
+    ):
+        control.wait_until(control.runtime_alive, 5.0, "runtime liveliness")
+        yield Peers(control, robot)
 
 
 def ask(peer: RobotPeer, leaf: str, body: bytes) -> dict:
@@ -275,16 +296,16 @@ def ask(peer: RobotPeer, leaf: str, body: bytes) -> dict:
     return json.loads(replies[0].ok.payload.to_bytes())
 
 
-def estop_p99_ms(peer: RobotPeer, rounds: int) -> float:
-    """p99 of e-stop request -> first zero Twist, each time from a robot that is moving."""
+def estop_p99_ms(peers: Peers, rounds: int) -> float:
+    """p99 of e-stop request -> first zero Twist at the robot, each time from a moving robot."""
     latencies = []
     for _ in range(rounds):
-        peer.wait_command(lambda c: c.v > 0.0, since=time.monotonic())
+        peers.robot.wait_command(lambda c: c.v > 0.0, since=time.monotonic())
         sent_at = time.monotonic()
-        assert peer.estop(True)["engaged"] is True
-        zero = peer.wait_command(lambda c: c.v == 0.0, since=sent_at)
+        assert peers.control.estop(True)["engaged"] is True
+        zero = peers.robot.wait_command(lambda c: c.v == 0.0, since=sent_at)
         latencies.append(zero.at - sent_at)
-        assert peer.estop(False)["engaged"] is False
+        assert peers.control.estop(False)["engaged"] is False
     return float(np.percentile(latencies, 99)) * 1e3
 
 
@@ -323,15 +344,14 @@ class Flood:
         self._thread.join(timeout=10.0)
 
 
-def test_runtime_answers_every_garbage_request_and_still_drives(
-    peer: RobotPeer,
-) -> None:
+def test_runtime_answers_every_garbage_request_and_still_drives(peers: Peers) -> None:
+    control, robot = peers.control, peers.robot
     rng = random.Random(SEED)
     sent: dict[str, int] = {}
     for leaf in ("planner", "trial", "estop"):
         payloads = generate(leaf, rng)
         for payload in payloads:
-            reply = ask(peer, leaf, payload.body)
+            reply = ask(control, leaf, payload.body)
             assert reply["ok"] is False, (leaf, payload)
             error = ErrorReply.model_validate(reply).error
             assert error and len(error) < 1000, (payload.kind, error)
@@ -341,18 +361,16 @@ def test_runtime_answers_every_garbage_request_and_still_drives(
                 assert payload.mentions in error, (payload.kind, payload.body[:80], error)
         sent[leaf] = len(payloads)
     garbage = {
-        "lidar": (rosmsg.POINTCLOUD2, peer.cloud_payload()),
+        "lidar": (rosmsg.POINTCLOUD2, robot.cloud_payload()),
         "image": (rosmsg.COMPRESSED_IMAGE, rosmsg.encode_compressed_image(tiny_jpeg(), 0.0)),
-        "odom": (rosmsg.ODOMETRY, peer.odom_payload()),
+        "odom": (rosmsg.ODOMETRY, robot.odom_payload()),
         "external_cmd": (rosmsg.TWIST, rosmsg.encode_twist(0.3, 0.0)),
     }
     for role, (typename, valid) in garbage.items():
         for sample in cdr_garbage(typename, valid, rng, PER_KEY):
-            peer.publish_raw(role, sample)
-    for payload in generate("events", rng):  # nobody in the runtime reads them: no harm either
-        peer.session.put(peer.keys.events, payload.body)
+            robot.publish_raw(role, sample)
 
-    status = peer.wait_status(
+    status = control.wait_status(
         lambda s: (
             all(s["malformed"][leaf] == n for leaf, n in sent.items())
             and all(s["malformed"][role] > 0 for role in garbage)
@@ -364,31 +382,30 @@ def test_runtime_answers_every_garbage_request_and_still_drives(
     assert not any(status["thread_restarts"].values()), status["thread_restarts"]
     assert status["state"] == "idle" and status["estop"] is False
 
-    peer.stream_odom(rate_hz=50)
-    peer.stream_lidar(rate_hz=20)
-    peer.stream_move_base(0.42, 0.0, rate_hz=50)
-    peer.wait_status(lambda s: s["sensor_age_s"]["lidar"] is not None, timeout=5.0)
-    assert peer.switch("external")["ok"]
-    p99_ms = estop_p99_ms(peer, ESTOP_ROUNDS)
+    robot.stream_odom(rate_hz=50)
+    robot.stream_lidar(rate_hz=20)
+    robot.stream_move_base(0.42, 0.0, rate_hz=50)
+    control.wait_status(lambda s: s["sensor_age_s"]["lidar"] is not None, timeout=5.0)
+    assert control.switch("external")["ok"]
+    p99_ms = estop_p99_ms(peers, ESTOP_ROUNDS)
     print(f"e-stop request -> first zero Twist: p99 {p99_ms:.2f} ms over {ESTOP_ROUNDS}")
     assert p99_ms < 20.0
-    with Flood(peer.session, rng) as flood:  # planner and trial traffic cannot starve it
-        flooded_ms = estop_p99_ms(peer, ESTOP_ROUNDS // 2)
+    with Flood(control.session, rng) as flood:  # planner and trial traffic cannot starve it
+        flooded_ms = estop_p99_ms(peers, ESTOP_ROUNDS // 2)
     print(f"  the same during a flood of {flood.sent} planner/trial queries: {flooded_ms:.2f} ms")
     assert flood.sent > ESTOP_ROUNDS and flood.answers <= {"error", "dropped"}, flood.answers
     assert flooded_ms < 20.0
 
-    assert peer.switch("classical")["ok"]
-    started = peer.start_trial("t-after-fuzz", goal_distance_m=5.0)
+    assert control.switch("classical")["ok"]
+    started = control.start_trial("t-after-fuzz", goal_distance_m=5.0)
     assert started["ok"] and started["state"] == "running", started
-    peer.wait_command(lambda c: c.v > 0.0)
+    robot.wait_command(lambda c: c.v > 0.0)
     stopped_at = time.monotonic()
-    assert peer.stop_trial("t-after-fuzz")["ok"]
-    ended = peer.wait_event(lambda e: e["event"] == "trial_ended", since=stopped_at)
+    assert control.stop_trial("t-after-fuzz")["ok"]
+    ended = control.wait_event(lambda e: e["event"] == "trial_ended", since=stopped_at)
     assert (ended["trial_id"], ended["reason"]) == ("t-after-fuzz", "stopped")
-    final = peer.wait_status(lambda s: True, since=time.monotonic())
+    final = control.wait_status(lambda s: True, since=time.monotonic())
     assert not any(final["thread_restarts"].values()) and final["active"] == "classical"
-    assert peer.undecodable > 0  # the peer heard the garbage events too, and skipped them
 
 
 # --- the simulator ---------------------------------------------------------------------------
@@ -424,11 +441,12 @@ class Inbox(Generic[T]):
 def test_simulator_answers_every_garbage_request_and_still_steps(zenoh_endpoint: str) -> None:
     keys = Keys("simfuzz")
     with (
-        zenoh.open(zenoh_config(zenoh_endpoint, listen=True)) as node_session,
-        zenoh.open(zenoh_config(zenoh_endpoint, listen=False)) as client,
+        zenoh.open(zenoh_config(zenoh_endpoint, "hub")) as node_session,
+        zenoh.open(zenoh_config(zenoh_endpoint, "service")) as client,
+        zenoh.open(zenoh_config(zenoh_endpoint, "runtime")) as runtime,
     ):
         node = SimNode(node_session, keys.robot_id)
-        odom = Inbox(client, "odom", rosmsg.decode_odometry)
+        odom = Inbox(runtime, "odom", rosmsg.decode_odometry)
         metrics = Inbox(client, keys.sim_metrics, lambda raw: decode(raw, TrialMetrics))
         node.start()
         try:
@@ -452,10 +470,10 @@ def test_simulator_answers_every_garbage_request_and_still_steps(zenoh_endpoint:
             assert node.malformed["scenario"] == len(payloads)
 
             for payload in generate("events", rng):
-                client.put(keys.events, payload.body)
+                runtime.put(keys.events, payload.body)
             valid_twist = rosmsg.encode_twist(0.5, 0.0)
             for sample in cdr_garbage(rosmsg.TWIST, valid_twist, rng, PER_KEY):
-                client.put("cmd_vel", sample)
+                runtime.put("cmd_vel", sample)
             deadline = time.monotonic() + 10.0
             while not (node.malformed["events"] and node.malformed["cmd_vel"]):
                 assert time.monotonic() < deadline, node.malformed
@@ -466,14 +484,14 @@ def test_simulator_answers_every_garbage_request_and_still_steps(zenoh_endpoint:
             assert decode(replies[0].ok.payload.to_bytes(), ScenarioReply).scenario == "one_person"
             goal = Point2(x=1.0, y=0.0)
             started = TrialStarted(trial_id="t-fuzz", planner="p", goal=goal, time=0)
-            client.put(keys.events, started.to_bytes())
+            runtime.put(keys.events, started.to_bytes())
             deadline = time.monotonic() + 10.0
             while odom.next().x < 0.5:  # it drives from cmd_vel after all that garbage
                 assert time.monotonic() < deadline, "the simulated robot never drove"
-                client.put("cmd_vel", valid_twist)
+                runtime.put("cmd_vel", valid_twist)
             telemetry = Telemetry(duration_s=1.0, path_length_m=1.0, safety_stops=0, planner="p")
             ended = TrialEnded(trial_id="t-fuzz", reason="stopped", telemetry=telemetry, time=0)
-            client.put(keys.events, ended.to_bytes())
+            runtime.put(keys.events, ended.to_bytes())
             metrics.wait(lambda items: len(items) > 0, 5.0, "metrics")
             assert metrics.items[0].trial_id == "t-fuzz" and metrics.items[0].path_length_m > 0.3
             assert node.restarts() == {"sim-step": 0}
