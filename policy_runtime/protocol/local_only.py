@@ -8,6 +8,7 @@ This module imports nothing heavy, so that ``--help`` stays fast.
 
 from __future__ import annotations
 
+import ipaddress
 from collections.abc import Sequence
 
 LOCAL_LISTEN = "tcp/127.0.0.1:7447"
@@ -15,7 +16,6 @@ LOCAL_FLAG_HELP = (
     "no zenoh config: a session on this machine only (loopback endpoints, no scouting, no "
     "authentication), for tests and a single-machine trial run"
 )
-_LOCAL_HOSTS = ("127.", "localhost", "[::1]")
 
 
 class ZenohConfigError(ValueError):
@@ -23,12 +23,24 @@ class ZenohConfigError(ValueError):
 
 
 def is_local_endpoint(endpoint: str) -> bool:
-    """Whether ``endpoint`` can only be reached from this machine (loopback or a unix socket)."""
+    """Whether ``endpoint`` can only be reached from this machine (loopback or a unix socket).
+
+    The host must be a loopback address or ``localhost`` itself: any other name could resolve
+    to an address that the network reaches.
+    """
     protocol, _, address = endpoint.partition("/")
     address = address.split("?", 1)[0].split("#", 1)[0]
     if protocol.startswith("unixsock"):
         return True
-    return protocol in ("tcp", "udp", "quic", "tls") and address.startswith(_LOCAL_HOSTS)
+    host = address.rpartition(":")[0].removeprefix("[").removesuffix("]")
+    if protocol not in ("tcp", "udp", "quic", "tls"):
+        return False
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
 
 
 def check_local(endpoints: Sequence[str]) -> None:
