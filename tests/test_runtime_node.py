@@ -98,7 +98,7 @@ def test_switch_acks_and_refusals_keep_the_previous_planner(robot: RobotPeer) ->
         "'multimodal' unavailable: no checkpoint configured" in refusals["no checkpoint"]["error"]
     )
     assert "not JSON" in refusals["not json"]["error"]
-    assert refusals["version"]["error"] == "v: must be 1, got 2"
+    assert refusals["version"]["error"] == "v: must be 1 (an integer), got 2"
     assert refusals["missing field"]["error"].startswith("planner:")
     assert refusals["extra field"]["error"].startswith("force:")
     assert "payload: missing" in refusals["empty"]["error"]

@@ -65,6 +65,7 @@ from policy_runtime.protocol import (
     TrialStart,
     TrialStarted,
     TrialStop,
+    shorten,
 )
 from policy_runtime.protocol.supervised import Supervisor
 
@@ -467,7 +468,7 @@ class ControlLoop:
             TrialEnded(
                 trial_id=trial.trial_id,
                 reason=reason,  # type: ignore[arg-type]
-                detail=detail,
+                detail=shorten(detail),
                 telemetry=trial.telemetry(now, self.stops.count),
                 time=time.time(),
             )
@@ -490,7 +491,13 @@ class ControlLoop:
     def _safety_event(self, rule: str, detail: str, now: float, *, force: bool = False) -> None:
         if self.stops.observe(rule, now) or force:
             trial_id = self.trial.trial_id if self.trial is not None else None
-            self._event(SafetyStop(rule=rule, detail=detail, trial_id=trial_id, time=time.time()))  # type: ignore[arg-type]
+            event = SafetyStop(
+                rule=rule,  # type: ignore[arg-type]
+                detail=shorten(detail),
+                trial_id=trial_id,
+                time=time.time(),
+            )
+            self._event(event)
 
     def _event(self, message: Message) -> None:
         payload = message.to_bytes()

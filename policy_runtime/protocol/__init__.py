@@ -58,6 +58,20 @@ MAX_DEPTH = 16
 """Deepest nesting of arrays and objects accepted; the deepest message here nests 3 levels."""
 
 
+DETAIL_MAX_CHARS = 500
+TrialId = Annotated[str, Field(min_length=1, max_length=64)]
+Detail = Annotated[str, Field(max_length=DETAIL_MAX_CHARS)]
+"""Free text in a message (a stop reason, a trial end's detail): bounded like the service's
+column that stores it; a sender shortens its own text with :func:`shorten`."""
+
+
+def shorten(text: str | None) -> str | None:
+    """``text`` cut to :data:`DETAIL_MAX_CHARS` (an exception's message can be any length)."""
+    if text is None or len(text) <= DETAIL_MAX_CHARS:
+        return text
+    return text[: DETAIL_MAX_CHARS - 3] + "..."
+
+
 class ProtocolError(ValueError):
     """A control-plane payload that is not valid JSON or does not match its message schema."""
 
@@ -83,9 +97,10 @@ class Keys:
 
 
 class Message(BaseModel):
-    """Base of every control-plane message: versioned, strict, unknown fields refused."""
+    """Base of every control-plane message: versioned, strict (no ``"yes"`` for a boolean, no
+    ``"7"`` for an integer), unknown fields refused."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
     v: Literal[1] = VERSION
 
     def to_bytes(self) -> bytes:
@@ -115,7 +130,7 @@ class ErrorReply(Message):
 class PlannerInfo(BaseModel):
     """One planner the runtime hosts, as listed in its status."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
     name: str
     kind: Literal["learned", "classical", "external", "idle"]
     available: bool
@@ -128,29 +143,29 @@ class PlannerInfo(BaseModel):
 
 class TrialStart(Message):
     action: Literal["start"] = "start"
-    trial_id: str = Field(min_length=1, max_length=64)
+    trial_id: TrialId
     goal_distance_m: float = Field(gt=0.0, le=50.0)
     timeout_s: float = Field(default=60.0, gt=0.0, le=600.0)
 
 
 class TrialStop(Message):
     action: Literal["stop"] = "stop"
-    trial_id: str = Field(min_length=1, max_length=64)
-    reason: str = "stopped"
+    trial_id: TrialId
+    reason: Detail = "stopped"
 
 
 TrialRequest = Annotated[TrialStart | TrialStop, Field(discriminator="action")]
 
 
 class Point2(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
     x: float
     y: float
 
 
 class TrialReply(Message):
     ok: Literal[True] = True
-    trial_id: str
+    trial_id: TrialId
     state: Literal["running", "stopped"]
     goal: Point2 | None = None
 
@@ -176,7 +191,7 @@ class RuntimeStatus(Message):
     state: Literal["idle", "driving", "estopped", "faulted"]
     active: str
     planners: list[PlannerInfo]
-    trial_id: str | None = None
+    trial_id: TrialId | None = None
     sensor_age_s: dict[str, float | None]
     cmd_rate_hz: float
     safety_stops: int
@@ -196,7 +211,7 @@ class RuntimeStatus(Message):
 
 
 class Telemetry(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
     duration_s: float
     path_length_m: float
     nearest_obstacle_m: float | None = None
@@ -209,7 +224,7 @@ class TrialStarted(Message):
     """Sent once a trial's goal is fixed, so the simulator can measure the trial from its start."""
 
     event: Literal["trial_started"] = "trial_started"
-    trial_id: str
+    trial_id: TrialId
     planner: str
     goal: Point2
     time: float
@@ -217,9 +232,9 @@ class TrialStarted(Message):
 
 class TrialEnded(Message):
     event: Literal["trial_ended"] = "trial_ended"
-    trial_id: str
+    trial_id: TrialId
     reason: TrialEndReason
-    detail: str | None = None
+    detail: Detail | None = None
     telemetry: Telemetry
     time: float
 
@@ -227,8 +242,8 @@ class TrialEnded(Message):
 class SafetyStop(Message):
     event: Literal["safety_stop"] = "safety_stop"
     rule: Literal["obstacle", "watchdog", "estop", "fault"]
-    detail: str
-    trial_id: str | None = None
+    detail: Detail
+    trial_id: TrialId | None = None
     time: float
 
 
@@ -272,7 +287,7 @@ class ScenarioReply(Message):
 class TrialMetrics(Message):
     """Ground truth of one trial, measured by the simulator (never by the robot)."""
 
-    trial_id: str
+    trial_id: TrialId
     scenario: str | None = None
     approach: str | None = None
     min_person_distance_m: float | None = None
@@ -328,8 +343,9 @@ def decode(payload: bytes | bytearray | memoryview | str, schema: Any) -> Any:
         raise ProtocolError(f"(body): nested deeper than {MAX_DEPTH} levels") from exc
     if _depth_exceeds(data, MAX_DEPTH):
         raise ProtocolError(f"(body): nested deeper than {MAX_DEPTH} levels")
-    if isinstance(data, dict) and data.get("v") != VERSION:
-        raise ProtocolError(f"v: must be {VERSION}, got {data.get('v')!r}")
+    version = data.get("v") if isinstance(data, dict) else None
+    if isinstance(data, dict) and (type(version) is not int or version != VERSION):
+        raise ProtocolError(f"v: must be {VERSION} (an integer), got {version!r}")
     try:
         return adapter.validate_python(data)
     except ValidationError as exc:
