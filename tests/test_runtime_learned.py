@@ -16,12 +16,14 @@ import torch
 import zenoh
 from PIL import Image
 
+from policy_runtime import rosmsg
 from policy_runtime.model import FusionPolicy, PolicyConfig, save_checkpoint
 from policy_runtime.node.clearance import EMPTY
 from policy_runtime.node.config import parse_config
 from policy_runtime.node.node import RuntimeNode
 from policy_runtime.node.planners.base import STOP, Observation
 from policy_runtime.node.planners.learned import LearnedPolicyPlanner
+from policy_runtime.node.sensors import decode_camera_frame
 from policy_runtime.protocol.zenoh_config import loopback_config
 from tests.robot_peer import RobotPeer, person_points
 
@@ -151,3 +153,26 @@ def test_the_traced_head_gets_the_local_goal_and_matches_decide(modality: str) -
         np.testing.assert_allclose(plan.waypoints, waypoints, atol=1e-5)
         assert [plan.v, plan.omega] == pytest.approx(action, abs=1e-5)
     assert eager((2.0, 1.5))[1] != pytest.approx(eager((1.0, -0.5))[1], abs=1e-5)
+
+
+def test_a_truncated_camera_frame_is_dropped_and_the_planner_keeps_driving(
+    zenoh_endpoint: str,
+) -> None:
+    config = {"planners": {"rgb": {"kind": "learned"}, "idle": {"kind": "idle"}}}
+    with runtime(zenoh_endpoint, config, allow_untrained=True), RobotPeer(zenoh_endpoint) as robot:
+        robot.wait_until(robot.runtime_alive, 5.0, "runtime liveliness")
+        assert robot.switch("rgb")["ok"]
+        robot.stream_odom(rate_hz=50)
+        robot.stream_lidar(rate_hz=10, points=person_points(3.0, 1.0))
+        noise = np.random.default_rng(0).integers(0, 255, (240, 320, 3), dtype=np.uint8)
+        buffer = io.BytesIO()
+        Image.fromarray(noise).save(buffer, "JPEG")
+        truncated = buffer.getvalue()[: len(buffer.getvalue()) * 3 // 4]
+        decode_camera_frame(rosmsg.encode_compressed_image(truncated, 0.0))  # its header reads
+        robot.publish_image(truncated)
+        dropped = robot.wait_status(lambda s: s["malformed"]["image"] >= 1, timeout=10.0)
+        assert dropped["state"] != "faulted"
+        listed = {p["name"]: p for p in dropped["planners"]}
+        assert listed["rgb"]["available"], listed["rgb"]
+        ended = drive_trial(robot, "t-after-a-bad-frame")
+        assert ended["reason"] == "stopped"

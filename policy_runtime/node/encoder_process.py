@@ -34,8 +34,9 @@ import numpy as np
 import torch
 import torch.multiprocessing
 
-from policy_runtime.node.encoders import EncoderError
+from policy_runtime.node.encoders import EncoderError, FrameRejected
 from policy_runtime.node.planners.base import FrameExtractor, Modality
+from policy_runtime.perception.images import UndecodableImage
 
 log = logging.getLogger(__name__)
 
@@ -100,6 +101,8 @@ class EncoderProcess:
                 status, value = pipe.recv()
             except (EOFError, OSError) as exc:
                 raise EncoderError(self._gone()) from exc
+        if status == "rejected":
+            raise FrameRejected(value)
         if status != "ok":
             raise EncoderError(value)
         return value
@@ -154,6 +157,8 @@ def _answer(extractors: dict[str, FrameExtractor], modality: Modality, pipe: Con
             extractor = extractors[planner]
             encode = extractor.lidar if modality == "lidar" else extractor.image
             reply: tuple[str, object] = ("ok", encode(payload))
+        except UndecodableImage as exc:  # the frame's fault: the parent drops it
+            reply = ("rejected", str(exc))
         except Exception as exc:  # reported to the planner that asked; the child keeps serving
             reply = ("error", f"{type(exc).__name__}: {exc}")
         try:

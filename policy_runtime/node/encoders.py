@@ -43,6 +43,11 @@ class EncoderError(RuntimeError):
     the encoder process is gone."""
 
 
+class FrameRejected(ValueError):
+    """The frame itself could not be read (a truncated camera frame): it is dropped and counted
+    as malformed, and the planner keeps driving on the frames before and after it."""
+
+
 class EncoderThreads:
     """The LiDAR and camera encoder threads of one runtime, and the process they feed.
 
@@ -60,6 +65,7 @@ class EncoderThreads:
         torch_threads: int = 1,
     ) -> None:
         self._supervisor = supervisor
+        self._hub = hub
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
         self._done: dict[Modality, collections.deque[float]] = {
@@ -121,6 +127,9 @@ class EncoderThreads:
                 continue
             try:
                 planner.store(modality, self.process.encode(modality, entry.name, payload(value)))
+            except FrameRejected as exc:
+                self._hub.count_malformed(modality, exc)
+                continue
             except Exception as exc:  # the planner is faulted; the runtime keeps running
                 detail = (
                     str(exc) if isinstance(exc, EncoderError) else f"{type(exc).__name__}: {exc}"

@@ -206,11 +206,15 @@ class SensorHub:
                 rosmsg.check_size(len(sample.payload), typename)
                 value = decode(sample.payload.to_bytes())
             except Exception as exc:  # any undecodable sample is dropped; the node keeps running
-                with self._malformed_lock:
-                    self.malformed[role] += 1
-                log.debug("dropped a malformed %s sample: %s", role, exc)
+                self.count_malformed(role, exc)
                 continue
             slot.put(value, time.monotonic())
+
+    def count_malformed(self, role: str, why: Exception) -> None:
+        """Count a dropped sample of ``role`` (found bad here or, for frames, by an encoder)."""
+        with self._malformed_lock:
+            self.malformed[role] += 1
+        log.debug("dropped a malformed %s sample: %s", role, why)
 
     def malformed_counts(self) -> dict[str, int]:
         with self._malformed_lock:

@@ -51,6 +51,11 @@ class ImageSpec:
         )
 
 
+class UndecodableImage(ValueError):
+    """The frame's bytes are no JPEG or PNG that decodes (a truncated or corrupt frame): the fault
+    of that one frame, not of the encoder that was handed it."""
+
+
 def _decode(data: bytes, size: int) -> Image.Image:
     try:
         image = Image.open(io.BytesIO(data))
@@ -60,7 +65,7 @@ def _decode(data: bytes, size: int) -> Image.Image:
             image.draft("RGB", (math.ceil(width * scale), math.ceil(height * scale)))
         return image.convert("RGB")
     except (UnidentifiedImageError, Image.DecompressionBombError, OSError, ValueError) as exc:
-        raise ValueError(f"image data: not a decodable JPEG/PNG ({exc})") from exc
+        raise UndecodableImage(f"image data: not a decodable JPEG/PNG ({exc})") from exc
 
 
 def _from_array(array: np.ndarray, encoding: str) -> Image.Image:
