@@ -2,6 +2,11 @@
 # The simulator joins with the `sim` profile; a lab with a real Jackal leaves it out and lets the
 # robot's zenoh-bridge-ros2dds join the router. See docker/README.md.
 #
+# Every container logs in to the router with its own identity, and the router lets each say only
+# what policy_runtime/protocol/zenoh_access.py grants it. Make the logins once (into
+# docker/zenoh/secrets/, which git ignores), then start:
+#
+#   docker compose -f docker/compose.yaml run --rm zenoh-credentials --robot jackal1
 #   docker compose -f docker/compose.yaml --profile sim up --build -d
 #
 # Every ${VAR:-default} may be set in the shell or in docker/.env.
@@ -22,15 +27,60 @@ x-runtime: &runtime
     zenoh-router:
       condition: service_started
 
+# A file of docker/zenoh/secrets/, mounted read-only. Long syntax without create_host_path: before
+# the credentials exist, `up` stops with "bind source path does not exist" instead of creating an
+# empty directory in the file's place.
+x-secret: &secret
+  type: bind
+  read_only: true
+  bind:
+    create_host_path: false
+
 services:
+  # One-shot, never started by `up`: makes (or extends) the zenoh logins in docker/zenoh/secrets:
+  # users.txt (the passwords; existing ones are kept), router.json5 (the router's logins and access
+  # list) and one client config per identity; arguments: --robot ID[=NAMESPACE], repeated. It runs
+  # as root only to hand the files to uid 10001, the user of the navstudy containers, so that they
+  # (and root) can read them and nobody else.
+  zenoh-credentials:
+    image: navstudy/service:local
+    build:
+      context: ..
+      dockerfile: docker/service.Dockerfile
+    profiles: ["setup"]
+    user: "0:0"
+    entrypoint:
+      - /bin/sh
+      - -c
+      - >-
+        navstudy zenoh credentials --out /secrets
+        --dictionary-path /etc/navstudy/zenoh/users.txt "$$@"
+        && chown -R 10001:10001 /secrets && chmod 700 /secrets
+      - zenoh-credentials
+    volumes:
+      - ./zenoh/secrets:/secrets
+
   zenoh-router:
     # zenoh 1.x, the release line of the eclipse-zenoh clients (tests check the major version).
     image: eclipse/zenoh:1.10.1
-    command: ["-c", "/etc/zenoh/router.json5"]
+    command: ["-c", "/etc/navstudy/zenoh/router.json5"]
+    environment:
+      # Refused logins (unknown user, wrong password, no credentials) are logged at debug by the
+      # accept module; messages refused by the access list only at trace, where zenoh also logs a
+      # line for every message it lets through (hundreds a second with a robot). So the default
+      # logs refused logins only; for refused messages add
+      # ",zenoh::net::routing::interceptor::access_control=trace" while you look (docker/README.md).
+      RUST_LOG: "${NAVSTUDY_ZENOH_ROUTER_LOG:-warn,zenoh_transport::unicast::establishment::accept=debug}"
     volumes:
-      - ./zenoh/router.json5:/etc/zenoh/router.json5:ro
+      - <<: *secret
+        source: ./zenoh/secrets/router.json5
+        target: /etc/navstudy/zenoh/router.json5
+      - <<: *secret
+        source: ./zenoh/secrets/users.txt
+        target: /etc/navstudy/zenoh/users.txt
     ports:
-      # Published so that a robot's bridge (or a laptop) on the lab network can join.
+      # Published so that a robot's bridge (or a laptop) on the lab network can join; every
+      # connection must log in (docker/README.md, "zenoh logins").
       - "7447:7447/tcp"
     restart: unless-stopped
 
@@ -69,7 +119,9 @@ services:
       NAVSTUDY_ZENOH_CONFIG: /etc/navstudy/zenoh-client.json5
     volumes:
       - navstudy-data:/data
-      - ./zenoh/client.json5:/etc/navstudy/zenoh-client.json5:ro
+      - <<: *secret
+        source: ./zenoh/secrets/service.json5
+        target: /etc/navstudy/zenoh-client.json5
     ports:
       - "${NAVSTUDY_PORT:-8000}:8000"
 
@@ -87,7 +139,9 @@ services:
       --config /etc/navstudy/runtime.yaml
       ${NAVSTUDY_RUNTIME_FLAGS:-}
     volumes:
-      - ./zenoh/client.json5:/etc/navstudy/zenoh-client.json5:ro
+      - <<: *secret
+        source: ./zenoh/secrets/runtime-${NAVSTUDY_ROBOT_ID:-jackal1}.json5
+        target: /etc/navstudy/zenoh-client.json5
       - ${NAVSTUDY_RUNTIME_CONFIG:-./runtime.yaml}:/etc/navstudy/runtime.yaml:ro
       - ${NAVSTUDY_CHECKPOINTS:-./checkpoints}:/checkpoints:ro
 
@@ -98,7 +152,9 @@ services:
       sim --robot ${NAVSTUDY_ROBOT_ID:-jackal1}
       --zenoh-config /etc/navstudy/zenoh-client.json5
     volumes:
-      - ./zenoh/client.json5:/etc/navstudy/zenoh-client.json5:ro
+      - <<: *secret
+        source: ./zenoh/secrets/sim-${NAVSTUDY_ROBOT_ID:-jackal1}.json5
+        target: /etc/navstudy/zenoh-client.json5
 
 volumes:
   pgdata:

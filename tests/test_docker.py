@@ -6,6 +6,11 @@ that gives up when the router is not up yet leaves a lab with a dead robot link.
 the compose files with PyYAML, the zenoh configs with zenoh itself (which refuses unknown keys),
 the runtime configs with the runtime's own loader, and lint the Dockerfiles with hadolint (CI has
 it; elsewhere the lint is skipped unless the CI variable is set).
+
+The zenoh configs hold passwords, so none is in git: the compose file mounts them from
+docker/zenoh/secrets/, which its one-shot ``zenoh-credentials`` service fills. The tests run that
+service's command line (``navstudy zenoh credentials``) into a temporary folder and check the
+mounts against what it writes.
 """
 
 from __future__ import annotations
@@ -34,6 +39,15 @@ from packaging.utils import canonicalize_name
 
 from policy_runtime.node.config import LearnedPlanner
 from policy_runtime.node.config import load_config as load_runtime_config
+from policy_runtime.protocol.zenoh_access import (
+    DICTIONARY_FILE,
+    OBSERVER,
+    SERVICE,
+    grants,
+    identity,
+    parse_robot,
+)
+from policy_runtime.protocol.zenoh_log import REFUSALS
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCKER = ROOT / "docker"
@@ -41,7 +55,16 @@ COMPOSE = DOCKER / "compose.yaml"
 OVERRIDES = (DOCKER / "compose.gpu.yaml",)
 DOCKERFILES = sorted(DOCKER.glob("*.Dockerfile"))
 ROUTER = "zenoh-router"
+CREDENTIALS = "zenoh-credentials"
+SECRETS = DOCKER / "zenoh" / "secrets"
 CHECKPOINTS_IN_CONTAINER = PurePosixPath("/checkpoints")
+ROBOT_ID = "jackal1"  # NAVSTUDY_ROBOT_ID's default
+LOGIN_OF = {
+    "service": SERVICE,
+    "runtime": identity("runtime", ROBOT_ID),
+    "sim": identity("sim", ROBOT_ID),
+}
+"""The identity each navstudy container logs in as."""
 
 _VARIABLE = re.compile(r"\$\{(?P<name>\w+)(?::?-(?P<default>[^}]*))?\}")
 _PORT = re.compile(
@@ -80,10 +103,20 @@ def read_jsonc(path: Path) -> dict[str, Any]:
 
 
 def mounts(service: dict[str, Any]) -> list[tuple[str, str, bool]]:
-    """(source, target, is_bind) of a service's short-syntax volumes, variables resolved."""
+    """(source, target, is_bind) of a service's volumes, variables resolved.
+
+    The short syntax everywhere, except for the files of the secrets folder: those use the long
+    syntax without ``create_host_path``, so that a missing file stops ``up`` instead of becoming
+    an empty directory (checked in :func:`test_secrets_are_mounted_read_only_and_never_created`).
+    """
     found = []
     for entry in service.get("volumes", []):
-        assert isinstance(entry, str), f"use the short volume syntax: {entry!r}"
+        if isinstance(entry, dict):
+            source, target = interpolate(entry["source"]), interpolate(entry["target"])
+            assert is_secret(source), f"use the short volume syntax: {entry!r}"
+            found.append((source, target, entry["type"] == "bind"))
+            continue
+        assert isinstance(entry, str), entry
         source, target, *_ = interpolate(entry).split(":")
         found.append((source, target, source.startswith((".", "/"))))
     return found
@@ -91,6 +124,61 @@ def mounts(service: dict[str, Any]) -> list[tuple[str, str, bool]]:
 
 def bind_source(source: str) -> Path:
     return (DOCKER / source).resolve()
+
+
+def is_secret(source: str) -> bool:
+    return bind_source(source).is_relative_to(SECRETS)
+
+
+def secret_mounts() -> list[tuple[str, str, str]]:
+    """(service, file name in the secrets folder, target) of every mounted secret file."""
+    return [
+        (name, bind_source(source).relative_to(SECRETS).as_posix(), target)
+        for name, service in SERVICES.items()
+        if name != CREDENTIALS
+        for source, target, _ in mounts(service)
+        if is_secret(source)
+    ]
+
+
+def credentials_args() -> list[str]:
+    """The ``navstudy`` arguments of the zenoh-credentials service, before the caller's own.
+
+    Its entrypoint is ``sh -c 'navstudy zenoh credentials ... "$@" && chown ...'``, so that the
+    files can be handed to the containers' user; ``docker compose run`` appends the --robot
+    options where ``"$@"`` stands.
+    """
+    shell, flag, script, _name = SERVICES[CREDENTIALS]["entrypoint"]
+    assert (shell, flag) == ("/bin/sh", "-c")
+    words = shlex.split(script.replace("$$", "$"))
+    assert words[0] == "navstudy", script
+    end = words.index("&&")
+    assert words[end - 1] == "$@", f"the caller's arguments must come last: {script!r}"
+    return words[1 : end - 1]
+
+
+def write_credentials(folder: Path, *robots: str) -> list[str]:
+    """Run the zenoh-credentials service's command, with --out ``folder``; the files it wrote."""
+    args = credentials_args()
+    args[args.index("--out") + 1] = str(folder)
+    robot_args = [word for robot in robots for word in ("--robot", robot)]
+    result = subprocess.run(
+        [sys.executable, "-m", "service.cli", *args, *robot_args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    return sorted(path.name for path in folder.iterdir())
+
+
+@pytest.fixture(scope="module")
+def secrets(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """What the documented ``docker compose run --rm zenoh-credentials --robot jackal1`` writes."""
+    folder = tmp_path_factory.mktemp("secrets")
+    write_credentials(folder, ROBOT_ID)
+    return folder
 
 
 def command_args(service: dict[str, Any]) -> list[str]:
@@ -133,8 +221,8 @@ def build_of(name: str) -> tuple[Path, Path]:
     return context, context / build["dockerfile"]
 
 
-def router_port() -> int:
-    listen = read_jsonc(DOCKER / "zenoh" / "router.json5")["listen"]["endpoints"]
+def router_port(secrets: Path) -> int:
+    listen = read_jsonc(secrets / "router.json5")["listen"]["endpoints"]
     assert len(listen) == 1 and listen[0].startswith("tcp/"), listen
     return int(listen[0].rsplit(":", 1)[1])
 
@@ -176,6 +264,8 @@ def test_bind_mounts_exist_and_named_volumes_are_declared() -> None:
             if not is_bind:
                 assert source in declared, f"{name}: volume {source!r} is not declared"
                 used.add(source)
+            elif is_secret(source) or name == CREDENTIALS:
+                continue  # not in a fresh clone: see test_mounted_secrets_are_what_*
             elif PurePosixPath(target).suffix:
                 # A missing file would make Docker create an empty directory in its place.
                 assert bind_source(source).is_file(), f"{name}: {source} is not a file"
@@ -184,7 +274,7 @@ def test_bind_mounts_exist_and_named_volumes_are_declared() -> None:
     assert used == declared, f"declared but unused: {declared - used}"
 
 
-def test_port_mappings_are_well_formed_and_unique() -> None:
+def test_port_mappings_are_well_formed_and_unique(secrets: Path) -> None:
     host_ports: list[int] = []
     for name, service in SERVICES.items():
         for entry in service.get("ports", []):
@@ -197,7 +287,7 @@ def test_port_mappings_are_well_formed_and_unique() -> None:
                 host_ports.append(int(match["host"]))
     assert len(host_ports) == len(set(host_ports)), host_ports
     container_ports = [_PORT.match(p)["container"] for p in SERVICES[ROUTER]["ports"]]
-    assert str(router_port()) in container_ports, "the router's listen port is not published"
+    assert str(router_port(secrets)) in container_ports, "the router's listen port is unpublished"
 
 
 def has_healthcheck(name: str) -> bool:
@@ -231,9 +321,10 @@ def test_env_files_exist() -> None:
                 assert bind_source(spec["path"]).is_file(), f"{name}: no env file {spec['path']}"
 
 
-def test_simulator_is_left_out_without_its_profile() -> None:
+def test_simulator_and_the_credentials_tool_are_left_out_without_their_profiles() -> None:
     assert SERVICES["sim"]["profiles"] == ["sim"]
-    assert all("profiles" not in SERVICES[n] for n in SERVICES if n != "sim")
+    assert SERVICES[CREDENTIALS]["profiles"] == ["setup"]
+    assert all("profiles" not in SERVICES[n] for n in SERVICES if n not in ("sim", CREDENTIALS))
 
 
 def test_overrides_name_existing_services() -> None:
@@ -280,6 +371,8 @@ def test_commands_parse_with_the_real_command_line() -> None:
     navstudy, *serve = dockerfile_command(DOCKER / "service.Dockerfile")
     assert navstudy == "navstudy"
     assert service_parser().parse_args(serve).command == "serve"
+    credentials = service_parser().parse_args([*credentials_args(), "--robot", ROBOT_ID])
+    assert (credentials.command, credentials.zenoh) == ("zenoh", "credentials")
     navstudy, *runtime = dockerfile_command(DOCKER / "runtime.Dockerfile")
     assert navstudy == "navstudy"
     for args in (
@@ -292,12 +385,90 @@ def test_commands_parse_with_the_real_command_line() -> None:
         assert robot_parser().parse_args(args).command == args[0]
 
 
-def test_zenoh_configs_are_json_that_zenoh_accepts() -> None:
-    paths = sorted((DOCKER / "zenoh").glob("*.json5"))
-    assert {p.name for p in paths} >= {"router.json5", "client.json5", "robot-bridge-client.json5"}
+def test_no_zenoh_config_is_in_git_and_the_secrets_folder_is_ignored() -> None:
+    """Every zenoh config of the stack holds a password (or the whole list of them): none may be
+    committed, and the folder they are made in must stay out of git and of the images."""
+    assert not list((DOCKER / "zenoh").glob("*.json5")), "a zenoh config outside secrets/"
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    tracked = subprocess.run(
+        ["git", "ls-files", "--", "docker/zenoh"], cwd=ROOT, capture_output=True, text=True
+    ).stdout.split()
+    assert tracked == [], f"committed: {tracked}"
+    for name in (DICTIONARY_FILE, "router.json5", "service.json5"):
+        ignored = subprocess.run(
+            ["git", "check-ignore", "-q", f"docker/zenoh/secrets/{name}"], cwd=ROOT
+        )
+        assert ignored.returncode == 0, f"git does not ignore docker/zenoh/secrets/{name}"
+
+
+def test_the_credentials_tool_writes_into_the_mounted_secrets_folder() -> None:
+    args = credentials_args()
+    targets = {target: source for source, target, _ in mounts(SERVICES[CREDENTIALS])}
+    assert bind_source(targets[option(args, "--out")]) == SECRETS
+    assert SERVICES[CREDENTIALS]["user"] == "0:0", "it hands the files to the containers' user"
+    script = SERVICES[CREDENTIALS]["entrypoint"][2]
+    for path in DOCKERFILES:
+        runs_as = dict(dockerfile_instructions(path))["USER"]
+        assert f"chown -R {runs_as} /secrets" in script, f"{path.name} runs as {runs_as}"
+
+
+def test_mounted_secrets_are_what_the_credentials_tool_writes(secrets: Path) -> None:
+    """Each service mounts files that ``zenoh-credentials --robot jackal1`` makes, and the router
+    reads its logins from where that command tells it to."""
+    before = {path.name: path.read_bytes() for path in secrets.iterdir()}
+    written = set(write_credentials(secrets, ROBOT_ID))
+    assert {path.name: path.read_bytes() for path in secrets.iterdir()} == before, (
+        "running the command again must keep every password"
+    )
+    expected = {
+        DICTIONARY_FILE,
+        "router.json5",
+        *(f"{name}.json5" for name in (SERVICE, OBSERVER)),
+        *(f"{identity(role, ROBOT_ID)}.json5" for role in ("runtime", "robot", "sim")),
+    }
+    assert written == expected
+    mounted = {(name, file): target for name, file, target in secret_mounts()}
+    assert set(mounted) == {
+        (ROUTER, "router.json5"),
+        (ROUTER, DICTIONARY_FILE),
+        ("service", f"{SERVICE}.json5"),
+        ("runtime", f"{LOGIN_OF['runtime']}.json5"),
+        ("sim", f"{LOGIN_OF['sim']}.json5"),
+    }
+    router = read_jsonc(secrets / "router.json5")
+    assert option(command_args(SERVICES[ROUTER]), "-c") == mounted[(ROUTER, "router.json5")]
+    dictionary = router["transport"]["auth"]["usrpwd"]["dictionary_file"]
+    assert dictionary == mounted[(ROUTER, DICTIONARY_FILE)]
+    assert router["access_control"]["default_permission"] == "deny"
+    assert (secrets / DICTIONARY_FILE).stat().st_mode & 0o077 == 0, "users.txt is readable by all"
+
+
+def test_secrets_are_mounted_read_only_and_never_created() -> None:
+    for name, service in SERVICES.items():
+        for entry in service.get("volumes", []):
+            if isinstance(entry, dict) or name == CREDENTIALS:
+                continue
+            source = interpolate(entry).split(":")[0]
+            assert not is_secret(source), f"{name}: mount {source} with the long syntax"
+    for name, _, _ in secret_mounts():
+        for entry in SERVICES[name]["volumes"]:
+            if isinstance(entry, dict):
+                assert entry["type"] == "bind" and entry["read_only"] is True, (name, entry)
+                assert entry["bind"]["create_host_path"] is False, (name, entry)
+
+
+def test_generated_zenoh_configs_are_json_that_zenoh_accepts(secrets: Path, tmp_path: Path) -> None:
+    """Every file the credentials tool writes loads in zenoh (which refuses unknown keys), also
+    with a bridge namespace (the robot's config then carries the ros2dds plugin's namespace)."""
+    write_credentials(tmp_path, f"{ROBOT_ID}={ROBOT_ID}", "jackal2")
+    paths = sorted([*secrets.glob("*.json5"), *tmp_path.glob("*.json5")])
+    assert {p.name for p in paths} >= {"router.json5", "service.json5", "robot-jackal2.json5"}
     for path in paths:
         assert isinstance(read_jsonc(path), dict)
         zenoh.Config.from_file(str(path))  # raises on an unknown or mistyped key
+    robot = read_jsonc(tmp_path / f"{identity('robot', ROBOT_ID)}.json5")
+    assert robot["plugins"] == {"ros2dds": {"namespace": f"/{ROBOT_ID}"}}
 
 
 def assert_waiting_client(config: dict[str, Any], where: str) -> None:
@@ -306,35 +477,51 @@ def assert_waiting_client(config: dict[str, Any], where: str) -> None:
     assert connect["timeout_ms"] == {"client": -1}, f"{where}: must wait for the router"
     assert connect["exit_on_failure"] == {"client": False}, where
     assert config["scouting"]["multicast"]["enabled"] is False, where
+    assert "listen" not in config, f"{where}: a client listens on nothing"
 
 
-def test_mounted_client_configs_wait_for_the_router_service() -> None:
+def test_mounted_client_configs_log_in_and_wait_for_the_router_service(secrets: Path) -> None:
     checked = 0
-    for name, service in SERVICES.items():
-        for source, target, is_bind in mounts(service):
-            if not (is_bind and target.endswith(".json5")) or name == ROUTER:
-                continue
-            config = read_jsonc(bind_source(source))
-            assert_waiting_client(config, f"{name}: {source}")
-            assert config["connect"]["endpoints"] == [f"tcp/{ROUTER}:{router_port()}"], name
-            checked += 1
+    for name, file, target in secret_mounts():
+        if name == ROUTER:
+            continue
+        assert target.endswith(".json5"), (name, target)
+        config = read_jsonc(secrets / file)
+        assert_waiting_client(config, f"{name}: {file}")
+        assert config["connect"]["endpoints"] == [f"tcp/{ROUTER}:{router_port(secrets)}"], name
+        assert config["transport"]["auth"]["usrpwd"]["user"] == LOGIN_OF[name], name
+        checked += 1
     assert checked == 3, "service, runtime and sim each mount a client config"
-    assert_waiting_client(read_jsonc(DOCKER / "zenoh" / "robot-bridge-client.json5"), "example")
+    bridge = read_jsonc(secrets / f"{identity('robot', ROBOT_ID)}.json5")
+    assert_waiting_client(bridge, "the robot's bridge")
+
+
+def test_router_logs_refused_logins(secrets: Path) -> None:
+    """Refused logins by default; the access list's trace (a line per allowed message too) only
+    when asked for, with NAVSTUDY_ZENOH_ROUTER_LOG (docker/README.md)."""
+    log = interpolate(SERVICES[ROUTER]["environment"]["RUST_LOG"]).split(",")
+    accept, access_control = REFUSALS
+    assert accept in log
+    assert access_control not in log
+    assert "NAVSTUDY_ZENOH_ROUTER_LOG" in SERVICES[ROUTER]["environment"]["RUST_LOG"]
+
+
+def router_hub(secrets: Path, endpoint: str) -> zenoh.Config:
+    """The compose router's config (logins, access list) on a test endpoint and dictionary."""
+    config = zenoh.Config.from_file(str(secrets / "router.json5"))
+    config.insert_json5("listen/endpoints", json.dumps([endpoint]))
+    dictionary = str(secrets / DICTIONARY_FILE)
+    config.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(dictionary))
+    return config
 
 
 def test_client_config_waits_for_the_router_and_rejoins_after_a_restart(
-    zenoh_endpoint: str,
+    zenoh_endpoint: str, secrets: Path
 ) -> None:
-    """The containers' client config, pointed at a local hub that starts late and restarts."""
-    client_config = zenoh.Config.from_file(str(DOCKER / "zenoh" / "client.json5"))
+    """The service container's config, pointed at a router that checks its login, starts late
+    and restarts; it hears what the service may hear (a runtime's status)."""
+    client_config = zenoh.Config.from_file(str(secrets / f"{SERVICE}.json5"))
     client_config.insert_json5("connect/endpoints", json.dumps([zenoh_endpoint]))
-    hub_json = json.dumps(
-        {
-            "mode": "peer",
-            "listen": {"endpoints": [zenoh_endpoint]},
-            "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
-        }
-    )
     opened: list[zenoh.Session] = []
     failed: list[BaseException] = []
 
@@ -348,16 +535,16 @@ def test_client_config_waits_for_the_router_and_rejoins_after_a_restart(
     opener.start()
     opener.join(timeout=0.5)  # a client that gives up fails within milliseconds
     assert opener.is_alive() and not failed, f"client did not wait for the router: {failed}"
-    hub = zenoh.open(zenoh.Config.from_json5(hub_json))
+    hub = zenoh.open(router_hub(secrets, zenoh_endpoint))
     try:
         opener.join(timeout=15)
-        assert opened, "client did not connect once the router was up"
+        assert opened, f"client did not connect once the router was up: {failed}"
         with opened[0] as client:
             received = threading.Event()
-            subscriber = client.declare_subscriber("docker-test/**", lambda _: received.set())
+            subscriber = client.declare_subscriber("navstudy/*/status", lambda _: received.set())
             assert delivered(hub, received), "no sample before the restart"
             hub.close()
-            hub = zenoh.open(zenoh.Config.from_json5(hub_json))
+            hub = zenoh.open(router_hub(secrets, zenoh_endpoint))
             received.clear()
             assert delivered(hub, received), "client did not rejoin the restarted router"
             subscriber.undeclare()
@@ -368,7 +555,7 @@ def test_client_config_waits_for_the_router_and_rejoins_after_a_restart(
 def delivered(publisher: zenoh.Session, received: threading.Event, timeout_s: float = 15) -> bool:
     """Put until the subscriber's event is set, waiting 0.1 s on it between puts."""
     for _ in range(int(timeout_s / 0.1)):
-        publisher.put("docker-test/ping", b"1")
+        publisher.put(f"navstudy/{ROBOT_ID}/status", b"1")
         if received.wait(0.1):
             return True
     return False
@@ -393,6 +580,41 @@ def test_runtime_configs_load_and_serve_the_shipped_protocol() -> None:
     assert load_runtime_config(DOCKER / "runtime.jackal.yaml").bridge_namespace == "jackal1"
 
 
+@pytest.mark.parametrize(
+    ("config_file", "robot"),
+    [
+        ("runtime.yaml", ROBOT_ID),
+        pytest.param(
+            "runtime.jackal.yaml",
+            f"{ROBOT_ID}={ROBOT_ID}",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="the access list knows only the default topic names (zenoh_access."
+                "DATA_TOPICS), and 'navstudy zenoh credentials' cannot be given others: the "
+                "Jackal's ZED2 image and controller odometry are refused (docker/README.md)",
+            ),
+        ),
+    ],
+)
+def test_the_access_list_grants_the_runtime_configs_topics(config_file: str, robot: str) -> None:
+    """With the logins the README gives for this config, the robot's topics get through."""
+    config = load_runtime_config(DOCKER / config_file)
+    table = grants([parse_robot(robot)])
+
+    def keys(name: str, action: str) -> set[str]:
+        return {key for g in table if (g.identity, g.action) == (name, action) for key in g.keys}
+
+    topics = config.topics
+    heard = {config.robot_key(t) for t in (topics.lidar, topics.image, topics.odom)}
+    heard.add(config.robot_key(topics.external_cmd))
+    said = {config.robot_key(topics.cmd_vel), config.robot_key(topics.plan)}
+    runtime, bridge = identity("runtime", ROBOT_ID), identity("robot", ROBOT_ID)
+    assert heard - keys(runtime, "subscribe") == set(), "the runtime may not hear these"
+    assert heard - keys(bridge, "publish") == set(), "the robot's bridge may not publish these"
+    assert said - keys(runtime, "publish") == set(), "the runtime may not publish these"
+    assert said - keys(bridge, "subscribe") == set(), "the robot's bridge may not hear these"
+
+
 def test_dockerfile_copies_exist_and_pass_their_dockerignore() -> None:
     for path in DOCKERFILES:
         ignore = path.with_name(path.name + ".dockerignore")
@@ -402,6 +624,7 @@ def test_dockerfile_copies_exist_and_pass_their_dockerignore() -> None:
             if line.strip() and not line.startswith("#")
         ]
         assert dockerignored(".venv/bin/python", patterns), f"{ignore.name} sends the venv"
+        assert dockerignored("docker/zenoh/secrets/users.txt", patterns), "sends the passwords"
         assert dockerignored("service/__pycache__/x.pyc", patterns)
         for keyword, rest in dockerfile_instructions(path):
             if keyword != "COPY" or "--from=" in rest:
