@@ -13,20 +13,23 @@ trial still work, and the status still comes.
 Every session is opened from :func:`zenoh_config`, by role (``hub``: the runtime or the
 simulator, listening; ``service``: asks the queries and holds the service token; ``robot``: the
 bridge's sensors and cmd_vel; ``runtime``: the simulator's view of the runtime, which publishes
-``cmd_vel`` and ``events``), so that authenticated sessions, one login per role, replace the
-unauthenticated loopback ones in one place. Garbage comes from the role allowed to publish or
-ask on its key: a buggy or compromised peer, not an outsider (the access list refuses those).
+``cmd_vel`` and ``events``), each with its own login, the hub enforcing ``navstudy demo``'s
+access list. Garbage comes from the role allowed to publish or ask on its key: a buggy or
+compromised peer with valid credentials, not an outsider (the access list refuses those).
 """
 
 from __future__ import annotations
 
 import json
 import random
+import shutil
 import string
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Generic, TypeVar
 
 import numpy as np
@@ -50,9 +53,9 @@ from policy_runtime.protocol import (
     TrialStarted,
     decode,
 )
-from policy_runtime.protocol.zenoh_config import loopback_config
 from policy_runtime.sim.node import SCENARIO_RING, SimNode
 from tests.robot_peer import RobotPeer, tiny_jpeg
+from tests.system.processes import Network
 
 T = TypeVar("T")
 
@@ -66,13 +69,30 @@ CONFIG = {"control_rate_hz": 20, "safety": {"event_interval_s": 0.0}}
 ROLES = ("hub", "service", "robot", "runtime")
 
 
-def zenoh_config(endpoint: str, role: str) -> zenoh.Config:
-    """The config of the session of ``role`` (see the module docstring): the listening hub, or
-    a client of it."""
+IDENTITIES = {"service": "service", "robot": "robot-{}", "runtime": "runtime-{}"}
+_NETWORKS: dict[tuple[str, str], Network] = {}
+
+
+@pytest.fixture(autouse=True)
+def _forget_logins() -> Iterator[None]:
+    yield
+    for network in _NETWORKS.values():
+        shutil.rmtree(network.folder or "", ignore_errors=True)
+    _NETWORKS.clear()
+
+
+def zenoh_config(endpoint: str, role: str, robot_id: str = "jackal1") -> zenoh.Config:
+    """The config of the session of ``role`` (see the module docstring), with the logins and
+    the access list of ``navstudy demo``: the listening hub enforces them, the others log in."""
     assert role in ROLES, role
+    network = _NETWORKS.get((endpoint, robot_id))
+    if network is None:
+        folder = Path(tempfile.mkdtemp(prefix="nzf-", dir="/tmp"))
+        network = _NETWORKS[endpoint, robot_id] = Network.with_logins(folder, endpoint, robot_id)
     if role == "hub":
-        return zenoh.Config.from_json5(loopback_config(listen=[endpoint]))
-    return zenoh.Config.from_json5(loopback_config(connect=[endpoint]))
+        assert network.folder is not None
+        return zenoh.Config.from_file(str(network.folder / "runtime.json5"))
+    return network.config(IDENTITIES[role].format(robot_id))
 
 
 # --- payloads --------------------------------------------------------------------------------
@@ -441,9 +461,9 @@ class Inbox(Generic[T]):
 def test_simulator_answers_every_garbage_request_and_still_steps(zenoh_endpoint: str) -> None:
     keys = Keys("simfuzz")
     with (
-        zenoh.open(zenoh_config(zenoh_endpoint, "hub")) as node_session,
-        zenoh.open(zenoh_config(zenoh_endpoint, "service")) as client,
-        zenoh.open(zenoh_config(zenoh_endpoint, "runtime")) as runtime,
+        zenoh.open(zenoh_config(zenoh_endpoint, "hub", keys.robot_id)) as node_session,
+        zenoh.open(zenoh_config(zenoh_endpoint, "service", keys.robot_id)) as client,
+        zenoh.open(zenoh_config(zenoh_endpoint, "runtime", keys.robot_id)) as runtime,
     ):
         node = SimNode(node_session, keys.robot_id)
         odom = Inbox(runtime, "odom", rosmsg.decode_odometry)
