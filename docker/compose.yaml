@@ -54,11 +54,14 @@ services:
       - -c
       - >-
         navstudy zenoh credentials --out /secrets
-        --dictionary-path /etc/navstudy/zenoh/users.txt "$$@"
+        --dictionary-path /etc/navstudy/zenoh/users.txt
+        --runtime-config ${NAVSTUDY_ROBOT_ID:-jackal1}=/etc/navstudy/runtime.yaml "$$@"
         && chown -R 10001:10001 /secrets && chmod 700 /secrets
       - zenoh-credentials
     volumes:
       - ./zenoh/secrets:/secrets
+      # The runtime's own config: the access list grants the topics it names.
+      - ${NAVSTUDY_RUNTIME_CONFIG:-./runtime.yaml}:/etc/navstudy/runtime.yaml:ro
 
   zenoh-router:
     # zenoh 1.x, the release line of the eclipse-zenoh clients (tests check the major version).

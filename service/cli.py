@@ -100,13 +100,18 @@ def cmd_zenoh_credentials(args: argparse.Namespace) -> int:
     from policy_runtime.protocol.zenoh_access import parse_robot, write_lab_configs
 
     try:
-        robots = [parse_robot(text) for text in args.robot]
-    except ValueError as exc:
+        robots = {robot.robot_id: robot for robot in map(parse_robot, args.robot)}
+        for text in args.runtime_config:
+            robot_id, _, path = text.partition("=")
+            if robot_id not in robots or not path:
+                raise ValueError(f"runtime-config: {text!r} must be ID=FILE for a --robot ID")
+            robots[robot_id] = robots[robot_id].with_runtime_config(Path(path).read_text())
+    except (ValueError, OSError) as exc:
         print(f"navstudy zenoh credentials: --{exc}", file=sys.stderr)
         return 2
     written = write_lab_configs(
         args.out,
-        robots,
+        list(robots.values()),
         router_listen=args.listen or ["tcp/0.0.0.0:7447"],
         router_endpoint=args.router,
         dictionary_path=args.dictionary_path or str((args.out / "users.txt").resolve()),
@@ -181,6 +186,14 @@ def build_parser() -> argparse.ArgumentParser:
         required=True,
         metavar="ID[=NAMESPACE]",
         help="a robot, with its bridge namespace if it has one (repeat for several)",
+    )
+    credentials.add_argument(
+        "--runtime-config",
+        action="append",
+        default=[],
+        metavar="ID=FILE",
+        help="the runtime config of robot ID: its bridge namespace and topic names are granted "
+        "instead of the defaults (a real Jackal's camera and odometry)",
     )
     credentials.add_argument(
         "--router",

@@ -150,7 +150,7 @@ def credentials_args() -> list[str]:
     """
     shell, flag, script, _name = SERVICES[CREDENTIALS]["entrypoint"]
     assert (shell, flag) == ("/bin/sh", "-c")
-    words = shlex.split(script.replace("$$", "$"))
+    words = shlex.split(interpolate(script).replace("$$", "$"))
     assert words[0] == "navstudy", script
     end = words.index("&&")
     assert words[end - 1] == "$@", f"the caller's arguments must come last: {script!r}"
@@ -161,6 +161,10 @@ def write_credentials(folder: Path, *robots: str) -> list[str]:
     """Run the zenoh-credentials service's command, with --out ``folder``; the files it wrote."""
     args = credentials_args()
     args[args.index("--out") + 1] = str(folder)
+    # the runtime config it reads is the one the runtime mounts, at its host path here
+    robot, _, target = option(args, "--runtime-config").partition("=")
+    source = mount_source(CREDENTIALS, target)
+    args[args.index("--runtime-config") + 1] = f"{robot}={source}"
     robot_args = [word for robot in robots for word in ("--robot", robot)]
     result = subprocess.run(
         [sys.executable, "-m", "service.cli", *args, *robot_args],
@@ -179,6 +183,16 @@ def secrets(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("secrets")
     write_credentials(folder, ROBOT_ID)
     return folder
+
+
+def mount_source(name: str, target: str) -> Path:
+    """The host path that service ``name`` mounts at ``target`` (short syntax, defaults)."""
+    for volume in SERVICES[name].get("volumes", []):
+        if isinstance(volume, str):
+            source, _, rest = interpolate(volume).partition(":")
+            if rest.split(":")[0] == target:
+                return (DOCKER / source).resolve()
+    raise AssertionError(f"{name} mounts nothing at {target}")
 
 
 def command_args(service: dict[str, Any]) -> list[str]:
@@ -461,14 +475,14 @@ def test_secrets_are_mounted_read_only_and_never_created() -> None:
 def test_generated_zenoh_configs_are_json_that_zenoh_accepts(secrets: Path, tmp_path: Path) -> None:
     """Every file the credentials tool writes loads in zenoh (which refuses unknown keys), also
     with a bridge namespace (the robot's config then carries the ros2dds plugin's namespace)."""
-    write_credentials(tmp_path, f"{ROBOT_ID}={ROBOT_ID}", "jackal2")
+    write_credentials(tmp_path, ROBOT_ID, "jackal2=jackal2")
     paths = sorted([*secrets.glob("*.json5"), *tmp_path.glob("*.json5")])
     assert {p.name for p in paths} >= {"router.json5", "service.json5", "robot-jackal2.json5"}
     for path in paths:
         assert isinstance(read_jsonc(path), dict)
         zenoh.Config.from_file(str(path))  # raises on an unknown or mistyped key
-    robot = read_jsonc(tmp_path / f"{identity('robot', ROBOT_ID)}.json5")
-    assert robot["plugins"] == {"ros2dds": {"namespace": f"/{ROBOT_ID}"}}
+    robot = read_jsonc(tmp_path / f"{identity('robot', 'jackal2')}.json5")
+    assert robot["plugins"] == {"ros2dds": {"namespace": "/jackal2"}}
 
 
 def assert_waiting_client(config: dict[str, Any], where: str) -> None:
@@ -580,26 +594,12 @@ def test_runtime_configs_load_and_serve_the_shipped_protocol() -> None:
     assert load_runtime_config(DOCKER / "runtime.jackal.yaml").bridge_namespace == "jackal1"
 
 
-@pytest.mark.parametrize(
-    ("config_file", "robot"),
-    [
-        ("runtime.yaml", ROBOT_ID),
-        pytest.param(
-            "runtime.jackal.yaml",
-            f"{ROBOT_ID}={ROBOT_ID}",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="the access list knows only the default topic names (zenoh_access."
-                "DATA_TOPICS), and 'navstudy zenoh credentials' cannot be given others: the "
-                "Jackal's ZED2 image and controller odometry are refused (docker/README.md)",
-            ),
-        ),
-    ],
-)
-def test_the_access_list_grants_the_runtime_configs_topics(config_file: str, robot: str) -> None:
-    """With the logins the README gives for this config, the robot's topics get through."""
+@pytest.mark.parametrize("config_file", ["runtime.yaml", "runtime.jackal.yaml"])
+def test_the_access_list_grants_the_runtime_configs_topics(config_file: str) -> None:
+    """With the logins made from this runtime config, the robot's topics get through."""
     config = load_runtime_config(DOCKER / config_file)
-    table = grants([parse_robot(robot)])
+    robot = parse_robot(ROBOT_ID).with_runtime_config((DOCKER / config_file).read_text())
+    table = grants([robot])
 
     def keys(name: str, action: str) -> set[str]:
         return {key for g in table if (g.identity, g.action) == (name, action) for key in g.keys}

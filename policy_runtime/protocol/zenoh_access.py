@@ -24,10 +24,12 @@ from __future__ import annotations
 import json
 import os
 import secrets
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import yaml
 
 from policy_runtime.protocol import ROBOT_ID_PATTERN, SERVICE_TOKEN, Keys
 
@@ -78,14 +80,42 @@ class Grant:
 
 @dataclass(frozen=True)
 class Robot:
-    """One robot of a lab: its id and the bridge namespace of its topics ("" for none)."""
+    """One robot of a lab: its id, the bridge namespace of its topics ("" for none) and the
+    topic names it uses where they are not :data:`DATA_TOPICS`' (a real Jackal's camera)."""
 
     robot_id: str
     namespace: str = ""
+    topics: Mapping[str, str] = field(default_factory=dict)
 
     def topic(self, name: str) -> str:
+        topic = self.topics.get(name, DATA_TOPICS[name])
         prefix = self.namespace.strip("/")
-        return f"{prefix}/{DATA_TOPICS[name]}" if prefix else DATA_TOPICS[name]
+        return f"{prefix}/{topic}" if prefix else topic
+
+    def with_runtime_config(self, text: str) -> Robot:
+        """This robot with the bridge namespace and topics of a runtime config (its YAML), so
+        that the access list grants exactly the keys that runtime will use."""
+        data = yaml.safe_load(text) or {}
+        if not isinstance(data, dict):
+            raise ValueError("runtime config: a mapping expected")
+        topics = data.get("topics") or {}
+        if not isinstance(topics, dict) or not all(
+            name in DATA_TOPICS and isinstance(value, str) and value.strip("/")
+            for name, value in topics.items()
+        ):
+            known = ", ".join(DATA_TOPICS)
+            raise ValueError(f"runtime config: topics must map {known} to topic names")
+        namespace = data.get("bridge_namespace") or ""
+        if not isinstance(namespace, str):
+            raise ValueError("runtime config: bridge_namespace must be a string")
+        if self.namespace and self.namespace != namespace.strip("/"):
+            raise ValueError(
+                f"robot {self.robot_id}: namespace {self.namespace!r}, but its runtime config "
+                f"says bridge_namespace {namespace!r}"
+            )
+        return Robot(
+            self.robot_id, namespace.strip("/"), {k: v.strip("/") for k, v in topics.items()}
+        )
 
 
 def identity(role: str, robot_id: str) -> str:
