@@ -34,6 +34,8 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from policy_runtime.protocol.zenoh_access import DATA_TOPICS
+
 LEARNED_NAMES = ("multimodal", "lidar", "rgb")
 MAX_CONTROL_RATE_HZ = 20.0
 
@@ -49,12 +51,12 @@ class _Section(BaseModel):
 class Topics(_Section):
     """Robot topic names as zenoh-bridge-ros2dds maps them (leading ``/`` dropped)."""
 
-    lidar: str = "velodyne_points"
-    image: str = "image_raw/compressed"
-    odom: str = "odom"
-    external_cmd: str = "move_base/cmd_vel"
-    cmd_vel: str = "cmd_vel"
-    plan: str = "navstudy/plan"
+    lidar: str = DATA_TOPICS["lidar"]
+    image: str = DATA_TOPICS["image"]
+    odom: str = DATA_TOPICS["odom"]
+    external_cmd: str = DATA_TOPICS["external_cmd"]
+    cmd_vel: str = DATA_TOPICS["cmd_vel"]
+    plan: str = DATA_TOPICS["plan"]
 
     @field_validator("*")
     @classmethod

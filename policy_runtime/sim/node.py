@@ -40,6 +40,7 @@ from policy_runtime.protocol import (
     decode,
 )
 from policy_runtime.protocol.supervised import Supervisor
+from policy_runtime.protocol.zenoh_access import DATA_TOPICS
 from policy_runtime.sim.metrics import TrialRecorder
 from policy_runtime.sim.simulation import Simulation
 
@@ -90,10 +91,10 @@ class Topics:
     def under(cls, namespace: str = "") -> Topics:
         prefix = f"{namespace.strip('/')}/" if namespace.strip("/") else ""
         return cls(
-            lidar=f"{prefix}velodyne_points",
-            camera=f"{prefix}image_raw/compressed",
-            odom=f"{prefix}odom",
-            cmd_vel=f"{prefix}cmd_vel",
+            lidar=prefix + DATA_TOPICS["lidar"],
+            camera=prefix + DATA_TOPICS["image"],
+            odom=prefix + DATA_TOPICS["odom"],
+            cmd_vel=prefix + DATA_TOPICS["cmd_vel"],
         )
 
 
