@@ -40,19 +40,13 @@ from PIL import Image
 
 from policy_runtime import rosmsg
 from policy_runtime.protocol import SERVICE_TOKEN, Event, Keys, RuntimeStatus, decode, key
+from policy_runtime.protocol.zenoh_access import DATA_TOPICS
 from policy_runtime.protocol.zenoh_config import loopback_config
 
 T = TypeVar("T")
 
 LIDAR_HEIGHT_M = 0.35  # the runtime's default mount: velodyne at (0, 0, 0.35) on base_link
-DEFAULT_TOPICS = {
-    "lidar": "velodyne_points",
-    "image": "image_raw/compressed",
-    "odom": "odom",
-    "external_cmd": "move_base/cmd_vel",
-    "cmd_vel": "cmd_vel",
-    "plan": "navstudy/plan",
-}
+DEFAULT_TOPICS = DATA_TOPICS
 
 
 @dataclass(frozen=True)

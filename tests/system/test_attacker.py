@@ -28,6 +28,7 @@ import zenoh
 from policy_runtime import rosmsg
 from policy_runtime.protocol import Keys
 from tests.system.processes import Network, free_port, wait_for
+from tests.system.study_http import new_participant_schedule, ok
 
 pytestmark = pytest.mark.slow
 
@@ -88,11 +89,6 @@ def demo(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Demo]:
 
 def _json_of(path: Path) -> str:
     return "\n".join(line for line in path.read_text().splitlines() if not line.startswith("//"))
-
-
-def ok(reply: httpx.Response, status: int = 200) -> dict:
-    assert reply.status_code == status, f"{reply.request.url}: {reply.status_code} {reply.text}"
-    return reply.json()
 
 
 class Observer:
@@ -170,15 +166,7 @@ def test_logins_without_the_right_credentials_are_refused_and_logged(demo: Demo)
 def test_wrong_roles_have_no_effect_and_every_refusal_is_logged(demo: Demo) -> None:
     http, network = demo.http, demo.network
     study = next(s for s in ok(http.get("/api/studies")) if s["robot_id"] == ROBOT)
-    participant = ok(
-        http.post(
-            f"/api/studies/{study['id']}/participants",
-            json={"consent_given": True, "consent_form_version": "1"},
-        ),
-        201,
-    )
-    ok(http.post(f"/api/participants/{participant['id']}/sessions"), 201)
-    first, second, *_ = ok(http.get(f"/api/participants/{participant['id']}/schedule"))
+    first, second, *_ = new_participant_schedule(http, study["id"])
     armed = ok(http.post(f"/api/trials/{first['id']}/arm", json={}))
     assert ok(http.post(f"/api/robots/{ROBOT}/estop", json={"engage": True}))["confirmed"]
     observer = Observer(network)

@@ -18,6 +18,7 @@ import yaml
 
 from tests.service.api_client import create_accounts, token_of
 from tests.system.processes import Network, Processes, free_port, wait_for
+from tests.system.study_http import new_participant_schedule, ok
 
 pytestmark = pytest.mark.slow
 
@@ -92,25 +93,12 @@ def stack(tmp_path: Path) -> Iterator[httpx.Client]:
         processes.close()
 
 
-def ok(reply: httpx.Response, status: int = 200) -> dict:
-    assert reply.status_code == status, f"{reply.request.url}: {reply.status_code} {reply.text}"
-    return reply.json()
-
-
 def test_small_study_through_the_http_api(stack: httpx.Client) -> None:
     http = stack
     study = ok(http.post("/api/studies", json={"protocol": PROTOCOL}), 201)
     answered = []
     for _ in range(2):
-        participant = ok(
-            http.post(
-                f"/api/studies/{study['id']}/participants",
-                json={"consent_given": True, "consent_form_version": "1"},
-            ),
-            201,
-        )
-        ok(http.post(f"/api/participants/{participant['id']}/sessions"), 201)
-        for trial in ok(http.get(f"/api/participants/{participant['id']}/schedule")):
+        for trial in new_participant_schedule(http, study["id"]):
             path = f"/api/trials/{trial['id']}"
             armed = ok(http.post(f"{path}/arm", json={}))
             assert armed["ack"]["active"] == trial["planner"]

@@ -26,6 +26,7 @@ from service.db.engine import make_engine
 from service.db.models import Trial, TrialState
 from tests.service.api_client import create_accounts, token_of
 from tests.system.processes import Network, Processes, free_port, wait_for
+from tests.system.study_http import new_participant_schedule, ok
 
 pytestmark = pytest.mark.slow
 
@@ -43,11 +44,6 @@ PROTOCOL = {
     "planners": [{"name": "classical", "kind": "classical"}],
     "scenarios": [{"name": "one_person", "approaches": ["frontal"]}],
 }
-
-
-def ok(reply: httpx.Response, status: int = 200) -> dict:
-    assert reply.status_code == status, f"{reply.request.url}: {reply.status_code} {reply.text}"
-    return reply.json()
 
 
 def test_service_killed_mid_trial_stops_the_robot_and_the_trial_reads_aborted(
@@ -94,15 +90,7 @@ def test_service_killed_mid_trial_stops_the_robot_and_the_trial_reads_aborted(
 
             wait_for(sensing, 90, "the runtime to see the simulated robot")
             study = ok(http.post("/api/studies", json={"protocol": PROTOCOL}), 201)
-            participant = ok(
-                http.post(
-                    f"/api/studies/{study['id']}/participants",
-                    json={"consent_given": True, "consent_form_version": "1"},
-                ),
-                201,
-            )
-            ok(http.post(f"/api/participants/{participant['id']}/sessions"), 201)
-            trial = ok(http.get(f"/api/participants/{participant['id']}/schedule"))[0]
+            trial = new_participant_schedule(http, study["id"])[0]
             path = f"/api/trials/{trial['id']}"
             ok(http.post(f"{path}/arm", json={}))
             ok(http.post(f"{path}/start"))
