@@ -428,6 +428,14 @@ def check_token(
     never one that another identity declares; ``blind`` identities see not even the owner's."""
     impostors = [name for name in IDENTITIES if name != owner]
     follows = {**watchers, **{name: key for name in blind}}
+
+    def of_key(items: list[Any]) -> list[Any]:
+        """What concerns ``key``: a wildcard watcher may still hear of an earlier test's token."""
+        return [item for item in items if item[1] == key]
+
+    def alive_keys(session: zenoh.Session, pattern: str) -> list[str]:
+        return [found for found in alive(session, pattern) if found == key]
+
     inboxes = {name: Inbox() for name in follows}
     with contextlib.ExitStack() as stack:
         for name in impostors:
@@ -446,7 +454,8 @@ def check_token(
             # The router sends a new liveliness subscriber the tokens already there before it
             # answers a later get: a fake that got through would be in the inbox now.
             settle(lab.sessions[name])
-            assert inboxes[name].items == [], f"{name} sees a fake {key}: {inboxes[name].items}"
+            seen = of_key(inboxes[name].items)
+            assert seen == [], f"{name} sees a fake {key}: {seen}"
         # Liveliness gets also from sessions of their own: a session with a liveliness
         # subscriber answers a get from what that subscriber learnt; these ask the router.
         askers = {
@@ -460,7 +469,7 @@ def check_token(
             # A liveliness get within a few milliseconds of the token's arrival may miss it
             # (zenoh 1.10, with or without access control), hence the retries.
             for session in (lab.sessions[name], askers[name]):
-                until(lambda s=session, name=name: alive(s, watchers[name]) == [key], name)
+                until(lambda s=session, name=name: alive_keys(s, watchers[name]) == [key], name)
         live.pop().undeclare()
         for name in watchers:
             assert inboxes[name].wait_for((DELETE, key)), f"{name}: no DELETE"
@@ -468,14 +477,14 @@ def check_token(
             for session in (lab.sessions[name], askers[name]):
                 settle(session)
                 # The fakes are old by now, past the window in which a get may miss a token.
-                assert alive(session, follows[name]) == [], f"{name} sees a fake {key}"
+                assert alive_keys(session, follows[name]) == [], f"{name} sees a fake {key}"
         for name in watchers:
             # The owner's PUT may come twice (the subscriber's history and the declaration).
-            items = inboxes[name].items
+            items = of_key(inboxes[name].items)
             assert set(items) == {(PUT, key), (DELETE, key)}
             assert items[-1] == (DELETE, key), f"{name}: {items}"
         for name in blind:
-            assert inboxes[name].items == [], f"{name} follows {key}: {inboxes[name].items}"
+            assert of_key(inboxes[name].items) == [], f"{name} follows {key}: {inboxes[name].items}"
 
 
 def test_only_the_runtime_can_say_that_it_is_up(lab: Lab) -> None:
