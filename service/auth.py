@@ -1,22 +1,48 @@
-"""Who is asking: API tokens for scripts (``Authorization: Bearer nst_...``) and roles.
+"""Who is asking: one dependency, :func:`caller`, resolves every request's :class:`Actor`.
 
-Every endpoint but the health check depends on :func:`require`; an admin may do everything an
-experimenter or analyst may. The browser pages add a cookie-based identity on top of the same
-:class:`Actor` (see ``service.web``), so the API and the pages share one permission check.
+It tries, in this order: an API token (``Authorization: Bearer nst_...``, via FastAPI's
+``HTTPBearer``), a paired tablet's token (``X-Tablet-Token``), the browser's session cookie (a
+row of ``login_session``: revocable, with idle and absolute time-outs; a changing request must
+carry the CSRF header). HTTP Basic is accepted only where a password is traded for a token
+(``POST /api/auth/token``), because every Basic request costs an argon2 hash.
+
+Routers use the ``Annotated`` aliases: ``Caller`` (anyone authenticated), ``Staff`` (any user
+account), ``Admin``, ``Experimenter``, ``Reader`` (experimenter or analyst), ``Tablet``; or
+:func:`require` for another set of roles. An admin may do everything an experimenter or analyst
+may.
+
+Passwords are checked by :func:`login` (async: argon2 runs in the hash pool of
+:mod:`service.login_limits`, never in the shared thread pool) or :func:`check_credentials`
+(for sync callers; bounded, but its thread waits). Both apply the per-address and per-account
+lock-outs, verify an unknown or disabled user against a dummy hash (same time as a wrong
+password), and audit the outcome.
+
+Time-outs (environment): ``NAVSTUDY_SESSION_IDLE_S`` (7200), ``NAVSTUDY_SESSION_MAX_S``
+(43200, one lab day), ``NAVSTUDY_TOKEN_MAX_DAYS`` (365; default lifetime 90 days).
 """
 
 from __future__ import annotations
 
+import os
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
+from typing import Annotated, Any
 
 from fastapi import Depends, HTTPException, Request, status
+from fastapi.concurrency import run_in_threadpool
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from sqlalchemy import update
+from sqlalchemy.engine import Engine
 from sqlmodel import Session, select
 
-from service.db.models import ApiToken, Role, User
+from service import audit
+from service.db.models import ApiToken, LoginSession, Role, StudySession, User
 from service.deps import get_db
-from service.security import new_token, token_digest, verify_password
+from service.login_limits import Limits
+from service.security import new_token, token_digest, verify_or_dummy
+from service.timestamps import as_utc
 
 GRANTS: dict[str, frozenset[str]] = {
     Role.admin: frozenset({"admin", "experimenter", "analyst"}),
@@ -24,6 +50,25 @@ GRANTS: dict[str, frozenset[str]] = {
     Role.analyst: frozenset({"analyst"}),
     "tablet": frozenset({"tablet"}),
 }
+USER_ROLES = ("admin", "experimenter", "analyst")
+TABLET_HEADER = "x-tablet-token"
+
+
+def _env_int(name: str, default: int) -> int:
+    try:
+        return int(os.environ.get(name, default))
+    except ValueError:
+        return default
+
+
+SESSION_IDLE = timedelta(seconds=_env_int("NAVSTUDY_SESSION_IDLE_S", 7200))
+SESSION_MAX = timedelta(seconds=_env_int("NAVSTUDY_SESSION_MAX_S", 12 * 3600))
+TOKEN_MAX_DAYS = _env_int("NAVSTUDY_TOKEN_MAX_DAYS", 365)
+TOUCH_EVERY = timedelta(seconds=60)
+
+
+def utcnow() -> datetime:
+    return datetime.now(UTC)
 
 
 @dataclass(frozen=True)
@@ -35,26 +80,39 @@ class Actor:
     user_id: int | None = None
     via: str = "token"
     session_id: int | None = None
+    token_id: int | None = None
+    login_session_id: int | None = None
 
     def may(self, *roles: str) -> bool:
         return bool(GRANTS.get(self.role, frozenset()) & set(roles))
 
 
-ActorResolver = Callable[[Request, Session], "Actor | None"]
-_resolvers: list[ActorResolver] = []
+def add_resolver(resolver: Callable[..., Any]) -> None:
+    """Kept so that old wiring still imports; does nothing: :func:`caller` resolves everyone."""
 
 
-def add_resolver(resolver: ActorResolver) -> None:
-    """Register another way to authenticate (the pages' cookies, the tablet's token)."""
-    if resolver not in _resolvers:
-        _resolvers.append(resolver)
+# --- the limits of this process, one per database engine ----------------------------------------
+
+_limits: weakref.WeakKeyDictionary[Engine, Limits] = weakref.WeakKeyDictionary()
 
 
-def bearer_actor(request: Request, db: Session) -> Actor | None:
-    header = request.headers.get("authorization", "")
-    scheme, _, token = header.partition(" ")
-    if scheme.lower() != "bearer" or not token:
-        return None
+def limits_for(engine: Engine) -> Limits:
+    """The login and pairing limits of the app on ``engine`` (in memory, this process only)."""
+    limits = _limits.get(engine)
+    if limits is None:
+        limits = _limits.setdefault(engine, Limits())
+    return limits
+
+
+def use_limits(engine: Engine, limits: Limits) -> None:
+    """Replace the limits (tests: a controllable clock)."""
+    _limits[engine] = limits
+
+
+# --- resolving the caller ------------------------------------------------------------------------
+
+
+def token_actor(db: Session, token: str) -> Actor | None:
     row = db.exec(
         select(ApiToken, User)
         .join(User, User.id == ApiToken.user_id)
@@ -65,31 +123,116 @@ def bearer_actor(request: Request, db: Session) -> Actor | None:
     api_token, user = row
     if api_token.revoked_at is not None or user.disabled:
         return None
-    return Actor(name=user.username, role=user.role, user_id=user.id, via="token")
+    if as_utc(api_token.expires_at) <= utcnow():
+        return None
+    return Actor(
+        name=user.username, role=user.role, user_id=user.id, via="token", token_id=api_token.id
+    )
 
 
-add_resolver(bearer_actor)
+def tablet_actor(request: Request, db: Session) -> Actor | None:
+    """A paired tablet: the token of an open session, else nobody."""
+    token = request.headers.get(TABLET_HEADER, "").strip()
+    if not token:
+        return None
+    query = select(StudySession).where(StudySession.tablet_token_hash == token_digest(token))
+    session = db.exec(query).first()
+    if session is None or session.ended_at is not None:
+        return None
+    return Actor(
+        name=f"tablet:session-{session.id}", role="tablet", via="tablet", session_id=session.id
+    )
 
 
-def authenticate(request: Request, db: Session) -> Actor | None:
-    for resolver in _resolvers:
-        actor = resolver(request, db)
-        if actor is not None:
-            return actor
+def session_expired(login: LoginSession, now: datetime) -> str | None:
+    """Why a login session no longer counts (``ended``, ``idle``, ``expired``), or None."""
+    if login.ended_at is not None:
+        return "ended"
+    if now - as_utc(login.created_at) >= SESSION_MAX:
+        return "expired"
+    if now - as_utc(login.last_seen_at) >= SESSION_IDLE:
+        return "idle"
     return None
 
 
-def require(*roles: str) -> Callable[..., Actor]:
-    """A dependency that admits an actor holding any of ``roles`` (401 anonymous, 403 other)."""
+def _cookies() -> Any:
+    from service.web import browser_session  # imported late: service.web imports this module
 
-    def dependency(request: Request, db: Session = Depends(get_db)) -> Actor:
-        actor = authenticate(request, db)
-        if actor is None:
-            raise HTTPException(
-                status.HTTP_401_UNAUTHORIZED,
-                "authentication required: send 'Authorization: Bearer <token>' or log in",
-                headers={"WWW-Authenticate": "Bearer"},
+    return browser_session
+
+
+def logged_in_user(request: Request, db: Session) -> Actor | None:
+    """The user of the request's cookie session, if the session is live and the account enabled."""
+    cookies = _cookies()
+    cached = getattr(request.state, "cookie_actor", False)
+    if cached is not False:
+        return cached
+    actor = None
+    sid = cookies.browser_session(request).sid if cookies.COOKIE in request.cookies else None
+    if sid:
+        row = db.exec(
+            select(LoginSession, User)
+            .join(User, User.id == LoginSession.user_id)
+            .where(LoginSession.token_hash == token_digest(sid))
+        ).first()
+        now = utcnow()
+        if row is not None and not row[1].disabled and session_expired(row[0], now) is None:
+            login, user = row
+            if now - as_utc(login.last_seen_at) >= TOUCH_EVERY:
+                db.execute(
+                    update(LoginSession).where(LoginSession.id == login.id).values(last_seen_at=now)
+                )
+                db.commit()
+            actor = Actor(
+                name=user.username,
+                role=user.role,
+                user_id=user.id,
+                via="cookie",
+                login_session_id=login.id,
             )
+    request.state.cookie_actor = actor
+    return actor
+
+
+def cookie_actor(request: Request, db: Session) -> Actor | None:
+    """The cookie's user for the JSON API: a changing request must carry the CSRF header, else
+    it is refused (403) rather than treated as anonymous."""
+    cookies = _cookies()
+    actor = logged_in_user(request, db)
+    if actor is not None and request.method not in cookies.SAFE_METHODS:
+        cookies.require_csrf(request, request.headers.get(cookies.CSRF_HEADER))
+    return actor
+
+
+_bearer = HTTPBearer(auto_error=False, description="an API token: nst_...")
+
+
+def caller(
+    request: Request,
+    db: Annotated[Session, Depends(get_db)],
+    bearer: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
+) -> Actor:
+    """The one dependency that says who is asking (401 when nobody is)."""
+    actor = None
+    if bearer is not None:
+        actor = token_actor(db, bearer.credentials)
+    if actor is None:
+        actor = tablet_actor(request, db)
+    if actor is None:
+        actor = cookie_actor(request, db)
+    if actor is None:
+        raise HTTPException(
+            status.HTTP_401_UNAUTHORIZED,
+            "authentication required: send 'Authorization: Bearer <token>' or log in",
+            headers={"WWW-Authenticate": "Bearer"},
+        )
+    return actor
+
+
+def require(*roles: str) -> Callable[..., Actor]:
+    """A dependency that admits a caller holding any of ``roles`` (401 anonymous, 403 other)."""
+
+    def dependency(actor: Annotated[Actor, Depends(caller)]) -> Actor:
         if not actor.may(*roles):
             raise HTTPException(
                 status.HTTP_403_FORBIDDEN,
@@ -100,23 +243,111 @@ def require(*roles: str) -> Callable[..., Actor]:
     return dependency
 
 
-def check_credentials(db: Session, username: str, password: str) -> User | None:
-    user = db.exec(select(User).where(User.username == username)).first()
-    if user is None or user.disabled or not verify_password(user.password_hash, password):
-        return None
-    return user
+Caller = Annotated[Actor, Depends(caller)]
+Staff = Annotated[Actor, Depends(require(*USER_ROLES))]
+Admin = Annotated[Actor, Depends(require("admin"))]
+Experimenter = Annotated[Actor, Depends(require("experimenter"))]
+Reader = Annotated[Actor, Depends(require("experimenter", "analyst"))]
+Tablet = Annotated[Actor, Depends(require("tablet"))]
 
 
-def issue_token(db: Session, user: User, name: str) -> str:
+# --- passwords -----------------------------------------------------------------------------------
+
+
+def _find_user(db: Session, username: str) -> User | None:
+    from service.users import valid_username
+
+    if not valid_username(username):
+        return None  # never sent to the database: NUL and friends break PostgreSQL queries
+    return db.exec(select(User).where(User.username == username)).first()
+
+
+def _outcome(
+    db: Session, limits: Limits, address: str | None, username: str, user: User | None, ok: bool
+) -> User | None:
+    if ok and user is not None and not user.disabled:
+        limits.login_succeeded(username)
+        audit.record(db, user.username, "login.ok", "user", user.id, address=address)
+        db.commit()
+        return user
+    limits.login_failed(address, username)
+    audit.record(
+        db,
+        "anonymous",
+        "login.failed",
+        "user",
+        user.id if user else None,
+        username=username.encode("unicode_escape").decode()[:64],
+        address=address,
+    )
+    db.commit()
+    return None
+
+
+async def login(db: Session, engine: Engine, address: str | None, username: str, password: str):
+    """The user whose password this is, else None (audited); 429 during a lock-out or a flood.
+
+    The hash runs in the hash pool: a flood of logins waits there, not in the shared pool.
+    """
+    limits = limits_for(engine)
+    limits.check_login(address, username)
+    user = await run_in_threadpool(_find_user, db, username)
+    usable = user is not None and not user.disabled
+    ok = await limits.hashing.run(verify_or_dummy, user.password_hash if usable else None, password)
+    return await run_in_threadpool(_outcome, db, limits, address, username, user, ok)
+
+
+def check_credentials(
+    db: Session, username: str, password: str, address: str | None = None
+) -> User | None:
+    """:func:`login` for a sync caller (its worker thread waits for the hash pool)."""
+    limits = limits_for(db.get_bind())
+    limits.check_login(address, username)
+    user = _find_user(db, username)
+    usable = user is not None and not user.disabled
+    ok = limits.hashing.run_sync(verify_or_dummy, user.password_hash if usable else None, password)
+    return _outcome(db, limits, address, username, user, ok)
+
+
+# --- tokens and sessions -------------------------------------------------------------------------
+
+
+def issue_token(
+    db: Session, user: User, name: str, days: int | None = None
+) -> tuple[str, ApiToken]:
     token = new_token()
-    db.add(ApiToken(user_id=user.id, name=name, token_hash=token_digest(token)))
-    return token
+    lifetime = timedelta(days=min(days or 90, TOKEN_MAX_DAYS))
+    row = ApiToken(
+        user_id=user.id, name=name, token_hash=token_digest(token), expires_at=utcnow() + lifetime
+    )
+    db.add(row)
+    db.flush()
+    return token, row
 
 
 def revoke_token(db: Session, token: str) -> bool:
     row = db.exec(select(ApiToken).where(ApiToken.token_hash == token_digest(token))).first()
     if row is None or row.revoked_at is not None:
         return False
-    row.revoked_at = datetime.now(UTC)
+    row.revoked_at = utcnow()
     db.add(row)
     return True
+
+
+def end_user_sessions(db: Session, user_id: int, reason: str) -> int:
+    """End every live login session of a user; how many ended."""
+    result = db.execute(
+        update(LoginSession)
+        .where(LoginSession.user_id == user_id, LoginSession.ended_at.is_(None))
+        .values(ended_at=utcnow(), end_reason=reason)
+    )
+    return result.rowcount or 0
+
+
+def revoke_user_tokens(db: Session, user_id: int) -> int:
+    result = db.execute(
+        update(ApiToken)
+        .where(ApiToken.user_id == user_id, ApiToken.revoked_at.is_(None))
+        .values(revoked_at=utcnow())
+    )
+    return result.rowcount or 0

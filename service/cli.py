@@ -69,30 +69,95 @@ def cmd_db_upgrade(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_user_add(args: argparse.Namespace) -> int:
-    from sqlmodel import Session
-
+def _user_db(args: argparse.Namespace):
     from service.db.engine import make_engine, upgrade
-    from service.errors import FieldError
-    from service.users import create_user
 
-    password = os.environ.get(args.password_env) if args.password_env else None
-    if password is None:
-        password = getpass.getpass(f"password for {args.username}: ")
     settings = _settings(args)
     settings.ensure_dirs()
     engine = make_engine(settings.resolved_database_url)
+    upgrade(engine)
+    return engine
+
+
+def _password(args: argparse.Namespace, prompt: str) -> str:
+    password = os.environ.get(args.password_env) if args.password_env else None
+    if password is None:
+        password = getpass.getpass(prompt)
+    return password
+
+
+def _user_command(args: argparse.Namespace, change) -> int:
+    """Run ``change(db, args)`` in one transaction; a refused field exits 2 with the reason."""
+    from sqlmodel import Session
+
+    from service.errors import DomainError
+
+    engine = _user_db(args)
     try:
-        upgrade(engine)
         with Session(engine) as db:
-            create_user(db, args.username, password, args.role, actor="cli")
+            message = change(db, args)
             db.commit()
-    except FieldError as exc:
-        print(f"navstudy user add: {exc}", file=sys.stderr)
+    except DomainError as exc:
+        print(f"navstudy user {args.user}: {exc}", file=sys.stderr)
         return 2
     finally:
         engine.dispose()
-    print(f"user {args.username} ({args.role}) created")
+    print(message)
+    return 0
+
+
+def cmd_user_add(args: argparse.Namespace) -> int:
+    from service.users import create_user
+
+    password = _password(args, f"password for {args.username}: ")
+
+    def change(db, args):
+        create_user(db, args.username, password, args.role, actor="cli")
+        return f"user {args.username} ({args.role}) created"
+
+    return _user_command(args, change)
+
+
+def cmd_user_passwd(args: argparse.Namespace) -> int:
+    from service.users import get_user, set_password
+
+    password = _password(args, f"new password for {args.username}: ")
+
+    def change(db, args):
+        set_password(db, get_user(db, args.username), password, actor="cli")
+        return f"password of {args.username} changed; their browser sessions ended"
+
+    return _user_command(args, change)
+
+
+def cmd_user_disable(args: argparse.Namespace) -> int:
+    from service.users import get_user, set_disabled
+
+    disabled = args.user == "disable"
+
+    def change(db, args):
+        set_disabled(db, get_user(db, args.username), disabled, actor="cli")
+        if disabled:
+            return f"user {args.username} disabled; their sessions ended, their tokens revoked"
+        return f"user {args.username} enabled"
+
+    return _user_command(args, change)
+
+
+def cmd_user_list(args: argparse.Namespace) -> int:
+    from sqlmodel import Session
+
+    from service.users import list_users
+
+    engine = _user_db(args)
+    try:
+        with Session(engine) as db:
+            rows = list_users(db)
+    finally:
+        engine.dispose()
+    print(f"{'username':<24} {'role':<13} state")
+    for user in rows:
+        print(f"{user.username:<24} {user.role:<13} {'disabled' if user.disabled else 'enabled'}")
     return 0
 
 
@@ -166,6 +231,24 @@ def build_parser() -> argparse.ArgumentParser:
     add.add_argument("--password-env", help="read the password from this environment variable")
     _add_db_options(add)
     add.set_defaults(_run=cmd_user_add)
+    passwd = user.add_parser(
+        "passwd", help="set a user's password (resets a forgotten one; their sessions end)"
+    )
+    passwd.add_argument("username")
+    passwd.add_argument("--password-env", help="read the password from this environment variable")
+    _add_db_options(passwd)
+    passwd.set_defaults(_run=cmd_user_passwd)
+    for verb, text in (
+        ("disable", "disable an account (its sessions end, its API tokens are revoked)"),
+        ("enable", "enable a disabled account again"),
+    ):
+        toggle = user.add_parser(verb, help=text)
+        toggle.add_argument("username")
+        _add_db_options(toggle)
+        toggle.set_defaults(_run=cmd_user_disable)
+    listing = user.add_parser("list", help="list the accounts, their roles and states")
+    _add_db_options(listing)
+    listing.set_defaults(_run=cmd_user_list)
 
     zenoh = sub.add_parser("zenoh", help="zenoh logins and access control").add_subparsers(
         dest="zenoh", required=True

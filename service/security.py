@@ -1,25 +1,70 @@
-"""Password hashing and API tokens.
+"""Password hashing, the password policy and API tokens.
 
 Passwords are hashed with argon2id; API tokens are random and stored only as their SHA-256, so
-a leaked database holds nothing that logs in.
+a leaked database holds nothing that logs in. A password must be at least
+``MIN_PASSWORD_LENGTH`` characters, not be one of the common passwords shipped in
+``service/data/common-passwords.txt`` and not be the username.
 """
 
 from __future__ import annotations
 
 import hashlib
 import secrets
+from functools import cache
+from pathlib import Path
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
 
 _hasher = PasswordHasher()
 TOKEN_PREFIX = "nst_"
+MIN_PASSWORD_LENGTH = 10
+MAX_PASSWORD_LENGTH = 1024
+COMMON_PASSWORDS = Path(__file__).resolve().parent / "data" / "common-passwords.txt"
 
 
-def hash_password(password: str) -> str:
-    if len(password) < 8:
-        raise ValueError("password: must be at least 8 characters long")
+@cache
+def _common_passwords() -> frozenset[str]:
+    lines = COMMON_PASSWORDS.read_text(encoding="utf-8").splitlines()
+    return frozenset(line.strip().lower() for line in lines if line and not line.startswith("#"))
+
+
+def password_problem(password: str, username: str | None = None) -> str | None:
+    """Why ``password`` is refused, or None when it may be used."""
+    if len(password) < MIN_PASSWORD_LENGTH:
+        return f"must be at least {MIN_PASSWORD_LENGTH} characters long"
+    if len(password) > MAX_PASSWORD_LENGTH:
+        return f"must be at most {MAX_PASSWORD_LENGTH} characters long"
+    if "\x00" in password:
+        return "must not contain a NUL character"
+    folded = password.lower()
+    if folded in _common_passwords():
+        return "is one of the most common passwords: choose another"
+    if username and folded == username.lower():
+        return "must not be the username"
+    return None
+
+
+def hash_password(password: str, username: str | None = None) -> str:
+    problem = password_problem(password, username)
+    if problem:
+        raise ValueError(f"password: {problem}")
     return _hasher.hash(password)
+
+
+@cache
+def dummy_hash() -> str:
+    """A hash to verify against for an unknown or disabled user, so that it takes as long as a
+    wrong password for a real one (a login's timing does not tell which usernames exist)."""
+    return _hasher.hash(secrets.token_urlsafe(16))
+
+
+def verify_or_dummy(password_hash: str | None, password: str) -> bool:
+    """Verify ``password``; against :func:`dummy_hash` (always False) when there is no hash."""
+    if password_hash is None:
+        verify_password(dummy_hash(), password)
+        return False
+    return verify_password(password_hash, password)
 
 
 def verify_password(password_hash: str, password: str) -> bool:

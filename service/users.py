@@ -1,4 +1,10 @@
-"""Accounts: creating users (CLI and admin API) with audited, validated input."""
+"""Accounts: creating, changing, disabling and listing users (CLI and admin API), audited.
+
+Usernames and token names are matched whole (``re.fullmatch``: no trailing newline), and text
+with NUL or other control characters is refused naming the field (it would break PostgreSQL).
+Disabling a user, or changing their password, ends their login sessions; disabling also revokes
+their API tokens.
+"""
 
 from __future__ import annotations
 
@@ -7,26 +13,95 @@ import re
 from sqlmodel import Session, select
 
 from service import audit
+from service.auth import end_user_sessions, revoke_user_tokens
 from service.db.models import Role, User
-from service.errors import FieldError
+from service.errors import FieldError, NotFound
 from service.security import hash_password
 
-USERNAME = re.compile(r"^[a-z0-9][a-z0-9._-]{1,63}$")
+USERNAME = re.compile(r"[a-z0-9][a-z0-9._-]{1,63}")
+TOKEN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9 ._:@-]{0,63}")
+_CONTROL = re.compile(r"[\x00-\x1f\x7f]")
+
+
+def valid_username(username: str) -> bool:
+    return USERNAME.fullmatch(username) is not None
+
+
+def check_text(field: str, value: str) -> str:
+    """Refuse NUL and other control characters (422 naming ``field``)."""
+    if _CONTROL.search(value):
+        raise FieldError([field], "must not contain NUL or other control characters")
+    return value
+
+
+def check_username(username: str, field: str = "username") -> str:
+    check_text(field, username)
+    if not valid_username(username):
+        raise FieldError([field], "must be 2-64 characters of a-z, 0-9, '.', '_' or '-'")
+    return username
+
+
+def check_token_name(name: str) -> str:
+    check_text("name", name)
+    if TOKEN_NAME.fullmatch(name) is None:
+        raise FieldError(
+            ["name"], "must be 1-64 characters of letters, digits, space, '.', '_', ':', '@', '-'"
+        )
+    return name
+
+
+def _hash(password: str, username: str) -> str:
+    try:
+        return hash_password(password, username)
+    except ValueError as exc:
+        raise FieldError(["password"], str(exc).split(": ", 1)[1]) from exc
+
+
+def get_user(db: Session, username: str) -> User:
+    user = None
+    if valid_username(username):
+        user = db.exec(select(User).where(User.username == username)).first()
+    if user is None:
+        raise NotFound(f"no user {username.encode('unicode_escape').decode()!r}")
+    return user
 
 
 def create_user(db: Session, username: str, password: str, role: str, actor: str) -> User:
-    if not USERNAME.match(username):
-        raise FieldError(["username"], "must be 2-64 characters of a-z, 0-9, '.', '_' or '-'")
+    check_username(username)
     if role not in {r.value for r in Role}:
         raise FieldError(["role"], f"must be one of {[r.value for r in Role]}")
     if db.exec(select(User).where(User.username == username)).first() is not None:
         raise FieldError(["username"], f"{username!r} exists already")
-    try:
-        password_hash = hash_password(password)
-    except ValueError as exc:
-        raise FieldError(["password"], str(exc).split(": ", 1)[1]) from exc
-    user = User(username=username, password_hash=password_hash, role=role)
+    user = User(username=username, password_hash=_hash(password, username), role=role)
     db.add(user)
     db.flush()
     audit.record(db, actor, "user.created", "user", user.id, username=username, role=role)
     return user
+
+
+def set_password(db: Session, user: User, password: str, actor: str) -> User:
+    """A new password; the user's login sessions end (their tokens stay, revoke them apart)."""
+    user.password_hash = _hash(password, user.username)
+    db.add(user)
+    ended = end_user_sessions(db, user.id, "password_changed")
+    audit.record(db, actor, "user.password_changed", "user", user.id, sessions_ended=ended)
+    return user
+
+
+def set_disabled(db: Session, user: User, disabled: bool, actor: str) -> User:
+    """Disable (sessions end, tokens are revoked) or enable an account."""
+    user.disabled = disabled
+    db.add(user)
+    if disabled:
+        sessions = end_user_sessions(db, user.id, "disabled")
+        tokens = revoke_user_tokens(db, user.id)
+        audit.record(
+            db, actor, "user.disabled", "user", user.id, sessions_ended=sessions, tokens=tokens
+        )
+    else:
+        audit.record(db, actor, "user.enabled", "user", user.id)
+    return user
+
+
+def list_users(db: Session) -> list[User]:
+    return list(db.exec(select(User).order_by(User.id)))

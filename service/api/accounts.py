@@ -1,87 +1,189 @@
-"""Tokens and users: ``POST /api/auth/token`` trades a username and password for a token."""
+"""Accounts, tokens and sessions.
+
+``POST /api/auth/token`` trades HTTP Basic credentials for an API token (login limits and the
+hash pool of :mod:`service.login_limits` apply); tokens expire, their owner or an admin lists and
+revokes them. Admins create, disable, enable users, set passwords and end a user's sessions.
+"""
 
 from __future__ import annotations
 
-import base64
-import binascii
+from typing import Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Request, status
+from fastapi.security import HTTPBasic, HTTPBasicCredentials
+from pydantic import BaseModel, ConfigDict, Field
 from sqlmodel import Session, select
 
-from service import audit
-from service.api.schemas import TokenOut, TokenRequest, UserCreate, UserOut
-from service.auth import Actor, check_credentials, issue_token, require, revoke_token
-from service.db.models import User
+from service import audit, auth, users
+from service.api.schemas import TokenOut, UserCreate, UserOut
+from service.auth import Admin, Caller, Staff
+from service.db.models import ApiToken, User
 from service.deps import get_db
-from service.users import create_user
+from service.errors import FieldError, NotFound
+from service.timestamps import utc_iso
 
 router = APIRouter(prefix="/api", tags=["accounts"])
+Db = Annotated[Session, Depends(get_db)]
+_basic = HTTPBasic(auto_error=False, realm="navstudy")
+BASIC_CHALLENGE = {"WWW-Authenticate": 'Basic realm="navstudy"'}
 
 
-def _basic_credentials(request: Request) -> tuple[str, str]:
-    header = request.headers.get("authorization", "")
-    scheme, _, encoded = header.partition(" ")
-    try:
-        if scheme.lower() != "basic":
-            raise ValueError
-        username, _, password = base64.b64decode(encoded).decode().partition(":")
-    except (ValueError, binascii.Error, UnicodeDecodeError):
+class TokenRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    name: str = Field(default="api", min_length=1, max_length=64)
+    expires_in_days: int = Field(default=90, ge=1, le=auth.TOKEN_MAX_DAYS)
+
+
+class TokenIssued(TokenOut):
+    id: int
+    name: str
+    expires_at: str
+
+
+class PasswordChange(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    password: str
+
+
+def _token_out(row: ApiToken, username: str) -> dict:
+    return {
+        "id": row.id,
+        "name": row.name,
+        "username": username,
+        "created_at": utc_iso(row.created_at),
+        "expires_at": utc_iso(row.expires_at),
+        "revoked_at": utc_iso(row.revoked_at) if row.revoked_at else None,
+    }
+
+
+@router.post("/auth/token", response_model=TokenIssued, status_code=201)
+async def create_token(
+    request: Request,
+    db: Db,
+    credentials: Annotated[HTTPBasicCredentials | None, Depends(_basic)],
+    body: TokenRequest | None = None,
+) -> TokenIssued:
+    """Exchange HTTP Basic credentials for an API token (shown once, stored hashed)."""
+    if credentials is None:
         raise HTTPException(
             status.HTTP_401_UNAUTHORIZED,
             "send the username and password with HTTP Basic authentication",
-            headers={"WWW-Authenticate": 'Basic realm="navstudy"'},
-        ) from None
-    return username, password
-
-
-@router.post("/auth/token", response_model=TokenOut, status_code=201)
-def create_token(
-    request: Request, body: TokenRequest | None = None, db: Session = Depends(get_db)
-) -> TokenOut:
-    """Exchange HTTP Basic credentials for an API token (shown once, stored hashed)."""
-    username, password = _basic_credentials(request)
-    user = check_credentials(db, username, password)
+            headers=BASIC_CHALLENGE,
+        )
+    body = body or TokenRequest()
+    users.check_token_name(body.name)
+    address = request.client.host if request.client else None
+    engine = request.app.state.engine
+    user = await auth.login(db, engine, address, credentials.username, credentials.password)
     if user is None:
         raise HTTPException(
-            status.HTTP_401_UNAUTHORIZED,
-            "unknown user or wrong password",
-            headers={"WWW-Authenticate": 'Basic realm="navstudy"'},
+            status.HTTP_401_UNAUTHORIZED, "unknown user or wrong password", headers=BASIC_CHALLENGE
         )
-    name = body.name if body else "api"
-    token = issue_token(db, user, name)
-    audit.record(db, user.username, "token.issued", "user", user.id, name=name)
+    token, row = auth.issue_token(db, user, body.name, body.expires_in_days)
+    audit.record(db, user.username, "token.issued", "user", user.id, name=body.name, token=row.id)
     db.commit()
-    return TokenOut(token=token, username=user.username, role=user.role)
+    return TokenIssued(
+        token=token,
+        username=user.username,
+        role=user.role,
+        id=row.id,
+        name=row.name,
+        expires_at=utc_iso(row.expires_at),
+    )
 
 
 @router.delete("/auth/token", status_code=204)
-def delete_token(
-    request: Request,
-    actor: Actor = Depends(require("admin", "experimenter", "analyst")),
-    db: Session = Depends(get_db),
-) -> None:
+def delete_token(actor: Staff, db: Db) -> None:
     """Revoke the bearer token this request was made with."""
-    token = request.headers.get("authorization", "").partition(" ")[2].strip()
-    if revoke_token(db, token):
-        audit.record(db, actor.name, "token.revoked", "user", actor.user_id)
+    row = db.get(ApiToken, actor.token_id) if actor.token_id else None
+    if row is not None and row.revoked_at is None:
+        row.revoked_at = auth.utcnow()
+        db.add(row)
+        audit.record(db, actor.name, "token.revoked", "user", actor.user_id, token=row.id)
+        db.commit()
+
+
+@router.get("/auth/tokens")
+def list_tokens(actor: Staff, db: Db, username: str | None = None) -> list[dict]:
+    """The caller's tokens (an admin: anyone's, with ``?username=``); never the token itself."""
+    query = select(ApiToken, User).join(User, User.id == ApiToken.user_id)
+    if username is not None and username != actor.name:
+        if not actor.may("admin"):
+            raise HTTPException(status.HTTP_403_FORBIDDEN, "only an admin lists others' tokens")
+        query = query.where(User.id == users.get_user(db, username).id)
+    elif username is None and actor.may("admin"):
+        pass
+    else:
+        query = query.where(ApiToken.user_id == actor.user_id)
+    return [
+        _token_out(token, user.username) for token, user in db.exec(query.order_by(ApiToken.id))
+    ]
+
+
+@router.delete("/auth/tokens/{token_id}", status_code=204)
+def revoke_token_by_id(token_id: int, actor: Staff, db: Db) -> None:
+    """Revoke one token: its owner or an admin."""
+    row = db.get(ApiToken, token_id)
+    if row is None or (row.user_id != actor.user_id and not actor.may("admin")):
+        raise NotFound(f"no token {token_id} of yours")
+    if row.revoked_at is None:
+        row.revoked_at = auth.utcnow()
+        db.add(row)
+        audit.record(db, actor.name, "token.revoked", "user", row.user_id, token=row.id)
         db.commit()
 
 
 @router.get("/me")
-def me(actor: Actor = Depends(require("admin", "experimenter", "analyst", "tablet"))) -> dict:
+def me(actor: Caller) -> dict:
     return {"name": actor.name, "role": actor.role, "via": actor.via}
 
 
 @router.get("/users", response_model=list[UserOut])
-def list_users(_: Actor = Depends(require("admin")), db: Session = Depends(get_db)) -> list[User]:
-    return list(db.exec(select(User).order_by(User.id)))
+def list_users(_: Admin, db: Db) -> list[User]:
+    return users.list_users(db)
 
 
 @router.post("/users", response_model=UserOut, status_code=201)
-def add_user(
-    body: UserCreate, actor: Actor = Depends(require("admin")), db: Session = Depends(get_db)
-) -> User:
-    user = create_user(db, body.username, body.password, body.role, actor.name)
+def add_user(body: UserCreate, actor: Admin, db: Db) -> User:
+    user = users.create_user(db, body.username, body.password, body.role, actor.name)
     db.commit()
     db.refresh(user)
     return user
+
+
+@router.post("/users/{username}/password", response_model=UserOut)
+def change_password(username: str, body: PasswordChange, actor: Admin, db: Db) -> User:
+    """Set a user's password (their login sessions end)."""
+    user = users.set_password(db, users.get_user(db, username), body.password, actor.name)
+    db.commit()
+    return user
+
+
+def _set_disabled(username: str, disabled: bool, actor: auth.Actor, db: Session) -> User:
+    user = users.get_user(db, username)
+    if disabled and user.id == actor.user_id:
+        raise FieldError(["username"], "an admin may not disable their own account")
+    users.set_disabled(db, user, disabled, actor.name)
+    db.commit()
+    return user
+
+
+@router.post("/users/{username}/disable", response_model=UserOut)
+def disable_user(username: str, actor: Admin, db: Db) -> User:
+    """Disable an account: its sessions end and its tokens are revoked."""
+    return _set_disabled(username, True, actor, db)
+
+
+@router.post("/users/{username}/enable", response_model=UserOut)
+def enable_user(username: str, actor: Admin, db: Db) -> User:
+    return _set_disabled(username, False, actor, db)
+
+
+@router.delete("/users/{username}/sessions")
+def end_sessions(username: str, actor: Admin, db: Db) -> dict:
+    """End every browser session of a user (they log in again)."""
+    user = users.get_user(db, username)
+    ended = auth.end_user_sessions(db, user.id, "ended_by_admin")
+    audit.record(db, actor.name, "user.sessions_ended", "user", user.id, sessions=ended)
+    db.commit()
+    return {"username": user.username, "sessions_ended": ended}

@@ -6,6 +6,12 @@ minutes by default); the tablet trades it once for a tablet token that authentic
 tablet's local storage, never in a cookie, so a cross-site page cannot make a browser use it (the
 header is the tablet's CSRF defence). Answers themselves go through
 ``POST /api/trials/{id}/responses``, which already restricts a tablet to its session.
+
+Guessing is bounded (in memory, this process): an address with
+``NAVSTUDY_PAIRING_ADDRESS_FAILURES`` (10) wrong codes is refused (429, with back-off), and after
+``NAVSTUDY_PAIRING_GLOBAL_FAILURES`` (100) wrong codes from anywhere within an hour every
+outstanding code is burned (the console issues a new one), so that no code can be guessed by
+spreading tries over many addresses.
 """
 
 from __future__ import annotations
@@ -18,16 +24,18 @@ import qrcode
 import qrcode.image.svg
 from fastapi import APIRouter, Depends, HTTPException, Request, status
 from pydantic import BaseModel, ConfigDict
+from sqlalchemy import update
 from sqlmodel import Session, select
 
 from questionnaires import load_instrument
 from service import audit
 from service.api.studies import get_session
-from service.auth import Actor, require
+from service.auth import Experimenter, Tablet, limits_for, tablet_actor
 from service.db.models import Participant, QuestionnaireResponse, Study, StudySession, Trial
 from service.db.models import TrialState as S
 from service.deps import get_db
 from service.errors import Conflict
+from service.login_limits import TooManyAttempts
 from service.security import token_digest
 from service.studies import CODE_ALPHABET
 from service.timestamps import as_utc, utc_iso
@@ -36,27 +44,12 @@ router = APIRouter(prefix="/api", tags=["tablet"])
 TABLET_HEADER = "x-tablet-token"
 TABLET_TOKEN_PREFIX = "ntt_"
 PAIRING_LENGTH = 6
-EXPERIMENTER = require("experimenter")
-TABLET = require("tablet")
+__all__ = ["normalise_code", "pairing_state", "qr_svg", "router", "tablet_actor"]
 
 
 class PairRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     code: str | None = None
-
-
-def tablet_actor(request: Request, db: Session) -> Actor | None:
-    """The auth resolver for paired tablets: a token of an open session, else nobody."""
-    token = request.headers.get(TABLET_HEADER, "").strip()
-    if not token:
-        return None
-    query = select(StudySession).where(StudySession.tablet_token_hash == token_digest(token))
-    session = db.exec(query).first()
-    if session is None or session.ended_at is not None:
-        return None
-    return Actor(
-        name=f"tablet:session-{session.id}", role="tablet", via="tablet", session_id=session.id
-    )
 
 
 def normalise_code(code: str) -> str:
@@ -98,7 +91,7 @@ def pairing_state(db: Session, session: StudySession) -> dict[str, Any]:
 def create_pairing(
     session_id: int,
     request: Request,
-    actor: Actor = Depends(EXPERIMENTER),
+    actor: Experimenter,
     db: Session = Depends(get_db),
 ) -> dict[str, Any]:
     """A new one-time pairing code for the session; a tablet paired before is unpaired."""
@@ -119,9 +112,7 @@ def create_pairing(
 
 
 @router.get("/sessions/{session_id}/pairing")
-def read_pairing(
-    session_id: int, _: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
-) -> dict[str, Any]:
+def read_pairing(session_id: int, _: Experimenter, db: Session = Depends(get_db)) -> dict[str, Any]:
     """Whether a tablet is paired (the console shows it once the tablet has entered the code)."""
     return pairing_state(db, get_session(db, session_id))
 
@@ -130,17 +121,45 @@ def _minutes(seconds: int) -> str:
     return f"{seconds // 60} minutes" if seconds % 60 == 0 else f"{seconds} s"
 
 
+def _wrong_code(db: Session, limits: Any, address: str) -> None:
+    """Count a wrong code; past the global bound every outstanding code is burned."""
+    limits.pairing_addresses.fail(address)
+    if limits.pairing_failures.fail("all") > 0:
+        burned = db.execute(
+            update(StudySession)
+            .where(StudySession.pairing_code.is_not(None))
+            .values(pairing_code=None, pairing_expires_at=None)
+        ).rowcount
+        limits.pairing_failures.reset("all")
+        audit.record(db, "tablet", "tablet.codes_burned", "session", None, codes=burned or 0)
+        db.commit()
+        raise TooManyAttempts(
+            "too many wrong pairing codes: every outstanding code is void, "
+            "ask the experimenter for a new one",
+            retry_after_s=1,
+        )
+
+
 @router.post("/tablet/pair")
 def pair_tablet(
     request: Request, body: PairRequest | None = None, db: Session = Depends(get_db)
 ) -> dict[str, Any]:
     """Trade a pairing code for a tablet token (shown once, stored hashed); the code is spent."""
+    address = request.client.host if request.client else "?"
+    limits = limits_for(request.app.state.engine)
+    wait = limits.pairing_addresses.retry_after(address)
+    if wait > 0:
+        raise TooManyAttempts(
+            f"too many wrong pairing codes from this tablet: try again in {int(wait) + 1} s",
+            retry_after_s=wait,
+        )
     code = normalise_code(body.code or "") if body else ""
     session = None
-    if code:
+    if code and len(code) == PAIRING_LENGTH:
         query = select(StudySession).where(StudySession.pairing_code == code)
         session = db.exec(query).first()
     if session is None or session.ended_at is not None:
+        _wrong_code(db, limits, address)
         raise HTTPException(
             status.HTTP_401_UNAUTHORIZED,
             "this pairing code is not valid (used, replaced, or its session ended): "
@@ -148,6 +167,7 @@ def pair_tablet(
         )
     expires = session.pairing_expires_at
     if expires is None or as_utc(expires) <= datetime.now(UTC):
+        _wrong_code(db, limits, address)
         raise HTTPException(
             status.HTTP_401_UNAUTHORIZED,
             "code: this pairing code has expired (codes last "
@@ -180,7 +200,7 @@ def _instrument_for_tablet(instrument_id: str) -> dict[str, Any]:
 
 
 @router.get("/tablet/next")
-def next_questionnaire(actor: Actor = Depends(TABLET), db: Session = Depends(get_db)) -> dict:
+def next_questionnaire(actor: Tablet, db: Session = Depends(get_db)) -> dict:
     """``waiting``, or the questionnaire of this session's trial that awaits a response.
 
     Never names the planner or its code: the participant must stay blind to the condition.

@@ -8,7 +8,7 @@ the schema, so that they hold under concurrent requests on SQLite and PostgreSQL
 
 from __future__ import annotations
 
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 from enum import StrEnum
 from typing import Any
 
@@ -18,6 +18,13 @@ from sqlmodel import Field, SQLModel
 
 def utcnow() -> datetime:
     return datetime.now(UTC)
+
+
+TOKEN_LIFETIME = timedelta(days=90)
+
+
+def default_token_expiry() -> datetime:
+    return utcnow() + TOKEN_LIFETIME
 
 
 def _ts(nullable: bool = True, **kwargs: Any) -> Any:
@@ -57,6 +64,21 @@ class ApiToken(SQLModel, table=True):
     token_hash: str = Field(unique=True, max_length=64)
     created_at: datetime = _ts(nullable=False, default_factory=utcnow)
     revoked_at: datetime | None = _ts(default=None)
+    expires_at: datetime = _ts(nullable=False, default_factory=default_token_expiry)
+
+
+class LoginSession(SQLModel, table=True):
+    """A browser login: the cookie carries a random id whose SHA-256 is stored here, so a
+    logout, an admin or a disabled account ends it on the server (not only in the browser)."""
+
+    __tablename__ = "login_session"
+    id: int | None = Field(default=None, primary_key=True)
+    user_id: int = Field(foreign_key="user.id", index=True)
+    token_hash: str = Field(unique=True, max_length=64)
+    created_at: datetime = _ts(nullable=False, default_factory=utcnow)
+    last_seen_at: datetime = _ts(nullable=False, default_factory=utcnow)
+    ended_at: datetime | None = _ts(default=None)
+    end_reason: str | None = Field(default=None, max_length=32)
 
 
 class Study(SQLModel, table=True):

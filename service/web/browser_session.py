@@ -1,12 +1,17 @@
-"""Browser sessions: a signed cookie naming the logged-in user, and its CSRF token.
+"""Browser sessions: a signed cookie naming a server-side login session, and its CSRF token.
 
-The cookie holds ``{"uid": user id or None, "csrf": random token}`` signed with
-``settings.signing_key`` (itsdangerous), so the server keeps no session table and a tampered
-cookie is simply anonymous. Every visitor gets a CSRF token before logging in, so that even the
-login form carries one. A request that changes something and is authenticated by the cookie must
-repeat the token: as the ``X-CSRF-Token`` header (fetch from the pages) or the ``csrf_token``
-form field (HTML forms). A cross-site page can make the browser send the cookie, but it cannot
-read the token, so it cannot forge either.
+The cookie holds ``{"sid": random session id or None, "csrf": random token}`` signed with
+``settings.signing_key`` (itsdangerous). The session itself is a row of ``login_session``
+(only the id's SHA-256 is stored): logging out, an administrator, or disabling the account ends
+it on the server, so an old copy of the cookie no longer logs in; it also ends after
+``NAVSTUDY_SESSION_IDLE_S`` without a request and ``NAVSTUDY_SESSION_MAX_S`` after the login
+(see :mod:`service.auth`, which resolves the cookie's user).
+
+Every visitor gets a CSRF token before logging in, so that even the login form carries one. A
+request that changes something and is authenticated by the cookie must repeat the token: as the
+``X-CSRF-Token`` header (fetch from the pages) or the ``csrf_token`` form field (HTML forms). A
+cross-site page can make the browser send the cookie, but it cannot read the token, so it cannot
+forge either.
 """
 
 from __future__ import annotations
@@ -17,15 +22,17 @@ from dataclasses import dataclass
 
 from fastapi import HTTPException, Request, Response, status
 from itsdangerous import BadSignature, URLSafeTimedSerializer
-from sqlmodel import Session
+from sqlalchemy.orm import object_session
+from sqlmodel import Session, select
 
-from service.auth import Actor
-from service.db.models import User
+from service import audit
+from service.db.models import LoginSession, User
+from service.security import token_digest
 
 COOKIE = "navstudy_session"
 CSRF_HEADER = "x-csrf-token"
 CSRF_FIELD = "csrf_token"
-MAX_AGE_S = 12 * 3600  # one lab day; an experimenter logs in again the next morning
+MAX_AGE_S = 12 * 3600  # the cookie's own life; the server-side session decides (service.auth)
 SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 
 
@@ -33,7 +40,7 @@ SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 class BrowserSession:
     """What the cookie says; ``dirty`` means the response must (re)set the cookie."""
 
-    user_id: int | None
+    sid: str | None
     csrf: str
     dirty: bool = False
 
@@ -52,23 +59,64 @@ def browser_session(request: Request) -> BrowserSession:
     if raw:
         try:
             data = _serializer(request).loads(raw, max_age=MAX_AGE_S)
-            session = BrowserSession(data.get("uid"), str(data["csrf"]))
+            sid = data.get("sid")
+            session = BrowserSession(sid if isinstance(sid, str) else None, str(data["csrf"]))
         except (BadSignature, KeyError, TypeError, AttributeError):
             pass
     request.state.browser_session = session
     return session
 
 
+def _db_of(request: Request, user: User | None = None) -> tuple[Session, bool]:
+    db = object_session(user) if user is not None else None
+    if isinstance(db, Session):
+        return db, False
+    return Session(request.app.state.engine, expire_on_commit=False), True
+
+
 def start_session(request: Request, user: User) -> BrowserSession:
-    """Log ``user`` in with a new CSRF token (a token seen before login is not reused)."""
-    session = BrowserSession(user.id, secrets.token_urlsafe(24), dirty=True)
+    """Log ``user`` in: a new server-side session and a new CSRF token (none seen before login
+    is reused); the session this browser had before, if any, ends."""
+    end_session(request, reason="replaced", record=False)
+    sid = secrets.token_urlsafe(32)
+    db, own = _db_of(request, user)
+    try:
+        login = LoginSession(user_id=user.id, token_hash=token_digest(sid))
+        db.add(login)
+        db.flush()
+        audit.record(db, user.username, "session.started", "user", user.id, session=login.id)
+        db.commit()
+    finally:
+        if own:
+            db.close()
+    session = BrowserSession(sid, secrets.token_urlsafe(24), dirty=True)
     request.state.browser_session = session
+    request.state.cookie_actor = False
     return session
 
 
-def end_session(request: Request) -> BrowserSession:
+def end_session(request: Request, reason: str = "logout", record: bool = True) -> BrowserSession:
+    """Log out: the server-side session ends (an old copy of the cookie no longer logs in)."""
+    old = browser_session(request) if COOKIE in request.cookies else None
+    if old is not None and old.sid:
+        from service.auth import utcnow
+
+        db, _ = _db_of(request)
+        with db:
+            login = db.exec(
+                select(LoginSession).where(LoginSession.token_hash == token_digest(old.sid))
+            ).first()
+            if login is not None and login.ended_at is None:
+                login.ended_at = utcnow()
+                login.end_reason = reason
+                db.add(login)
+                user = db.get(User, login.user_id)
+                if record and user is not None:
+                    audit.record(db, user.username, "logout", "user", user.id, session=login.id)
+                db.commit()
     session = BrowserSession(None, secrets.token_urlsafe(24), dirty=True)
     request.state.browser_session = session
+    request.state.cookie_actor = None
     return session
 
 
@@ -76,7 +124,7 @@ def save_session(request: Request, response: Response) -> Response:
     """Write the cookie when the session is new or changed (HttpOnly, SameSite=Lax)."""
     session = browser_session(request)
     if session.dirty:
-        value = _serializer(request).dumps({"uid": session.user_id, "csrf": session.csrf})
+        value = _serializer(request).dumps({"sid": session.sid, "csrf": session.csrf})
         response.set_cookie(
             COOKIE, value, max_age=MAX_AGE_S, httponly=True, samesite="lax", path="/"
         )
@@ -96,23 +144,15 @@ def require_csrf(request: Request, given: str | None) -> None:
         )
 
 
-def logged_in_user(request: Request, db: Session) -> Actor | None:
-    """The user the cookie names, if it is valid and the account still enabled."""
-    if COOKIE not in request.cookies:
-        return None
-    session = browser_session(request)
-    if session.user_id is None:
-        return None
-    user = db.get(User, session.user_id)
-    if user is None or user.disabled:
-        return None
-    return Actor(name=user.username, role=user.role, user_id=user.id, via="cookie")
+def logged_in_user(request: Request, db: Session):
+    """The cookie's user (resolved by :func:`service.auth.logged_in_user`)."""
+    from service.auth import logged_in_user as resolve
+
+    return resolve(request, db)
 
 
-def cookie_actor(request: Request, db: Session) -> Actor | None:
-    """The auth resolver for the JSON API called from the pages: a changing request must carry
-    the CSRF header, else it is refused (403) rather than treated as anonymous."""
-    actor = logged_in_user(request, db)
-    if actor is not None and request.method not in SAFE_METHODS:
-        require_csrf(request, request.headers.get(CSRF_HEADER))
-    return actor
+def cookie_actor(request: Request, db: Session):
+    """Kept for old wiring; :func:`service.auth.caller` resolves the cookie itself."""
+    from service.auth import cookie_actor as resolve
+
+    return resolve(request, db)

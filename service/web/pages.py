@@ -17,10 +17,10 @@ from fastapi.responses import HTMLResponse
 from fastapi.templating import Jinja2Templates
 from sqlmodel import Session
 
-from service.auth import Actor
+from service.auth import Actor, logged_in_user
 from service.db.models import PlannerCondition
 from service.deps import get_db
-from service.web.browser_session import browser_session, logged_in_user, save_session
+from service.web.browser_session import browser_session, save_session
 
 WEB_DIR = Path(__file__).resolve().parent
 templates = Jinja2Templates(directory=WEB_DIR / "templates")
