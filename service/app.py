@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
+import anyio
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
@@ -16,10 +17,13 @@ from policy_runtime.protocol.local_only import check_local
 from service.api import accounts, analysis, robots, studies, tablet, trials
 from service.db.engine import make_engine, upgrade
 from service.errors import DomainError
+from service.limits import BodyLimit, DatabaseGate, Notifier, StreamSlots, TrialVersions
 from service.robot_events import DatabaseSink
 from service.robot_link import RobotLink
 from service.settings import Settings
 from service.web import install_web
+
+UPLOAD_ROUTES = (("POST", r"/api/studies"), ("POST", r"/studies"))  # protocol uploads
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -30,20 +34,30 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         settings.ensure_dirs()
-        engine = make_engine(settings.resolved_database_url)
+        engine = make_engine(settings.resolved_database_url, pool_size=settings.pool_size)
         if settings.apply_migrations:
             upgrade(engine)
+        settings.ensure_dirs()  # the files migrations made, 0600 as well
+        anyio.to_thread.current_default_thread_limiter().total_tokens = settings.thread_count
         app.state.engine = engine
         app.state.settings = settings
+        app.state.db_gate = DatabaseGate(settings)
+        app.state.notifier = Notifier()
+        app.state.trial_versions = TrialVersions(engine, app.state.notifier)
+        app.state.streams = StreamSlots(
+            settings.event_streams_per_user, settings.event_streams_total
+        )
         app.state.robot = None
         if settings.robot_link_enabled:
             app.state.robot = RobotLink(settings, DatabaseSink(engine))
+            app.state.robot.add_listener(app.state.notifier.bump)
             app.state.robot.open()
         try:
             yield
         finally:
             if app.state.robot is not None:
                 app.state.robot.close()
+            app.state.trial_versions.close()
             engine.dispose()
 
     app = FastAPI(
@@ -58,8 +72,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return JSONResponse(exc.body(), status_code=exc.status_code)
 
     @app.get("/api/health", tags=["health"])
-    def health() -> dict[str, str]:
-        """Liveness for load balancers and the demo; the only anonymous endpoint."""
+    async def health() -> dict[str, str]:
+        """Liveness for load balancers and the demo; the only anonymous endpoint. Answered on
+        the event loop: no thread, no database, so it answers while both are busy."""
         return {"status": "ok"}
 
     app.include_router(accounts.router)
@@ -69,4 +84,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(tablet.router)
     app.include_router(analysis.router)
     install_web(app)
+    app.add_middleware(
+        BodyLimit,
+        default=settings.max_body_bytes,
+        large=settings.max_upload_bytes,
+        large_routes=UPLOAD_ROUTES,
+        timeout_s=settings.body_timeout_s,
+    )
     return app

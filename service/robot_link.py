@@ -242,6 +242,7 @@ class RobotLink:
         self._views_lock = threading.Lock()
         self._changed = threading.Condition()
         self._seq = 0
+        self._listeners: list[Callable[[], None]] = []  # told of every change, on its thread
         self._threads: list[threading.Thread] = []
         self._session: zenoh.Session | None = None
         self._lock = threading.Lock()
@@ -439,6 +440,16 @@ class RobotLink:
         with self._changed:
             self._seq += 1
             self._changed.notify_all()
+        for listener in list(self._listeners):
+            try:
+                listener()
+            except Exception:  # a listener's bug must not stop the link's thread
+                log.exception("robot link listener failed")
+
+    def add_listener(self, listener: Callable[[], None]) -> None:
+        """Call ``listener()`` after every change a snapshot would show; it runs on the link's
+        thread, so it must be quick (the service hands it to the event loop)."""
+        self._listeners.append(listener)
 
     def _on_liveliness(self, sample: Any) -> None:
         robot_id, _, view = self._robot(sample, "liveliness token")

@@ -14,6 +14,8 @@ from typing import Annotated
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
+PRIORITY_SLOTS = 2  # database slots kept for the e-stop's own lane
+
 
 class Settings(BaseSettings):
     model_config = SettingsConfigDict(
@@ -38,6 +40,32 @@ class Settings(BaseSettings):
         default=600, gt=0, description="how long a tablet pairing code can be used"
     )
     apply_migrations: bool = True
+
+    # --- limits (issue #13): what one client, or a busy lab, can take from the service -------
+    max_body_bytes: int = Field(
+        default=64 * 1024, gt=0, description="largest request body, refused with 413 before parsing"
+    )
+    max_upload_bytes: int = Field(
+        default=1024 * 1024, gt=0, description="largest body of the protocol upload routes"
+    )
+    body_timeout_s: float = Field(
+        default=30.0, gt=0, description="longest wait for the next chunk of a body (else 408)"
+    )
+    db_concurrency: int = Field(
+        default=10, gt=0, description="requests using the database at once; the rest queue"
+    )
+    db_wait_s: float = Field(
+        default=20.0, gt=0, description="longest a request queues for the database (else 503)"
+    )
+    worker_threads: int = Field(
+        default=40, gt=0, description="AnyIO worker threads (at least db_concurrency + 8)"
+    )
+    event_streams_per_user: int = Field(
+        default=4, gt=0, description="server-sent event streams one user may hold (else 429)"
+    )
+    event_streams_total: int = Field(
+        default=64, gt=0, description="server-sent event streams in all (else 503)"
+    )
 
     @field_validator("zenoh_connect", mode="before")
     @classmethod
@@ -69,5 +97,19 @@ class Settings(BaseSettings):
         """The link opens when a zenoh config file or connect endpoints are given."""
         return self.zenoh_config is not None or bool(self.zenoh_connect)
 
+    @property
+    def pool_size(self) -> int:
+        """Connections: one per database slot, the e-stop lane's, and the robot link's threads."""
+        return self.db_concurrency + PRIORITY_SLOTS + 4
+
+    @property
+    def thread_count(self) -> int:
+        """Worker threads: never fewer than the slots that may hold them, plus headroom."""
+        return max(self.worker_threads, self.db_concurrency + PRIORITY_SLOTS + 8)
+
     def ensure_dirs(self) -> None:
-        self.data_dir.mkdir(parents=True, exist_ok=True)
+        """The data directory, readable by its owner (and group) only, and its files 0600."""
+        self.data_dir.mkdir(parents=True, exist_ok=True, mode=0o750)
+        for path in self.data_dir.iterdir():
+            if path.is_file() and not path.is_symlink():
+                path.chmod(0o600)

@@ -2,18 +2,23 @@
 
 from __future__ import annotations
 
+import asyncio
+import logging
 import re
+from typing import Any
 
+import anyio
 from fastapi import APIRouter, Depends, Request
 from pydantic import BaseModel, ConfigDict
 from sqlmodel import Session
 
 from service import audit
 from service.auth import Actor, require
-from service.deps import get_db
 from service.errors import FieldError
 
+log = logging.getLogger(__name__)
 router = APIRouter(prefix="/api/robots", tags=["robots"])
+EXPERIMENTER = require("experimenter")
 ROBOT_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
 
@@ -46,15 +51,41 @@ def robot_status(
     return robot.snapshot(_checked_id(robot_id))
 
 
+def _audit_estop(engine: Any, actor: str, robot_id: str, engage: bool, confirmed: bool) -> None:
+    with Session(engine) as db:
+        audit.record(
+            db,
+            actor,
+            "robot.estop",
+            "robot",
+            None,
+            robot_id=robot_id,
+            engage=engage,
+            confirmed=confirmed,
+        )
+        db.commit()
+
+
+async def _write_audit(app: Any, *args: Any) -> None:
+    """The e-stop's audit event, written after the answer; a failure is logged, never raised."""
+    try:
+        async with app.state.db_gate.slot():
+            await anyio.to_thread.run_sync(_audit_estop, app.state.engine, *args)
+    except Exception:
+        log.exception("could not write the audit event of an e-stop %s", args)
+
+
 @router.post("/{robot_id}/estop")
-def estop(
-    robot_id: str,
-    body: EstopBody,
-    request: Request,
-    actor: Actor = Depends(require("experimenter")),
-    db: Session = Depends(get_db),
+async def estop(
+    robot_id: str, body: EstopBody, request: Request, actor: Actor = Depends(EXPERIMENTER)
 ) -> dict:
-    """Engage or release the e-stop. Always answers; ``confirmed`` says if the runtime did."""
+    """Engage or release the e-stop. Always answers; ``confirmed`` says if the runtime did.
+
+    Who asks is read on the e-stop's own database lane (``service.deps.PRIORITY_ROUTES``: its
+    own slots, never queued behind other requests; a read, which SQLite's WAL and PostgreSQL
+    answer while another connection holds the write lock). The runtime is asked before anything
+    is written: the audit event follows the answer, in the background, so a locked or slow
+    database can neither delay nor fail the e-stop."""
     robot = request.app.state.robot
     robot_id = _checked_id(robot_id)
     if robot is None:
@@ -65,16 +96,13 @@ def estop(
             "error": "the robot link is disabled (NAVSTUDY_ZENOH_CONFIG is not set)",
         }
     else:
-        result = robot.estop(robot_id, body.engage)
-    audit.record(
-        db,
-        actor.name,
-        "robot.estop",
-        "robot",
-        None,
-        robot_id=robot_id,
-        engage=body.engage,
-        confirmed=result["confirmed"],
+        result = await anyio.to_thread.run_sync(robot.estop, robot_id, body.engage)
+    task = asyncio.get_running_loop().create_task(
+        _write_audit(request.app, actor.name, robot_id, body.engage, result["confirmed"])
     )
-    db.commit()
+    _AUDITS.add(task)
+    task.add_done_callback(_AUDITS.discard)
     return result
+
+
+_AUDITS: set[asyncio.Task] = set()  # the audit writes under way (a task needs a reference)

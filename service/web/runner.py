@@ -8,18 +8,18 @@ endpoints, which replace every planner name by its condition label.
 from __future__ import annotations
 
 import json
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from typing import Any
 
 import anyio
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import StreamingResponse
-from sqlmodel import Session, func, select
+from sqlmodel import Session, select
 
 from service.auth import Actor, require
 from service.db.models import Scenario, Study, StudySession, Trial
 from service.db.models import TrialState as S
-from service.deps import get_db
+from service.deps import get_db, release_db
 from service.studies import get_participant, get_study, planners_of
 from service.web.pages import APPROACH_LABELS, SCENARIO_LABELS, condition_label
 
@@ -126,47 +126,63 @@ def _disabled(robot_id: str) -> dict[str, Any]:
     return {"robot_id": robot_id, "link": "disabled", "alive": False, "status": None}
 
 
-def trials_version(engine: Any, study_id: int) -> str:
-    """Changes whenever a trial of the study changes (a tablet answered, the runtime ended it)."""
-    with Session(engine) as db:
-        latest = db.exec(select(func.max(Trial.updated_at)).where(Trial.study_id == study_id)).one()
-    return latest.isoformat() if latest else ""
-
-
 @router.get("/studies/{study_id}/robot-events")
 async def robot_events(
-    study_id: int, request: Request, _: Actor = Depends(READER)
+    study_id: int,
+    request: Request,
+    actor: Actor = Depends(READER),
+    db: Session = Depends(get_db),
 ) -> StreamingResponse:
     """Server-sent events: the study robot's status each time the link hears something new,
-    and ``trials_version``, so the runner refreshes its schedule when a tablet answers."""
-    with Session(request.app.state.engine) as db:
+    and ``trials_version``, so the runner refreshes its schedule when a tablet answers.
+
+    A stream waits on the event loop for the link's notification (:class:`service.limits.
+    Notifier`) and reads only memory: the robot link's snapshot and the in-memory trials'
+    version. Streams are counted per user and in all (429 / 503 past the settings' caps)."""
+
+    def read() -> tuple[str, dict[str, str]]:
         study = get_study(db, study_id)
-        labels = runtime_labels(db, study)
-        robot_id = study.robot_id
+        return study.robot_id, runtime_labels(db, study)
+
+    robot_id, labels = await anyio.to_thread.run_sync(read)
+    await release_db(request)  # the stream holds no database slot, connection or thread
     robot = request.app.state.robot
-    engine = request.app.state.engine
+    notifier = request.app.state.notifier
+    versions = request.app.state.trial_versions
+    streams = request.app.state.streams
 
     async def stream() -> AsyncIterator[str]:
         yield "retry: 2000\n\n"
-        seq = robot.seq if robot is not None else 0
+        seq = notifier.seq
         sent, sent_at = "", 0.0
         while not await request.is_disconnected():
             snapshot = robot.snapshot(robot_id) if robot is not None else _disabled(robot_id)
-            version = await anyio.to_thread.run_sync(trials_version, engine, study_id)
+            version = versions.of(study_id)
             message = json.dumps({**status_view(snapshot, labels), "trials_version": version})
             now = anyio.current_time()
-            if robot is not None or message != sent or now - sent_at > KEEPALIVE_S:
+            if message != sent or now - sent_at > KEEPALIVE_S:
                 yield f"data: {message}\n\n"
                 sent, sent_at = message, now
-            if robot is None:
-                await anyio.sleep(TICK_S)
-            else:
-                seq = await anyio.to_thread.run_sync(
-                    robot.wait_for_change, seq, TICK_S, abandon_on_cancel=True
-                )
+            seq = await notifier.wait(seq, TICK_S)
 
-    return StreamingResponse(
+    streams.take(actor.name)  # 429 / 503 past the caps
+    return _CountedStream(
+        lambda: streams.give(actor.name),
         stream(),
         media_type="text/event-stream",
         headers={"Cache-Control": "no-store", "X-Accel-Buffering": "no"},
     )
+
+
+class _CountedStream(StreamingResponse):
+    """A stream that gives its slot back however it ends (finished, disconnected, failed)."""
+
+    def __init__(self, release: Callable[[], None], *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._release = release
+
+    async def __call__(self, scope: Any, receive: Any, send: Any) -> None:
+        try:
+            await super().__call__(scope, receive, send)
+        finally:
+            self._release()

@@ -1,0 +1,384 @@
+"""What one client, or a busy lab, can take from the service (issue #13), bounded by construction.
+
+- **The database** is used by at most ``db_concurrency`` requests at once. A request waits for
+  its slot on the event loop (an async semaphore), before it takes a worker thread, so the
+  requests that hold connections always find a thread, and the threads never all wait for a
+  connection: the pool holds a connection for every slot (``Settings.pool_size``) and there are
+  more worker threads than slots (``Settings.thread_count``). A request that waits longer than
+  ``db_wait_s`` is answered 503 with ``Retry-After``. The e-stop has a lane of its own
+  (:data:`service.settings.PRIORITY_SLOTS` slots, its own threads), so no queue delays it.
+- **Bodies** are refused with 413 before anything parses them (:class:`BodyLimit`, pure ASGI):
+  at once by ``Content-Length``, by counting the chunks otherwise; a body that stalls is 408.
+- **Server-sent event streams** are counted per user and in all (:class:`StreamSlots`) and wait
+  on :class:`Notifier`, fed from any thread by ``loop.call_soon_threadsafe``: a stream holds no
+  database connection and no thread.
+- **Trials' version** (what tells the runner to refresh its schedule) is an in-memory counter per
+  study, bumped after every commit that changed a trial (:class:`TrialVersions`).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import re
+import threading
+import uuid
+import weakref
+from collections.abc import AsyncIterator, Callable, Iterator
+from contextlib import asynccontextmanager, contextmanager
+from typing import Any
+
+import anyio
+from fastapi import HTTPException, status
+from sqlalchemy import Engine, event
+from sqlmodel import Session
+
+from service.settings import PRIORITY_SLOTS, Settings
+
+log = logging.getLogger(__name__)
+
+# --- the database ------------------------------------------------------------------------------
+
+
+class Lease:
+    """A held database slot and the session using it; :meth:`close` gives both back early."""
+
+    def __init__(self, semaphore: anyio.Semaphore) -> None:
+        self._semaphore = semaphore
+        self.held = True
+        self.db: Session | None = None
+
+    def release(self) -> None:
+        if self.held:
+            self.held = False
+            self._semaphore.release()
+
+    async def close(self) -> None:
+        """Close the session in a worker thread (a rollback is a round trip), then release."""
+        db, self.db = self.db, None
+        if db is not None:
+            with anyio.CancelScope(shield=True):
+                await anyio.to_thread.run_sync(db.close)
+        self.release()
+
+
+class DatabaseGate:
+    """Slots for database work; acquired on the event loop, never in a worker thread."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.size = settings.db_concurrency
+        self.wait_s = settings.db_wait_s
+        self._slots = anyio.Semaphore(settings.db_concurrency)
+        self._priority = anyio.Semaphore(PRIORITY_SLOTS)
+        self.waiting = 0
+        self.refused = 0
+
+    @asynccontextmanager
+    async def slot(self, priority: bool = False) -> AsyncIterator[Lease]:
+        """Wait (on the loop, ``db_wait_s`` at most, else 503) for a slot; released on exit
+        or earlier by :meth:`Lease.release`."""
+        semaphore = self._priority if priority else self._slots
+        self.waiting += 1
+        try:
+            with anyio.move_on_after(self.wait_s) as scope:
+                await semaphore.acquire()
+        finally:
+            self.waiting -= 1
+        if scope.cancelled_caught:
+            self.refused += 1
+            raise HTTPException(
+                status.HTTP_503_SERVICE_UNAVAILABLE,
+                f"the service is busy: no database slot within {self.wait_s:g} s; try again",
+                headers={"Retry-After": "1"},
+            )
+        lease = Lease(semaphore)
+        try:
+            yield lease
+        finally:
+            lease.release()
+
+    @asynccontextmanager
+    async def session(
+        self, engine: Engine, priority: bool = False
+    ) -> AsyncIterator[tuple[Session, Lease]]:
+        """A session used from worker threads; closed (its connection returned) in a thread."""
+        async with self.slot(priority) as lease:
+            db = Session(engine, expire_on_commit=False)
+            lease.db = db
+            try:
+                yield db, lease
+            finally:
+                await lease.close()
+
+    def stats(self) -> dict[str, int]:
+        return {"slots": self.size, "waiting": self.waiting, "refused": self.refused}
+
+
+# --- bodies -------------------------------------------------------------------------------------
+
+
+class _BodyTooLarge(Exception):
+    pass
+
+
+class BodyLimit:
+    """Pure ASGI middleware: 413 for a body over its route's limit, whatever its content type.
+
+    ``large_routes`` are ``(method, path regex)`` pairs that get ``large`` bytes (the protocol
+    uploads); every other request gets ``default``. A body with a ``Content-Length`` over the
+    limit is refused before a byte of it is read; a streamed body is counted chunk by chunk and
+    refused as soon as it passes the limit. The answer is small JSON naming the limit, and the
+    connection is closed (the rest of the body is never read).
+    """
+
+    def __init__(
+        self,
+        app: Any,
+        default: int,
+        large: int,
+        large_routes: tuple[tuple[str, str], ...],
+        timeout_s: float,
+    ) -> None:
+        self.app = app
+        self.default = default
+        self.large = large
+        self.large_routes = [(m, re.compile(p)) for m, p in large_routes]
+        self.timeout_s = timeout_s
+
+    def limit_for(self, method: str, path: str) -> int:
+        for route_method, pattern in self.large_routes:
+            if method == route_method and pattern.fullmatch(path):
+                return self.large
+        return self.default
+
+    @staticmethod
+    async def _refuse(send: Any, code: int, body: dict[str, Any]) -> None:
+        payload = json.dumps(body).encode()
+        headers = [
+            (b"content-type", b"application/json"),
+            (b"content-length", str(len(payload)).encode()),
+            (b"connection", b"close"),
+        ]
+        await send({"type": "http.response.start", "status": code, "headers": headers})
+        await send({"type": "http.response.body", "body": payload})
+
+    def _too_large(self, limit: int) -> dict[str, Any]:
+        return {
+            "error": "body_too_large",
+            "detail": f"the request body is larger than this route's limit of {limit} bytes",
+            "limit_bytes": limit,
+        }
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        limit = self.limit_for(scope["method"], scope["path"])
+        length = None
+        for name, value in scope.get("headers", ()):
+            if name == b"content-length":
+                length = value
+        if length is not None:
+            if not length.isdigit():
+                await self._refuse(send, 400, {"error": "bad_content_length"})
+                return
+            if int(length) > limit:
+                await self._refuse(send, 413, self._too_large(limit))
+                return
+        received = 0
+        exceeded = False
+        timed_out = False
+        started = False
+
+        async def counted_receive() -> dict:
+            nonlocal received, exceeded, timed_out
+            with anyio.move_on_after(self.timeout_s) as wait:
+                message = await receive()
+            if wait.cancelled_caught:
+                timed_out = True
+                raise _BodyTooLarge
+            if message["type"] == "http.request":
+                received += len(message.get("body", b""))
+                if received > limit:
+                    exceeded = True
+                    raise _BodyTooLarge
+            return message
+
+        async def guarded_send(message: dict) -> None:
+            nonlocal started
+            if exceeded or timed_out:
+                return  # whatever the app answers to a refused body, the refusal is the answer
+            started = started or message["type"] == "http.response.start"
+            await send(message)
+
+        try:
+            await self.app(scope, counted_receive, guarded_send)
+        except _BodyTooLarge:
+            pass
+        except Exception:
+            if not (exceeded or timed_out):
+                raise
+        if started:
+            return
+        if exceeded:
+            await self._refuse(send, 413, self._too_large(limit))
+        elif timed_out:
+            await self._refuse(
+                send,
+                408,
+                {
+                    "error": "body_timeout",
+                    "detail": f"no part of the body came for {self.timeout_s:g} s",
+                },
+            )
+
+
+# --- notifications from threads to the event loop -----------------------------------------------
+
+
+class Notifier:
+    """Wakes every waiting coroutine when :meth:`bump` is called, from any thread."""
+
+    def __init__(self) -> None:
+        self._loop = asyncio.get_running_loop()
+        self.seq = 0
+        self._event = asyncio.Event()
+
+    def _wake(self) -> None:
+        self.seq += 1
+        event, self._event = self._event, asyncio.Event()
+        event.set()
+
+    def bump(self) -> None:
+        with contextlib.suppress(RuntimeError):  # a closed loop: nobody is waiting any more
+            self._loop.call_soon_threadsafe(self._wake)
+
+    async def wait(self, seq: int, timeout: float) -> int:
+        """Return once ``seq`` is stale (at once if it already is), or after ``timeout``."""
+        if self.seq == seq:
+            event = self._event
+            with anyio.move_on_after(timeout):
+                await event.wait()
+        return self.seq
+
+
+# --- trials' versions ---------------------------------------------------------------------------
+
+_PENDING = "navstudy.changed_studies"
+_version_followers: weakref.WeakKeyDictionary[Engine, list[Callable[[set[int]], None]]] = (
+    weakref.WeakKeyDictionary()
+)
+_version_lock = threading.Lock()
+
+
+@event.listens_for(Session, "after_flush")
+def _note_trials(db: Session, _flush: Any) -> None:
+    from service.db.models import Trial
+
+    studies = {obj.study_id for obj in (*db.new, *db.dirty, *db.deleted) if isinstance(obj, Trial)}
+    if studies:
+        db.info.setdefault(_PENDING, set()).update(studies)
+
+
+@event.listens_for(Session, "after_commit")
+def _deliver_versions(db: Session) -> None:
+    studies = db.info.pop(_PENDING, None)
+    if not studies:
+        return
+    try:
+        engine = db.get_bind()
+    except Exception:
+        return
+    with _version_lock:
+        followers = list(_version_followers.get(engine, []))
+    for follower in followers:
+        try:
+            follower(studies)
+        except Exception:
+            log.exception("trial version follower failed")
+
+
+@event.listens_for(Session, "after_soft_rollback")
+def _drop_versions(db: Session, _previous: Any) -> None:
+    db.info.pop(_PENDING, None)
+
+
+class TrialVersions:
+    """An in-memory version per study, changed after each commit that changed one of its
+    trials on this engine; ``boot`` makes versions of two runs of the service differ."""
+
+    def __init__(self, engine: Engine, notifier: Notifier) -> None:
+        self.engine = engine
+        self.notifier = notifier
+        self.boot = uuid.uuid4().hex[:8]
+        self._versions: dict[int, int] = {}
+        self._lock = threading.Lock()
+        with _version_lock:
+            _version_followers.setdefault(engine, []).append(self._changed)
+
+    def _changed(self, studies: set[int]) -> None:
+        with self._lock:
+            for study_id in studies:
+                self._versions[study_id] = self._versions.get(study_id, 0) + 1
+        self.notifier.bump()
+
+    def of(self, study_id: int) -> str:
+        with self._lock:
+            return f"{self.boot}.{self._versions.get(study_id, 0)}"
+
+    def close(self) -> None:
+        with _version_lock:
+            followers = _version_followers.get(self.engine, [])
+            if self._changed in followers:
+                followers.remove(self._changed)
+
+
+# --- server-sent event streams ------------------------------------------------------------------
+
+
+class StreamSlots:
+    """Counts open event streams; refuses past ``per_user`` (429) or ``total`` (503)."""
+
+    def __init__(self, per_user: int, total: int) -> None:
+        self.per_user = per_user
+        self.total = total
+        self._open: dict[str, int] = {}
+        self._lock = threading.Lock()
+
+    @property
+    def open(self) -> int:
+        return sum(self._open.values())
+
+    @contextmanager
+    def claim(self, user: str) -> Iterator[None]:
+        self.take(user)
+        try:
+            yield
+        finally:
+            self.give(user)
+
+    def take(self, user: str) -> None:
+        with self._lock:
+            if self._open.get(user, 0) >= self.per_user:
+                raise HTTPException(
+                    status.HTTP_429_TOO_MANY_REQUESTS,
+                    f"{user!r} already has {self.per_user} live event streams open; close one",
+                    headers={"Retry-After": "5"},
+                )
+            if sum(self._open.values()) >= self.total:
+                raise HTTPException(
+                    status.HTTP_503_SERVICE_UNAVAILABLE,
+                    f"the service already serves {self.total} live event streams; try later",
+                    headers={"Retry-After": "5"},
+                )
+            self._open[user] = self._open.get(user, 0) + 1
+
+    def give(self, user: str) -> None:
+        with self._lock:
+            left = self._open.get(user, 0) - 1
+            if left > 0:
+                self._open[user] = left
+            else:
+                self._open.pop(user, None)
