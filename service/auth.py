@@ -23,9 +23,11 @@ Time-outs (environment): ``NAVSTUDY_SESSION_IDLE_S`` (7200), ``NAVSTUDY_SESSION_
 
 from __future__ import annotations
 
+import inspect
 import os
 import weakref
-from collections.abc import Callable
+from collections.abc import AsyncIterator, Callable
+from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from typing import Annotated, Any
@@ -257,9 +259,14 @@ Tablet = Annotated[Actor, Depends(require("tablet"))]
 def _find_user(db: Session, username: str) -> User | None:
     from service.users import valid_username
 
-    if not valid_username(username):
-        return None  # never sent to the database: NUL and friends break PostgreSQL queries
-    return db.exec(select(User).where(User.username == username)).first()
+    try:
+        if not valid_username(username):
+            return None  # never sent to the database: NUL and friends break PostgreSQL queries
+        return db.exec(select(User).where(User.username == username)).first()
+    finally:
+        # Give the connection back before the hash: a flood of logins waiting for the hash pool
+        # must not hold every connection of the engine's pool (the user stays loaded, detached).
+        db.close()
 
 
 def _outcome(
@@ -269,6 +276,7 @@ def _outcome(
         limits.login_succeeded(username)
         audit.record(db, user.username, "login.ok", "user", user.id, address=address)
         db.commit()
+        db.close()  # the user stays loaded, detached
         return user
     limits.login_failed(address, username)
     audit.record(
@@ -284,17 +292,41 @@ def _outcome(
     return None
 
 
-async def login(db: Session, engine: Engine, address: str | None, username: str, password: str):
-    """The user whose password this is, else None (audited); 429 during a lock-out or a flood.
+@asynccontextmanager
+async def database(request: Request) -> AsyncIterator[Session]:
+    """A database session as :func:`service.deps.get_db` gives one (whatever it waits for),
+    for a route that must not hold one across a slow step (the hash of a login)."""
+    made = get_db(request)
+    if inspect.isasyncgen(made):
+        db = await anext(made)
+        try:
+            yield db
+        finally:
+            await made.aclose()
+    else:
+        db = next(made)
+        try:
+            yield db
+        finally:
+            made.close()
 
-    The hash runs in the hash pool: a flood of logins waits there, not in the shared pool.
+
+async def login(request: Request, username: str, password: str) -> User | None:
+    """The user whose password this is (detached), else None; audited; 429 during a lock-out or
+    when the hash pool's queue is full.
+
+    No database session or connection is held while the hash runs in the hash pool: a flood of
+    logins waits there, holding neither a thread of the shared pool nor a database slot.
     """
-    limits = limits_for(engine)
+    address = request.client.host if request.client else None
+    limits = limits_for(request.app.state.engine)
     limits.check_login(address, username)
-    user = await run_in_threadpool(_find_user, db, username)
+    async with database(request) as db:
+        user = await run_in_threadpool(_find_user, db, username)
     usable = user is not None and not user.disabled
     ok = await limits.hashing.run(verify_or_dummy, user.password_hash if usable else None, password)
-    return await run_in_threadpool(_outcome, db, limits, address, username, user, ok)
+    async with database(request) as db:
+        return await run_in_threadpool(_outcome, db, limits, address, username, user, ok)
 
 
 def check_credentials(

@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Request, status
+from fastapi.concurrency import run_in_threadpool
 from fastapi.security import HTTPBasic, HTTPBasicCredentials
 from pydantic import BaseModel, ConfigDict, Field
 from sqlmodel import Session, select
@@ -59,7 +60,6 @@ def _token_out(row: ApiToken, username: str) -> dict:
 @router.post("/auth/token", response_model=TokenIssued, status_code=201)
 async def create_token(
     request: Request,
-    db: Db,
     credentials: Annotated[HTTPBasicCredentials | None, Depends(_basic)],
     body: TokenRequest | None = None,
 ) -> TokenIssued:
@@ -72,16 +72,22 @@ async def create_token(
         )
     body = body or TokenRequest()
     users.check_token_name(body.name)
-    address = request.client.host if request.client else None
-    engine = request.app.state.engine
-    user = await auth.login(db, engine, address, credentials.username, credentials.password)
+    user = await auth.login(request, credentials.username, credentials.password)
     if user is None:
         raise HTTPException(
             status.HTTP_401_UNAUTHORIZED, "unknown user or wrong password", headers=BASIC_CHALLENGE
         )
-    token, row = auth.issue_token(db, user, body.name, body.expires_in_days)
-    audit.record(db, user.username, "token.issued", "user", user.id, name=body.name, token=row.id)
-    db.commit()
+
+    def issue(db: Session) -> tuple[str, ApiToken]:
+        token, row = auth.issue_token(db, user, body.name, body.expires_in_days)
+        audit.record(
+            db, user.username, "token.issued", "user", user.id, name=body.name, token=row.id
+        )
+        db.commit()
+        return token, row
+
+    async with auth.database(request) as db:
+        token, row = await run_in_threadpool(issue, db)
     return TokenIssued(
         token=token,
         username=user.username,

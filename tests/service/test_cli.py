@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -30,6 +31,50 @@ def test_user_add_and_db_upgrade(
     assert role == "experimenter" and verify_password(password_hash, "a-long-password")
     assert main([*args, "--database-url", url]) == 2
     assert "username: 'alice' exists already" in capsys.readouterr().err
+
+
+def test_user_passwd_disable_enable_list(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    url = f"sqlite:///{tmp_path / 'cli.db'}"
+    db = ["--database-url", url]
+    monkeypatch.setenv("LAB_PASSWORD", "a-long-password")
+    assert (
+        main(["user", "add", "bob", "--role", "analyst", "--password-env", "LAB_PASSWORD", *db])
+        == 0
+    )
+    monkeypatch.setenv("WEAK", "12345678")
+    assert main(["user", "passwd", "bob", "--password-env", "WEAK", *db]) == 2
+    assert "password: must be at least 10 characters long" in capsys.readouterr().err
+    monkeypatch.setenv("COMMON", "password1234")
+    assert main(["user", "passwd", "bob", "--password-env", "COMMON", *db]) == 2
+    assert "most common passwords" in capsys.readouterr().err
+    monkeypatch.setenv("NEW", "another-long-one")
+    assert main(["user", "passwd", "bob", "--password-env", "NEW", *db]) == 0
+    assert main(["user", "passwd", "nobody", "--password-env", "NEW", *db]) == 2
+    assert "no user 'nobody'" in capsys.readouterr().err
+    assert main(["user", "disable", "bob", *db]) == 0
+    assert main(["user", "list", *db]) == 0
+    assert re.search(r"bob\s+analyst\s+disabled", capsys.readouterr().out)
+    assert main(["user", "enable", "bob", *db]) == 0
+    assert main(["user", "list", *db]) == 0
+    assert re.search(r"bob\s+analyst\s+enabled", capsys.readouterr().out)
+    engine = sa.create_engine(url)
+    with engine.connect() as connection:
+        password_hash = connection.execute(
+            sa.text("select password_hash from user where username = 'bob'")
+        ).scalar_one()
+        audited = connection.execute(
+            sa.text("select action from audit_event where actor = 'cli' order by id")
+        ).scalars()
+        actions = list(audited)
+    engine.dispose()
+    assert verify_password(password_hash, "another-long-one")
+    assert actions == ["user.created", "user.password_changed", "user.disabled", "user.enabled"]
+    monkeypatch.setenv("NL", "a-long-password")
+    newline = ["user", "add", "exp1\n", "--role", "analyst", "--password-env", "NL", *db]
+    assert main(newline) == 2
+    assert "username: must not contain NUL or other control" in capsys.readouterr().err
 
 
 def test_settings_come_from_the_environment_and_a_dotenv_file(
