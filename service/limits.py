@@ -192,8 +192,12 @@ class BodyLimit:
         timed_out = False
         started = False
 
+        body_done = False
+
         async def counted_receive() -> dict:
-            nonlocal received, exceeded, timed_out
+            nonlocal received, exceeded, timed_out, body_done
+            if body_done:  # after the body: a stream waiting to hear of a disconnect
+                return await receive()
             with anyio.move_on_after(self.timeout_s) as wait:
                 message = await receive()
             if wait.cancelled_caught:
@@ -204,6 +208,7 @@ class BodyLimit:
                 if received > limit:
                     exceeded = True
                     raise _BodyTooLarge
+                body_done = not message.get("more_body", False)
             return message
 
         async def guarded_send(message: dict) -> None:

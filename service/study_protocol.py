@@ -25,6 +25,9 @@ DEFAULT_INSTRUCTIONS = {
     "one_side": "Both of you: walk towards the same side of the robot.",
 }
 NAME_PATTERN = r"^[a-z0-9][a-z0-9_-]{0,63}$"
+MAX_PROTOCOL_BYTES = 256 * 1024  # the paper's protocol is 2 KiB
+MAX_PROTOCOL_DEPTH = 16  # mappings and lists inside each other; a protocol needs 4
+MAX_PROTOCOL_ALIASES = 64
 
 
 class ProtocolFileError(ValueError):
@@ -154,12 +157,36 @@ def parse_protocol(data: Any) -> StudyProtocol:
         raise ProtocolFileError(_field_path(tuple(error["loc"])), message) from exc
 
 
-def parse_protocol_text(text: str) -> StudyProtocol:
+def load_yaml_bounded(text: str, field: str = "(protocol)") -> Any:
+    """``yaml.safe_load`` for untrusted protocol text, with its size, nesting and aliases bounded
+    first: the parser's events are counted (it keeps no recursion; the composer that builds the
+    objects recurses, so 900 levels of nesting would end in a RecursionError)."""
+    if len(text) > MAX_PROTOCOL_BYTES or len(text.encode("utf-8")) > MAX_PROTOCOL_BYTES:
+        raise ProtocolFileError(field, f"is larger than {MAX_PROTOCOL_BYTES // 1024} KiB")
+    depth = aliases = 0
     try:
-        data = yaml.safe_load(text)
+        for parsed in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(parsed, yaml.CollectionStartEvent):
+                depth += 1
+                if depth > MAX_PROTOCOL_DEPTH:
+                    raise ProtocolFileError(
+                        field, f"nests deeper than {MAX_PROTOCOL_DEPTH} levels of mappings or lists"
+                    )
+            elif isinstance(parsed, yaml.CollectionEndEvent):
+                depth -= 1
+            elif isinstance(parsed, yaml.AliasEvent):
+                aliases += 1
+                if aliases > MAX_PROTOCOL_ALIASES:
+                    raise ProtocolFileError(
+                        field, f"uses more than {MAX_PROTOCOL_ALIASES} aliases (*name)"
+                    )
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ProtocolFileError("(protocol)", f"is not valid YAML: {exc}") from exc
-    return parse_protocol(data)
+        raise ProtocolFileError(field, f"is not valid YAML: {exc}") from exc
+
+
+def parse_protocol_text(text: str) -> StudyProtocol:
+    return parse_protocol(load_yaml_bounded(text))
 
 
 def load_protocol(path: str | Path) -> StudyProtocol:

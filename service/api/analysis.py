@@ -91,7 +91,8 @@ def analyse(
     root = settings.data_dir / "analysis" / f"study-{study.id}"
     folder = root / f"{digest[:16]}-{error_bar}"
     if not (folder / "warnings.json").exists():
-        root.mkdir(parents=True, exist_ok=True)
+        for part in (root.parent, root):  # <data_dir>/analysis/study-<id>/, 0750
+            part.mkdir(mode=0o750, exist_ok=True)
         scratch = Path(tempfile.mkdtemp(prefix=".run-", dir=root))
         try:
             result = run_analysis(
@@ -103,6 +104,7 @@ def analyse(
                 progress=False,
             )
             (scratch / "warnings.json").write_text(json.dumps(result.warnings))
+            _restrict(scratch)
             scratch.rename(folder)
             _prune(root)
         except TidyDataError as exc:
@@ -119,6 +121,15 @@ def analyse(
         tables={name: pd.read_csv(folder / f"{name}.csv") for name in TABLES},
         warnings=json.loads((folder / "warnings.json").read_text()),
     )
+
+
+def _restrict(folder: Path) -> None:
+    """The results are the study's data: the owner writes them, the group reads, others nothing
+    (files 0640, folders 0750), whatever the process's umask."""
+    for path in folder.rglob("*"):
+        if not path.is_symlink():
+            path.chmod(0o750 if path.is_dir() else 0o640)
+    folder.chmod(0o750)
 
 
 def _prune(root: Path) -> None:

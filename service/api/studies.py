@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from datetime import UTC, datetime
 
-import yaml
 from fastapi import APIRouter, Depends
 from fastapi.responses import PlainTextResponse, Response
 from sqlmodel import Session, select
@@ -27,7 +26,7 @@ from service.deps import get_db
 from service.errors import Conflict, FieldError, NotFound
 from service.export import tidy_csv
 from service.studies import create_study, enrol, get_participant, get_study, withdraw
-from service.study_protocol import ProtocolFileError, parse_protocol
+from service.study_protocol import ProtocolFileError, load_yaml_bounded, parse_protocol
 from service.templates_catalog import template_names, template_text
 
 router = APIRouter(prefix="/api", tags=["studies"])
@@ -47,9 +46,9 @@ def protocol_from_request(body: StudyCreate) -> dict:
             body.protocol_yaml if body.protocol_yaml is not None else template_text(body.template)
         )
         try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise FieldError(["protocol_yaml"], f"is not valid YAML: {exc}") from exc
+            data = load_yaml_bounded(text, "protocol_yaml")
+        except ProtocolFileError as exc:
+            raise FieldError(["protocol_yaml"], exc.rule) from exc
         if not isinstance(data, dict):
             raise FieldError(["protocol_yaml"], "must be a mapping of protocol fields")
     data.update(body.overrides)

@@ -1,0 +1,319 @@
+"""The service under load, abuse and faults (#13): a real server on loopback where it matters.
+
+Every wait is a condition with a deadline. Before the limits, 60 concurrent authenticated
+requests deadlocked the pool (5 + 10 connections) against the 40 worker threads, 45 event
+streams each held a connection and a thread, a 30 MB body was read and parsed in full, 900
+levels of YAML nesting were a 500, and the e-stop waited for its audit write.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+import sqlite3
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlsplit
+
+import httpx
+import pytest
+import sqlalchemy as sa
+from fastapi.testclient import TestClient
+from sqlmodel import Session, select
+
+from service.app import create_app
+from service.db.engine import make_engine
+from service.db.models import AuditEvent
+from service.settings import Settings
+from service.timestamps import as_utc
+from tests.service.api_client import create_accounts, token_of
+from tests.system.processes import wait_for
+from tests.web.live import serve
+
+STUDY = {"template": "frontal-approach"}
+
+
+def bearer(user: str) -> dict[str, str]:
+    return {"Authorization": f"Bearer {token_of(user)}"}
+
+
+@dataclass
+class Live:
+    url: str
+    settings: Settings
+
+    @property
+    def address(self) -> tuple[str, int]:
+        parts = urlsplit(self.url)
+        return parts.hostname or "127.0.0.1", parts.port or 80
+
+
+@contextmanager
+def live_server(database_url: str, tmp_path: Path, **extra: Any) -> Iterator[Live]:
+    """The service in uvicorn on loopback, with ``extra`` settings."""
+    create_accounts(database_url)
+    settings = Settings(data_dir=tmp_path / "data", database_url=database_url, **extra)
+    with serve(settings) as url:
+        yield Live(url, settings)
+
+
+@pytest.fixture
+def live(database_url: str, tmp_path: Path) -> Iterator[Live]:
+    with live_server(database_url, tmp_path) as server:
+        yield server
+
+
+async def _gather(coroutines: list[Any], timeout: float) -> list[Any]:
+    return await asyncio.wait_for(asyncio.gather(*coroutines), timeout)
+
+
+def test_sixty_concurrent_authenticated_requests_are_all_answered(live: Live) -> None:
+    async def main() -> tuple[list[int], list[int]]:
+        limits = httpx.Limits(max_connections=200, max_keepalive_connections=200)
+        async with httpx.AsyncClient(base_url=live.url, limits=limits, timeout=30) as http:
+            created = await http.post("/api/studies", json=STUDY, headers=bearer("exp"))
+            assert created.status_code == 201, created.text
+            study = created.json()["id"]
+            done = asyncio.Event()
+            health: list[int] = []
+
+            async def probe() -> None:
+                while not done.is_set():
+                    started = time.monotonic()
+                    reply = await http.get("/api/health", timeout=5)
+                    assert reply.status_code == 200
+                    health.append(round((time.monotonic() - started) * 1000))
+                    await asyncio.sleep(0.02)
+
+            async def one(i: int) -> int:
+                path = f"/api/studies/{study}" if i % 2 else "/api/studies"
+                return (await http.get(path, headers=bearer("ana" if i % 3 else "exp"))).status_code
+
+            prober = asyncio.create_task(probe())
+            try:
+                codes = await _gather([one(i) for i in range(80)], timeout=60)
+            finally:
+                done.set()
+                await prober
+            return codes, health
+
+    codes, health = asyncio.run(main())
+    assert codes == [200] * 80
+    assert health, "the health check never answered during the load"
+    assert max(health) < 5000
+
+
+def test_forty_five_event_streams_hold_nothing_and_are_capped(
+    database_url: str, tmp_path: Path
+) -> None:
+    async def main(live: Live) -> None:
+        limits = httpx.Limits(max_connections=100, max_keepalive_connections=100)
+        async with httpx.AsyncClient(base_url=live.url, limits=limits, timeout=30) as http:
+            created = await http.post("/api/studies", json=STUDY, headers=bearer("exp"))
+            study = created.json()["id"]
+            path = f"/web/studies/{study}/robot-events"
+            streams, readers = [], []
+            try:
+                for _ in range(45):
+                    context = http.stream("GET", path, headers=bearer("ana"))
+                    reply = await context.__aenter__()
+                    streams.append(context)
+                    assert reply.status_code == 200
+                    lines = reply.aiter_lines()
+                    readers.append(lines)  # a reader dropped would close its stream
+                    assert await asyncio.wait_for(lines.__anext__(), 10) == "retry: 2000"
+                # 45 streams open: the API still answers, database work included
+                answers = await _gather(
+                    [http.get(f"/api/studies/{study}", headers=bearer("exp")) for _ in range(30)],
+                    timeout=20,
+                )
+                assert [a.status_code for a in answers] == [200] * 30
+                assert (await http.get("/api/health", timeout=5)).status_code == 200
+                # ... and the caps: the 46th of one user is 429, past the total is 503
+                over = await http.get(path, headers=bearer("ana"))
+                assert over.status_code == 429, over.text
+                async with http.stream("GET", path, headers=bearer("exp")) as last:
+                    assert last.status_code == 200
+                    full = await http.get(path, headers=bearer("admin"))
+                    assert full.status_code == 503, full.text
+                    assert full.headers["retry-after"]
+            finally:
+                for context in streams:
+                    await context.__aexit__(None, None, None)
+
+    caps = {"event_streams_per_user": 45, "event_streams_total": 46}
+    with live_server(database_url, tmp_path, **caps) as live:
+        asyncio.run(main(live))
+
+
+def _raw_request(address: tuple[str, int], head: bytes, body: bytes = b"") -> tuple[bytes, float]:
+    """Send ``head`` (and ``body``) and read the answer; returns it and how long it took."""
+    started = time.monotonic()
+    with socket.create_connection(address, timeout=10) as conn:
+        conn.sendall(head + body)
+        answer = b""
+        while chunk := conn.recv(65536):
+            answer += chunk
+    return answer, time.monotonic() - started
+
+
+def test_a_thirty_megabyte_body_is_refused_at_once_without_being_read(live: Live) -> None:
+    head = (
+        b"POST /api/tablet/pair HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+        b"Content-Length: 31457280\r\n\r\n"
+    )
+    answer, took = _raw_request(live.address, head, b'{"code": "' + b"1" * 1000)
+    assert answer.startswith(b"HTTP/1.1 413"), answer[:200]
+    assert b'"limit_bytes": 65536' in answer and len(answer) < 1000
+    assert took < 2
+
+
+def test_a_streamed_body_is_counted_and_refused_past_the_limit(live: Live) -> None:
+    head = (
+        b"POST /api/tablet/pair HTTP/1.1\r\nHost: x\r\nContent-Type: text/plain\r\n"
+        b"Transfer-Encoding: chunked\r\n\r\n"
+    )
+    chunk = b"a" * 16384
+    body = (b"%x\r\n" % len(chunk) + chunk + b"\r\n") * 6  # 96 KiB, no end: the server stops
+    answer, took = _raw_request(live.address, head, body)
+    assert answer.startswith(b"HTTP/1.1 413"), answer[:200]
+    assert took < 5
+
+
+@pytest.fixture
+def client(database_url: str, tmp_path: Path) -> Iterator[TestClient]:
+    create_accounts(database_url)
+    settings = Settings(data_dir=tmp_path / "data", database_url=database_url)
+    with TestClient(create_app(settings)) as http:
+        yield http
+
+
+def test_protocol_uploads_are_bounded(client: TestClient) -> None:
+    text = "title: x\n" + "# padding\n" * (2 * 1024 * 1024 // 10)
+    reply = client.post("/api/studies", json={"protocol_yaml": text}, headers=bearer("exp"))
+    assert reply.status_code == 413
+    assert reply.json()["limit_bytes"] == 1024 * 1024
+    # under the route's limit, over the protocol's own: 422 naming the rule
+    text = "title: x\n" + "# padding\n" * (300 * 1024 // 10)
+    reply = client.post("/api/studies", json={"protocol_yaml": text}, headers=bearer("exp"))
+    assert reply.status_code == 422
+    assert "larger than 256 KiB" in reply.text
+    # every other route: 64 KiB
+    reply = client.post("/api/tablet/pair", json={"code": "1" * 70000})
+    assert reply.status_code == 413 and reply.json()["limit_bytes"] == 65536
+
+
+def test_deeply_nested_yaml_is_refused_naming_the_rule(client: TestClient) -> None:
+    text = "title: " + "[" * 900 + "]" * 900
+    reply = client.post("/api/studies", json={"protocol_yaml": text}, headers=bearer("exp"))
+    assert reply.status_code == 422, reply.text
+    assert reply.json()["detail"][0]["loc"] == ["body", "protocol_yaml"]
+    assert "nests deeper than 16 levels" in reply.json()["detail"][0]["msg"]
+    aliases = "a: &a [1]\nb: [" + ", ".join(["*a"] * 100) + "]\n"
+    reply = client.post("/api/studies", json={"protocol_yaml": aliases}, headers=bearer("exp"))
+    assert reply.status_code == 422 and "aliases" in reply.text
+
+
+class FakeRobot:
+    """Records when the e-stop was asked for."""
+
+    def __init__(self) -> None:
+        self.asked: list[datetime] = []
+
+    def estop(self, robot_id: str, engage: bool) -> dict[str, Any]:
+        self.asked.append(datetime.now(UTC))
+        return {"robot_id": robot_id, "engage": engage, "confirmed": True}
+
+    def snapshot(self, robot_id: str) -> dict[str, Any]:
+        return {"robot_id": robot_id, "link": "up", "alive": True, "status": None}
+
+    def close(self) -> None:
+        pass
+
+
+@contextmanager
+def write_lock_held(database_url: str) -> Iterator[None]:
+    """Another connection holds the write lock (SQLite) / locks the audit table (PostgreSQL)."""
+    if database_url.startswith("sqlite"):
+        holder = sqlite3.connect(database_url.removeprefix("sqlite:///"), isolation_level=None)
+        holder.execute("BEGIN IMMEDIATE")
+        try:
+            yield
+        finally:
+            holder.execute("ROLLBACK")
+            holder.close()
+        return
+    engine = make_engine(database_url)
+    try:
+        with engine.connect() as holder:
+            holder.execute(sa.text("LOCK TABLE audit_event IN ACCESS EXCLUSIVE MODE"))
+            yield
+            holder.rollback()
+    finally:
+        engine.dispose()
+
+
+def _estop_audits(database_url: str) -> list[AuditEvent]:
+    engine = make_engine(database_url)
+    try:
+        with Session(engine) as db:
+            return list(db.exec(select(AuditEvent).where(AuditEvent.action == "robot.estop")))
+    finally:
+        engine.dispose()
+
+
+def test_the_estop_answers_while_the_database_is_locked(database_url: str, tmp_path: Path) -> None:
+    create_accounts(database_url)
+    settings = Settings(data_dir=tmp_path / "data", database_url=database_url)
+    robot = FakeRobot()
+    with TestClient(create_app(settings)) as http:
+        http.app.state.robot = robot
+        with write_lock_held(database_url):
+            started = time.monotonic()
+            reply = http.post(
+                "/api/robots/jackal1/estop", json={"engage": True}, headers=bearer("exp")
+            )
+            took = time.monotonic() - started
+            assert reply.status_code == 200, reply.text
+            assert reply.json()["confirmed"] is True
+            assert took < 2, f"the e-stop took {took:.2f} s behind the lock"
+            assert len(robot.asked) == 1
+            if database_url.startswith("sqlite"):  # readable beside the write lock
+                assert _estop_audits(database_url) == []
+        wait_for(lambda: _estop_audits(database_url), 20, "the e-stop's audit event")
+        (event,) = _estop_audits(database_url)
+        assert event.actor == "exp" and event.detail["confirmed"] is True
+        assert as_utc(event.at) >= robot.asked[0]  # the runtime was asked first
+
+
+def test_sqlite_syncs_every_commit_and_keeps_its_files_private(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 'data' / 'navstudy.db'}"
+    create_accounts(url)
+    (tmp_path / "data" / "stray.txt").write_text("left by an older version")
+    settings = Settings(data_dir=tmp_path / "data", database_url=url)
+    with TestClient(create_app(settings)) as http:
+        engine = http.app.state.engine
+        with engine.connect() as connection:
+            assert connection.exec_driver_sql("PRAGMA synchronous").scalar() == 2  # FULL
+            assert connection.exec_driver_sql("PRAGMA journal_mode").scalar() == "wal"
+        assert settings.signing_key
+    for name in ("navstudy.db", "secret.key", "stray.txt"):
+        mode = (tmp_path / "data" / name).stat().st_mode & 0o777
+        assert mode == 0o600, f"{name}: {oct(mode)}"
+
+
+def test_a_new_database_file_is_created_owner_only(tmp_path: Path) -> None:
+    engine = make_engine(f"sqlite:///{tmp_path / 'new' / 'navstudy.db'}")
+    try:
+        with engine.connect() as connection:
+            connection.exec_driver_sql("CREATE TABLE t (x)")
+            connection.commit()
+    finally:
+        engine.dispose()
+    for path in (tmp_path / "new").iterdir():
+        assert path.stat().st_mode & 0o077 == 0, f"{path.name}: {oct(path.stat().st_mode)}"
