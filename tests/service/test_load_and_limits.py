@@ -29,6 +29,7 @@ from sqlmodel import Session, select
 from service.app import create_app
 from service.db.engine import make_engine
 from service.db.models import AuditEvent
+from service.security import token_digest
 from service.settings import Settings
 from service.timestamps import as_utc
 from tests.service.api_client import create_accounts, token_of
@@ -96,14 +97,14 @@ def test_sixty_concurrent_authenticated_requests_are_all_answered(live: Live) ->
 
             prober = asyncio.create_task(probe())
             try:
-                codes = await _gather([one(i) for i in range(80)], timeout=60)
+                codes = await _gather([one(i) for i in range(200)], timeout=60)
             finally:
                 done.set()
                 await prober
             return codes, health
 
     codes, health = asyncio.run(main())
-    assert codes == [200] * 80
+    assert codes == [200] * 200
     assert health, "the health check never answered during the load"
     assert max(health) < 5000
 
@@ -317,3 +318,42 @@ def test_a_new_database_file_is_created_owner_only(tmp_path: Path) -> None:
         engine.dispose()
     for path in (tmp_path / "new").iterdir():
         assert path.stat().st_mode & 0o077 == 0, f"{path.name}: {oct(path.stat().st_mode)}"
+
+
+def test_two_hundred_refused_tablet_requests_do_not_freeze_the_service(live: Live) -> None:
+    """A paired tablet asking 200 times at once for what it may not see: 200 answers of 403."""
+    token = "nst_tablet-of-the-load-test"
+
+    async def main() -> list[int]:
+        limits = httpx.Limits(max_connections=250, max_keepalive_connections=250)
+        async with httpx.AsyncClient(base_url=live.url, limits=limits, timeout=30) as http:
+            study = (await http.post("/api/studies", json=STUDY, headers=bearer("exp"))).json()
+            participant = (
+                await http.post(
+                    f"/api/studies/{study['id']}/participants",
+                    json={"consent_given": True, "consent_form_version": "1.0"},
+                    headers=bearer("exp"),
+                )
+            ).json()
+            session = (
+                await http.post(
+                    f"/api/participants/{participant['id']}/sessions", headers=bearer("exp")
+                )
+            ).json()
+            engine = make_engine(live.settings.resolved_database_url)
+            try:
+                with engine.begin() as connection:
+                    connection.execute(
+                        sa.text("UPDATE study_session SET tablet_token_hash = :h WHERE id = :i"),
+                        {"h": token_digest(token), "i": session["id"]},
+                    )
+            finally:
+                engine.dispose()
+            tablet = {"X-Tablet-Token": token}
+            replies = await _gather(
+                [http.get("/api/studies", headers=tablet) for _ in range(200)], timeout=60
+            )
+            assert (await http.get("/api/health", timeout=5)).status_code == 200
+            return [r.status_code for r in replies]
+
+    assert asyncio.run(main()) == [403] * 200
