@@ -9,6 +9,7 @@ levels of YAML nesting were a 500, and the e-stop waited for its audit write.
 from __future__ import annotations
 
 import asyncio
+import json
 import socket
 import sqlite3
 import time
@@ -357,3 +358,39 @@ def test_two_hundred_refused_tablet_requests_do_not_freeze_the_service(live: Liv
             return [r.status_code for r in replies]
 
     assert asyncio.run(main()) == [403] * 200
+
+
+def test_an_event_stream_hears_a_trial_change_from_memory(live: Live) -> None:
+    """The runner's stream tells of a changed trial (its in-memory version) without polling."""
+
+    async def main() -> None:
+        async with httpx.AsyncClient(base_url=live.url, timeout=30) as http:
+            exp = bearer("exp")
+            study = (await http.post("/api/studies", json=STUDY, headers=exp)).json()
+            participant = (
+                await http.post(
+                    f"/api/studies/{study['id']}/participants",
+                    json={"consent_given": True, "consent_form_version": "1.0"},
+                    headers=exp,
+                )
+            ).json()
+            await http.post(f"/api/participants/{participant['id']}/sessions", headers=exp)
+            path = f"/api/participants/{participant['id']}/schedule"
+            trial = (await http.get(path, headers=exp)).json()[0]["id"]
+            events = f"/web/studies/{study['id']}/robot-events"
+            async with http.stream("GET", events, headers=exp) as stream:
+                lines = stream.aiter_lines()
+
+                async def next_version() -> str:
+                    while True:
+                        line = await lines.__anext__()
+                        if line.startswith("data: "):
+                            return json.loads(line.removeprefix("data: "))["trials_version"]
+
+                first = await asyncio.wait_for(next_version(), 10)
+                armed = await http.post(f"/api/trials/{trial}/arm", headers=exp)
+                assert armed.status_code == 200, armed.text
+                second = await asyncio.wait_for(next_version(), 5)
+                assert second != first
+
+    asyncio.run(main())
