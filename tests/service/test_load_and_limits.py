@@ -394,3 +394,18 @@ def test_an_event_stream_hears_a_trial_change_from_memory(live: Live) -> None:
                 assert second != first
 
     asyncio.run(main())
+
+
+def test_the_upload_form_is_bounded_too(client: TestClient) -> None:
+    from tests.web.test_cookie_and_analysis_api import log_in
+
+    csrf = log_in(client, "exp")
+    form = {"csrf_token": csrf, "source": "file"}
+    nested = "title: " + "[" * 900 + "]" * 900
+    files = {"protocol_file": ("deep.yaml", nested.encode(), "application/yaml")}
+    reply = client.post("/studies", data=form, files=files, follow_redirects=False)
+    assert reply.status_code == 422
+    assert "nests deeper than 16 levels" in reply.text
+    huge = {"protocol_file": ("huge.yaml", b"#" * (2 * 1024 * 1024), "application/yaml")}
+    reply = client.post("/studies", data=form, files=huge, follow_redirects=False)
+    assert reply.status_code == 413 and reply.json()["limit_bytes"] == 1024 * 1024
