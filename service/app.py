@@ -20,6 +20,7 @@ from service.errors import DomainError
 from service.limits import BodyLimit, DatabaseGate, Notifier, StreamSlots, TrialVersions
 from service.robot_events import DatabaseSink
 from service.robot_link import RobotLink
+from service.security_headers import SecurityHeaders
 from service.settings import Settings
 from service.web import install_web
 
@@ -60,11 +61,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             app.state.trial_versions.close()
             engine.dispose()
 
+    docs = settings.api_docs  # off by default: Swagger's page loads its code from a CDN
     app = FastAPI(
         title="navstudy",
         version="0.1.0",
         summary="Human studies of social robot navigation: schedule, run, record, analyse.",
         lifespan=lifespan,
+        docs_url="/docs" if docs else None,
+        redoc_url=None,
+        openapi_url="/openapi.json" if docs else None,
     )
 
     @app.exception_handler(DomainError)
@@ -91,4 +96,5 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         large_routes=UPLOAD_ROUTES,
         timeout_s=settings.body_timeout_s,
     )
+    app.add_middleware(SecurityHeaders)  # outermost: the limits' own answers carry them too
     return app

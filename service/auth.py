@@ -89,10 +89,6 @@ class Actor:
         return bool(GRANTS.get(self.role, frozenset()) & set(roles))
 
 
-def add_resolver(resolver: Callable[..., Any]) -> None:
-    """Kept so that old wiring still imports; does nothing: :func:`caller` resolves everyone."""
-
-
 # --- the limits of this process, one per database engine ----------------------------------------
 
 _limits: weakref.WeakKeyDictionary[Engine, Limits] = weakref.WeakKeyDictionary()

@@ -40,6 +40,10 @@ class Settings(BaseSettings):
         default=600, gt=0, description="how long a tablet pairing code can be used"
     )
     apply_migrations: bool = True
+    api_docs: bool = Field(
+        default=False,
+        description="serve /docs and /openapi.json (the page loads Swagger UI from a CDN)",
+    )
 
     # --- limits (issue #13): what one client, or a busy lab, can take from the service -------
     max_body_bytes: int = Field(

@@ -14,11 +14,8 @@ from fastapi.responses import RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from service.api.tablet import tablet_actor
-from service.auth import add_resolver
 from service.errors import DomainError
 from service.web import analyst, console, runner, tablet_page
-from service.web.browser_session import cookie_actor
 from service.web.pages import WEB_DIR, LoginRequired, login_url, render
 
 
@@ -27,8 +24,6 @@ def _is_page(request: Request) -> bool:
 
 
 def install_web(app: FastAPI) -> None:
-    add_resolver(tablet_actor)
-    add_resolver(cookie_actor)
     app.mount("/static", StaticFiles(directory=WEB_DIR / "static"), name="static")
     for module in (console, runner, analyst, tablet_page):
         app.include_router(module.router)

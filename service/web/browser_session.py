@@ -142,17 +142,3 @@ def require_csrf(request: Request, given: str | None) -> None:
             status.HTTP_403_FORBIDDEN,
             "the form's security token is missing or out of date: reload the page and try again",
         )
-
-
-def logged_in_user(request: Request, db: Session):
-    """The cookie's user (resolved by :func:`service.auth.logged_in_user`)."""
-    from service.auth import logged_in_user as resolve
-
-    return resolve(request, db)
-
-
-def cookie_actor(request: Request, db: Session):
-    """Kept for old wiring; :func:`service.auth.caller` resolves the cookie itself."""
-    from service.auth import cookie_actor as resolve
-
-    return resolve(request, db)

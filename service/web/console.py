@@ -15,10 +15,12 @@ from fastapi import APIRouter, Depends, File, Form, Request, UploadFile
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from pydantic import ValidationError
 from sqlmodel import Session, func, select
+from starlette.concurrency import run_in_threadpool
 
+from service import auth
 from service.api.schemas import EnrolRequest, StudyCreate, WithdrawRequest
 from service.api.studies import post_participant, post_session, post_study, post_withdraw
-from service.auth import Actor, check_credentials
+from service.auth import Actor
 from service.db.models import Participant, QuestionnaireResponse, Study, StudySession, Trial
 from service.db.models import TrialState as S
 from service.deps import get_db
@@ -66,16 +68,17 @@ def login_page(request: Request, next: str | None = None) -> HTMLResponse:
 
 
 @router.post("/login")
-def login(
+async def login(
     request: Request,
     csrf: CsrfField = "",
     username: Annotated[str, Form()] = "",
     password: Annotated[str, Form()] = "",
     next: Annotated[str, Form()] = "/studies",
-    db: Session = Depends(get_db),
 ) -> Response:
+    """Async, so that the password's hash waits in the hash pool (its limits, per address and
+    per account, apply) holding neither a worker thread nor a database slot."""
     require_csrf(request, csrf)
-    user = check_credentials(db, username.strip(), password)
+    user = await auth.login(request, username.strip(), password)
     if user is None:
         return render(
             request,
@@ -84,9 +87,9 @@ def login(
             next=_safe_next(next),
             username=username,
             error="Unknown user or wrong password. Check both and try again; "
-            "an administrator can reset a password with 'navstudy user add'.",
+            "an administrator can set a new password with 'navstudy user passwd USERNAME'.",
         )
-    start_session(request, user)
+    await run_in_threadpool(start_session, request, user)
     return _see_other(request, _safe_next(next))
 
 

@@ -10,10 +10,9 @@ from tests.service.conftest import Clients
 
 def test_every_route_rejects_anonymous_requests(clients: Clients) -> None:
     http = clients.anonymous
-    spec = http.get("/openapi.json")
-    assert spec.status_code == 200
+    spec = http.app.openapi()  # the service's own document (not served: api_docs is off)
     checked = 0
-    for path, operations in spec.json()["paths"].items():
+    for path, operations in spec["paths"].items():
         concrete = re.sub(r"\{[^}]+\}", "1", path)
         for method in operations:
             reply = http.request(method.upper(), concrete, json={})
