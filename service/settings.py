@@ -14,6 +14,8 @@ from typing import Annotated
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
+from policy_runtime.protocol import ROBOT_ID_PATTERN
+
 PRIORITY_SLOTS = 2  # database slots kept for the e-stop's own lane
 
 
@@ -26,7 +28,7 @@ class Settings(BaseSettings):
     database_url: str | None = Field(
         default=None, description="SQLAlchemy URL; default sqlite:///<data_dir>/navstudy.db"
     )
-    robot_id: str = Field(default="jackal1", pattern=r"^[A-Za-z0-9_-]{1,64}$")
+    robot_id: str = Field(default="jackal1", pattern=ROBOT_ID_PATTERN)
     zenoh_config: Path | None = Field(
         default=None, description="zenoh JSON5 config; unset disables the robot link"
     )

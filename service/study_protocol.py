@@ -15,6 +15,7 @@ from typing import Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from policy_runtime.protocol import ROBOT_ID_PATTERN
 from questionnaires import InstrumentError, load_instrument
 
 APPROACHES = {"one_person": ("frontal",), "two_person": ("direct", "diverge", "one_side")}
@@ -96,7 +97,7 @@ class ScenarioSpec(_Strict):
 class StudyProtocol(_Strict):
     slug: str = Field(pattern=NAME_PATTERN)
     title: str = Field(min_length=1, max_length=200)
-    robot_id: str = Field(pattern=r"^[A-Za-z0-9_-]{1,64}$")
+    robot_id: str = Field(pattern=ROBOT_ID_PATTERN)
     seed: int = Field(ge=0, le=2**31 - 1)
     goal_distance_m: float = Field(gt=0, le=50)
     trial_timeout_s: float = Field(default=60.0, gt=0, le=600)

@@ -12,6 +12,7 @@ from fastapi import APIRouter, Depends, Request
 from pydantic import BaseModel, ConfigDict
 from sqlmodel import Session
 
+from policy_runtime.protocol import ROBOT_ID_PATTERN
 from service import audit
 from service.auth import Actor, require
 from service.errors import FieldError
@@ -19,7 +20,7 @@ from service.errors import FieldError
 log = logging.getLogger(__name__)
 router = APIRouter(prefix="/api/robots", tags=["robots"])
 EXPERIMENTER = require("experimenter")
-ROBOT_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+ROBOT_ID = re.compile(ROBOT_ID_PATTERN)
 
 
 class EstopBody(BaseModel):
@@ -28,7 +29,7 @@ class EstopBody(BaseModel):
 
 
 def _checked_id(robot_id: str) -> str:
-    if not ROBOT_ID.match(robot_id):
+    if not ROBOT_ID.fullmatch(robot_id):
         raise FieldError(["robot_id"], "must be 1-64 letters, digits, '-' or '_'")
     return robot_id
 
