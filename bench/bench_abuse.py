@@ -44,24 +44,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # the test accounts and the process helpers live with the tests
 
 from service.security import token_digest  # noqa: E402
+from tests.postgres import fresh_schema  # noqa: E402
 from tests.service.api_client import create_accounts, token_of  # noqa: E402
 from tests.system.processes import Processes, free_port, wait_for_http  # noqa: E402
+from tests.system.study_http import BENCH_PROTOCOL  # noqa: E402
 
-POSTGRES_URL = os.environ.get(
-    "NAVSTUDY_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
-)
-PROTOCOL = {
-    "slug": "abuse",
-    "title": "abuse",
-    "robot_id": "jackal1",
-    "seed": 1,
-    "goal_distance_m": 30.0,
-    "trial_timeout_s": 600,
-    "instrument": "pirk2022-social-navigation",
-    "counterbalancing": "none",
-    "planners": [{"name": "classical", "kind": "classical"}],
-    "scenarios": [{"name": "one_person", "approaches": ["frontal"]}],
-}
+PROTOCOL = {**BENCH_PROTOCOL, "slug": "abuse", "title": "abuse"}
 EXP = {"Authorization": f"Bearer {token_of('exp')}"}
 LIMITS = httpx.Limits(max_connections=400, max_keepalive_connections=400)
 
@@ -381,18 +369,8 @@ def main() -> None:
             url = f"sqlite:///{folder / 'abuse.db'}"
             asyncio.run(run_backend("SQLite", url, folder, args.submissions))
         if args.backend in ("postgres", "both"):
-            schema = f"bench_{uuid.uuid4().hex[:10]}"
-            admin = sa.create_engine(POSTGRES_URL, isolation_level="AUTOCOMMIT")
-            with admin.connect() as connection:
-                connection.execute(sa.text(f'CREATE SCHEMA "{schema}"'))
-            sep = "&" if "?" in POSTGRES_URL else "?"
-            try:
-                url = f"{POSTGRES_URL}{sep}options=-csearch_path%3D{schema}"
+            with fresh_schema("bench") as url:
                 asyncio.run(run_backend("PostgreSQL", url, folder, args.submissions))
-            finally:
-                with admin.connect() as connection:
-                    connection.execute(sa.text(f'DROP SCHEMA "{schema}" CASCADE'))
-                admin.dispose()
         sqlite_commit_cost(folder)
 
 

@@ -41,19 +41,9 @@ sys.path.insert(0, str(ROOT))  # the robot peer and the test accounts live with 
 from tests.robot_peer import RobotPeer, wall_points  # noqa: E402
 from tests.service.api_client import create_accounts, token_of  # noqa: E402
 from tests.system.processes import Network, Processes, spawn_runtime, wait_for  # noqa: E402
+from tests.system.study_http import BENCH_PROTOCOL  # noqa: E402
 
-PROTOCOL = {
-    "slug": "bench",
-    "title": "bench",
-    "robot_id": "jackal1",
-    "seed": 1,
-    "goal_distance_m": 30.0,
-    "trial_timeout_s": 600,
-    "instrument": "pirk2022-social-navigation",
-    "counterbalancing": "none",
-    "planners": [{"name": "classical", "kind": "classical"}],
-    "scenarios": [{"name": "one_person", "approaches": ["frontal"]}],
-}
+PROTOCOL = BENCH_PROTOCOL
 
 
 def ms(values: list[float]) -> str:

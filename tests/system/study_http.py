@@ -4,6 +4,20 @@ from __future__ import annotations
 
 import httpx
 
+BENCH_PROTOCOL = {
+    "slug": "bench",
+    "title": "bench",
+    "robot_id": "jackal1",
+    "seed": 1,
+    "goal_distance_m": 30.0,
+    "trial_timeout_s": 600,
+    "instrument": "pirk2022-social-navigation",
+    "counterbalancing": "none",
+    "planners": [{"name": "classical", "kind": "classical"}],
+    "scenarios": [{"name": "one_person", "approaches": ["frontal"]}],
+}
+"""One classical planner, one scenario, a far goal: trials that the benchmarks run for long."""
+
 
 def ok(reply: httpx.Response, status: int = 200) -> dict:
     """The JSON of ``reply``, which must have ``status``; the failure names the request."""
