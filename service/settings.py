@@ -67,7 +67,10 @@ class Settings(BaseSettings):
         default=40, gt=0, description="AnyIO worker threads (at least db_concurrency + 8)"
     )
     event_streams_per_user: int = Field(
-        default=4, gt=0, description="server-sent event streams one user may hold (else 429)"
+        default=16,
+        gt=0,
+        description="server-sent event streams one user may hold (else 429); an experimenter "
+        "keeps a few tabs open and reloads them, and a closed stream is noticed within a second",
     )
     event_streams_total: int = Field(
         default=64, gt=0, description="server-sent event streams in all (else 503)"

@@ -16,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from sqlmodel import Session, select
 
 from service import audit, auth, users
+from service.api.params import RowId
 from service.api.schemas import TokenOut, UserCreate, UserOut
 from service.auth import Admin, Caller, Staff
 from service.db.models import ApiToken, User
@@ -127,7 +128,7 @@ def list_tokens(actor: Staff, db: Db, username: str | None = None) -> list[dict]
 
 
 @router.delete("/auth/tokens/{token_id}", status_code=204)
-def revoke_token_by_id(token_id: int, actor: Staff, db: Db) -> None:
+def revoke_token_by_id(token_id: RowId, actor: Staff, db: Db) -> None:
     """Revoke one token: its owner or an admin."""
     row = db.get(ApiToken, token_id)
     if row is None or (row.user_id != actor.user_id and not actor.may("admin")):

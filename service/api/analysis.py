@@ -23,6 +23,7 @@ from fastapi.responses import FileResponse
 from sqlmodel import Session
 
 from analysis import ERROR_BARS, TidyDataError, run_analysis
+from service.api.params import RowId
 from service.auth import Actor, require
 from service.db.models import Study
 from service.deps import get_db
@@ -150,7 +151,7 @@ def _records(table: pd.DataFrame) -> list[dict[str, Any]]:
 
 @router.get("/studies/{study_id}/analysis")
 def study_analysis(
-    study_id: int,
+    study_id: RowId,
     request: Request,
     error_bar: str = Query("ci95", description=f"one of {', '.join(ERROR_BARS)}"),
     _: Actor = Depends(READER),
@@ -182,7 +183,7 @@ def study_analysis(
 
 @router.get("/studies/{study_id}/analysis/files/{name}")
 def analysis_file(
-    study_id: int,
+    study_id: RowId,
     name: str,
     request: Request,
     error_bar: str = "ci95",

@@ -9,6 +9,7 @@ from fastapi.responses import PlainTextResponse, Response
 from sqlmodel import Session, select
 
 from service import audit
+from service.api.params import RowId
 from service.api.schemas import (
     AuditOut,
     EnrolRequest,
@@ -84,19 +85,21 @@ def list_studies(_: Actor = Depends(READER), db: Session = Depends(get_db)) -> l
 
 @router.get("/studies/{study_id}", response_model=StudyOut)
 def read_study(
-    study_id: int, _: Actor = Depends(READER), db: Session = Depends(get_db)
+    study_id: RowId, _: Actor = Depends(READER), db: Session = Depends(get_db)
 ) -> StudyOut:
     return study_out(db, get_study(db, study_id))
 
 
 @router.get("/studies/{study_id}/protocol", response_class=PlainTextResponse)
-def read_protocol(study_id: int, _: Actor = Depends(READER), db: Session = Depends(get_db)) -> str:
+def read_protocol(
+    study_id: RowId, _: Actor = Depends(READER), db: Session = Depends(get_db)
+) -> str:
     return get_study(db, study_id).protocol_yaml
 
 
 @router.post("/studies/{study_id}/participants", response_model=ParticipantOut, status_code=201)
 def post_participant(
-    study_id: int,
+    study_id: RowId,
     body: EnrolRequest,
     actor: Actor = Depends(EXPERIMENTER),
     db: Session = Depends(get_db),
@@ -117,7 +120,7 @@ def post_participant(
 
 @router.get("/studies/{study_id}/participants", response_model=list[ParticipantOut])
 def list_participants(
-    study_id: int, _: Actor = Depends(READER), db: Session = Depends(get_db)
+    study_id: RowId, _: Actor = Depends(READER), db: Session = Depends(get_db)
 ) -> list[Participant]:
     get_study(db, study_id)
     query = select(Participant).where(Participant.study_id == study_id)
@@ -126,14 +129,14 @@ def list_participants(
 
 @router.get("/participants/{participant_id}", response_model=ParticipantOut)
 def read_participant(
-    participant_id: int, _: Actor = Depends(READER), db: Session = Depends(get_db)
+    participant_id: RowId, _: Actor = Depends(READER), db: Session = Depends(get_db)
 ) -> Participant:
     return get_participant(db, participant_id)
 
 
 @router.post("/participants/{participant_id}/withdraw", response_model=ParticipantOut)
 def post_withdraw(
-    participant_id: int,
+    participant_id: RowId,
     body: WithdrawRequest,
     actor: Actor = Depends(EXPERIMENTER),
     db: Session = Depends(get_db),
@@ -146,7 +149,7 @@ def post_withdraw(
 
 @router.get("/participants/{participant_id}/schedule", response_model=list[TrialOut])
 def read_schedule(
-    participant_id: int, _: Actor = Depends(READER), db: Session = Depends(get_db)
+    participant_id: RowId, _: Actor = Depends(READER), db: Session = Depends(get_db)
 ) -> list[TrialOut]:
     get_participant(db, participant_id)
     query = select(Trial).where(Trial.participant_id == participant_id)
@@ -155,7 +158,7 @@ def read_schedule(
 
 @router.post("/participants/{participant_id}/sessions", response_model=SessionOut, status_code=201)
 def post_session(
-    participant_id: int, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
+    participant_id: RowId, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
 ) -> StudySession:
     """Open a session (a sitting) for a participant; at most one is open at a time."""
     participant = get_participant(db, participant_id)
@@ -186,14 +189,14 @@ def get_session(db: Session, session_id: int) -> StudySession:
 
 @router.get("/sessions/{session_id}", response_model=SessionOut)
 def read_session(
-    session_id: int, _: Actor = Depends(READER), db: Session = Depends(get_db)
+    session_id: RowId, _: Actor = Depends(READER), db: Session = Depends(get_db)
 ) -> StudySession:
     return get_session(db, session_id)
 
 
 @router.post("/sessions/{session_id}/end", response_model=SessionOut)
 def end_session(
-    session_id: int, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
+    session_id: RowId, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
 ) -> StudySession:
     session = get_session(db, session_id)
     if session.ended_at is not None:
@@ -210,7 +213,7 @@ def end_session(
 
 @router.get("/studies/{study_id}/trials", response_model=list[TrialOut])
 def list_trials(
-    study_id: int,
+    study_id: RowId,
     state: str | None = None,
     _: Actor = Depends(READER),
     db: Session = Depends(get_db),
@@ -224,7 +227,7 @@ def list_trials(
 
 @router.get("/studies/{study_id}/export.csv")
 def export_csv(
-    study_id: int, _: Actor = Depends(READER), db: Session = Depends(get_db)
+    study_id: RowId, _: Actor = Depends(READER), db: Session = Depends(get_db)
 ) -> Response:
     """The tidy export: one row per item response (the format ``analysis`` reads)."""
     study = get_study(db, study_id)
@@ -237,7 +240,7 @@ def export_csv(
 
 @router.get("/studies/{study_id}/audit", response_model=list[AuditOut])
 def read_audit(
-    study_id: int, _: Actor = Depends(require("admin")), db: Session = Depends(get_db)
+    study_id: RowId, _: Actor = Depends(require("admin")), db: Session = Depends(get_db)
 ) -> list[AuditEvent]:
     get_study(db, study_id)
     query = select(AuditEvent).where(AuditEvent.study_id == study_id)

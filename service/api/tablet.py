@@ -29,6 +29,7 @@ from sqlmodel import Session, select
 
 from questionnaires import load_instrument
 from service import audit
+from service.api.params import RowId
 from service.api.studies import get_session
 from service.auth import Experimenter, Tablet, limits_for, tablet_actor
 from service.db.models import Participant, QuestionnaireResponse, Study, StudySession, Trial
@@ -89,7 +90,7 @@ def pairing_state(db: Session, session: StudySession) -> dict[str, Any]:
 
 @router.post("/sessions/{session_id}/pairing", status_code=201)
 def create_pairing(
-    session_id: int,
+    session_id: RowId,
     request: Request,
     actor: Experimenter,
     db: Session = Depends(get_db),
@@ -112,7 +113,9 @@ def create_pairing(
 
 
 @router.get("/sessions/{session_id}/pairing")
-def read_pairing(session_id: int, _: Experimenter, db: Session = Depends(get_db)) -> dict[str, Any]:
+def read_pairing(
+    session_id: RowId, _: Experimenter, db: Session = Depends(get_db)
+) -> dict[str, Any]:
     """Whether a tablet is paired (the console shows it once the tablet has entered the code)."""
     return pairing_state(db, get_session(db, session_id))
 

@@ -6,6 +6,7 @@ from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from sqlmodel import Session, select
 
 from service import trials
+from service.api.params import RowId
 from service.api.schemas import AbortRequest, ArmRequest, ResponseCreate, ResponseOut, TrialOut
 from service.api.views import response_out, trial_out
 from service.auth import Actor, require
@@ -30,7 +31,7 @@ def _done(db: Session, trial: trials.Trial) -> TrialOut:
 
 @router.get("/{trial_id}", response_model=TrialOut)
 def read_trial(
-    trial_id: int,
+    trial_id: RowId,
     _: Actor = Depends(require("experimenter", "analyst")),
     db: Session = Depends(get_db),
 ) -> TrialOut:
@@ -39,7 +40,7 @@ def read_trial(
 
 @router.post("/{trial_id}/arm", response_model=TrialOut)
 def arm(
-    trial_id: int,
+    trial_id: RowId,
     request: Request,
     body: ArmRequest | None = None,
     actor: Actor = Depends(EXPERIMENTER),
@@ -60,14 +61,14 @@ def arm(
 
 @router.post("/{trial_id}/disarm", response_model=TrialOut)
 def disarm(
-    trial_id: int, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
+    trial_id: RowId, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
 ) -> TrialOut:
     return _done(db, trials.disarm(db, trial_id, actor.name))
 
 
 @router.post("/{trial_id}/start", response_model=TrialOut)
 def start(
-    trial_id: int,
+    trial_id: RowId,
     request: Request,
     actor: Actor = Depends(EXPERIMENTER),
     db: Session = Depends(get_db),
@@ -78,7 +79,7 @@ def start(
 
 @router.post("/{trial_id}/stop", response_model=TrialOut)
 def stop(
-    trial_id: int,
+    trial_id: RowId,
     request: Request,
     actor: Actor = Depends(EXPERIMENTER),
     db: Session = Depends(get_db),
@@ -89,7 +90,7 @@ def stop(
 
 @router.post("/{trial_id}/complete", response_model=TrialOut)
 def complete(
-    trial_id: int,
+    trial_id: RowId,
     request: Request,
     actor: Actor = Depends(EXPERIMENTER),
     db: Session = Depends(get_db),
@@ -100,7 +101,7 @@ def complete(
 
 @router.post("/{trial_id}/abort", response_model=TrialOut)
 def abort(
-    trial_id: int,
+    trial_id: RowId,
     body: AbortRequest,
     request: Request,
     actor: Actor = Depends(EXPERIMENTER),
@@ -111,7 +112,7 @@ def abort(
 
 @router.post("/{trial_id}/request-response", response_model=TrialOut)
 def request_response(
-    trial_id: int, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
+    trial_id: RowId, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
 ) -> TrialOut:
     """Ask for the questionnaire of an aborted trial anyway."""
     return _done(db, trials.request_response(db, trial_id, actor.name))
@@ -119,7 +120,7 @@ def request_response(
 
 @router.post("/{trial_id}/responses", response_model=ResponseOut, status_code=201)
 def post_response(
-    trial_id: int,
+    trial_id: RowId,
     body: ResponseCreate,
     response: Response,
     actor: Actor = Depends(RESPONDENT),
@@ -147,7 +148,7 @@ def post_response(
 
 @router.get("/{trial_id}/responses", response_model=list[ResponseOut])
 def list_responses(
-    trial_id: int,
+    trial_id: RowId,
     _: Actor = Depends(require("experimenter", "analyst")),
     db: Session = Depends(get_db),
 ) -> list[ResponseOut]:

@@ -18,6 +18,7 @@ from service.api.analysis import (
     export_frame,
     response_counts,
 )
+from service.api.params import RowId
 from service.auth import Actor
 from service.deps import get_db
 from service.errors import Conflict
@@ -38,7 +39,7 @@ SUMMARY_SHOWN = ("scenario", "planner", "item", "n", "mean", "sd", "ci95_low", "
 @router.get("/studies/{study_id}/analysis", response_class=HTMLResponse)
 def analysis_page(
     request: Request,
-    study_id: int,
+    study_id: RowId,
     error_bar: str = "ci95",
     actor: Actor = Depends(READER),
     db: Session = Depends(get_db),

@@ -18,6 +18,7 @@ from sqlmodel import Session, func, select
 from starlette.concurrency import run_in_threadpool
 
 from service import auth
+from service.api.params import RowId
 from service.api.schemas import EnrolRequest, StudyCreate, WithdrawRequest
 from service.api.studies import post_participant, post_session, post_study, post_withdraw
 from service.auth import Actor
@@ -219,7 +220,7 @@ def _study_page(
     request: Request,
     actor: Actor,
     db: Session,
-    study_id: int,
+    study_id: RowId,
     status_code: int = 200,
     **context: object,
 ) -> HTMLResponse:
@@ -242,7 +243,7 @@ def _study_page(
 @router.get("/studies/{study_id}", response_class=HTMLResponse)
 def study_page(
     request: Request,
-    study_id: int,
+    study_id: RowId,
     created: bool = False,
     enrolled: str | None = None,
     actor: Actor = Depends(READER),
@@ -259,7 +260,7 @@ def study_page(
 @router.post("/studies/{study_id}/participants")
 def enrol_form(
     request: Request,
-    study_id: int,
+    study_id: RowId,
     csrf: CsrfField = "",
     consent_form_version: Annotated[str, Form()] = "",
     consent_given: Annotated[bool, Form()] = False,
@@ -291,7 +292,7 @@ def enrol_form(
 @router.post("/participants/{participant_id}/withdraw")
 def withdraw_form(
     request: Request,
-    participant_id: int,
+    participant_id: RowId,
     csrf: CsrfField = "",
     reason: Annotated[str, Form()] = "",
     actor: Actor = Depends(EXPERIMENTER),
@@ -312,7 +313,7 @@ def withdraw_form(
 @router.post("/participants/{participant_id}/sessions")
 def open_session_form(
     request: Request,
-    participant_id: int,
+    participant_id: RowId,
     csrf: CsrfField = "",
     actor: Actor = Depends(EXPERIMENTER),
     db: Session = Depends(get_db),
@@ -334,7 +335,7 @@ def open_session_form(
 @router.get("/participants/{participant_id}/run", response_class=HTMLResponse)
 def runner_page(
     request: Request,
-    participant_id: int,
+    participant_id: RowId,
     actor: Actor = Depends(EXPERIMENTER),
     db: Session = Depends(get_db),
 ) -> HTMLResponse:

@@ -8,18 +8,20 @@ endpoints, which replace every planner name by its condition label.
 from __future__ import annotations
 
 import json
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator
 from typing import Any
 
 import anyio
-from fastapi import APIRouter, Depends, Request
-from fastapi.responses import StreamingResponse
+from fastapi import APIRouter, Depends, HTTPException, Request
+from fastapi.responses import JSONResponse, StreamingResponse
 from sqlmodel import Session, select
 
+from service.api.params import RowId
 from service.auth import Actor, require
 from service.db.models import Scenario, Study, StudySession, Trial
 from service.db.models import TrialState as S
 from service.deps import get_db, release_db
+from service.limits import StreamSlots
 from service.studies import get_participant, get_study, planners_of
 from service.web.pages import APPROACH_LABELS, SCENARIO_LABELS, condition_label
 
@@ -72,7 +74,7 @@ def runtime_labels(db: Session, study: Study) -> dict[str, str]:
 
 @router.get("/participants/{participant_id}/runner")
 def runner_state(
-    participant_id: int, _: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
+    participant_id: RowId, _: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
 ) -> dict[str, Any]:
     """The participant's schedule (blinded) and which trial is the current one."""
     participant = get_participant(db, participant_id)
@@ -128,7 +130,7 @@ def _disabled(robot_id: str) -> dict[str, Any]:
 
 @router.get("/studies/{study_id}/robot-events")
 async def robot_events(
-    study_id: int,
+    study_id: RowId,
     request: Request,
     actor: Actor = Depends(READER),
     db: Session = Depends(get_db),
@@ -165,9 +167,9 @@ async def robot_events(
                 sent, sent_at = message, now
             seq = await notifier.wait(seq, TICK_S)
 
-    streams.take(actor.name)  # 429 / 503 past the caps
     return _CountedStream(
-        lambda: streams.give(actor.name),
+        streams,
+        actor.name,
         stream(),
         media_type="text/event-stream",
         headers={"Cache-Control": "no-store", "X-Accel-Buffering": "no"},
@@ -175,14 +177,26 @@ async def robot_events(
 
 
 class _CountedStream(StreamingResponse):
-    """A stream that gives its slot back however it ends (finished, disconnected, failed)."""
+    """A stream that holds one of ``slots`` while, and only while, it is being sent.
 
-    def __init__(self, release: Callable[[], None], *args: Any, **kwargs: Any) -> None:
+    The slot is taken when the response starts, not when the route returns it: a browser that
+    gives up on a stream in between (a page reloaded at once) would otherwise leave a slot that
+    no stream ever gives back, and after a few reloads its user could open no stream at all."""
+
+    def __init__(self, slots: StreamSlots, user: str, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
-        self._release = release
+        self._slots, self._user = slots, user
 
     async def __call__(self, scope: Any, receive: Any, send: Any) -> None:
         try:
+            self._slots.take(self._user)  # 429 / 503 past the caps
+        except HTTPException as refused:
+            answer = JSONResponse(
+                {"detail": refused.detail}, refused.status_code, headers=refused.headers
+            )
+            await answer(scope, receive, send)
+            return
+        try:
             await super().__call__(scope, receive, send)
         finally:
-            self._release()
+            self._slots.give(self._user)

@@ -12,13 +12,14 @@ import asyncio
 import json
 import socket
 import sqlite3
+import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Coroutine, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 from urllib.parse import urlsplit
 
 import httpx
@@ -38,6 +39,27 @@ from tests.system.processes import wait_for
 from tests.web.live import serve
 
 STUDY = {"template": "frontal-approach"}
+T = TypeVar("T")
+
+
+def run_apart(coroutine: Coroutine[Any, Any, T]) -> T:
+    """``asyncio.run`` in a thread of its own: the browser tests' playwright keeps an event loop
+    running in the main thread for the whole session, where asyncio.run refuses to start."""
+    result: list[T] = []
+    failure: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            result.append(asyncio.run(coroutine))
+        except BaseException as exc:
+            failure.append(exc)
+
+    thread = threading.Thread(target=run, name="load-test-loop")
+    thread.start()
+    thread.join()
+    if failure:
+        raise failure[0]
+    return result[0]
 
 
 def bearer(user: str) -> dict[str, str]:
@@ -104,7 +126,7 @@ def test_sixty_concurrent_authenticated_requests_are_all_answered(live: Live) ->
                 await prober
             return codes, health
 
-    codes, health = asyncio.run(main())
+    codes, health = run_apart(main())
     assert codes == [200] * 200
     assert health, "the health check never answered during the load"
     assert max(health) < 5000
@@ -150,7 +172,7 @@ def test_forty_five_event_streams_hold_nothing_and_are_capped(
 
     caps = {"event_streams_per_user": 45, "event_streams_total": 46}
     with live_server(database_url, tmp_path, **caps) as live:
-        asyncio.run(main(live))
+        run_apart(main(live))
 
 
 def _raw_request(address: tuple[str, int], head: bytes, body: bytes = b"") -> tuple[bytes, float]:
@@ -357,7 +379,7 @@ def test_two_hundred_refused_tablet_requests_do_not_freeze_the_service(live: Liv
             assert (await http.get("/api/health", timeout=5)).status_code == 200
             return [r.status_code for r in replies]
 
-    assert asyncio.run(main()) == [403] * 200
+    assert run_apart(main()) == [403] * 200
 
 
 def test_an_event_stream_hears_a_trial_change_from_memory(live: Live) -> None:
@@ -393,7 +415,7 @@ def test_an_event_stream_hears_a_trial_change_from_memory(live: Live) -> None:
                 second = await asyncio.wait_for(next_version(), 5)
                 assert second != first
 
-    asyncio.run(main())
+    run_apart(main())
 
 
 def test_the_upload_form_is_bounded_too(client: TestClient) -> None:

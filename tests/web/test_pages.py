@@ -357,8 +357,9 @@ def test_forged_anonymous_and_wrong_role_requests_are_refused(
         expect(page.locator("#robot-alive")).to_contain_text("Robot link disabled")
         page.get_by_role("button", name="Arm").click()
         expect(page.locator("#trial-ack")).to_contain_text("Armed without a robot link")
-        page.get_by_role("button", name="Arm").evaluate("b => b.disabled = false")
-        page.get_by_role("button", name="Arm").click()
+        # Enable and click in one step: a refresh in between (the event stream hears the arm)
+        # would disable the button again before a separate click.
+        page.get_by_role("button", name="Arm").evaluate("b => { b.disabled = false; b.click(); }")
         expect(page.locator("#trial-message")).to_contain_text("cannot arm a trial that is armed")
         page.get_by_role("button", name="Abort trial").click()
         expect(page.locator("#trial-message")).to_contain_text("Type the reason for aborting")
