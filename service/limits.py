@@ -25,8 +25,7 @@ import logging
 import re
 import threading
 import uuid
-import weakref
-from collections.abc import AsyncIterator, Callable, Iterator
+from collections.abc import AsyncIterator, Iterator
 from contextlib import asynccontextmanager, contextmanager
 from typing import Any
 
@@ -35,6 +34,7 @@ from fastapi import HTTPException, status
 from sqlalchemy import Engine, event
 from sqlmodel import Session
 
+from service.db.after_commit import CommitChannel
 from service.settings import PRIORITY_SLOTS, Settings
 
 log = logging.getLogger(__name__)
@@ -271,11 +271,7 @@ class Notifier:
 
 # --- trials' versions ---------------------------------------------------------------------------
 
-_PENDING = "navstudy.changed_studies"
-_version_followers: weakref.WeakKeyDictionary[Engine, list[Callable[[set[int]], None]]] = (
-    weakref.WeakKeyDictionary()
-)
-_version_lock = threading.Lock()
+CHANGED_STUDIES: CommitChannel[int] = CommitChannel("changed_studies")
 
 
 @event.listens_for(Session, "after_flush")
@@ -283,31 +279,8 @@ def _note_trials(db: Session, _flush: Any) -> None:
     from service.db.models import Trial
 
     studies = {obj.study_id for obj in (*db.new, *db.dirty, *db.deleted) if isinstance(obj, Trial)}
-    if studies:
-        db.info.setdefault(_PENDING, set()).update(studies)
-
-
-@event.listens_for(Session, "after_commit")
-def _deliver_versions(db: Session) -> None:
-    studies = db.info.pop(_PENDING, None)
-    if not studies:
-        return
-    try:
-        engine = db.get_bind()
-    except Exception:
-        return
-    with _version_lock:
-        followers = list(_version_followers.get(engine, []))
-    for follower in followers:
-        try:
-            follower(studies)
-        except Exception:
-            log.exception("trial version follower failed")
-
-
-@event.listens_for(Session, "after_soft_rollback")
-def _drop_versions(db: Session, _previous: Any) -> None:
-    db.info.pop(_PENDING, None)
+    for study_id in studies:
+        CHANGED_STUDIES.note(db, study_id)
 
 
 class TrialVersions:
@@ -320,13 +293,11 @@ class TrialVersions:
         self.boot = uuid.uuid4().hex[:8]
         self._versions: dict[int, int] = {}
         self._lock = threading.Lock()
-        with _version_lock:
-            _version_followers.setdefault(engine, []).append(self._changed)
+        self._unfollow = CHANGED_STUDIES.follow(engine, self._changed)
 
-    def _changed(self, studies: set[int]) -> None:
+    def _changed(self, study_id: int) -> None:
         with self._lock:
-            for study_id in studies:
-                self._versions[study_id] = self._versions.get(study_id, 0) + 1
+            self._versions[study_id] = self._versions.get(study_id, 0) + 1
         self.notifier.bump()
 
     def of(self, study_id: int) -> str:
@@ -334,10 +305,7 @@ class TrialVersions:
             return f"{self.boot}.{self._versions.get(study_id, 0)}"
 
     def close(self) -> None:
-        with _version_lock:
-            followers = _version_followers.get(self.engine, [])
-            if self._changed in followers:
-                followers.remove(self._changed)
+        self._unfollow()
 
 
 # --- server-sent event streams ------------------------------------------------------------------

@@ -14,17 +14,15 @@ in-memory record of what each robot should be running from it, whichever path mo
 from __future__ import annotations
 
 import logging
-import threading
-import weakref
 from collections.abc import Callable
 from datetime import UTC, datetime
 from typing import Any, NamedTuple, Protocol
 
-from sqlalchemy import Engine, event
-from sqlalchemy.orm import SessionTransaction
+from sqlalchemy import Engine
 from sqlmodel import Session, select
 
 from service import audit
+from service.db.after_commit import CommitChannel
 from service.db.models import (
     Participant,
     PlannerCondition,
@@ -49,58 +47,19 @@ class TrialChange(NamedTuple):
     ack: dict[str, Any] | None
 
 
-_PENDING = "navstudy.trial_changes"
-_followers: weakref.WeakKeyDictionary[Engine, list[Callable[[TrialChange], None]]] = (
-    weakref.WeakKeyDictionary()
-)
-_followers_lock = threading.Lock()
+TRIAL_CHANGES: CommitChannel[TrialChange] = CommitChannel("trial_changes")
 
 
 def follow_commits(engine: Engine, follower: Callable[[TrialChange], None]) -> Callable[[], None]:
     """Call ``follower`` with every :class:`TrialChange` committed on ``engine``; returns the
     function that stops it. It runs on the committing thread: it must be quick and not block."""
-    with _followers_lock:
-        _followers.setdefault(engine, []).append(follower)
-
-    def unfollow() -> None:
-        with _followers_lock:
-            followers = _followers.get(engine, [])
-            if follower in followers:
-                followers.remove(follower)
-
-    return unfollow
+    return TRIAL_CHANGES.follow(engine, follower)
 
 
 def _announce(db: Session, trial: Trial, previous: str) -> None:
     if trial.state not in ACTIVE_STATES and previous not in ACTIVE_STATES:
         return
-    change = TrialChange(_robot_id(db, trial), trial.id, str(trial.state), trial.ack)
-    db.info.setdefault(_PENDING, []).append(change)
-
-
-@event.listens_for(Session, "after_commit")
-def _deliver(db: Session) -> None:
-    changes = db.info.pop(_PENDING, None)
-    if not changes:
-        return
-    try:
-        engine = db.get_bind()
-    except Exception:  # a session bound to no single engine: nobody can follow it
-        return
-    with _followers_lock:
-        followers = list(_followers.get(engine, []))
-    for change in changes:
-        for follower in followers:
-            try:
-                follower(change)
-            except Exception:  # a follower's bug must not fail a commit that already happened
-                log.exception("trial change follower failed on %s", change)
-
-
-@event.listens_for(Session, "after_transaction_end")
-def _discard(db: Session, transaction: SessionTransaction) -> None:
-    if transaction.parent is None:  # the outermost transaction ended without a commit
-        db.info.pop(_PENDING, None)
+    TRIAL_CHANGES.note(db, TrialChange(_robot_id(db, trial), trial.id, str(trial.state), trial.ack))
 
 
 class Robot(Protocol):
