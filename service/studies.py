@@ -1,4 +1,4 @@
-"""Creating studies from protocols, enrolling and withdrawing participants.
+"""Creating studies from protocols, enrolling and withdrawing participants, deleting their data.
 
 Each operation runs in the caller's transaction and writes its audit events there, so that a
 failure leaves neither a half-created study nor an unaudited change.
@@ -11,11 +11,22 @@ import string
 from datetime import UTC, datetime
 
 import yaml
+from sqlalchemy import delete, update
 from sqlmodel import Session, func, select
 
 from questionnaires import load_instrument
 from service import audit
-from service.db.models import Participant, PlannerCondition, Scenario, Study, Trial
+from service.access import join_as_creator
+from service.db.models import (
+    AuditEvent,
+    ItemResponse,
+    Participant,
+    PlannerCondition,
+    QuestionnaireResponse,
+    Scenario,
+    Study,
+    Trial,
+)
 from service.errors import Conflict, FieldError, NotFound
 from service.schedule import schedule_for
 from service.study_protocol import StudyProtocol
@@ -24,7 +35,8 @@ CODE_ALPHABET = "".join(c for c in string.ascii_uppercase + string.digits if c n
 
 
 def create_study(db: Session, protocol: StudyProtocol, actor: str) -> Study:
-    """Store a validated protocol as a study with its conditions and scenarios."""
+    """Store a validated protocol as a study with its conditions and scenarios; its creator
+    becomes its first member."""
     if db.exec(select(Study).where(Study.slug == protocol.slug)).first() is not None:
         raise FieldError(["slug"], f"a study named {protocol.slug!r} already exists")
     instrument = load_instrument(protocol.instrument)
@@ -68,6 +80,7 @@ def create_study(db: Session, protocol: StudyProtocol, actor: str) -> Study:
                 instructions={a: scenario.instruction(a) for a in scenario.approaches},
             )
         )
+    join_as_creator(db, study, actor)
     audit.record(db, actor, "study.created", "study", study.id, study_id=study.id, slug=study.slug)
     return study
 
@@ -108,9 +121,15 @@ def enrol(
     actor: str,
     code: str | None = None,
 ) -> Participant:
-    """Enrol a consenting participant and create their counterbalanced trial schedule."""
+    """Enrol a consenting participant and create their counterbalanced trial schedule.
+
+    The next enrolment index is the number enrolled so far, so two enrolments must not count at
+    once: a no-op update of the study row first takes its row lock on PostgreSQL and the
+    database's write lock on SQLite, and concurrent enrolments into one study queue there, each
+    counting the ones committed before it (distinct indices, no unique-index clash)."""
     if not consent_given:
         raise FieldError(["consent_given"], "must be true: no enrolment without consent")
+    db.execute(update(Study).where(Study.id == study.id).values(id=Study.id))
     if code is not None:
         clash = select(Participant).where(
             Participant.study_id == study.id, Participant.code == code
@@ -178,8 +197,17 @@ def get_participant(db: Session, participant_id: int) -> Participant:
     return participant
 
 
-def withdraw(db: Session, participant: Participant, reason: str | None, actor: str) -> Participant:
-    """Mark a participant withdrawn; their scheduled trials can no longer be armed."""
+def withdraw(
+    db: Session,
+    participant: Participant,
+    reason: str | None,
+    actor: str,
+    *,
+    delete_data: bool = False,
+) -> Participant:
+    """Mark a participant withdrawn; their scheduled trials can no longer be armed. With
+    ``delete_data`` their answers go as well (:func:`delete_participant_data`), in the same
+    transaction."""
     if participant.withdrawn_at is not None:
         raise Conflict(f"participant {participant.code} withdrew already")
     participant.withdrawn_at = datetime.now(UTC)
@@ -194,4 +222,56 @@ def withdraw(db: Session, participant: Participant, reason: str | None, actor: s
         study_id=participant.study_id,
         reason=reason,
     )
+    if delete_data:
+        delete_participant_data(db, participant, actor)
     return participant
+
+
+def delete_participant_data(db: Session, participant: Participant, actor: str) -> dict[str, int]:
+    """Delete a withdrawn participant's questionnaire answers: their responses with every item,
+    and the raw answers that the ``response.recorded`` audit events hold (those events keep
+    only that a response existed and was deleted). A ``participant.data_deleted`` event with
+    the counts records the deletion itself. Runs in the caller's transaction: all or nothing.
+    """
+    if participant.withdrawn_at is None:
+        raise Conflict(
+            f"participant {participant.code} has not withdrawn: withdraw them (with their "
+            "data) rather than deleting the answers of someone still taking part"
+        )
+    response_ids = list(
+        db.exec(
+            select(QuestionnaireResponse.id).where(
+                QuestionnaireResponse.participant_id == participant.id
+            )
+        )
+    )
+    items = 0
+    audits = 0
+    if response_ids:
+        items = db.execute(
+            delete(ItemResponse).where(ItemResponse.response_id.in_(response_ids))
+        ).rowcount
+        db.execute(delete(QuestionnaireResponse).where(QuestionnaireResponse.id.in_(response_ids)))
+        recorded = db.exec(
+            select(AuditEvent).where(
+                AuditEvent.action == "response.recorded",
+                AuditEvent.entity == "questionnaire_response",
+                AuditEvent.entity_id.in_(response_ids),
+            )
+        )
+        for event in recorded:
+            event.detail = {"trial_id": event.detail.get("trial_id"), "data_deleted": True}
+            db.add(event)
+            audits += 1
+    counts = {"responses": len(response_ids), "item_responses": items, "audit_events": audits}
+    audit.record(
+        db,
+        actor,
+        "participant.data_deleted",
+        "participant",
+        participant.id,
+        study_id=participant.study_id,
+        code=participant.code,
+        **counts,
+    )
+    return counts

@@ -5,6 +5,10 @@ land in ``<data_dir>/analysis/study-<id>/<export digest>-<error bar>/``. The dig
 names the folder, so a page view re-runs the analysis only when a response was added since, and
 two analysts never see tables and plots of different data. A run writes into a temporary folder
 that is renamed when complete, so a reader never sees half-written files.
+
+Withdrawn participants are left out unless ``include_withdrawn=true`` (the answer says how many
+were); every answer and file download is audited (``analysis.read``, ``analysis.file``) in the
+transaction that commits before the answer is sent.
 """
 
 from __future__ import annotations
@@ -23,14 +27,17 @@ from fastapi.responses import FileResponse
 from sqlmodel import Session
 
 from analysis import ERROR_BARS, TidyDataError, run_analysis
+from service import audit
+from service.access import visible_study
 from service.api.params import RowId
+from service.api.views import INCLUDE_WITHDRAWN, LEFT_OUT_HEADER
 from service.auth import Actor, require
 from service.db.models import Study
 from service.deps import get_db
 from service.errors import Conflict, FieldError, NotFound
-from service.export import TIDY_COLUMNS, tidy_rows
+from service.export import TIDY_COLUMNS, tidy_rows, withdrawn_left_out
 from service.settings import Settings
-from service.studies import get_study, planners_of, scenarios_of
+from service.studies import planners_of, scenarios_of
 
 router = APIRouter(prefix="/api", tags=["analysis"])
 READER = require("experimenter", "analyst")
@@ -74,8 +81,27 @@ def response_counts(db: Session, study: Study, frame: pd.DataFrame) -> list[dict
     ]
 
 
-def export_frame(db: Session, study_id: int) -> pd.DataFrame:
-    return pd.DataFrame(list(tidy_rows(db, study_id)), columns=list(TIDY_COLUMNS))
+def export_frame(db: Session, study_id: int, include_withdrawn: bool) -> pd.DataFrame:
+    rows = tidy_rows(db, study_id, include_withdrawn=include_withdrawn)
+    return pd.DataFrame(list(rows), columns=list(TIDY_COLUMNS))
+
+
+def audit_read(
+    db: Session, actor: Actor, action: str, study: Study, export_sha256: str | None, **detail: Any
+) -> None:
+    """Record that ``actor`` read the study's analysis (an answer, a page or a file), and
+    commit: the record exists before the data leaves."""
+    audit.record(
+        db,
+        actor.name,
+        action,
+        "study",
+        study.id,
+        study_id=study.id,
+        export_sha256=export_sha256,
+        **detail,
+    )
+    db.commit()
 
 
 def checked_error_bar(error_bar: str) -> str:
@@ -154,29 +180,36 @@ def study_analysis(
     study_id: RowId,
     request: Request,
     error_bar: str = Query("ci95", description=f"one of {', '.join(ERROR_BARS)}"),
-    _: Actor = Depends(READER),
+    include_withdrawn: bool = INCLUDE_WITHDRAWN,
+    actor: Actor = Depends(READER),
     db: Session = Depends(get_db),
 ) -> dict[str, Any]:
-    """Counts, summary, tests and reliability of the study's responses so far, as JSON."""
-    study = get_study(db, study_id)
-    frame = export_frame(db, study_id)
+    """Counts, summary, tests and reliability of the study's responses so far, as JSON;
+    ``withdrawn_left_out`` says how many withdrawn participants' answers were left out."""
+    study = visible_study(db, actor, study_id)
+    frame = export_frame(db, study_id, include_withdrawn)
     body: dict[str, Any] = {
         "study": study.slug,
         "error_bar": checked_error_bar(error_bar),
+        "include_withdrawn": include_withdrawn,
+        "withdrawn_left_out": withdrawn_left_out(db, study_id, include_withdrawn),
         "responses": int(frame.drop_duplicates(["trial", "participant"]).shape[0]),
         "counts": response_counts(db, study, frame),
     }
+    read = {k: body[k] for k in ("error_bar", "include_withdrawn", "withdrawn_left_out")}
     if frame.empty:
+        audit_read(db, actor, "analysis.read", study, None, **read)
         return {**body, "export_sha256": None, "warnings": [], **{t: [] for t in TABLES}}
     result = analyse(db, request.app.state.settings, study, frame, error_bar)
+    audit_read(db, actor, "analysis.read", study, result.export_sha256, **read)
+    query = f"error_bar={error_bar}" + ("&include_withdrawn=true" if include_withdrawn else "")
     return {
         **body,
         "export_sha256": result.export_sha256,
         "warnings": result.warnings,
         **{name: _records(table) for name, table in result.tables.items()},
         "files": {
-            name: f"/api/studies/{study_id}/analysis/files/{name}?error_bar={error_bar}"
-            for name in DOWNLOADS
+            name: f"/api/studies/{study_id}/analysis/files/{name}?{query}" for name in DOWNLOADS
         },
     }
 
@@ -188,20 +221,35 @@ def analysis_file(
     request: Request,
     error_bar: str = "ci95",
     download: bool = True,
-    _: Actor = Depends(READER),
+    include_withdrawn: bool = INCLUDE_WITHDRAWN,
+    actor: Actor = Depends(READER),
     db: Session = Depends(get_db),
 ) -> FileResponse:
-    """One file of the current analysis (tables, codebook, report, figures in PNG/SVG/PDF)."""
+    """One file of the current analysis (tables, codebook, report, figures in PNG/SVG/PDF);
+    the ``X-Withdrawn-Left-Out`` header says how many withdrawn participants it leaves out."""
+    study = visible_study(db, actor, study_id)
     if name not in DOWNLOADS:
         raise NotFound(f"no analysis file {name!r}; known: {', '.join(DOWNLOADS)}")
-    study = get_study(db, study_id)
-    frame = export_frame(db, study_id)
+    frame = export_frame(db, study_id, include_withdrawn)
     if frame.empty:
         raise Conflict("no responses yet: the analysis runs once a questionnaire is stored")
     result = analyse(db, request.app.state.settings, study, frame, checked_error_bar(error_bar))
+    left_out = withdrawn_left_out(db, study_id, include_withdrawn)
+    audit_read(
+        db,
+        actor,
+        "analysis.file",
+        study,
+        result.export_sha256,
+        name=name,
+        error_bar=error_bar,
+        include_withdrawn=include_withdrawn,
+        withdrawn_left_out=left_out,
+    )
     return FileResponse(
         result.folder / name,
         media_type=DOWNLOADS[name],
         filename=f"{study.slug}-{name}",
         content_disposition_type="attachment" if download else "inline",
+        headers={LEFT_OUT_HEADER: str(left_out)},
     )

@@ -1,4 +1,8 @@
-"""Studies, participants, sessions and schedules."""
+"""Studies, participants, sessions and schedules.
+
+Every route reaches its study through :mod:`service.access`: a study the caller is not a member
+of answers 404, as one that does not exist. The members routes are in :mod:`service.api.members`.
+"""
 
 from __future__ import annotations
 
@@ -6,9 +10,17 @@ from datetime import UTC, datetime
 
 from fastapi import APIRouter, Depends
 from fastapi.responses import PlainTextResponse, Response
+from pydantic import Field
 from sqlmodel import Session, select
 
 from service import audit
+from service.access import (
+    visible_participant,
+    visible_session,
+    visible_studies,
+    visible_study,
+)
+from service.api import members
 from service.api.params import RowId
 from service.api.schemas import (
     AuditOut,
@@ -20,19 +32,27 @@ from service.api.schemas import (
     TrialOut,
     WithdrawRequest,
 )
-from service.api.views import study_out, trial_out
+from service.api.views import INCLUDE_WITHDRAWN, LEFT_OUT_HEADER, study_out, trial_out
 from service.auth import Actor, require
-from service.db.models import AuditEvent, Participant, Study, StudySession, Trial
+from service.db.models import AuditEvent, Participant, StudySession, Trial
 from service.deps import get_db
-from service.errors import Conflict, FieldError, NotFound
-from service.export import tidy_csv
-from service.studies import create_study, enrol, get_participant, get_study, withdraw
+from service.errors import Conflict, FieldError
+from service.export import tidy_csv, tidy_rows, withdrawn_left_out
+from service.studies import create_study, delete_participant_data, enrol, withdraw
 from service.study_protocol import ProtocolFileError, load_yaml_bounded, parse_protocol
 from service.templates_catalog import template_names, template_text
 
 router = APIRouter(prefix="/api", tags=["studies"])
 EXPERIMENTER = require("experimenter")
 READER = require("experimenter", "analyst")
+router.include_router(members.router)
+
+
+class WithdrawBody(WithdrawRequest):
+    delete_data: bool = Field(
+        default=False,
+        description="also delete the participant's questionnaire answers (cannot be undone)",
+    )
 
 
 def protocol_from_request(body: StudyCreate) -> dict:
@@ -79,22 +99,23 @@ def post_study(
 
 
 @router.get("/studies", response_model=list[StudyOut])
-def list_studies(_: Actor = Depends(READER), db: Session = Depends(get_db)) -> list[StudyOut]:
-    return [study_out(db, s) for s in db.exec(select(Study).order_by(Study.id))]
+def list_studies(actor: Actor = Depends(READER), db: Session = Depends(get_db)) -> list[StudyOut]:
+    """The studies the caller is a member of (every study for an admin)."""
+    return [study_out(db, s) for s in db.exec(visible_studies(actor))]
 
 
 @router.get("/studies/{study_id}", response_model=StudyOut)
 def read_study(
-    study_id: RowId, _: Actor = Depends(READER), db: Session = Depends(get_db)
+    study_id: RowId, actor: Actor = Depends(READER), db: Session = Depends(get_db)
 ) -> StudyOut:
-    return study_out(db, get_study(db, study_id))
+    return study_out(db, visible_study(db, actor, study_id))
 
 
 @router.get("/studies/{study_id}/protocol", response_class=PlainTextResponse)
 def read_protocol(
-    study_id: RowId, _: Actor = Depends(READER), db: Session = Depends(get_db)
+    study_id: RowId, actor: Actor = Depends(READER), db: Session = Depends(get_db)
 ) -> str:
-    return get_study(db, study_id).protocol_yaml
+    return visible_study(db, actor, study_id).protocol_yaml
 
 
 @router.post("/studies/{study_id}/participants", response_model=ParticipantOut, status_code=201)
@@ -107,7 +128,7 @@ def post_participant(
     """Enrol a participant; the counterbalanced schedule is created with them."""
     participant = enrol(
         db,
-        get_study(db, study_id),
+        visible_study(db, actor, study_id),
         consent_form_version=body.consent_form_version,
         consent_given=body.consent_given,
         actor=actor.name,
@@ -120,38 +141,57 @@ def post_participant(
 
 @router.get("/studies/{study_id}/participants", response_model=list[ParticipantOut])
 def list_participants(
-    study_id: RowId, _: Actor = Depends(READER), db: Session = Depends(get_db)
+    study_id: RowId, actor: Actor = Depends(READER), db: Session = Depends(get_db)
 ) -> list[Participant]:
-    get_study(db, study_id)
+    visible_study(db, actor, study_id)
     query = select(Participant).where(Participant.study_id == study_id)
     return list(db.exec(query.order_by(Participant.enrolment_index)))
 
 
 @router.get("/participants/{participant_id}", response_model=ParticipantOut)
 def read_participant(
-    participant_id: RowId, _: Actor = Depends(READER), db: Session = Depends(get_db)
+    participant_id: RowId, actor: Actor = Depends(READER), db: Session = Depends(get_db)
 ) -> Participant:
-    return get_participant(db, participant_id)
+    return visible_participant(db, actor, participant_id)
 
 
 @router.post("/participants/{participant_id}/withdraw", response_model=ParticipantOut)
 def post_withdraw(
     participant_id: RowId,
-    body: WithdrawRequest,
+    body: WithdrawBody,
     actor: Actor = Depends(EXPERIMENTER),
     db: Session = Depends(get_db),
 ) -> Participant:
-    participant = withdraw(db, get_participant(db, participant_id), body.reason, actor.name)
+    """Withdraw a participant; with ``delete_data`` their answers are deleted in the same
+    transaction (the export and analysis leave a withdrawn participant out either way)."""
+    participant = withdraw(
+        db,
+        visible_participant(db, actor, participant_id),
+        body.reason,
+        actor.name,
+        delete_data=body.delete_data,
+    )
     db.commit()
     db.refresh(participant)
     return participant
 
 
+@router.post("/participants/{participant_id}/delete-data")
+def post_delete_data(
+    participant_id: RowId, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
+) -> dict[str, int]:
+    """Delete the answers of a participant who withdrew earlier (409 for one still taking
+    part); answers how many responses, item responses and audit events were cleared."""
+    counts = delete_participant_data(db, visible_participant(db, actor, participant_id), actor.name)
+    db.commit()
+    return counts
+
+
 @router.get("/participants/{participant_id}/schedule", response_model=list[TrialOut])
 def read_schedule(
-    participant_id: RowId, _: Actor = Depends(READER), db: Session = Depends(get_db)
+    participant_id: RowId, actor: Actor = Depends(READER), db: Session = Depends(get_db)
 ) -> list[TrialOut]:
-    get_participant(db, participant_id)
+    visible_participant(db, actor, participant_id)
     query = select(Trial).where(Trial.participant_id == participant_id)
     return [trial_out(db, t) for t in db.exec(query.order_by(Trial.position))]
 
@@ -161,7 +201,7 @@ def post_session(
     participant_id: RowId, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
 ) -> StudySession:
     """Open a session (a sitting) for a participant; at most one is open at a time."""
-    participant = get_participant(db, participant_id)
+    participant = visible_participant(db, actor, participant_id)
     if participant.withdrawn_at is not None:
         raise Conflict(f"participant {participant.code} has withdrawn")
     open_query = select(StudySession).where(
@@ -180,25 +220,18 @@ def post_session(
     return session
 
 
-def get_session(db: Session, session_id: int) -> StudySession:
-    session = db.get(StudySession, session_id)
-    if session is None:
-        raise NotFound(f"session {session_id} does not exist")
-    return session
-
-
 @router.get("/sessions/{session_id}", response_model=SessionOut)
 def read_session(
-    session_id: RowId, _: Actor = Depends(READER), db: Session = Depends(get_db)
+    session_id: RowId, actor: Actor = Depends(READER), db: Session = Depends(get_db)
 ) -> StudySession:
-    return get_session(db, session_id)
+    return visible_session(db, actor, session_id)
 
 
 @router.post("/sessions/{session_id}/end", response_model=SessionOut)
 def end_session(
     session_id: RowId, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
 ) -> StudySession:
-    session = get_session(db, session_id)
+    session = visible_session(db, actor, session_id)
     if session.ended_at is not None:
         raise Conflict(f"session {session_id} has ended already")
     session.ended_at = datetime.now(UTC)
@@ -215,10 +248,10 @@ def end_session(
 def list_trials(
     study_id: RowId,
     state: str | None = None,
-    _: Actor = Depends(READER),
+    actor: Actor = Depends(READER),
     db: Session = Depends(get_db),
 ) -> list[TrialOut]:
-    get_study(db, study_id)
+    visible_study(db, actor, study_id)
     query = select(Trial).where(Trial.study_id == study_id)
     if state is not None:
         query = query.where(Trial.state == state)
@@ -227,21 +260,43 @@ def list_trials(
 
 @router.get("/studies/{study_id}/export.csv")
 def export_csv(
-    study_id: RowId, _: Actor = Depends(READER), db: Session = Depends(get_db)
+    study_id: RowId,
+    include_withdrawn: bool = INCLUDE_WITHDRAWN,
+    actor: Actor = Depends(READER),
+    db: Session = Depends(get_db),
 ) -> Response:
-    """The tidy export: one row per item response (the format ``analysis`` reads)."""
-    study = get_study(db, study_id)
+    """The tidy export: one row per item response (the format ``analysis`` reads). Withdrawn
+    participants are left out unless ``include_withdrawn``; the ``X-Withdrawn-Left-Out`` header
+    says how many were. The download is audited (``export.csv``)."""
+    study = visible_study(db, actor, study_id)
+    rows = list(tidy_rows(db, study_id, include_withdrawn=include_withdrawn))
+    left_out = withdrawn_left_out(db, study_id, include_withdrawn)
+    audit.record(
+        db,
+        actor.name,
+        "export.csv",
+        "study",
+        study.id,
+        study_id=study.id,
+        rows=len(rows),
+        include_withdrawn=include_withdrawn,
+        withdrawn_left_out=left_out,
+    )
+    db.commit()
     return Response(
-        tidy_csv(db, study_id),
+        tidy_csv(rows),
         media_type="text/csv; charset=utf-8",
-        headers={"Content-Disposition": f'attachment; filename="{study.slug}-tidy.csv"'},
+        headers={
+            "Content-Disposition": f'attachment; filename="{study.slug}-tidy.csv"',
+            LEFT_OUT_HEADER: str(left_out),
+        },
     )
 
 
 @router.get("/studies/{study_id}/audit", response_model=list[AuditOut])
 def read_audit(
-    study_id: RowId, _: Actor = Depends(require("admin")), db: Session = Depends(get_db)
+    study_id: RowId, actor: Actor = Depends(require("admin")), db: Session = Depends(get_db)
 ) -> list[AuditEvent]:
-    get_study(db, study_id)
+    visible_study(db, actor, study_id)
     query = select(AuditEvent).where(AuditEvent.study_id == study_id)
     return list(db.exec(query.order_by(AuditEvent.id)))

@@ -29,8 +29,8 @@ from sqlmodel import Session, select
 
 from questionnaires import load_instrument
 from service import audit
+from service.access import visible_session
 from service.api.params import RowId
-from service.api.studies import get_session
 from service.auth import Experimenter, Tablet, limits_for, tablet_actor
 from service.db.models import Participant, QuestionnaireResponse, Study, StudySession, Trial
 from service.db.models import TrialState as S
@@ -95,8 +95,11 @@ def create_pairing(
     actor: Experimenter,
     db: Session = Depends(get_db),
 ) -> dict[str, Any]:
-    """A new one-time pairing code for the session; a tablet paired before is unpaired."""
-    session = get_session(db, session_id)
+    """A new one-time pairing code for the session; a tablet paired before is unpaired.
+
+    The code travels in the link's fragment (``/tablet#code=...``): a browser never sends a
+    fragment, so the code cannot land in the access log or a proxy's."""
+    session = visible_session(db, actor, session_id)
     if session.ended_at is not None:
         raise Conflict(f"session {session_id} has ended; open a new session to pair a tablet")
     session.pairing_code = _new_pairing_code(db)
@@ -108,16 +111,16 @@ def create_pairing(
         db, actor.name, "tablet.code_issued", "session", session.id, study_id=session.study_id
     )
     db.commit()
-    url = f"{str(request.base_url).rstrip('/')}/tablet?code={session.pairing_code}"
+    url = f"{str(request.base_url).rstrip('/')}/tablet#code={session.pairing_code}"
     return {**pairing_state(db, session), "url": url, "qr_svg": qr_svg(url)}
 
 
 @router.get("/sessions/{session_id}/pairing")
 def read_pairing(
-    session_id: RowId, _: Experimenter, db: Session = Depends(get_db)
+    session_id: RowId, actor: Experimenter, db: Session = Depends(get_db)
 ) -> dict[str, Any]:
     """Whether a tablet is paired (the console shows it once the tablet has entered the code)."""
-    return pairing_state(db, get_session(db, session_id))
+    return pairing_state(db, visible_session(db, actor, session_id))
 
 
 def _minutes(seconds: int) -> str:

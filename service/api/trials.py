@@ -1,4 +1,8 @@
-"""Trial actions (arm, start, stop, complete, abort) and questionnaire responses."""
+"""Trial actions (arm, start, stop, complete, abort) and questionnaire responses.
+
+Each route first checks, through :func:`service.access.check_trial`, that the caller may see the
+trial's study (404 otherwise); a paired tablet instead reaches only its own session's trials.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +10,7 @@ from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from sqlmodel import Session, select
 
 from service import trials
+from service.access import check_trial
 from service.api.params import RowId
 from service.api.schemas import AbortRequest, ArmRequest, ResponseCreate, ResponseOut, TrialOut
 from service.api.views import response_out, trial_out
@@ -32,9 +37,10 @@ def _done(db: Session, trial: trials.Trial) -> TrialOut:
 @router.get("/{trial_id}", response_model=TrialOut)
 def read_trial(
     trial_id: RowId,
-    _: Actor = Depends(require("experimenter", "analyst")),
+    actor: Actor = Depends(require("experimenter", "analyst")),
     db: Session = Depends(get_db),
 ) -> TrialOut:
+    check_trial(db, actor, trial_id)
     return trial_out(db, trials.get_trial(db, trial_id))
 
 
@@ -48,6 +54,7 @@ def arm(
 ) -> TrialOut:
     """Switch the robot to the trial's planner; the runtime's acknowledgement is stored."""
     body = body or ArmRequest()
+    check_trial(db, actor, trial_id)
     trial = trials.arm(
         db,
         trial_id,
@@ -63,6 +70,7 @@ def arm(
 def disarm(
     trial_id: RowId, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
 ) -> TrialOut:
+    check_trial(db, actor, trial_id)
     return _done(db, trials.disarm(db, trial_id, actor.name))
 
 
@@ -74,6 +82,7 @@ def start(
     db: Session = Depends(get_db),
 ) -> TrialOut:
     """Send the goal (the protocol's distance ahead) and let the robot drive."""
+    check_trial(db, actor, trial_id)
     return _done(db, trials.start(db, trial_id, actor.name, robot_of(request)))
 
 
@@ -85,6 +94,7 @@ def stop(
     db: Session = Depends(get_db),
 ) -> TrialOut:
     """Stop the robot; the trial stays running until it is completed or aborted."""
+    check_trial(db, actor, trial_id)
     return _done(db, trials.stop_robot(db, trial_id, actor.name, robot_of(request)))
 
 
@@ -96,6 +106,7 @@ def complete(
     db: Session = Depends(get_db),
 ) -> TrialOut:
     """Complete a running trial: the robot stops, the questionnaire opens."""
+    check_trial(db, actor, trial_id)
     return _done(db, trials.complete(db, trial_id, actor.name, robot_of(request)))
 
 
@@ -107,6 +118,7 @@ def abort(
     actor: Actor = Depends(EXPERIMENTER),
     db: Session = Depends(get_db),
 ) -> TrialOut:
+    check_trial(db, actor, trial_id)
     return _done(db, trials.abort(db, trial_id, actor.name, body.reason, robot_of(request)))
 
 
@@ -115,6 +127,7 @@ def request_response(
     trial_id: RowId, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
 ) -> TrialOut:
     """Ask for the questionnaire of an aborted trial anyway."""
+    check_trial(db, actor, trial_id)
     return _done(db, trials.request_response(db, trial_id, actor.name))
 
 
@@ -130,7 +143,9 @@ def post_response(
 
     A paired tablet may answer only for trials of its own session.
     """
-    if actor.role == "tablet" and trials.get_trial(db, trial_id).session_id != actor.session_id:
+    if actor.role != "tablet":
+        check_trial(db, actor, trial_id)
+    elif trials.get_trial(db, trial_id).session_id != actor.session_id:
         raise HTTPException(403, "this tablet is paired with another session")
     stored = record_response(
         db,
@@ -149,10 +164,10 @@ def post_response(
 @router.get("/{trial_id}/responses", response_model=list[ResponseOut])
 def list_responses(
     trial_id: RowId,
-    _: Actor = Depends(require("experimenter", "analyst")),
+    actor: Actor = Depends(require("experimenter", "analyst")),
     db: Session = Depends(get_db),
 ) -> list[ResponseOut]:
-    trials.get_trial(db, trial_id)
+    check_trial(db, actor, trial_id)
     query = select(QuestionnaireResponse).where(QuestionnaireResponse.trial_id == trial_id)
     return [
         response_out(db, StoredResponse(r, items_of(db, r.id), created=False))

@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+from fastapi import Query
 from sqlmodel import Session
 
 from service.api.schemas import ItemOut, ResponseOut, StudyOut, TrialOut
 from service.db.models import Participant, PlannerCondition, Scenario, Study, Trial
 from service.responses import StoredResponse
 from service.studies import planners_of, scenarios_of
+
+LEFT_OUT_HEADER = "X-Withdrawn-Left-Out"
+"""How many withdrawn participants a CSV export or an analysis file left out."""
+INCLUDE_WITHDRAWN = Query(
+    False, description="also use the answers of participants who withdrew (left out by default)"
+)
 
 
 def study_out(db: Session, study: Study) -> StudyOut:

@@ -99,6 +99,21 @@ class Study(SQLModel, table=True):
     created_by: str = Field(max_length=64)
 
 
+class StudyMember(SQLModel, table=True):
+    """A user who may see and work on a study (admins see every study without a row here).
+
+    Membership is what keeps one lab group's participants and answers out of another's
+    console and exports; the study's creator is its first member."""
+
+    __tablename__ = "study_member"
+    __table_args__ = (UniqueConstraint("study_id", "user_id"),)
+    id: int | None = Field(default=None, primary_key=True)
+    study_id: int = Field(foreign_key="study.id", index=True)
+    user_id: int = Field(foreign_key="user.id", index=True)
+    added_by: str = Field(max_length=64)
+    added_at: datetime = _ts(nullable=False, default_factory=utcnow)
+
+
 class PlannerCondition(SQLModel, table=True):
     __tablename__ = "planner_condition"
     __table_args__ = (UniqueConstraint("study_id", "name"), UniqueConstraint("study_id", "code"))

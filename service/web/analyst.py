@@ -1,7 +1,9 @@
 """The analyst page of a study: response counts, the per-question figure, and downloads.
 
 It runs the same cached analysis as ``GET /api/studies/{id}/analysis`` (see
-``service.api.analysis``), so the page, the JSON and the downloaded files always agree.
+``service.api.analysis``), so the page, the JSON and the downloaded files always agree: withdrawn
+participants are left out unless ``include_withdrawn=true``, the page says how many, and each
+view is audited (``analysis.read``).
 """
 
 from __future__ import annotations
@@ -11,18 +13,22 @@ from fastapi.responses import HTMLResponse
 from sqlmodel import Session
 
 from analysis import ERROR_BARS
+from service.access import visible_study
 from service.api.analysis import (
     DOWNLOADS,
     analyse,
+    audit_read,
     checked_error_bar,
     export_frame,
     response_counts,
 )
 from service.api.params import RowId
+from service.api.views import INCLUDE_WITHDRAWN
 from service.auth import Actor
 from service.deps import get_db
 from service.errors import Conflict
-from service.studies import get_study, planners_of, scenarios_of
+from service.export import withdrawn_left_out
+from service.studies import planners_of, scenarios_of
 from service.web.pages import page_user, render
 
 router = APIRouter(include_in_schema=False)
@@ -41,19 +47,32 @@ def analysis_page(
     request: Request,
     study_id: RowId,
     error_bar: str = "ci95",
+    include_withdrawn: bool = INCLUDE_WITHDRAWN,
     actor: Actor = Depends(READER),
     db: Session = Depends(get_db),
 ) -> HTMLResponse:
-    study = get_study(db, study_id)
+    study = visible_study(db, actor, study_id)
     error_bar = checked_error_bar(error_bar)
-    frame = export_frame(db, study_id)
+    frame = export_frame(db, study_id, include_withdrawn)
     counts = response_counts(db, study, frame)
+    left_out = withdrawn_left_out(db, study_id, include_withdrawn)
     result, problem = None, None
     if not frame.empty:
         try:
             result = analyse(db, request.app.state.settings, study, frame, error_bar)
         except Conflict as exc:
             problem = str(exc)
+    audit_read(
+        db,
+        actor,
+        "analysis.read",
+        study,
+        result.export_sha256 if result else None,
+        error_bar=error_bar,
+        include_withdrawn=include_withdrawn,
+        withdrawn_left_out=left_out,
+        via="page",
+    )
     table = None
     if result is not None:
         table = result.tables["summary"].loc[:, list(SUMMARY_SHOWN)].round(2).fillna("—")
@@ -75,4 +94,7 @@ def analysis_page(
         error_bars=[(e, ERROR_BAR_LABELS.get(e, e)) for e in ERROR_BARS],
         downloads=[n for n in DOWNLOADS if not n.startswith("composite")],
         files_url=f"/api/studies/{study_id}/analysis/files",
+        files_query="&include_withdrawn=true" if include_withdrawn else "",
+        include_withdrawn=include_withdrawn,
+        withdrawn_left_out=left_out,
     )

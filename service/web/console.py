@@ -3,7 +3,8 @@
 Forms post here (each with its CSRF token) and call the same functions the JSON API uses, so a
 rule holds the same whether a script or a person breaks it; a refused form is shown again with
 the reason and what to do. The runner's buttons call the JSON API from the page (see
-``static/runner.js``).
+``static/runner.js``). Pages show only the studies the user is a member of
+(:mod:`service.access`); an admin sees all, and manages a study's members on its page.
 """
 
 from __future__ import annotations
@@ -18,15 +19,29 @@ from sqlmodel import Session, func, select
 from starlette.concurrency import run_in_threadpool
 
 from service import auth
+from service.access import (
+    add_member,
+    members_of,
+    remove_member,
+    visible_participant,
+    visible_studies,
+    visible_study,
+)
 from service.api.params import RowId
-from service.api.schemas import EnrolRequest, StudyCreate, WithdrawRequest
-from service.api.studies import post_participant, post_session, post_study, post_withdraw
+from service.api.schemas import EnrolRequest, StudyCreate
+from service.api.studies import (
+    WithdrawBody,
+    post_participant,
+    post_session,
+    post_study,
+    post_withdraw,
+)
 from service.auth import Actor
 from service.db.models import Participant, QuestionnaireResponse, Study, StudySession, Trial
 from service.db.models import TrialState as S
 from service.deps import get_db
 from service.errors import Conflict, DomainError, FieldError
-from service.studies import get_participant, get_study, planners_of, scenarios_of
+from service.studies import get_study, planners_of, scenarios_of
 from service.templates_catalog import template_names
 from service.web.browser_session import end_session, require_csrf, save_session, start_session
 from service.web.pages import condition_label, page_user, render
@@ -34,6 +49,7 @@ from service.web.pages import condition_label, page_user, render
 router = APIRouter(include_in_schema=False)
 EXPERIMENTER = page_user("experimenter")
 READER = page_user("experimenter", "analyst")
+ADMIN = page_user("admin")
 CsrfField = Annotated[str, Form(alias="csrf_token")]
 MAX_PROTOCOL_BYTES = 256 * 1024
 
@@ -104,9 +120,9 @@ def logout(request: Request, csrf: CsrfField = "") -> Response:
 # --- studies ---------------------------------------------------------------------------------
 
 
-def _study_rows(db: Session) -> list[dict]:
+def _study_rows(db: Session, actor: Actor) -> list[dict]:
     rows = []
-    for study in db.exec(select(Study).order_by(Study.id)):
+    for study in db.exec(visible_studies(actor)):
         enrolled = db.exec(
             select(func.count()).select_from(Participant).where(Participant.study_id == study.id)
         ).one()
@@ -128,7 +144,7 @@ def _studies_page(
         "studies.html",
         actor=actor,
         status_code=status_code,
-        studies=_study_rows(db),
+        studies=_study_rows(db, actor),
         templates=template_names(),
         **context,
     )
@@ -224,7 +240,7 @@ def _study_page(
     status_code: int = 200,
     **context: object,
 ) -> HTMLResponse:
-    study = get_study(db, study_id)
+    study = visible_study(db, actor, study_id)
     return render(
         request,
         "study.html",
@@ -236,6 +252,7 @@ def _study_page(
         scenarios=scenarios_of(db, study.id),
         participants=_participant_rows(db, study.id),
         consent_version=_consent_version(study),
+        members=members_of(db, study.id) if actor.may("admin") else [],
         **context,
     )
 
@@ -246,6 +263,8 @@ def study_page(
     study_id: RowId,
     created: bool = False,
     enrolled: str | None = None,
+    withdrawn: str | None = None,
+    deleted: int | None = None,
     actor: Actor = Depends(READER),
     db: Session = Depends(get_db),
 ) -> HTMLResponse:
@@ -254,6 +273,10 @@ def study_page(
         notice = "Study created. Enrol the first participant below."
     elif enrolled:
         notice = f"Enrolled {enrolled}; their counterbalanced schedule is ready."
+    elif withdrawn and deleted is not None:
+        notice = f"Withdrew {withdrawn} and deleted their {deleted} answer sheet(s)."
+    elif withdrawn:
+        notice = f"Withdrew {withdrawn}; exports and the analysis leave them out."
     return _study_page(request, actor, db, study_id, notice=notice)
 
 
@@ -289,25 +312,89 @@ def enrol_form(
     return _see_other(request, f"/studies/{study_id}?enrolled={participant.code}")
 
 
+def _answer_sheets(db: Session, participant_id: int) -> int:
+    query = select(func.count()).select_from(QuestionnaireResponse)
+    return db.exec(query.where(QuestionnaireResponse.participant_id == participant_id)).one()
+
+
 @router.post("/participants/{participant_id}/withdraw")
 def withdraw_form(
     request: Request,
     participant_id: RowId,
     csrf: CsrfField = "",
     reason: Annotated[str, Form()] = "",
+    delete_data: Annotated[bool, Form()] = False,
+    confirm_code: Annotated[str, Form()] = "",
     actor: Actor = Depends(EXPERIMENTER),
     db: Session = Depends(get_db),
 ) -> Response:
+    """Withdraw a participant; deleting their answers as well must be confirmed by typing
+    their code (it cannot be undone)."""
     require_csrf(request, csrf)
-    participant = get_participant(db, participant_id)
+    participant = visible_participant(db, actor, participant_id)
+    code, study_id = participant.code, participant.study_id
+    sheets = _answer_sheets(db, participant_id)
     try:
-        post_withdraw(participant_id, WithdrawRequest(reason=reason.strip() or None), actor, db)
+        if delete_data and confirm_code.strip().upper() != code.upper():
+            raise FieldError(
+                ["confirm_code"], f"type the participant's code {code} to confirm the deletion"
+            )
+        body = WithdrawBody(reason=reason.strip() or None, delete_data=delete_data)
+        post_withdraw(participant_id, body, actor, db)
     except (DomainError, ValidationError) as exc:
         db.rollback()
+        status_code = 422 if isinstance(exc, FieldError | ValidationError) else 409
         return _study_page(
-            request, actor, db, participant.study_id, status_code=409, error=describe(exc)
+            request,
+            actor,
+            db,
+            study_id,
+            status_code=status_code,
+            error=f"{code} was not withdrawn: {describe(exc)}.",
         )
-    return _see_other(request, f"/studies/{participant.study_id}")
+    done = f"withdrawn={code}" + (f"&deleted={sheets}" if delete_data else "")
+    return _see_other(request, f"/studies/{study_id}?{done}")
+
+
+@router.post("/studies/{study_id}/members")
+def add_member_form(
+    request: Request,
+    study_id: RowId,
+    csrf: CsrfField = "",
+    username: Annotated[str, Form()] = "",
+    actor: Actor = Depends(ADMIN),
+    db: Session = Depends(get_db),
+) -> Response:
+    require_csrf(request, csrf)
+    try:
+        add_member(db, visible_study(db, actor, study_id), username.strip(), actor.name)
+        db.commit()
+    except FieldError as exc:
+        db.rollback()
+        return _study_page(
+            request,
+            actor,
+            db,
+            study_id,
+            status_code=422,
+            error=f"Not added: {describe(exc)}. Give the username of an existing account.",
+        )
+    return _see_other(request, f"/studies/{study_id}#members")
+
+
+@router.post("/studies/{study_id}/members/{user_id}/remove")
+def remove_member_form(
+    request: Request,
+    study_id: RowId,
+    user_id: RowId,
+    csrf: CsrfField = "",
+    actor: Actor = Depends(ADMIN),
+    db: Session = Depends(get_db),
+) -> Response:
+    require_csrf(request, csrf)
+    remove_member(db, visible_study(db, actor, study_id), user_id, actor.name)
+    db.commit()
+    return _see_other(request, f"/studies/{study_id}#members")
 
 
 @router.post("/participants/{participant_id}/sessions")
@@ -320,7 +407,7 @@ def open_session_form(
 ) -> Response:
     """Open a session and go to its runner (an already open one is simply resumed)."""
     require_csrf(request, csrf)
-    participant = get_participant(db, participant_id)
+    participant = visible_participant(db, actor, participant_id)
     try:
         post_session(participant_id, actor, db)
     except Conflict as exc:
@@ -340,7 +427,7 @@ def runner_page(
     db: Session = Depends(get_db),
 ) -> HTMLResponse:
     """The session runner: schedule, current trial, robot status, tablet pairing, e-stop."""
-    participant = get_participant(db, participant_id)
+    participant = visible_participant(db, actor, participant_id)
     study = get_study(db, participant.study_id)
     session = db.exec(
         select(StudySession)

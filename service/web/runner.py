@@ -16,13 +16,14 @@ from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import JSONResponse, StreamingResponse
 from sqlmodel import Session, select
 
+from service.access import visible_participant, visible_study
 from service.api.params import RowId
 from service.auth import Actor, require
 from service.db.models import Scenario, Study, StudySession, Trial
 from service.db.models import TrialState as S
 from service.deps import get_db, release_db
 from service.limits import StreamSlots
-from service.studies import get_participant, get_study, planners_of
+from service.studies import get_study, planners_of
 from service.web.pages import APPROACH_LABELS, SCENARIO_LABELS, condition_label
 
 router = APIRouter(prefix="/web", include_in_schema=False)
@@ -74,10 +75,10 @@ def runtime_labels(db: Session, study: Study) -> dict[str, str]:
 
 @router.get("/participants/{participant_id}/runner")
 def runner_state(
-    participant_id: RowId, _: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
+    participant_id: RowId, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
 ) -> dict[str, Any]:
     """The participant's schedule (blinded) and which trial is the current one."""
-    participant = get_participant(db, participant_id)
+    participant = visible_participant(db, actor, participant_id)
     study = get_study(db, participant.study_id)
     labels = runtime_labels(db, study)
     planner_labels = {p.id: condition_label(p, study.blinded) for p in planners_of(db, study.id)}
@@ -143,7 +144,7 @@ async def robot_events(
     version. Streams are counted per user and in all (429 / 503 past the settings' caps)."""
 
     def read() -> tuple[str, dict[str, str]]:
-        study = get_study(db, study_id)
+        study = visible_study(db, actor, study_id)
         return study.robot_id, runtime_labels(db, study)
 
     robot_id, labels = await anyio.to_thread.run_sync(read)

@@ -76,3 +76,9 @@ class Api:
         if reply.content and reply.headers.get("content-type", "").startswith("application/json"):
             return reply.json()
         return reply.text
+
+
+def add_members(admin: Api, study_id: int, *usernames: str) -> None:
+    """Make users members of a study (only members, and admins, see a study)."""
+    for username in usernames:
+        admin.check("POST", f"/api/studies/{study_id}/members", 201, json={"username": username})

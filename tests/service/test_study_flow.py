@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 
+from tests.service.api_client import add_members
 from tests.service.conftest import Clients
 
 PROTOCOL = {
@@ -35,6 +36,7 @@ def answers_for(trial_id: int) -> dict[str, int]:
 def test_whole_study_export_row_by_row(clients: Clients) -> None:
     exp = clients.experimenter
     study = exp.check("POST", "/api/studies", 201, json={"protocol": PROTOCOL})
+    add_members(clients.admin, study["id"], "ana")
     assert [p["code"] for p in study["planners"]] == ["A", "B", "C"]
     participants = [
         exp.check(
@@ -99,4 +101,5 @@ def test_whole_study_export_row_by_row(clients: Clients) -> None:
     actions = [event["action"] for event in audit]
     assert actions.count("response.recorded") == 12
     assert actions.count("participant.enrolled") == 2
-    assert all(event["actor"] in {"exp"} for event in audit)
+    by_others = {"study.member_added": "admin", "export.csv": "ana"}
+    assert all(event["actor"] == by_others.get(event["action"], "exp") for event in audit)

@@ -50,7 +50,7 @@ def test_a_pairing_code_is_spent_once_and_scopes_the_tablet_to_its_session(
     second, _ = enrolled_with_session(exp, study["id"])
     pairing = exp.check("POST", f"/api/sessions/{first_session['id']}/pairing", 201)
     assert len(pairing["code"]) == 6 and pairing["qr_svg"].startswith("<svg")
-    assert pairing["url"].endswith(f"/tablet?code={pairing['code']}")
+    assert pairing["url"].endswith(f"/tablet#code={pairing['code']}")
     clients.analyst.check("POST", f"/api/sessions/{first_session['id']}/pairing", 403)
 
     typed = f"{pairing['code'][:3].lower()}-{pairing['code'][3:].lower()}"

@@ -270,8 +270,11 @@ A reload resumes an unconfirmed sheet. The service stores a key once, so repeats
 
   /* --- start ------------------------------------------------------------------------------ */
 
-  const params = new URLSearchParams(window.location.search);
-  if (params.get("code")) $("pair-code").value = params.get("code");
+  // The pairing link carries its code in the fragment (/tablet#code=...), which a browser never
+  // sends to the server; it is read once, then cleared from the address bar and the history.
+  const linked = new URLSearchParams(window.location.hash.slice(1)).get("code");
+  if (window.location.hash) history.replaceState(null, "", window.location.pathname);
+  if (linked) $("pair-code").value = linked;
   if (!token()) {
     unpaired("");
     return;
