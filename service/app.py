@@ -14,7 +14,7 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
 from policy_runtime.protocol.local_only import check_local
-from service.api import accounts, analysis, robots, studies, tablet, trials
+from service.api import accounts, analysis, audit_log, robots, studies, tablet, trials
 from service.db.engine import make_engine, upgrade
 from service.errors import DomainError
 from service.limits import BodyLimit, DatabaseGate, Notifier, StreamSlots, TrialVersions
@@ -22,7 +22,7 @@ from service.robot_events import DatabaseSink
 from service.robot_link import RobotLink
 from service.security_headers import SecurityHeaders
 from service.settings import Settings
-from service.web import install_web
+from service.web import audit_page, install_web
 
 UPLOAD_ROUTES = (("POST", r"/api/studies"), ("POST", r"/studies"))  # protocol uploads
 
@@ -88,6 +88,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(robots.router)
     app.include_router(tablet.router)
     app.include_router(analysis.router)
+    app.include_router(audit_log.router)
+    app.include_router(audit_page.router)
     install_web(app)
     app.add_middleware(
         BodyLimit,

@@ -12,13 +12,15 @@ account), ``Admin``, ``Experimenter``, ``Reader`` (experimenter or analyst), ``T
 may.
 
 Passwords are checked by :func:`login` (async: argon2 runs in the hash pool of
-:mod:`service.login_limits`, never in the shared thread pool) or :func:`check_credentials`
-(for sync callers; bounded, but its thread waits). Both apply the per-address and per-account
-lock-outs, verify an unknown or disabled user against a dummy hash (same time as a wrong
-password), and audit the outcome.
+:mod:`service.login_limits`, never in the shared thread pool). It applies the per-address and
+per-account lock-outs, verifies an unknown or disabled user against a dummy hash (same time as a
+wrong password), and audits the outcome. Issuing and revoking a token is audited here too, so
+that every issuer (the API, a script of the lab) leaves the same trace.
 
 Time-outs (environment): ``NAVSTUDY_SESSION_IDLE_S`` (7200), ``NAVSTUDY_SESSION_MAX_S``
-(43200, one lab day), ``NAVSTUDY_TOKEN_MAX_DAYS`` (365; default lifetime 90 days).
+(43200, one lab day), ``NAVSTUDY_TOKEN_MAX_DAYS`` (365; default lifetime 90 days). Login
+sessions are deleted ``NAVSTUDY_SESSION_RETENTION_DAYS`` (30) after they could last have been
+used (see :func:`prune_login_sessions`).
 """
 
 from __future__ import annotations
@@ -35,11 +37,12 @@ from typing import Annotated, Any
 from fastapi import Depends, HTTPException, Request, status
 from fastapi.concurrency import run_in_threadpool
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
-from sqlalchemy import update
+from sqlalchemy import delete, update
 from sqlalchemy.engine import Engine
 from sqlmodel import Session, select
 
 from service import audit
+from service.audit import Action
 from service.db.models import ApiToken, LoginSession, Role, StudySession, User
 from service.deps import get_db
 from service.login_limits import Limits
@@ -66,6 +69,8 @@ def _env_int(name: str, default: int) -> int:
 SESSION_IDLE = timedelta(seconds=_env_int("NAVSTUDY_SESSION_IDLE_S", 7200))
 SESSION_MAX = timedelta(seconds=_env_int("NAVSTUDY_SESSION_MAX_S", 12 * 3600))
 TOKEN_MAX_DAYS = _env_int("NAVSTUDY_TOKEN_MAX_DAYS", 365)
+SESSION_RETENTION = timedelta(days=_env_int("NAVSTUDY_SESSION_RETENTION_DAYS", 30))
+PRUNE_BATCH = 100
 TOUCH_EVERY = timedelta(seconds=60)
 
 
@@ -266,11 +271,17 @@ def _find_user(db: Session, username: str) -> User | None:
 
 
 def _outcome(
-    db: Session, limits: Limits, address: str | None, username: str, user: User | None, ok: bool
+    db: Session,
+    limits: Limits,
+    address: str | None,
+    via: str,
+    username: str,
+    user: User | None,
+    ok: bool,
 ) -> User | None:
     if ok and user is not None and not user.disabled:
         limits.login_succeeded(username)
-        audit.record(db, user.username, "login.ok", "user", user.id, address=address)
+        audit.record(db, user.username, Action.LOGIN_OK, "user", user.id, address=address, via=via)
         db.commit()
         db.close()  # the user stays loaded, detached
         return user
@@ -278,11 +289,12 @@ def _outcome(
     audit.record(
         db,
         "anonymous",
-        "login.failed",
+        Action.LOGIN_FAILED,
         "user",
         user.id if user else None,
         username=username.encode("unicode_escape").decode()[:64],
         address=address,
+        via=via,
     )
     db.commit()
     return None
@@ -315,6 +327,7 @@ async def login(request: Request, username: str, password: str) -> User | None:
     logins waits there, holding neither a thread of the shared pool nor a database slot.
     """
     address = request.client.host if request.client else None
+    via = "api" if request.url.path.startswith("/api/") else "form"
     limits = limits_for(request.app.state.engine)
     limits.check_login(address, username)
     async with database(request) as db:
@@ -322,27 +335,16 @@ async def login(request: Request, username: str, password: str) -> User | None:
     usable = user is not None and not user.disabled
     ok = await limits.hashing.run(verify_or_dummy, user.password_hash if usable else None, password)
     async with database(request) as db:
-        return await run_in_threadpool(_outcome, db, limits, address, username, user, ok)
-
-
-def check_credentials(
-    db: Session, username: str, password: str, address: str | None = None
-) -> User | None:
-    """:func:`login` for a sync caller (its worker thread waits for the hash pool)."""
-    limits = limits_for(db.get_bind())
-    limits.check_login(address, username)
-    user = _find_user(db, username)
-    usable = user is not None and not user.disabled
-    ok = limits.hashing.run_sync(verify_or_dummy, user.password_hash if usable else None, password)
-    return _outcome(db, limits, address, username, user, ok)
+        return await run_in_threadpool(_outcome, db, limits, address, via, username, user, ok)
 
 
 # --- tokens and sessions -------------------------------------------------------------------------
 
 
 def issue_token(
-    db: Session, user: User, name: str, days: int | None = None
+    db: Session, user: User, name: str, actor: str, days: int | None = None
 ) -> tuple[str, ApiToken]:
+    """A new token of ``user`` (the secret once, and its row), audited in ``db``'s transaction."""
     token = new_token()
     lifetime = timedelta(days=min(days or 90, TOKEN_MAX_DAYS))
     row = ApiToken(
@@ -350,16 +352,41 @@ def issue_token(
     )
     db.add(row)
     db.flush()
+    audit.record(
+        db, actor, Action.TOKEN_ISSUED, "user", user.id, token=row.id, name=name, days=lifetime.days
+    )
     return token, row
 
 
-def revoke_token(db: Session, token: str) -> bool:
-    row = db.exec(select(ApiToken).where(ApiToken.token_hash == token_digest(token))).first()
-    if row is None or row.revoked_at is not None:
+def revoke_token(db: Session, row: ApiToken, actor: str) -> bool:
+    """Revoke ``row`` (audited); False when it was revoked already."""
+    if row.revoked_at is not None:
         return False
     row.revoked_at = utcnow()
     db.add(row)
+    audit.record(db, actor, Action.TOKEN_REVOKED, "user", row.user_id, token=row.id)
     return True
+
+
+def prune_login_sessions(db: Session, now: datetime, limit: int = PRUNE_BATCH) -> int:
+    """Delete at most ``limit`` login sessions that began before ``SESSION_MAX`` plus
+    ``SESSION_RETENTION`` ago (none of them can log in any more, and the audit trail keeps who
+    logged in when); how many were deleted. Bounded, so a login that prunes stays quick."""
+    cutoff = now - SESSION_MAX - SESSION_RETENTION
+    old = select(LoginSession.id).where(LoginSession.created_at < cutoff)
+    ids = list(db.exec(old.order_by(LoginSession.id).limit(limit)))
+    if ids:
+        db.execute(delete(LoginSession).where(LoginSession.id.in_(ids)))
+        audit.record(
+            db,
+            audit.SYSTEM,
+            Action.SESSIONS_PRUNED,
+            "user",
+            None,
+            sessions=len(ids),
+            before=cutoff.isoformat(),
+        )
+    return len(ids)
 
 
 def end_user_sessions(db: Session, user_id: int, reason: str) -> int:

@@ -29,6 +29,12 @@ ROBOT_COMMANDS = (
     "export",
 )
 ANALYSIS_COMMAND = "analysis.cli"
+KEEP_ALIVE_S = 5
+"""How long an idle keep-alive connection is kept open (uvicorn closes it after)."""
+MAX_HEADER_BYTES = 16 * 1024
+"""The most a request line and headers may take (h11: 400 beyond); real browsers send ~2 KiB."""
+GRACEFUL_SHUTDOWN_S = 5
+"""How long a stop waits for open requests; event streams never end by themselves."""
 
 
 def _settings(args: argparse.Namespace) -> Settings:
@@ -45,13 +51,27 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
     from service.app import create_app
 
-    app = create_app(_settings(args))
+    settings = _settings(args)
+    app = create_app(settings)
     # What is loaded by now (FastAPI, SQLAlchemy, pydantic, zenoh: ~200k objects) lives as long
     # as the process; freezing it keeps a full collection of it, 90-140 ms on this 2-core
     # machine, off the requests that come later, an e-stop among them.
     gc.collect()
     gc.freeze()
-    uvicorn.run(app, host=args.host, port=args.port, log_level="info")
+    # h11, named, so that its header bound applies. No limit_concurrency: uvicorn would answer
+    # 503 to an e-stop too once the limit is reached (the service bounds its own work instead).
+    uvicorn.run(
+        app,
+        host=args.host,
+        port=args.port,
+        log_level="info",
+        http="h11",
+        proxy_headers=True,
+        forwarded_allow_ips=settings.forwarded_allow_ips,
+        timeout_keep_alive=KEEP_ALIVE_S,
+        h11_max_incomplete_event_size=MAX_HEADER_BYTES,
+        timeout_graceful_shutdown=GRACEFUL_SHUTDOWN_S,
+    )
     return 0
 
 
@@ -144,6 +164,26 @@ def cmd_user_disable(args: argparse.Namespace) -> int:
     return _user_command(args, change)
 
 
+def cmd_user_role(args: argparse.Namespace) -> int:
+    from service.users import get_user, set_role
+
+    def change(db, args):
+        set_role(db, get_user(db, args.username), args.role, actor="cli")
+        return f"user {args.username} is now {args.role}"
+
+    return _user_command(args, change)
+
+
+def cmd_user_end_sessions(args: argparse.Namespace) -> int:
+    from service.users import end_sessions, get_user
+
+    def change(db, args):
+        ended = end_sessions(db, get_user(db, args.username), actor="cli")
+        return f"{ended} browser session(s) of {args.username} ended"
+
+    return _user_command(args, change)
+
+
 def cmd_user_list(args: argparse.Namespace) -> int:
     from sqlmodel import Session
 
@@ -199,6 +239,8 @@ def _add_db_options(parser: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from service.db.models import Role
+
     parser = argparse.ArgumentParser(
         prog="navstudy", description="Run and analyse human studies of social robot navigation."
     )
@@ -224,10 +266,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_db_options(upgrade)
     upgrade.set_defaults(_run=cmd_db_upgrade)
 
+    roles = [role.value for role in Role]
     user = sub.add_parser("user", help="accounts").add_subparsers(dest="user", required=True)
     add = user.add_parser("add", help="create an account")
     add.add_argument("username")
-    add.add_argument("--role", choices=["admin", "experimenter", "analyst"], required=True)
+    add.add_argument("--role", choices=roles, required=True)
     add.add_argument("--password-env", help="read the password from this environment variable")
     _add_db_options(add)
     add.set_defaults(_run=cmd_user_add)
@@ -246,6 +289,15 @@ def build_parser() -> argparse.ArgumentParser:
         toggle.add_argument("username")
         _add_db_options(toggle)
         toggle.set_defaults(_run=cmd_user_disable)
+    role = user.add_parser("role", help="give an account another role")
+    role.add_argument("username")
+    role.add_argument("role", choices=roles)
+    _add_db_options(role)
+    role.set_defaults(_run=cmd_user_role)
+    end = user.add_parser("end-sessions", help="end every browser session of an account")
+    end.add_argument("username")
+    _add_db_options(end)
+    end.set_defaults(_run=cmd_user_end_sessions)
     listing = user.add_parser("list", help="list the accounts, their roles and states")
     _add_db_options(listing)
     listing.set_defaults(_run=cmd_user_list)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import secrets
 from functools import cached_property
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
@@ -45,6 +45,16 @@ class Settings(BaseSettings):
     api_docs: bool = Field(
         default=False,
         description="serve /docs and /openapi.json (the page loads Swagger UI from a CDN)",
+    )
+    forwarded_allow_ips: str = Field(
+        default="127.0.0.1",
+        description="reverse proxies (comma-separated addresses or networks, '*' any) whose "
+        "X-Forwarded-Proto and X-Forwarded-For uvicorn believes",
+    )
+    cookie_secure: Literal["auto", "always"] = Field(
+        default="auto",
+        description="'auto': the session cookie is Secure when the request came over HTTPS "
+        "(directly or from a trusted proxy); 'always': Secure even over plain HTTP",
     )
 
     # --- limits (issue #13): what one client, or a busy lab, can take from the service -------

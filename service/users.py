@@ -1,9 +1,13 @@
 """Accounts: creating, changing, disabling and listing users (CLI and admin API), audited.
 
+Each change is one function here, which the API and ``navstudy user ...`` both call, so either
+way leaves the same audit event (``actor`` is the admin's name, or ``cli``).
+
 Usernames and token names are matched whole (``re.fullmatch``: no trailing newline), and text
 with NUL or other control characters is refused naming the field (it would break PostgreSQL).
 Disabling a user, or changing their password, ends their login sessions; disabling also revokes
-their API tokens.
+their API tokens. A new role takes effect at the user's next request (sessions and tokens name
+the user, not the role).
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ import re
 from sqlmodel import Session, select
 
 from service import audit
+from service.audit import Action
 from service.auth import end_user_sessions, revoke_user_tokens
 from service.db.models import Role, User
 from service.errors import FieldError, NotFound
@@ -66,16 +71,21 @@ def get_user(db: Session, username: str) -> User:
     return user
 
 
-def create_user(db: Session, username: str, password: str, role: str, actor: str) -> User:
-    check_username(username)
+def check_role(role: str) -> str:
     if role not in {r.value for r in Role}:
         raise FieldError(["role"], f"must be one of {[r.value for r in Role]}")
+    return role
+
+
+def create_user(db: Session, username: str, password: str, role: str, actor: str) -> User:
+    check_username(username)
+    check_role(role)
     if db.exec(select(User).where(User.username == username)).first() is not None:
         raise FieldError(["username"], f"{username!r} exists already")
     user = User(username=username, password_hash=_hash(password, username), role=role)
     db.add(user)
     db.flush()
-    audit.record(db, actor, "user.created", "user", user.id, username=username, role=role)
+    audit.record(db, actor, Action.USER_CREATED, "user", user.id, username=username, role=role)
     return user
 
 
@@ -84,7 +94,7 @@ def set_password(db: Session, user: User, password: str, actor: str) -> User:
     user.password_hash = _hash(password, user.username)
     db.add(user)
     ended = end_user_sessions(db, user.id, "password_changed")
-    audit.record(db, actor, "user.password_changed", "user", user.id, sessions_ended=ended)
+    audit.record(db, actor, Action.USER_PASSWORD_CHANGED, "user", user.id, sessions_ended=ended)
     return user
 
 
@@ -96,11 +106,28 @@ def set_disabled(db: Session, user: User, disabled: bool, actor: str) -> User:
         sessions = end_user_sessions(db, user.id, "disabled")
         tokens = revoke_user_tokens(db, user.id)
         audit.record(
-            db, actor, "user.disabled", "user", user.id, sessions_ended=sessions, tokens=tokens
+            db, actor, Action.USER_DISABLED, "user", user.id, sessions_ended=sessions, tokens=tokens
         )
     else:
-        audit.record(db, actor, "user.enabled", "user", user.id)
+        audit.record(db, actor, Action.USER_ENABLED, "user", user.id)
     return user
+
+
+def set_role(db: Session, user: User, role: str, actor: str) -> User:
+    """Give ``user`` another role (audited with the old one)."""
+    check_role(role)
+    if role != user.role:
+        old, user.role = user.role, role
+        db.add(user)
+        audit.record(db, actor, Action.USER_ROLE_CHANGED, "user", user.id, role=role, was=old)
+    return user
+
+
+def end_sessions(db: Session, user: User, actor: str) -> int:
+    """End every browser session of ``user`` (they log in again); how many ended."""
+    ended = end_user_sessions(db, user.id, "ended_by_admin")
+    audit.record(db, actor, Action.USER_SESSIONS_ENDED, "user", user.id, sessions=ended)
+    return ended
 
 
 def list_users(db: Session) -> list[User]:

@@ -2,7 +2,8 @@
 
 ``POST /api/auth/token`` trades HTTP Basic credentials for an API token (login limits and the
 hash pool of :mod:`service.login_limits` apply); tokens expire, their owner or an admin lists and
-revokes them. Admins create, disable, enable users, set passwords and end a user's sessions.
+revokes them. Admins create, disable, enable users, set passwords and roles and end a user's
+sessions. The changes and their audit events are :mod:`service.users`' and :mod:`service.auth`'s.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from fastapi.security import HTTPBasic, HTTPBasicCredentials
 from pydantic import BaseModel, ConfigDict, Field
 from sqlmodel import Session, select
 
-from service import audit, auth, users
+from service import auth, users
 from service.api.params import RowId
 from service.api.schemas import TokenOut, UserCreate, UserOut
 from service.auth import Admin, Caller, Staff
@@ -45,6 +46,11 @@ class TokenIssued(TokenOut):
 class PasswordChange(BaseModel):
     model_config = ConfigDict(extra="forbid")
     password: str
+
+
+class RoleChange(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    role: str
 
 
 def _token_out(row: ApiToken, username: str) -> dict:
@@ -80,10 +86,7 @@ async def create_token(
         )
 
     def issue(db: Session) -> tuple[str, ApiToken]:
-        token, row = auth.issue_token(db, user, body.name, body.expires_in_days)
-        audit.record(
-            db, user.username, "token.issued", "user", user.id, name=body.name, token=row.id
-        )
+        token, row = auth.issue_token(db, user, body.name, user.username, body.expires_in_days)
         db.commit()
         return token, row
 
@@ -103,10 +106,7 @@ async def create_token(
 def delete_token(actor: Staff, db: Db) -> None:
     """Revoke the bearer token this request was made with."""
     row = db.get(ApiToken, actor.token_id) if actor.token_id else None
-    if row is not None and row.revoked_at is None:
-        row.revoked_at = auth.utcnow()
-        db.add(row)
-        audit.record(db, actor.name, "token.revoked", "user", actor.user_id, token=row.id)
+    if row is not None and auth.revoke_token(db, row, actor.name):
         db.commit()
 
 
@@ -133,10 +133,7 @@ def revoke_token_by_id(token_id: RowId, actor: Staff, db: Db) -> None:
     row = db.get(ApiToken, token_id)
     if row is None or (row.user_id != actor.user_id and not actor.may("admin")):
         raise NotFound(f"no token {token_id} of yours")
-    if row.revoked_at is None:
-        row.revoked_at = auth.utcnow()
-        db.add(row)
-        audit.record(db, actor.name, "token.revoked", "user", row.user_id, token=row.id)
+    if auth.revoke_token(db, row, actor.name):
         db.commit()
 
 
@@ -166,10 +163,16 @@ def change_password(username: str, body: PasswordChange, actor: Admin, db: Db) -
     return user
 
 
+def _not_self(user: User, actor: auth.Actor, what: str) -> None:
+    """An admin who locked themselves out might leave the lab with no admin at all."""
+    if user.id == actor.user_id:
+        raise FieldError(["username"], f"an admin may not {what} their own account")
+
+
 def _set_disabled(username: str, disabled: bool, actor: auth.Actor, db: Session) -> User:
     user = users.get_user(db, username)
-    if disabled and user.id == actor.user_id:
-        raise FieldError(["username"], "an admin may not disable their own account")
+    if disabled:
+        _not_self(user, actor, "disable")
     users.set_disabled(db, user, disabled, actor.name)
     db.commit()
     return user
@@ -186,11 +189,21 @@ def enable_user(username: str, actor: Admin, db: Db) -> User:
     return _set_disabled(username, False, actor, db)
 
 
+@router.post("/users/{username}/role", response_model=UserOut)
+def change_role(username: str, body: RoleChange, actor: Admin, db: Db) -> User:
+    """Give a user another role (from their next request on)."""
+    user = users.get_user(db, username)
+    if body.role != user.role:
+        _not_self(user, actor, "change the role of")
+    users.set_role(db, user, body.role, actor.name)
+    db.commit()
+    return user
+
+
 @router.delete("/users/{username}/sessions")
 def end_sessions(username: str, actor: Admin, db: Db) -> dict:
     """End every browser session of a user (they log in again)."""
     user = users.get_user(db, username)
-    ended = auth.end_user_sessions(db, user.id, "ended_by_admin")
-    audit.record(db, actor.name, "user.sessions_ended", "user", user.id, sessions=ended)
+    ended = users.end_sessions(db, user, actor.name)
     db.commit()
     return {"username": user.username, "sessions_ended": ended}

@@ -12,6 +12,12 @@ request that changes something and is authenticated by the cookie must repeat th
 ``X-CSRF-Token`` header (fetch from the pages) or the ``csrf_token`` form field (HTML forms). A
 cross-site page can make the browser send the cookie, but it cannot read the token, so it cannot
 forge either.
+
+The cookie is ``Secure`` (sent back over HTTPS only) whenever the request came over HTTPS:
+directly, or through a TLS-terminating reverse proxy whose ``X-Forwarded-Proto`` uvicorn trusts
+(``NAVSTUDY_FORWARDED_ALLOW_IPS``, see ``navstudy serve``); ``NAVSTUDY_COOKIE_SECURE=always``
+forces it. A login also deletes a bounded batch of login sessions past their retention
+(:func:`service.auth.prune_login_sessions`), so the table stays as small as a month of logins.
 """
 
 from __future__ import annotations
@@ -26,6 +32,8 @@ from sqlalchemy.orm import object_session
 from sqlmodel import Session, select
 
 from service import audit
+from service.audit import Action
+from service.auth import prune_login_sessions, utcnow
 from service.db.models import LoginSession, User
 from service.security import token_digest
 
@@ -84,7 +92,8 @@ def start_session(request: Request, user: User) -> BrowserSession:
         login = LoginSession(user_id=user.id, token_hash=token_digest(sid))
         db.add(login)
         db.flush()
-        audit.record(db, user.username, "session.started", "user", user.id, session=login.id)
+        audit.record(db, user.username, Action.SESSION_STARTED, "user", user.id, session=login.id)
+        prune_login_sessions(db, utcnow())
         db.commit()
     finally:
         if own:
@@ -99,8 +108,6 @@ def end_session(request: Request, reason: str = "logout", record: bool = True) -
     """Log out: the server-side session ends (an old copy of the cookie no longer logs in)."""
     old = browser_session(request) if COOKIE in request.cookies else None
     if old is not None and old.sid:
-        from service.auth import utcnow
-
         db, _ = _db_of(request)
         with db:
             login = db.exec(
@@ -112,7 +119,9 @@ def end_session(request: Request, reason: str = "logout", record: bool = True) -
                 db.add(login)
                 user = db.get(User, login.user_id)
                 if record and user is not None:
-                    audit.record(db, user.username, "logout", "user", user.id, session=login.id)
+                    audit.record(
+                        db, user.username, Action.LOGOUT, "user", user.id, session=login.id
+                    )
                 db.commit()
     session = BrowserSession(None, secrets.token_urlsafe(24), dirty=True)
     request.state.browser_session = session
@@ -120,13 +129,26 @@ def end_session(request: Request, reason: str = "logout", record: bool = True) -
     return session
 
 
+def cookie_secure(request: Request) -> bool:
+    """Whether the cookie must be ``Secure``: the request came over HTTPS (uvicorn has already
+    taken a trusted proxy's ``X-Forwarded-Proto`` into the scheme), or the lab forces it."""
+    return request.app.state.settings.cookie_secure == "always" or request.url.scheme == "https"
+
+
 def save_session(request: Request, response: Response) -> Response:
-    """Write the cookie when the session is new or changed (HttpOnly, SameSite=Lax)."""
+    """Write the cookie when the session is new or changed (HttpOnly, SameSite=Lax, Secure over
+    HTTPS)."""
     session = browser_session(request)
     if session.dirty:
         value = _serializer(request).dumps({"sid": session.sid, "csrf": session.csrf})
         response.set_cookie(
-            COOKIE, value, max_age=MAX_AGE_S, httponly=True, samesite="lax", path="/"
+            COOKIE,
+            value,
+            max_age=MAX_AGE_S,
+            httponly=True,
+            samesite="lax",
+            path="/",
+            secure=cookie_secure(request),
         )
     return response
 
