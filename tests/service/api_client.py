@@ -28,12 +28,13 @@ def token_of(username: str) -> str:
     return f"nst_test-token-of-{username}"
 
 
-def create_accounts(database_url: str) -> None:
-    """The admin, experimenter and analyst every test study needs, each with an API token."""
+def create_accounts(database_url: str, accounts: tuple[tuple[str, str], ...] = ACCOUNTS) -> None:
+    """The admin, experimenter and analyst every test study needs (or ``accounts``, pairs of
+    username and role), each with an API token (:func:`token_of`) and the password PASSWORD."""
     engine = make_engine(database_url)
     upgrade(engine)
     with Session(engine) as db:
-        for name, role in ACCOUNTS:
+        for name, role in accounts:
             user = User(username=name, password_hash=_password_hash(), role=role)
             db.add(user)
             db.flush()
