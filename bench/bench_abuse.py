@@ -20,13 +20,15 @@ single-row commits on this disk with FULL and with NORMAL.
 
 Every phase is bounded in count and time; the whole run takes about two minutes.
 
-Usage: ``python bench/bench_abuse.py [--backend sqlite|postgres|both] [--submissions 200]``.
+Usage: ``python bench/bench_abuse.py [--backend sqlite|postgres|both] [--submissions 200]
+[--phases submissions,logins,bodies,streams]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import multiprocessing
 import os
 import sqlite3
 import sys
@@ -64,53 +66,73 @@ def figures(values: list[float]) -> str:
     )
 
 
-class Probe:
-    """The e-stop and the health check, asked at a steady rate while a phase runs."""
+def _probe_process(base: str, headers: dict[str, str], stop: Any, out: Any) -> None:
+    """The operator's side, in a process of its own: its own client and event loop, so that
+    what the attacker's client spends (40 connections on one loop) is not counted as the
+    service's delay."""
 
-    def __init__(self, http: httpx.AsyncClient) -> None:
-        self.http = http
+    async def probe() -> tuple[list[float], list[float], list[str]]:
+        estop: list[float] = []
+        health: list[float] = []
+        failures: list[str] = []
+
+        async def every(period: float, ask: Any, into: list[float], what: str) -> None:
+            while not stop.is_set():
+                started = time.perf_counter()
+                try:
+                    reply = await ask()
+                    if reply.status_code != 200:
+                        failures.append(f"{what}: {reply.status_code}")
+                    else:
+                        into.append(time.perf_counter() - started)
+                except httpx.HTTPError as exc:
+                    failures.append(f"{what}: {type(exc).__name__}")
+                await asyncio.sleep(max(0.0, period - (time.perf_counter() - started)))
+
+        async with httpx.AsyncClient(base_url=base, timeout=10) as http:
+            await http.get("/api/health")
+            out.send("ready")
+            estop_path = "/api/robots/jackal1/estop"
+            await asyncio.gather(
+                every(
+                    0.05,
+                    lambda: http.post(estop_path, json={"engage": True}, headers=headers),
+                    estop,
+                    "e-stop",
+                ),
+                every(0.1, lambda: http.get("/api/health"), health, "health"),
+            )
+        return estop, health, failures
+
+    out.send(asyncio.run(probe()))
+
+
+class Probe:
+    """The e-stop and the health check, asked at a steady rate (from another process) while a
+    phase runs."""
+
+    def __init__(self, base: str) -> None:
+        self.base = base
         self.estop: list[float] = []
         self.health: list[float] = []
         self.failures: list[str] = []
-        self._stop = asyncio.Event()
-        self._tasks: list[asyncio.Task] = []
-
-    async def _every(self, period: float, ask: Any, into: list[float], what: str) -> None:
-        while not self._stop.is_set():
-            started = time.perf_counter()
-            try:
-                reply = await ask()
-                if reply.status_code != 200:
-                    self.failures.append(f"{what}: {reply.status_code}")
-                else:
-                    into.append(time.perf_counter() - started)
-            except httpx.HTTPError as exc:
-                self.failures.append(f"{what}: {type(exc).__name__}")
-            await asyncio.sleep(max(0.0, period - (time.perf_counter() - started)))
 
     def __enter__(self) -> Probe:
-        self._tasks = [
-            asyncio.create_task(
-                self._every(
-                    0.05,
-                    lambda: self.http.post(
-                        "/api/robots/jackal1/estop", json={"engage": True}, headers=EXP, timeout=10
-                    ),
-                    self.estop,
-                    "e-stop",
-                )
-            ),
-            asyncio.create_task(
-                self._every(
-                    0.1, lambda: self.http.get("/api/health", timeout=10), self.health, "health"
-                )
-            ),
-        ]
+        context = multiprocessing.get_context("spawn")
+        self._stop = context.Event()
+        self._results, sender = context.Pipe(duplex=False)
+        self._process = context.Process(
+            target=_probe_process, args=(self.base, EXP, self._stop, sender), daemon=True
+        )
+        self._process.start()
+        if not self._results.poll(60) or self._results.recv() != "ready":
+            raise RuntimeError("the probe process did not start")
         return self
 
     async def stop(self) -> None:
         self._stop.set()
-        await asyncio.gather(*self._tasks)
+        self.estop, self.health, self.failures = await asyncio.to_thread(self._results.recv)
+        await asyncio.to_thread(self._process.join, 10)
 
     def report(self, phase: str) -> None:
         print(f"  {phase}")
@@ -198,7 +220,7 @@ async def submissions(http: httpx.AsyncClient, tablets: list[tuple], database_ur
         except httpx.HTTPError as exc:
             codes.append(type(exc).__name__)
 
-    probe = Probe(http).__enter__()
+    probe = Probe(str(http.base_url)).__enter__()
     started = time.perf_counter()
     await asyncio.gather(*(submit(trial, token) for trial, token in tablets))
     wall = time.perf_counter() - started
@@ -230,7 +252,7 @@ async def login_flood(http: httpx.AsyncClient, seconds: float = 8.0) -> None:
             except httpx.HTTPError as exc:
                 codes.append(type(exc).__name__)
 
-    probe = Probe(http).__enter__()
+    probe = Probe(str(http.base_url)).__enter__()
     await asyncio.gather(*(attacker() for _ in range(40)))
     await probe.stop()
     counted = {str(c): codes.count(c) for c in set(codes)}
@@ -240,7 +262,7 @@ async def login_flood(http: httpx.AsyncClient, seconds: float = 8.0) -> None:
 
 async def big_body(http: httpx.AsyncClient, base: str) -> None:
     size = 100 * 1024 * 1024
-    probe = Probe(http).__enter__()
+    probe = Probe(str(http.base_url)).__enter__()
     results = []
     for chunked in (False, True):
 
@@ -272,7 +294,7 @@ async def big_body(http: httpx.AsyncClient, base: str) -> None:
 async def event_streams(http: httpx.AsyncClient, study: int, count: int = 50) -> None:
     path = f"/web/studies/{study}/robot-events"
     contexts, readers, codes = [], [], []
-    probe = Probe(http).__enter__()
+    probe = Probe(str(http.base_url)).__enter__()
     started = time.perf_counter()
     try:
         for _ in range(count):
@@ -300,7 +322,12 @@ async def event_streams(http: httpx.AsyncClient, study: int, count: int = 50) ->
     probe.report(f"with {count} event streams open")
 
 
-async def run_backend(name: str, database_url: str, folder: Path, count: int) -> None:
+PHASES = ("submissions", "logins", "bodies", "streams")
+
+
+async def run_backend(
+    name: str, database_url: str, folder: Path, count: int, phases: tuple[str, ...] = PHASES
+) -> None:
     print(f"\n== {name} ==")
     create_accounts(database_url)
     processes = Processes(folder)
@@ -321,15 +348,19 @@ async def run_backend(name: str, database_url: str, folder: Path, count: int) ->
             started = time.perf_counter()
             tablets = await prepare(http, database_url, count)
             print(f"  prepared {count} participants in {time.perf_counter() - started:.1f} s")
-            probe = Probe(http).__enter__()
+            probe = Probe(str(http.base_url)).__enter__()
             await asyncio.sleep(3)
             await probe.stop()
             probe.report("idle (the baseline)")
-            await submissions(http, tablets, database_url)
-            await login_flood(http)
-            await big_body(http, base)
-            studies = (await http.get("/api/studies", headers=EXP)).json()
-            await event_streams(http, studies[0]["id"])
+            if "submissions" in phases:
+                await submissions(http, tablets, database_url)
+            if "logins" in phases:
+                await login_flood(http)
+            if "bodies" in phases:
+                await big_body(http, base)
+            if "streams" in phases:
+                studies = (await http.get("/api/studies", headers=EXP)).json()
+                await event_streams(http, studies[0]["id"])
         processes.check_running()
     finally:
         processes.close()
@@ -358,7 +389,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--backend", choices=("sqlite", "postgres", "both"), default="both")
     parser.add_argument("--submissions", type=int, default=200)
+    parser.add_argument(
+        "--phases",
+        default=",".join(PHASES),
+        help=f"which phases to run, comma-separated (default: all of {', '.join(PHASES)})",
+    )
     args = parser.parse_args()
+    phases = tuple(args.phases.split(","))
+    if unknown := set(phases) - set(PHASES):
+        parser.error(f"--phases: unknown {', '.join(sorted(unknown))}; choose from {PHASES}")
     print(
         "bench_abuse: loopback only; no robot runs, so every e-stop answers confirmed: false "
         "(the API's own path is what is measured)"
@@ -367,10 +406,10 @@ def main() -> None:
         folder = Path(tmp)
         if args.backend in ("sqlite", "both"):
             url = f"sqlite:///{folder / 'abuse.db'}"
-            asyncio.run(run_backend("SQLite", url, folder, args.submissions))
+            asyncio.run(run_backend("SQLite", url, folder, args.submissions, phases))
         if args.backend in ("postgres", "both"):
             with fresh_schema("bench") as url:
-                asyncio.run(run_backend("PostgreSQL", url, folder, args.submissions))
+                asyncio.run(run_backend("PostgreSQL", url, folder, args.submissions, phases))
         sqlite_commit_cost(folder)
 
 

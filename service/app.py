@@ -14,14 +14,22 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
 from policy_runtime.protocol.local_only import check_local
+from service.after_answer import AfterAnswer
 from service.api import accounts, analysis, audit_log, robots, studies, tablet, trials
 from service.db.engine import make_engine, upgrade
 from service.errors import DomainError
-from service.limits import BodyLimit, DatabaseGate, Notifier, StreamSlots, TrialVersions
+from service.limits import (
+    BodyLimit,
+    DatabaseGate,
+    Notifier,
+    RequestDeadline,
+    StreamSlots,
+    TrialVersions,
+)
 from service.robot_events import DatabaseSink
 from service.robot_link import RobotLink
 from service.security_headers import SecurityHeaders
-from service.settings import Settings
+from service.settings import PRIORITY_SLOTS, Settings
 from service.web import audit_page, install_web
 
 UPLOAD_ROUTES = (("POST", r"/api/studies"), ("POST", r"/studies"))  # protocol uploads
@@ -43,6 +51,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.engine = engine
         app.state.settings = settings
         app.state.db_gate = DatabaseGate(settings)
+        app.state.estop_threads = anyio.CapacityLimiter(PRIORITY_SLOTS + 2)
+        app.state.after_answer = AfterAnswer()
         app.state.notifier = Notifier()
         app.state.trial_versions = TrialVersions(engine, app.state.notifier)
         app.state.streams = StreamSlots(
@@ -56,6 +66,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         try:
             yield
         finally:
+            await app.state.after_answer.drain(settings.db_wait_s)
             if app.state.robot is not None:
                 app.state.robot.close()
             app.state.trial_versions.close()
@@ -91,6 +102,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(audit_log.router)
     app.include_router(audit_page.router)
     install_web(app)
+    app.add_middleware(RequestDeadline, timeout_s=settings.request_timeout_s)
     app.add_middleware(
         BodyLimit,
         default=settings.max_body_bytes,

@@ -7,6 +7,8 @@
   more worker threads than slots (``Settings.thread_count``). A request that waits longer than
   ``db_wait_s`` is answered 503 with ``Retry-After``. The e-stop has a lane of its own
   (:data:`service.settings.PRIORITY_SLOTS` slots, its own threads), so no queue delays it.
+- **Time**: a request whose answer has not started within ``request_timeout_s`` is cancelled
+  and answered 503 (:class:`RequestDeadline`).
 - **Bodies** are refused with 413 before anything parses them (:class:`BodyLimit`, pure ASGI):
   at once by ``Content-Length``, by counting the chunks otherwise; a body that stalls is 408.
 - **Server-sent event streams** are counted per user and in all (:class:`StreamSlots`) and wait
@@ -119,6 +121,22 @@ class DatabaseGate:
 # --- bodies -------------------------------------------------------------------------------------
 
 
+async def refuse(
+    send: Any, code: int, body: dict[str, Any], headers: tuple[tuple[bytes, bytes], ...] = ()
+) -> None:
+    """Answer a request from ASGI middleware with small JSON, and close the connection (what
+    the client may still send is never read)."""
+    payload = json.dumps(body).encode()
+    all_headers = [
+        (b"content-type", b"application/json"),
+        (b"content-length", str(len(payload)).encode()),
+        (b"connection", b"close"),
+        *headers,
+    ]
+    await send({"type": "http.response.start", "status": code, "headers": all_headers})
+    await send({"type": "http.response.body", "body": payload})
+
+
 class _BodyTooLarge(Exception):
     pass
 
@@ -153,17 +171,6 @@ class BodyLimit:
                 return self.large
         return self.default
 
-    @staticmethod
-    async def _refuse(send: Any, code: int, body: dict[str, Any]) -> None:
-        payload = json.dumps(body).encode()
-        headers = [
-            (b"content-type", b"application/json"),
-            (b"content-length", str(len(payload)).encode()),
-            (b"connection", b"close"),
-        ]
-        await send({"type": "http.response.start", "status": code, "headers": headers})
-        await send({"type": "http.response.body", "body": payload})
-
     def _too_large(self, limit: int) -> dict[str, Any]:
         return {
             "error": "body_too_large",
@@ -182,10 +189,10 @@ class BodyLimit:
                 length = value
         if length is not None:
             if not length.isdigit():
-                await self._refuse(send, 400, {"error": "bad_content_length"})
+                await refuse(send, 400, {"error": "bad_content_length"})
                 return
             if int(length) > limit:
-                await self._refuse(send, 413, self._too_large(limit))
+                await refuse(send, 413, self._too_large(limit))
                 return
         received = 0
         exceeded = False
@@ -228,9 +235,9 @@ class BodyLimit:
         if started:
             return
         if exceeded:
-            await self._refuse(send, 413, self._too_large(limit))
+            await refuse(send, 413, self._too_large(limit))
         elif timed_out:
-            await self._refuse(
+            await refuse(
                 send,
                 408,
                 {
@@ -238,6 +245,71 @@ class BodyLimit:
                     "detail": f"no part of the body came for {self.timeout_s:g} s",
                 },
             )
+
+
+# --- time to answer -----------------------------------------------------------------------------
+
+
+class RequestDeadline:
+    """Pure ASGI middleware: a request whose answer has not started within ``timeout_s`` is
+    answered 503 (``request_timeout``, with ``Retry-After``) at that moment, and cancelled.
+
+    Work running in a worker thread is not abandoned: AnyIO lets the thread finish before the
+    cancellation reaches the handler, so a database transaction is committed or rolled back and
+    its slot given back, never left half done; whatever the handler answers then is dropped.
+    Once the answer has started (an event stream), the deadline no longer applies: a stream's
+    own bounds are :class:`StreamSlots`.
+    """
+
+    def __init__(self, app: Any, timeout_s: float) -> None:
+        self.app = app
+        self.timeout_s = timeout_s
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        started = timed_out = False
+
+        async def watched_send(message: dict) -> None:
+            nonlocal started
+            if timed_out:
+                return  # the 503 was the answer
+            started = started or message["type"] == "http.response.start"
+            await send(message)
+
+        async def guard(handler: anyio.CancelScope) -> None:
+            nonlocal timed_out
+            await anyio.sleep(self.timeout_s)
+            if started:
+                return
+            timed_out = True
+            log.warning(
+                "%s %s had no answer within %g s: answered 503 and cancelled",
+                scope["method"],
+                scope["path"],
+                self.timeout_s,
+            )
+            await refuse(
+                send,
+                status.HTTP_503_SERVICE_UNAVAILABLE,
+                {
+                    "error": "request_timeout",
+                    "detail": f"no answer within {self.timeout_s:g} s; try again",
+                },
+                headers=((b"retry-after", b"5"),),
+            )
+            handler.cancel()
+
+        try:
+            async with anyio.create_task_group() as group:
+                group.start_soon(guard, group.cancel_scope)
+                await self.app(scope, receive, watched_send)
+                group.cancel_scope.cancel()  # answered in time: the guard stops
+        except BaseExceptionGroup as errors:  # the handler's own error, as it would be alone
+            if len(errors.exceptions) == 1:
+                raise errors.exceptions[0] from None
+            raise
 
 
 # --- notifications from threads to the event loop -----------------------------------------------

@@ -6,6 +6,7 @@ link until a zenoh config is named. A lab sets ``NAVSTUDY_DATABASE_URL`` to Post
 
 from __future__ import annotations
 
+import os
 import secrets
 from functools import cached_property
 from pathlib import Path
@@ -17,6 +18,13 @@ from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 from policy_runtime.protocol import ROBOT_ID_PATTERN
 
 PRIORITY_SLOTS = 2  # database slots kept for the e-stop's own lane
+
+
+def default_db_concurrency(cores: int | None) -> int:
+    """Two database slots a core, 2 to 16. More requests in the database at once than that do
+    not go faster (SQLite has one writer; PostgreSQL's work is bounded by the same cores), and
+    each one is a thread holding the GIL against the event loop that answers the e-stop."""
+    return min(16, max(2, 2 * (cores or 1)))
 
 
 class Settings(BaseSettings):
@@ -68,7 +76,12 @@ class Settings(BaseSettings):
         default=30.0, gt=0, description="longest wait for the next chunk of a body (else 408)"
     )
     db_concurrency: int = Field(
-        default=10, gt=0, description="requests using the database at once; the rest queue"
+        default_factory=lambda: default_db_concurrency(os.cpu_count()),
+        gt=0,
+        description="requests using the database at once; the rest queue (default: two a core)",
+    )
+    request_timeout_s: float = Field(
+        default=60.0, gt=0, description="longest a request may take to start its answer (else 503)"
     )
     db_wait_s: float = Field(
         default=20.0, gt=0, description="longest a request queues for the database (else 503)"

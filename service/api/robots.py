@@ -2,22 +2,20 @@
 
 from __future__ import annotations
 
-import asyncio
-import logging
 import re
 from typing import Any
 
 import anyio
 from fastapi import APIRouter, Depends, Request
 from pydantic import BaseModel, ConfigDict
-from sqlmodel import Session
+from sqlmodel import Session, col, select
 
 from policy_runtime.protocol import ROBOT_ID_PATTERN
 from service import audit
 from service.auth import Actor, require
+from service.db.models import Study, Trial
 from service.errors import FieldError
 
-log = logging.getLogger(__name__)
 router = APIRouter(prefix="/api/robots", tags=["robots"])
 EXPERIMENTER = require("experimenter")
 ROBOT_ID = re.compile(ROBOT_ID_PATTERN)
@@ -52,28 +50,40 @@ def robot_status(
     return robot.snapshot(_checked_id(robot_id))
 
 
+def _active_trial(db: Session, robot_id: str) -> Trial | None:
+    """The trial armed or running on the robot, if any: the study an e-stop belongs to."""
+    query = (
+        select(Trial)
+        .join(Study, Study.id == Trial.study_id)
+        .where(Study.robot_id == robot_id, col(Trial.state).in_(("armed", "running")))
+        .order_by(col(Trial.updated_at).desc())
+    )
+    return db.exec(query).first()
+
+
 def _audit_estop(engine: Any, actor: str, robot_id: str, engage: bool, confirmed: bool) -> None:
     with Session(engine) as db:
+        trial = _active_trial(db, robot_id)
         audit.record(
             db,
             actor,
             "robot.estop",
             "robot",
             None,
+            study_id=trial.study_id if trial else None,
             robot_id=robot_id,
             engage=engage,
             confirmed=confirmed,
+            trial_id=trial.id if trial else None,
         )
         db.commit()
 
 
 async def _write_audit(app: Any, *args: Any) -> None:
-    """The e-stop's audit event, written after the answer; a failure is logged, never raised."""
-    try:
-        async with app.state.db_gate.slot():
-            await anyio.to_thread.run_sync(_audit_estop, app.state.engine, *args)
-    except Exception:
-        log.exception("could not write the audit event of an e-stop %s", args)
+    """The e-stop's audit event, written after the answer (its failure is logged by
+    :class:`service.after_answer.AfterAnswer`, never raised to the e-stop)."""
+    async with app.state.db_gate.slot():
+        await anyio.to_thread.run_sync(_audit_estop, app.state.engine, *args)
 
 
 @router.post("/{robot_id}/estop")
@@ -86,7 +96,8 @@ async def estop(
     own slots, never queued behind other requests; a read, which SQLite's WAL and PostgreSQL
     answer while another connection holds the write lock). The runtime is asked before anything
     is written: the audit event follows the answer, in the background, so a locked or slow
-    database can neither delay nor fail the e-stop."""
+    database can neither delay nor fail the e-stop. The runtime is asked from threads of the
+    e-stop's own (``app.state.estop_threads``), never queued behind the shared pool's work."""
     robot = request.app.state.robot
     robot_id = _checked_id(robot_id)
     if robot is None:
@@ -97,13 +108,11 @@ async def estop(
             "error": "the robot link is disabled (NAVSTUDY_ZENOH_CONFIG is not set)",
         }
     else:
-        result = await anyio.to_thread.run_sync(robot.estop, robot_id, body.engage)
-    task = asyncio.get_running_loop().create_task(
-        _write_audit(request.app, actor.name, robot_id, body.engage, result["confirmed"])
+        result = await anyio.to_thread.run_sync(
+            robot.estop, robot_id, body.engage, limiter=request.app.state.estop_threads
+        )
+    request.app.state.after_answer.spawn(
+        _write_audit(request.app, actor.name, robot_id, body.engage, result["confirmed"]),
+        f"the audit event of {actor.name}'s e-stop (engage={body.engage}) on {robot_id}",
     )
-    _AUDITS.add(task)
-    task.add_done_callback(_AUDITS.discard)
     return result
-
-
-_AUDITS: set[asyncio.Task] = set()  # the audit writes under way (a task needs a reference)
