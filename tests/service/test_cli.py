@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import gc
 import re
 import subprocess
 import sys
+from datetime import UTC, datetime
 from pathlib import Path
 
 import pytest
@@ -75,6 +77,69 @@ def test_user_passwd_disable_enable_list(
     newline = ["user", "add", "exp1\n", "--role", "analyst", "--password-env", "NL", *db]
     assert main(newline) == 2
     assert "username: must not contain NUL or other control" in capsys.readouterr().err
+
+
+def test_user_role_and_end_sessions_are_audited_as_the_cli(
+    database_url: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    db = ["--database-url", database_url]
+    monkeypatch.setenv("LAB_PASSWORD", "a-long-password")
+    assert (
+        main(["user", "add", "carol", "--role", "analyst", "--password-env", "LAB_PASSWORD", *db])
+        == 0
+    )
+    engine = sa.create_engine(database_url)
+    with engine.begin() as connection:
+        user_id = connection.execute(
+            sa.text("select id from \"user\" where username = 'carol'")
+        ).scalar_one()
+        connection.execute(
+            sa.text(
+                "insert into login_session (user_id, token_hash, created_at, last_seen_at)"
+                " values (:user, 'live', :now, :now)"
+            ),
+            {"user": user_id, "now": datetime.now(UTC)},
+        )
+    assert main(["user", "role", "carol", "experimenter", *db]) == 0
+    assert main(["user", "end-sessions", "carol", *db]) == 0
+    assert "1 browser session(s) of carol ended" in capsys.readouterr().out
+    assert main(["user", "role", "nobody", "analyst", *db]) == 2
+    with pytest.raises(SystemExit):
+        main(["user", "role", "carol", "root", *db])  # argparse names the choices
+    with engine.connect() as connection:
+        role = connection.execute(
+            sa.text("select role from \"user\" where username = 'carol'")
+        ).scalar_one()
+        ended = connection.execute(sa.text("select end_reason from login_session")).scalar_one()
+        audited = connection.execute(
+            sa.text(
+                "select action, entity_id, study_id from audit_event where actor = 'cli'"
+                " order by id"
+            )
+        ).all()
+    engine.dispose()
+    assert role == "experimenter" and ended == "ended_by_admin"
+    assert [tuple(row) for row in audited] == [
+        ("user.created", user_id, None),
+        ("user.role_changed", user_id, None),
+        ("user.sessions_ended", user_id, None),
+    ]
+
+
+def test_serve_bounds_connections_and_trusts_only_the_configured_proxies(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import uvicorn
+
+    seen: dict = {}
+    monkeypatch.setattr(uvicorn, "run", lambda app, **options: seen.update(options))
+    monkeypatch.setattr(gc, "freeze", lambda: None)  # not this test process's objects
+    monkeypatch.setenv("NAVSTUDY_FORWARDED_ALLOW_IPS", "10.0.0.7,192.168.1.0/24")
+    assert main(["serve", "--data-dir", str(tmp_path), "--port", "8123"]) == 0
+    assert seen["forwarded_allow_ips"] == "10.0.0.7,192.168.1.0/24" and seen["proxy_headers"]
+    assert seen["http"] == "h11" and seen["h11_max_incomplete_event_size"] == 16 * 1024
+    assert seen["timeout_keep_alive"] == 5 and seen["timeout_graceful_shutdown"] > 0
+    assert "limit_concurrency" not in seen  # it would refuse the e-stop too
 
 
 def test_settings_come_from_the_environment_and_a_dotenv_file(
