@@ -7,13 +7,21 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import httpx
 import pytest
 from playwright.sync_api import Browser, sync_playwright
 
+from service.settings import Settings
 from tests.service.api_client import create_accounts, token_of
+from tests.web.live import serve
+
+if TYPE_CHECKING:
+    from policy_runtime.node.node import RuntimeNode
+    from tests.robot_peer import RobotPeer
 
 CHROMIUM = Path(os.environ.get("NAVSTUDY_CHROMIUM", "/usr/bin/chromium"))
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts" / "screenshots"
@@ -48,6 +56,26 @@ def sqlite_url(tmp_path: Path) -> str:
     url = f"sqlite:///{tmp_path / 'navstudy.db'}"
     create_accounts(url)
     return url
+
+
+@dataclass
+class Lab:
+    """A live service (and, for the robot tests, its runtime and robot peer)."""
+
+    url: str
+    settings: Settings
+    peer: RobotPeer | None = None
+    runtime: RuntimeNode | None = None
+
+
+@pytest.fixture
+def offline_lab(sqlite_url: str, tmp_path: Path) -> Iterator[Lab]:
+    """The service with its robot link disabled (no zenoh config)."""
+    settings = Settings(
+        data_dir=tmp_path / "data", database_url=sqlite_url, secret_key="browser-test-key"
+    )
+    with serve(settings) as url:
+        yield Lab(url, settings)
 
 
 def api_client(base_url: str, username: str) -> httpx.Client:

@@ -13,7 +13,6 @@ import csv
 import io
 import re
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import httpx
@@ -27,7 +26,7 @@ from policy_runtime.protocol.zenoh_config import loopback_config
 from service.settings import Settings
 from tests.robot_peer import RobotPeer, wall_points
 from tests.service.api_client import PASSWORD
-from tests.web.conftest import api_client
+from tests.web.conftest import Lab, api_client
 from tests.web.live import serve
 from tests.web.seed import answered_participants
 
@@ -58,14 +57,6 @@ ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1}  # q5 is answered with the keyboa
 WAIT_MS = 10_000
 
 
-@dataclass
-class Lab:
-    url: str
-    settings: Settings
-    peer: RobotPeer | None = None
-    runtime: RuntimeNode | None = None
-
-
 @pytest.fixture
 def lab(sqlite_url: str, tmp_path: Path, zenoh_endpoint: str) -> Iterator[Lab]:
     """Runtime listening on the endpoint, robot peer streaming odometry and LiDAR, service."""
@@ -92,16 +83,6 @@ def lab(sqlite_url: str, tmp_path: Path, zenoh_endpoint: str) -> Iterator[Lab]:
         if peer is not None:
             peer.close()
         runtime.close()
-
-
-@pytest.fixture
-def offline_lab(sqlite_url: str, tmp_path: Path) -> Iterator[Lab]:
-    """The service with its robot link disabled (no zenoh config)."""
-    settings = Settings(
-        data_dir=tmp_path / "data", database_url=sqlite_url, secret_key="browser-test-key"
-    )
-    with serve(settings) as url:
-        yield Lab(url, settings)
 
 
 def new_context(browser: Browser, lab: Lab, **options: object) -> BrowserContext:
@@ -290,8 +271,12 @@ def arm_with_the_runtime_gone(console: Page, lab: Lab) -> None:
 def analyst_page(
     browser: Browser, lab: Lab, study_id: int, answered: tuple[str, str], screenshots: Path
 ) -> None:
-    """Seven more participants answer every trial; the analyst sees counts, figure, files."""
+    """Seven more participants answer every trial; the analyst, made a member by an admin,
+    sees counts, figure, files."""
     answered_participants(lab.settings.database_url, study_id, count=7)
+    with api_client(lab.url, "admin") as admin:
+        added = admin.post(f"/api/studies/{study_id}/members", json={"username": "ana"})
+        assert added.status_code == 201, added.text
     context = new_context(browser, lab, viewport={"width": 1280, "height": 1180})
     try:
         page = context.new_page()
