@@ -50,6 +50,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from service.app import create_app
+    from service.http_server import HeadDeadlineProtocol
 
     settings = _settings(args)
     app = create_app(settings)
@@ -58,14 +59,15 @@ def cmd_serve(args: argparse.Namespace) -> int:
     # machine, off the requests that come later, an e-stop among them.
     gc.collect()
     gc.freeze()
-    # h11, named, so that its header bound applies. No limit_concurrency: uvicorn would answer
-    # 503 to an e-stop too once the limit is reached (the service bounds its own work instead).
+    # h11 (its header bound applies) with a deadline for each request's head. No
+    # limit_concurrency: uvicorn would answer 503 to an e-stop too once the limit is reached
+    # (the service bounds its own work instead).
     uvicorn.run(
         app,
         host=args.host,
         port=args.port,
         log_level="info",
-        http="h11",
+        http=HeadDeadlineProtocol.with_timeout(settings.header_timeout_s),
         proxy_headers=True,
         forwarded_allow_ips=settings.forwarded_allow_ips,
         timeout_keep_alive=KEEP_ALIVE_S,

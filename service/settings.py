@@ -75,6 +75,12 @@ class Settings(BaseSettings):
     body_timeout_s: float = Field(
         default=30.0, gt=0, description="longest wait for the next chunk of a body (else 408)"
     )
+    header_timeout_s: float = Field(
+        default=10.0,
+        gt=0,
+        description="longest a connection may take to send a request's line and headers "
+        "(else it is closed): from its opening, or from the previous response",
+    )
     db_concurrency: int = Field(
         default_factory=lambda: default_db_concurrency(os.cpu_count()),
         gt=0,

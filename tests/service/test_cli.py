@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 import sqlalchemy as sa
+from uvicorn.protocols.http.h11_impl import H11Protocol
 
 from service.cli import main
 from service.security import verify_password
@@ -137,7 +138,8 @@ def test_serve_bounds_connections_and_trusts_only_the_configured_proxies(
     monkeypatch.setenv("NAVSTUDY_FORWARDED_ALLOW_IPS", "10.0.0.7,192.168.1.0/24")
     assert main(["serve", "--data-dir", str(tmp_path), "--port", "8123"]) == 0
     assert seen["forwarded_allow_ips"] == "10.0.0.7,192.168.1.0/24" and seen["proxy_headers"]
-    assert seen["http"] == "h11" and seen["h11_max_incomplete_event_size"] == 16 * 1024
+    assert issubclass(seen["http"], H11Protocol) and seen["http"].head_timeout_s == 10
+    assert seen["h11_max_incomplete_event_size"] == 16 * 1024
     assert seen["timeout_keep_alive"] == 5 and seen["timeout_graceful_shutdown"] > 0
     assert "limit_concurrency" not in seen  # it would refuse the e-stop too
 

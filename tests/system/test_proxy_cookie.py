@@ -3,8 +3,9 @@
 The session cookie is ``Secure`` when a trusted proxy says the browser came over HTTPS
 (``X-Forwarded-Proto``), not when anyone else says so, and always when the lab forces it; a
 trusted proxy's ``X-Forwarded-For`` is the address the login limits and the audit trail see.
-Before: the cookie was never ``Secure``. uvicorn's own bounds hold too: headers that never end
-are refused past 16 KiB, and an idle keep-alive connection is closed.
+Before: the cookie was never ``Secure``, and a connection that stalled in its headers stayed
+open for ever. uvicorn's own bounds hold too: headers that never end are refused past 16 KiB,
+and an idle keep-alive connection is closed.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from tests.system.processes import Processes, free_port, wait_for_http
 SERVERS = {
     "trusting": {},  # the default: the proxy on this machine (127.0.0.1) is trusted
     "distrusting": {"NAVSTUDY_FORWARDED_ALLOW_IPS": "192.0.2.1"},
-    "forced": {"NAVSTUDY_COOKIE_SECURE": "always"},
+    "forced": {"NAVSTUDY_COOKIE_SECURE": "always", "NAVSTUDY_HEADER_TIMEOUT_S": "1"},
 }
 HTTPS = {"X-Forwarded-Proto": "https"}
 
@@ -124,3 +125,12 @@ def test_an_idle_keep_alive_connection_is_closed(servers: Servers) -> None:
         while b'"ok"' not in answer:
             answer += connection.recv(4096)
         assert connection.recv(4096) == b""  # closed by the server (5 s), not our 15 s time-out
+
+
+def test_a_connection_that_stalls_in_its_headers_is_closed(servers: Servers) -> None:
+    with _connect(servers.urls["forced"]) as connection:  # 1 s for a request's head
+        connection.sendall(b"GET /api/health HTTP/1.1\r\nHost: x\r\n")
+        assert connection.recv(4096) == b""  # closed, well before our 15 s time-out
+    with _connect(servers.urls["forced"]) as connection:  # a complete head is answered
+        connection.sendall(b"GET /api/health HTTP/1.1\r\nHost: x\r\n\r\n")
+        assert connection.recv(4096).startswith(b"HTTP/1.1 200")
