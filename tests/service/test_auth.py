@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 
-from tests.service.api_client import Api, basic
+from tests.service.api_client import Api, add_members, basic
 from tests.service.conftest import Clients
 
 
@@ -28,6 +28,8 @@ def test_roles_are_enforced(clients: Clients) -> None:
     study = {"template": "frontal-approach"}
     clients.analyst.check("POST", "/api/studies", 403, json=study)
     created = clients.experimenter.check("POST", "/api/studies", 201, json=study)
+    clients.analyst.check("GET", f"/api/studies/{created['id']}/export.csv", 404)  # no member
+    add_members(clients.admin, created["id"], "ana")
     clients.analyst.check("GET", f"/api/studies/{created['id']}/export.csv")
     clients.experimenter.check("GET", f"/api/studies/{created['id']}/audit", 403)
     clients.experimenter.check("GET", "/api/users", 403)
