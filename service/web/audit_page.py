@@ -1,8 +1,8 @@
 """The audit log page of the console (admins): the filters of ``GET /api/audit`` as a GET form,
 the events newest first, and an "older" link to the next page.
 
-The filters are :class:`service.audit.AuditFilter`'s, so the page and the API refuse the same
-input; a refused filter is shown again with the reason (422), never a server error.
+The filters are :class:`service.api.audit_log.AuditFilter`'s, so the page and the API refuse the
+same input; a refused filter is shown again with the reason (422), never a server error.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pydantic import ValidationError
 from sqlmodel import Session
 
 from service import audit
-from service.audit import AuditFilter
+from service.api.audit_log import AuditFilter
 from service.auth import Actor
 from service.deps import get_db
 from service.web.console import describe
@@ -36,7 +36,7 @@ def audit_page(
         return render(
             request, "audit.html", actor=actor, status_code=422, form=form, error=describe(exc)
         )
-    page = audit.search(db, filters)
+    page = audit.search(db, **filters.model_dump())
     older = None
     if page.older is not None:
         older = "/audit?" + urlencode({**filters.query(), "before_id": page.older})
