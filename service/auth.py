@@ -14,8 +14,8 @@ may.
 Passwords are checked by :func:`login` (async: argon2 runs in the hash pool of
 :mod:`service.login_limits`, never in the shared thread pool). It applies the per-address and
 per-account lock-outs, verifies an unknown or disabled user against a dummy hash (same time as a
-wrong password), and audits the outcome. Issuing and revoking a token is audited here too, so
-that every issuer (the API, a script of the lab) leaves the same trace.
+wrong password), and audits the outcome (a failure says the lock-out it started, if any).
+Issuing and revoking a token is audited here too, so that every issuer leaves the same trace.
 
 Time-outs (environment): ``NAVSTUDY_SESSION_IDLE_S`` (7200), ``NAVSTUDY_SESSION_MAX_S``
 (43200, one lab day), ``NAVSTUDY_TOKEN_MAX_DAYS`` (365; default lifetime 90 days). Login
@@ -285,7 +285,7 @@ def _outcome(
         db.commit()
         db.close()  # the user stays loaded, detached
         return user
-    limits.login_failed(address, username)
+    locked = limits.login_failed(address, username)
     audit.record(
         db,
         "anonymous",
@@ -295,6 +295,7 @@ def _outcome(
         username=username.encode("unicode_escape").decode()[:64],
         address=address,
         via=via,
+        locked_s=round(locked),
     )
     db.commit()
     return None

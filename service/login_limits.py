@@ -197,9 +197,9 @@ class Limits:
                 retry_after_s=wait,
             )
 
-    def login_failed(self, address: str | None, username: str) -> None:
-        self.addresses.fail(address or "?")
-        self.accounts.fail(username.lower())
+    def login_failed(self, address: str | None, username: str) -> float:
+        """Count a failed login; the lock-out it starts, in seconds (0: none)."""
+        return max(self.addresses.fail(address or "?"), self.accounts.fail(username.lower()))
 
     def login_succeeded(self, username: str) -> None:
         self.accounts.reset(username.lower())

@@ -14,7 +14,7 @@ import pytest
 from sqlalchemy import func
 from sqlmodel import Session, select
 
-from service import auth
+from service import auth, login_limits
 from service.audit import Action
 from service.db.models import AuditEvent, LoginSession, User
 from tests.service.api_client import PASSWORD, Api, basic
@@ -106,6 +106,14 @@ def test_browser_logins_and_logouts_are_audited(clients: Clients) -> None:
     assert [(e["actor"], e["detail"]["username"], e["detail"]["via"]) for e in failed] == [
         ("anonymous", "exp", "form")
     ]
+
+
+def test_the_failure_that_locks_an_account_says_for_how_long(clients: Clients) -> None:
+    for _ in range(login_limits.ACCOUNT_FAILURES):
+        clients.anonymous.post("/api/auth/token", headers=basic("exp", "wrong-password"))
+    failed = events(clients, "?action=login.failed")
+    locks = [e["detail"]["locked_s"] for e in reversed(failed)]
+    assert locks == [0] * (login_limits.ACCOUNT_FAILURES - 1) + [login_limits.LOCK_S]
 
 
 def test_filters_combine_and_an_action_ending_in_a_dot_is_a_prefix(clients: Clients) -> None:
