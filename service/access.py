@@ -58,10 +58,6 @@ def visible_studies(actor: Actor) -> SelectOfScalar[Study]:
     return query.where(_membership(actor, Study.id))
 
 
-def _study_id_of(db: Session, column: Any, key: Any, row_id: int) -> int | None:
-    return db.exec(select(column).where(key == row_id)).first()
-
-
 def _check(db: Session, actor: Actor, study_id: int | None, noun: str, row_id: int) -> None:
     if study_id is None or not may_see(db, actor, study_id):
         raise NotFound(f"{noun} {row_id} does not exist")
@@ -89,7 +85,8 @@ def visible_session(db: Session, actor: Actor, session_id: int) -> StudySession:
 def check_trial(db: Session, actor: Actor, trial_id: int) -> None:
     """404 unless ``actor`` may see the trial's study. Reads only the study id, so the trial
     functions that then load (and lock) the trial find no stale copy of it in the session."""
-    _check(db, actor, _study_id_of(db, Trial.study_id, Trial.id, trial_id), "trial", trial_id)
+    study_id = db.exec(select(Trial.study_id).where(Trial.id == trial_id)).first()
+    _check(db, actor, study_id, "trial", trial_id)
 
 
 # --- membership ----------------------------------------------------------------------------------

@@ -92,6 +92,13 @@ def live(database_url: str, tmp_path: Path) -> Iterator[Live]:
         yield server
 
 
+async def add_analyst(http: httpx.AsyncClient, study_id: int) -> None:
+    """Make ``ana`` a member of the study (only members and admins see it)."""
+    body = {"username": "ana"}
+    added = await http.post(f"/api/studies/{study_id}/members", json=body, headers=bearer("admin"))
+    assert added.status_code == 201, added.text
+
+
 async def _gather(coroutines: list[Any], timeout: float) -> list[Any]:
     return await asyncio.wait_for(asyncio.gather(*coroutines), timeout)
 
@@ -103,6 +110,7 @@ def test_sixty_concurrent_authenticated_requests_are_all_answered(live: Live) ->
             created = await http.post("/api/studies", json=STUDY, headers=bearer("exp"))
             assert created.status_code == 201, created.text
             study = created.json()["id"]
+            await add_analyst(http, study)
             done = asyncio.Event()
             health: list[int] = []
 
@@ -140,6 +148,7 @@ def test_forty_five_event_streams_hold_nothing_and_are_capped(
         async with httpx.AsyncClient(base_url=live.url, limits=limits, timeout=30) as http:
             created = await http.post("/api/studies", json=STUDY, headers=bearer("exp"))
             study = created.json()["id"]
+            await add_analyst(http, study)
             path = f"/web/studies/{study}/robot-events"
             streams, readers = [], []
             try:

@@ -7,7 +7,7 @@ import re
 import pytest
 from fastapi.testclient import TestClient
 
-from tests.service.api_client import PASSWORD, Api
+from tests.service.api_client import PASSWORD, Api, add_members
 from tests.service.conftest import Clients
 
 INSTRUMENT = "pirk2022-social-navigation"
@@ -94,12 +94,14 @@ def test_the_analysis_endpoint_summarises_the_live_data(clients: Clients) -> Non
         201,
         json={"template": "frontal-approach", "overrides": {"slug": "empty"}},
     )
+    add_members(clients.admin, empty["id"], "ana")
     nothing = ana.check("GET", f"/api/studies/{empty['id']}/analysis")
     assert nothing["responses"] == 0 and nothing["summary"] == []
     assert {c["responses"] for c in nothing["counts"]} == {0}
     ana.check("GET", f"/api/studies/{empty['id']}/analysis/files/summary.csv", 409)
 
     study = answered_study(exp, participants=3)
+    add_members(clients.admin, study["id"], "ana")
     body = ana.check("GET", f"/api/studies/{study['id']}/analysis?error_bar=within_ci95")
     assert body["responses"] == 9 and body["error_bar"] == "within_ci95"
     one_person = {
