@@ -6,8 +6,6 @@ are included by :mod:`service.api.studies` under ``/api``.
 
 from __future__ import annotations
 
-from datetime import datetime
-
 from fastapi import APIRouter, Depends
 from pydantic import BaseModel, ConfigDict, Field
 from sqlmodel import Session
@@ -17,6 +15,7 @@ from service.api.params import RowId
 from service.auth import Admin
 from service.db.models import StudyMember, User
 from service.deps import get_db
+from service.timestamps import utc_iso
 
 router = APIRouter(tags=["members"])
 
@@ -31,7 +30,7 @@ class MemberOut(BaseModel):
     username: str
     role: str
     added_by: str
-    added_at: datetime
+    added_at: str = Field(description="ISO 8601, UTC")
 
 
 def member_out(member: StudyMember, user: User) -> MemberOut:
@@ -40,7 +39,7 @@ def member_out(member: StudyMember, user: User) -> MemberOut:
         username=user.username,
         role=user.role,
         added_by=member.added_by,
-        added_at=member.added_at,
+        added_at=utc_iso(member.added_at),
     )
 
 

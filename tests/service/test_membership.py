@@ -155,6 +155,7 @@ def test_admins_manage_members(clients: Clients, study: Study) -> None:
     ]
     added = admin.check("POST", path, 201, json={"username": "ana"})
     assert added["username"] == "ana" and added["added_by"] == "admin"
+    assert added["added_at"].endswith("Z")  # UTC, on SQLite as on PostgreSQL
     assert admin.check("POST", path, 201, json={"username": "ana"})["user_id"] == added["user_id"]
     assert [m["username"] for m in admin.check("GET", path)] == ["ana", "exp"]
     ana.check("GET", f"/api/participants/{study.ids['participant_id']}")
