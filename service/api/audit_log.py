@@ -81,7 +81,23 @@ class AuditFilter(BaseModel):
         }
 
 
-@router.get("/audit")
+class AuditEventOut(BaseModel):
+    id: int
+    at: str = Field(description="ISO 8601, UTC")
+    actor: str
+    action: str
+    entity: str
+    entity_id: int | None
+    study_id: int | None
+    detail: dict[str, Any]
+
+
+class AuditPageOut(BaseModel):
+    events: list[AuditEventOut] = Field(description="newest first")
+    next_before_id: int | None = Field(description="before_id of the next page; None: no more")
+
+
+@router.get("/audit", response_model=AuditPageOut)
 def list_events(
     _: Admin,
     db: Annotated[Session, Depends(get_db)],
