@@ -248,17 +248,20 @@ def available_instruments() -> list[str]:
 
 
 def load_instrument(instrument_id: str) -> Instrument:
-    """Load a shipped instrument by id, or an instrument file when given a path."""
-    candidate = Path(instrument_id)
-    if candidate.suffix in {".yaml", ".yml"} and candidate.exists():
-        return load_instrument_file(candidate)
-    folder = resources.files("questionnaires") / "instruments"
-    resource = folder / f"{instrument_id}.yaml"
-    if not resource.is_file():
+    """Load a shipped instrument by its id, the name of its file in ``instruments/``.
+
+    Only ids of the registry (:func:`available_instruments`) are looked up, and an id is never
+    taken as a path: a study protocol or a request names its instrument, so it must not make the
+    service open a file of its choosing, nor learn from the answer whether one exists. The
+    refusal is the same for every unknown id and lists the shipped ones. A YAML file of one's own
+    (an analyst's draft) is loaded with :func:`load_instrument_file`.
+    """
+    known = available_instruments()
+    if instrument_id not in known:
         raise InstrumentError(
-            "instrument",
-            f"{instrument_id!r} is not a shipped instrument (known: {available_instruments()})",
+            "instrument", f"{instrument_id!r} is not a shipped instrument (known: {known})"
         )
+    resource = resources.files("questionnaires") / "instruments" / f"{instrument_id}.yaml"
     with resources.as_file(resource) as path:
         instrument = load_instrument_file(path)
     if instrument.id != instrument_id:

@@ -1,9 +1,15 @@
 """Recording questionnaire responses exactly once.
 
 A tablet on a flaky network retries; a participant double-taps. The client picks an idempotency
-key per answer sheet, and the key is unique in the database: a retry with the same key returns the
-stored response, a different sheet for the same trial and respondent is refused, and the response
-with all its items is written in one transaction, so a response is never half-stored.
+key per answer sheet, and the key is unique in the database: a retry with the same key, for the
+same trial and respondent with the same answers, returns the stored response; a different sheet
+for the same trial and respondent is refused, and the response with all its items is written in
+one transaction, so a response is never half-stored.
+
+A refusal (409) names the stored response only when it is this respondent's answer to this trial
+(the tablet takes that as "already stored"); a key that another trial's or another respondent's
+sheet holds is refused naming the rule alone, because its response, trial and participant belong
+to a session that the caller may have nothing to do with.
 """
 
 from __future__ import annotations
@@ -47,15 +53,24 @@ def items_of(db: Session, response_id: int) -> list[ItemResponse]:
     return list(db.exec(query.order_by(ItemResponse.position)))
 
 
-def _replay(db: Session, key: str, trial_id: int, digest: str) -> StoredResponse | None:
+def _replay(
+    db: Session, key: str, trial_id: int, respondent_id: int, digest: str
+) -> StoredResponse | None:
+    """The stored response a retry with ``key`` repeats, None when the key is new, or 409."""
     stored = db.exec(
         select(QuestionnaireResponse).where(QuestionnaireResponse.idempotency_key == key)
     ).first()
     if stored is None:
         return None
-    if stored.trial_id != trial_id or stored.payload_sha256 != digest:
+    if stored.trial_id != trial_id or stored.participant_id != respondent_id:
         raise Conflict(
-            "idempotency_key was already used for a different response",
+            "idempotency_key is already used by another answer sheet: a key names one sheet, "
+            "so a new sheet needs a new key"
+        )
+    if stored.payload_sha256 != digest:
+        raise Conflict(
+            "idempotency_key was already used for a different response of this respondent to "
+            "this trial: a retry must repeat the stored answers",
             response_id=stored.id,
         )
     return StoredResponse(stored, items_of(db, stored.id), created=False)
@@ -79,13 +94,14 @@ def record_response(
     trial = get_trial(db, trial_id)
     study = db.get(Study, trial.study_id)
     respondent = _respondent(db, trial, participant_code)
-    digest = payload_digest(respondent.code, instrument_id, answers)
-    replay = _replay(db, idempotency_key, trial_id, digest)
+    respondent_id, respondent_code = respondent.id, respondent.code  # as read, past a rollback
+    digest = payload_digest(respondent_code, instrument_id, answers)
+    replay = _replay(db, idempotency_key, trial_id, respondent_id, digest)
     if replay is not None:
         return replay
     if trial.state != S.awaiting_response:
         # A twin of this request (same key) may have committed since the replay check above.
-        replay = _replay(db, idempotency_key, trial_id, digest)
+        replay = _replay(db, idempotency_key, trial_id, respondent_id, digest)
         if replay is not None:
             return replay
         raise Conflict(
@@ -103,20 +119,20 @@ def record_response(
     already = db.exec(
         select(QuestionnaireResponse).where(
             QuestionnaireResponse.trial_id == trial.id,
-            QuestionnaireResponse.participant_id == respondent.id,
+            QuestionnaireResponse.participant_id == respondent_id,
         )
     ).first()
     if already is not None:
-        replay = _replay(db, idempotency_key, trial_id, digest)
+        replay = _replay(db, idempotency_key, trial_id, respondent_id, digest)
         if replay is not None:
             return replay
         raise Conflict(
-            f"participant {respondent.code} has already answered trial {trial.id}",
+            f"participant {respondent_code} has already answered trial {trial.id}",
             response_id=already.id,
         )
     response = QuestionnaireResponse(
         trial_id=trial.id,
-        participant_id=respondent.id,
+        participant_id=respondent_id,
         instrument_id=instrument.id,
         instrument_version=instrument.version,
         idempotency_key=idempotency_key,
@@ -146,7 +162,7 @@ def record_response(
             response.id,
             study_id=trial.study_id,
             trial_id=trial.id,
-            participant=respondent.code,
+            participant=respondent_code,
             raw={i.item: i.raw for i in scored},
         )
         answered = set(
@@ -163,11 +179,11 @@ def record_response(
     except IntegrityError:
         # A concurrent request with the same key (or for the same respondent) won the race.
         db.rollback()
-        replay = _replay(db, idempotency_key, trial_id, digest)
+        replay = _replay(db, idempotency_key, trial_id, respondent_id, digest)
         if replay is not None:
             return replay
         raise Conflict(
-            f"participant {respondent.code} has already answered trial {trial_id}"
+            f"participant {respondent_code} has already answered trial {trial_id}"
         ) from None
     return StoredResponse(response, items, created=True)
 

@@ -5,18 +5,24 @@ questionnaire instrument, the counterbalancing scheme, the seed that makes every
 reproducible, the robot and the trial's goal. It is validated in full before anything is written,
 and an error names the field (``planners[2].kind``) and the rule, so a typo never becomes a
 half-created study.
+
+Every string in it is a :data:`~service.text_rules.Line` (one line, no control characters) or has
+a pattern that admits none, except the scenarios' instructions to participants, which are
+:data:`~service.text_rules.Text` and may run over lines. The instrument is named by its id in the
+questionnaires' registry, never by a path: a protocol cannot make the service read a file.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from policy_runtime.protocol import ROBOT_ID_PATTERN
 from questionnaires import InstrumentError, load_instrument
+from service.text_rules import Line, Text
 
 APPROACHES = {"one_person": ("frontal",), "two_person": ("direct", "diverge", "one_side")}
 DEFAULT_INSTRUCTIONS = {
@@ -25,7 +31,7 @@ DEFAULT_INSTRUCTIONS = {
     "diverge": "Both of you: walk forward, then move apart from each other as you near the robot.",
     "one_side": "Both of you: walk towards the same side of the robot.",
 }
-NAME_PATTERN = r"^[a-z0-9][a-z0-9_-]{0,63}$"
+NAME_PATTERN = r"^[a-z0-9][a-z0-9_-]{0,63}$"  # a Rust regex in pydantic: no newline before $
 MAX_PROTOCOL_BYTES = 256 * 1024  # the paper's protocol is 2 KiB
 MAX_PROTOCOL_DEPTH = 16  # mappings and lists inside each other; a protocol needs 4
 MAX_PROTOCOL_ALIASES = 64
@@ -48,9 +54,12 @@ class PlannerSpec(_Strict):
     name: str = Field(pattern=NAME_PATTERN)
     kind: Literal["learned", "classical", "external"]
     modality: Literal["multimodal", "lidar", "rgb"] | None = None
-    checkpoint: str | None = None
-    runtime_planner: str | None = Field(
-        default=None, description="the runtime's name for it, when it differs from name"
+    checkpoint: Line | None = Field(default=None, min_length=1, max_length=500)
+    runtime_planner: Line | None = Field(
+        default=None,
+        min_length=1,
+        max_length=64,
+        description="the runtime's name for it, when it differs from name",
     )
 
     @model_validator(mode="after")
@@ -68,8 +77,10 @@ class PlannerSpec(_Strict):
 
 class ScenarioSpec(_Strict):
     name: Literal["one_person", "two_person"]
-    approaches: list[str] = Field(min_length=1)
-    instructions: dict[str, str] = Field(default_factory=dict)
+    approaches: list[Line] = Field(min_length=1)
+    instructions: dict[Line, Annotated[Text, Field(min_length=1, max_length=2000)]] = Field(
+        default_factory=dict
+    )
 
     @model_validator(mode="after")
     def _approaches_fit(self) -> ScenarioSpec:
@@ -96,7 +107,7 @@ class ScenarioSpec(_Strict):
 
 class StudyProtocol(_Strict):
     slug: str = Field(pattern=NAME_PATTERN)
-    title: str = Field(min_length=1, max_length=200)
+    title: Line = Field(min_length=1, max_length=200)
     robot_id: str = Field(pattern=ROBOT_ID_PATTERN)
     seed: int = Field(ge=0, le=2**31 - 1)
     goal_distance_m: float = Field(gt=0, le=50)
@@ -104,8 +115,8 @@ class StudyProtocol(_Strict):
     repetitions: int = Field(default=1, ge=1, le=20)
     counterbalancing: Literal["williams", "none"] = "williams"
     blinded: bool = True
-    instrument: str = Field(min_length=1)
-    consent_form_version: str = Field(default="1.0", min_length=1, max_length=32)
+    instrument: Line = Field(min_length=1)
+    consent_form_version: Line = Field(default="1.0", min_length=1, max_length=32)
     planners: list[PlannerSpec] = Field(min_length=1, max_length=26)
     scenarios: list[ScenarioSpec] = Field(min_length=1)
 
@@ -129,10 +140,11 @@ class StudyProtocol(_Strict):
     @field_validator("instrument")
     @classmethod
     def _instrument_exists(cls, instrument: str) -> str:
+        """Looked up in the registry by id only; the refusal lists the shipped ids."""
         try:
             load_instrument(instrument)
         except InstrumentError as exc:
-            raise ValueError(str(exc)) from exc
+            raise ValueError(exc.rule) from exc
         return instrument
 
 

@@ -5,7 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import yaml
 
+import questionnaires
 from questionnaires import InstrumentError, available_instruments, load_instrument
 from questionnaires.instrument import load_instrument_file, parse_instrument
 
@@ -69,3 +71,26 @@ def test_invalid_yaml_and_unknown_ids(tmp_path: Path) -> None:
         load_instrument_file(broken)
     with pytest.raises(InstrumentError, match="not a shipped instrument"):
         load_instrument("no-such-instrument")
+
+
+def test_an_instrument_is_loaded_by_registry_id_never_by_path(tmp_path: Path) -> None:
+    """A path, even to a valid instrument file, is an unknown id: nothing is opened, and the
+    refusal is the same whether the file exists or not (it lists the shipped ids)."""
+    own = tmp_path / "mini.yaml"
+    own.write_text(yaml.safe_dump(GOOD))
+    assert load_instrument_file(own).id == "mini"  # a file of one's own: by its path, on purpose
+    shipped = Path(questionnaires.__file__).parent / "instruments"
+    for candidate in (
+        str(own),
+        str(tmp_path / "absent.yaml"),
+        str(shipped / "pirk2022-social-navigation.yaml"),
+        "../../etc/passwd",
+        "instruments/../pirk2022-social-navigation",
+        "pirk2022-social-navigation.yaml",
+    ):
+        with pytest.raises(InstrumentError) as error:
+            load_instrument(candidate)
+        assert error.value.field == "instrument"
+        assert error.value.rule == (
+            f"{candidate!r} is not a shipped instrument (known: {available_instruments()})"
+        )

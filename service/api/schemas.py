@@ -1,4 +1,10 @@
-"""Request and response bodies of the JSON API."""
+"""Request and response bodies of the JSON API.
+
+Every text field of a request is a :data:`~service.text_rules.Line` or a
+:data:`~service.text_rules.Text` (NUL and other control characters refused with a 422 naming the
+field), or has a pattern that admits none; a password is the one exception: it is hashed, never
+shown or stored, and refusing characters in it would only lock out a password manager.
+"""
 
 from __future__ import annotations
 
@@ -7,17 +13,19 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, PlainSerializer
 
+from service.api.params import MAX_ROW_ID
+from service.db.models import Role
+from service.text_rules import Line, Text
 from service.timestamps import utc_iso
 
 Timestamp = Annotated[datetime, PlainSerializer(utc_iso, return_type=str)]
+ParticipantCode = Annotated[str, Field(pattern=r"^[A-Za-z0-9_-]{2,32}$")]
+"""A participant's pseudonymous code: the generated ``P-7KQ2M`` or one the experimenter chose.
+(pydantic's patterns are Rust regexes: ``$`` is the end of the text, so ``'P-1\\n'`` fails.)"""
 
 
 class _In(BaseModel):
     model_config = ConfigDict(extra="forbid")
-
-
-class TokenRequest(_In):
-    name: str = Field(default="api", min_length=1, max_length=64)
 
 
 class TokenOut(BaseModel):
@@ -27,9 +35,9 @@ class TokenOut(BaseModel):
 
 
 class UserCreate(_In):
-    username: str
+    username: Line = Field(max_length=64)
     password: str
-    role: str
+    role: Role
 
 
 class UserOut(BaseModel):
@@ -43,9 +51,11 @@ class UserOut(BaseModel):
 class StudyCreate(_In):
     """One of: the protocol as YAML text, as an object, or the name of a shipped template."""
 
-    protocol_yaml: str | None = None
+    protocol_yaml: str | None = Field(
+        default=None, description="YAML text; the protocol's own rules apply to its values"
+    )
     protocol: dict[str, Any] | None = None
-    template: str | None = None
+    template: Line | None = Field(default=None, max_length=64)
     overrides: dict[str, Any] = Field(
         default_factory=dict, description="fields replacing the protocol's, e.g. slug and title"
     )
@@ -88,12 +98,12 @@ class StudyOut(BaseModel):
 
 class EnrolRequest(_In):
     consent_given: bool
-    consent_form_version: str = Field(min_length=1, max_length=32)
-    code: str | None = Field(default=None, pattern=r"^[A-Za-z0-9_-]{2,32}$")
+    consent_form_version: Line = Field(min_length=1, max_length=32)
+    code: ParticipantCode | None = None
 
 
 class WithdrawRequest(_In):
-    reason: str | None = Field(default=None, max_length=500)
+    reason: Text | None = Field(default=None, max_length=500)
 
 
 class ParticipantOut(BaseModel):
@@ -142,18 +152,20 @@ class TrialOut(BaseModel):
 
 
 class ArmRequest(_In):
-    session_id: int | None = None
-    partner: str | None = None
+    session_id: int | None = Field(default=None, ge=1, le=MAX_ROW_ID)
+    partner: ParticipantCode | None = None
 
 
 class AbortRequest(_In):
-    reason: str = Field(min_length=1, max_length=500)
+    reason: Text = Field(min_length=1, max_length=500)
 
 
 class ResponseCreate(_In):
     idempotency_key: str = Field(min_length=8, max_length=128, pattern=r"^[A-Za-z0-9_.:-]+$")
-    participant: str | None = Field(default=None, description="respondent code; default: owner")
-    instrument: str
+    participant: ParticipantCode | None = Field(
+        default=None, description="respondent code; default: owner"
+    )
+    instrument: Line = Field(max_length=64)
     answers: dict[str, Any]
 
 

@@ -48,3 +48,30 @@ def test_broken_protocols_name_field_and_rule(path: list, value, field: str, rul
         parse_protocol(data)
     assert error.value.field == field
     assert rule in error.value.rule
+
+
+@pytest.mark.parametrize(
+    "instrument",
+    [
+        "../../etc/passwd",
+        "/etc/passwd",
+        str(SHIPPED),  # an existing YAML file on the server
+        str(
+            SHIPPED.parents[1]
+            / "questionnaires"
+            / "instruments"
+            / "pirk2022-social-navigation.yaml"
+        ),
+        str(SHIPPED.parent / "absent.yaml"),
+    ],
+)
+def test_the_instrument_is_a_registry_id_never_a_path(instrument: str) -> None:
+    """The refusal lists the shipped ids and says nothing of the server's files: the same words
+    for a file that exists, one that is a valid instrument, and one that does not exist."""
+    data = {**yaml.safe_load(SHIPPED.read_text()), "instrument": instrument}
+    with pytest.raises(ProtocolFileError) as error:
+        parse_protocol(data)
+    assert error.value.field == "instrument"
+    assert error.value.rule == (
+        f"{instrument!r} is not a shipped instrument (known: ['pirk2022-social-navigation'])"
+    )
