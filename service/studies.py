@@ -126,10 +126,11 @@ def enrol(
     The next enrolment index is the number enrolled so far, so two enrolments must not count at
     once: a no-op update of the study row first takes its row lock on PostgreSQL and the
     database's write lock on SQLite, and concurrent enrolments into one study queue there, each
-    counting the ones committed before it (distinct indices, no unique-index clash)."""
+    counting the ones committed before it (distinct indices, no unique-index clash). The update
+    leaves the key alone, so the lock does not hold up rows that merely refer to the study."""
     if not consent_given:
         raise FieldError(["consent_given"], "must be true: no enrolment without consent")
-    db.execute(update(Study).where(Study.id == study.id).values(id=Study.id))
+    db.execute(update(Study).where(Study.id == study.id).values(seed=Study.seed))
     if code is not None:
         clash = select(Participant).where(
             Participant.study_id == study.id, Participant.code == code
