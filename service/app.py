@@ -29,7 +29,7 @@ from service.limits import (
 from service.robot_events import DatabaseSink
 from service.robot_link import RobotLink
 from service.security_headers import SecurityHeaders
-from service.settings import PRIORITY_SLOTS, Settings
+from service.settings import Settings
 from service.web import audit_page, install_web
 
 UPLOAD_ROUTES = (("POST", r"/api/studies"), ("POST", r"/studies"))  # protocol uploads
@@ -51,7 +51,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.engine = engine
         app.state.settings = settings
         app.state.db_gate = DatabaseGate(settings)
-        app.state.estop_threads = anyio.CapacityLimiter(PRIORITY_SLOTS + 2)
         app.state.after_answer = AfterAnswer()
         app.state.notifier = Notifier()
         app.state.trial_versions = TrialVersions(engine, app.state.notifier)

@@ -34,19 +34,20 @@ from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from typing import Annotated, Any
 
+import anyio
 from fastapi import Depends, HTTPException, Request, status
 from fastapi.concurrency import run_in_threadpool
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy import delete, update
 from sqlalchemy.engine import Engine
-from sqlmodel import Session, select
+from sqlmodel import Session, col, select
 
 from service import audit
 from service.audit import Action
 from service.db.models import ApiToken, LoginSession, Role, StudySession, User
-from service.deps import get_db
+from service.deps import get_db, on_priority_lane
 from service.login_limits import Limits
-from service.security import new_token, token_digest, verify_or_dummy
+from service.security import needs_rehash, new_token, rehash, token_digest, verify_or_dummy
 from service.timestamps import as_utc
 
 GRANTS: dict[str, frozenset[str]] = {
@@ -210,12 +211,9 @@ def cookie_actor(request: Request, db: Session) -> Actor | None:
 _bearer = HTTPBearer(auto_error=False, description="an API token: nst_...")
 
 
-def caller(
-    request: Request,
-    db: Annotated[Session, Depends(get_db)],
-    bearer: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
-) -> Actor:
-    """The one dependency that says who is asking (401 when nobody is)."""
+def _resolve(
+    request: Request, db: Session, bearer: HTTPAuthorizationCredentials | None
+) -> Actor | None:
     actor = None
     if bearer is not None:
         actor = token_actor(db, bearer.credentials)
@@ -223,6 +221,20 @@ def caller(
         actor = tablet_actor(request, db)
     if actor is None:
         actor = cookie_actor(request, db)
+    return actor
+
+
+async def caller(
+    request: Request,
+    db: Annotated[Session, Depends(get_db)],
+    bearer: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
+) -> Actor:
+    """The one dependency that says who is asking (401 when nobody is). The lookups run in a
+    worker thread: the e-stop's own (:func:`service.deps.on_priority_lane`), else the shared
+    pool."""
+    gate = request.app.state.db_gate
+    limiter = gate.priority_threads if on_priority_lane(request) else None
+    actor = await anyio.to_thread.run_sync(_resolve, request, db, bearer, limiter=limiter)
     if actor is None:
         raise HTTPException(
             status.HTTP_401_UNAUTHORIZED,
@@ -235,7 +247,7 @@ def caller(
 def require(*roles: str) -> Callable[..., Actor]:
     """A dependency that admits a caller holding any of ``roles`` (401 anonymous, 403 other)."""
 
-    def dependency(actor: Annotated[Actor, Depends(caller)]) -> Actor:
+    async def dependency(actor: Annotated[Actor, Depends(caller)]) -> Actor:  # no I/O: no thread
         if not actor.may(*roles):
             raise HTTPException(
                 status.HTTP_403_FORBIDDEN,
@@ -278,10 +290,24 @@ def _outcome(
     username: str,
     user: User | None,
     ok: bool,
+    rehashed: bool = False,
 ) -> User | None:
     if ok and user is not None and not user.disabled:
         limits.login_succeeded(username)
-        audit.record(db, user.username, Action.LOGIN_OK, "user", user.id, address=address, via=via)
+        if rehashed:  # made with older parameters: stored as new hashes are
+            db.execute(
+                update(User).where(col(User.id) == user.id).values(password_hash=user.password_hash)
+            )
+        audit.record(
+            db,
+            user.username,
+            Action.LOGIN_OK,
+            "user",
+            user.id,
+            address=address,
+            via=via,
+            rehashed=rehashed,
+        )
         db.commit()
         db.close()  # the user stays loaded, detached
         return user
@@ -335,8 +361,15 @@ async def login(request: Request, username: str, password: str) -> User | None:
         user = await run_in_threadpool(_find_user, db, username)
     usable = user is not None and not user.disabled
     ok = await limits.hashing.run(verify_or_dummy, user.password_hash if usable else None, password)
+    if ok and usable and needs_rehash(user.password_hash):
+        user.password_hash = await limits.hashing.run(rehash, password)
+        rehashed = True
+    else:
+        rehashed = False
     async with database(request) as db:
-        return await run_in_threadpool(_outcome, db, limits, address, via, username, user, ok)
+        return await run_in_threadpool(
+            _outcome, db, limits, address, via, username, user, ok, rehashed
+        )
 
 
 # --- tokens and sessions -------------------------------------------------------------------------

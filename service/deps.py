@@ -11,6 +11,12 @@ from sqlmodel import Session
 PRIORITY_ROUTES = frozenset({"/api/robots/{robot_id}/estop"})
 
 
+def on_priority_lane(request: Request) -> bool:
+    """Whether the request is one of :data:`PRIORITY_ROUTES`: its database slots and its
+    threads (``DatabaseGate.priority_threads``) are its own, never the shared pool's."""
+    return getattr(request.scope.get("route"), "path", None) in PRIORITY_ROUTES
+
+
 async def get_db(request: Request) -> AsyncIterator[Session]:
     """One session per request; anything not committed is rolled back.
 
@@ -22,9 +28,8 @@ async def get_db(request: Request) -> AsyncIterator[Session]:
     Objects stay loaded after a commit (no expiry), so a handler can answer with what it stored
     without a second round trip per attribute.
     """
-    route = getattr(request.scope.get("route"), "path", None)
     gate = request.app.state.db_gate
-    async with gate.session(request.app.state.engine, priority=route in PRIORITY_ROUTES) as (
+    async with gate.session(request.app.state.engine, priority=on_priority_lane(request)) as (
         db,
         lease,
     ):

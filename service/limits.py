@@ -47,8 +47,11 @@ log = logging.getLogger(__name__)
 class Lease:
     """A held database slot and the session using it; :meth:`close` gives both back early."""
 
-    def __init__(self, semaphore: anyio.Semaphore) -> None:
+    def __init__(
+        self, semaphore: anyio.Semaphore, threads: anyio.CapacityLimiter | None = None
+    ) -> None:
         self._semaphore = semaphore
+        self._threads = threads
         self.held = True
         self.db: Session | None = None
 
@@ -62,7 +65,7 @@ class Lease:
         db, self.db = self.db, None
         if db is not None:
             with anyio.CancelScope(shield=True):
-                await anyio.to_thread.run_sync(db.close)
+                await anyio.to_thread.run_sync(db.close, limiter=self._threads)
         self.release()
 
 
@@ -74,6 +77,8 @@ class DatabaseGate:
         self.wait_s = settings.db_wait_s
         self._slots = anyio.Semaphore(settings.db_concurrency)
         self._priority = anyio.Semaphore(PRIORITY_SLOTS)
+        # the e-stop lane's worker threads: its work never waits for the shared pool's
+        self.priority_threads = anyio.CapacityLimiter(PRIORITY_SLOTS + 2)
         self.waiting = 0
         self.refused = 0
 
@@ -95,7 +100,7 @@ class DatabaseGate:
                 f"the service is busy: no database slot within {self.wait_s:g} s; try again",
                 headers={"Retry-After": "1"},
             )
-        lease = Lease(semaphore)
+        lease = Lease(semaphore, self.priority_threads if priority else None)
         try:
             yield lease
         finally:

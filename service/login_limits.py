@@ -8,13 +8,13 @@ attempts), and a restart forgets them.
   client) and, from ``threshold`` failures on, locks the key for ``base_s * 2**k`` seconds
   (capped); a success resets an account's count. A locked key is refused (429, ``Retry-After``)
   before any password is hashed, so the right password is refused too until the lock ends.
-- :class:`HashPool` runs argon2 in its own two threads, never in the shared AnyIO pool that
+- :class:`HashPool` runs argon2 in its own few threads, never in the shared AnyIO pool that
   serves every other request; at most ``max_waiting`` hashes wait, a flood beyond that is
   refused at once (429) instead of queueing.
 
 Settings (environment, read once at import): ``NAVSTUDY_LOGIN_ACCOUNT_FAILURES`` (5),
 ``NAVSTUDY_LOGIN_ADDRESS_FAILURES`` (20), ``NAVSTUDY_LOGIN_LOCK_S`` (30),
-``NAVSTUDY_LOGIN_LOCK_MAX_S`` (900), ``NAVSTUDY_HASH_THREADS`` (2),
+``NAVSTUDY_LOGIN_LOCK_MAX_S`` (900), ``NAVSTUDY_HASH_THREADS`` (half the cores, at least 1),
 ``NAVSTUDY_HASH_MAX_WAITING`` (16), ``NAVSTUDY_PAIRING_ADDRESS_FAILURES`` (10),
 ``NAVSTUDY_PAIRING_GLOBAL_FAILURES`` (100).
 """
@@ -49,7 +49,8 @@ ACCOUNT_FAILURES = _env_int("NAVSTUDY_LOGIN_ACCOUNT_FAILURES", 5)
 ADDRESS_FAILURES = _env_int("NAVSTUDY_LOGIN_ADDRESS_FAILURES", 20)
 LOCK_S = _env_int("NAVSTUDY_LOGIN_LOCK_S", 30)
 LOCK_MAX_S = _env_int("NAVSTUDY_LOGIN_LOCK_MAX_S", 900)
-HASH_THREADS = _env_int("NAVSTUDY_HASH_THREADS", 2)
+# Half the cores hash (each hash is one lane, one core); the rest stay with the event loop.
+HASH_THREADS = _env_int("NAVSTUDY_HASH_THREADS", max(1, (os.cpu_count() or 2) // 2))
 HASH_MAX_WAITING = _env_int("NAVSTUDY_HASH_MAX_WAITING", 16)
 PAIRING_ADDRESS_FAILURES = _env_int("NAVSTUDY_PAIRING_ADDRESS_FAILURES", 10)
 PAIRING_GLOBAL_FAILURES = _env_int("NAVSTUDY_PAIRING_GLOBAL_FAILURES", 100)

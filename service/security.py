@@ -16,7 +16,11 @@ from pathlib import Path
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
 
-_hasher = PasswordHasher()
+# argon2id as OWASP's password storage cheat sheet has it: 19 MiB, two passes, one lane. One
+# lane keeps a hash on one core; the library's default (64 MiB, three passes, four lanes) runs
+# four threads a hash, so two logins at once took every core of a small lab server from the event
+# loop that answers the e-stop. Hashes made with other parameters are redone at their next login.
+_hasher = PasswordHasher(time_cost=2, memory_cost=19 * 1024, parallelism=1)
 TOKEN_PREFIX = "nst_"
 MIN_PASSWORD_LENGTH = 10
 MAX_PASSWORD_LENGTH = 1024
@@ -65,6 +69,20 @@ def verify_or_dummy(password_hash: str | None, password: str) -> bool:
         verify_password(dummy_hash(), password)
         return False
     return verify_password(password_hash, password)
+
+
+def needs_rehash(password_hash: str) -> bool:
+    """Whether a stored hash was made with other parameters than new ones are."""
+    try:
+        return _hasher.check_needs_rehash(password_hash)
+    except InvalidHashError:
+        return False
+
+
+def rehash(password: str) -> str:
+    """A new hash of a password that was just verified (the policy is not applied again: the
+    password is the user's already, and refusing it here would lock them out)."""
+    return _hasher.hash(password)
 
 
 def verify_password(password_hash: str, password: str) -> bool:

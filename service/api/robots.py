@@ -96,8 +96,8 @@ async def estop(
     own slots, never queued behind other requests; a read, which SQLite's WAL and PostgreSQL
     answer while another connection holds the write lock). The runtime is asked before anything
     is written: the audit event follows the answer, in the background, so a locked or slow
-    database can neither delay nor fail the e-stop. The runtime is asked from threads of the
-    e-stop's own (``app.state.estop_threads``), never queued behind the shared pool's work."""
+    database can neither delay nor fail the e-stop. The runtime is asked from the e-stop lane's
+    own threads (``DatabaseGate.priority_threads``), never queued behind the shared pool."""
     robot = request.app.state.robot
     robot_id = _checked_id(robot_id)
     if robot is None:
@@ -109,7 +109,7 @@ async def estop(
         }
     else:
         result = await anyio.to_thread.run_sync(
-            robot.estop, robot_id, body.engage, limiter=request.app.state.estop_threads
+            robot.estop, robot_id, body.engage, limiter=request.app.state.db_gate.priority_threads
         )
     request.app.state.after_answer.spawn(
         _write_audit(request.app, actor.name, robot_id, body.engage, result["confirmed"]),
