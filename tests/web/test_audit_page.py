@@ -29,6 +29,15 @@ def test_anonymous_visitors_log_in_first_and_others_are_refused(clients: Clients
     assert refused.status_code == 403 and "needs one of: admin" in refused.text
 
 
+def test_only_admins_see_the_audit_log_in_the_navigation(clients: Clients) -> None:
+    http = clients.anonymous
+    log_in(http, "exp")
+    assert 'href="/audit"' not in http.get("/studies").text
+    http.cookies.clear()
+    log_in(http, "admin")
+    assert '<a href="/audit">Audit log</a>' in http.get("/studies").text
+
+
 def test_the_page_filters_and_pages_like_the_api(clients: Clients) -> None:
     http = clients.anonymous
     for i in range(3):
