@@ -174,7 +174,9 @@ def load_yaml_bounded(text: str, field: str = "(protocol)") -> Any:
     """``yaml.safe_load`` for untrusted protocol text, with its size, nesting and aliases bounded
     first: the parser's events are counted (it keeps no recursion; the composer that builds the
     objects recurses, so 900 levels of nesting would end in a RecursionError)."""
-    if len(text) > MAX_PROTOCOL_BYTES or len(text.encode("utf-8")) > MAX_PROTOCOL_BYTES:
+    # surrogatepass: a lone surrogate (JSON's "\ud800") is counted here and refused by the parser
+    size = len(text.encode("utf-8", "surrogatepass"))
+    if len(text) > MAX_PROTOCOL_BYTES or size > MAX_PROTOCOL_BYTES:
         raise ProtocolFileError(field, f"is larger than {MAX_PROTOCOL_BYTES // 1024} KiB")
     depth = aliases = 0
     try:

@@ -2,8 +2,9 @@
 
 Every text field of a request is a :data:`~service.text_rules.Line` or a
 :data:`~service.text_rules.Text` (NUL and other control characters refused with a 422 naming the
-field), or has a pattern that admits none; a password is the one exception: it is hashed, never
-shown or stored, and refusing characters in it would only lock out a password manager.
+field), or has a pattern that admits none. A password is the one exception: it is never shown or
+stored, and :func:`service.security.hash_password` applies its own rules (its length, no NUL)
+with a 422 naming ``password``.
 """
 
 from __future__ import annotations

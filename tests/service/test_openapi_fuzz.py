@@ -3,10 +3,13 @@
 schemathesis is an independent reference: it reads only the document (``app.openapi()``, the
 one ``/openapi.json`` serves when ``NAVSTUDY_API_DOCS`` is set) and generates requests that fit
 each operation's schema (positive) and that break it (negative: wrong types, missing fields,
-strings with NUL, numbers past the bounds). Every operation is called as each kind of caller
-(admin, experimenter, analyst, and a paired tablet) on SQLite and on PostgreSQL, after a study
-with participants, sessions, trials in several states, an answer and a paired tablet is seeded,
-so that the path ids name real rows about half of the time and the calls reach past the 404s.
+numbers past the bounds). Every operation is called as each kind of caller (a paired tablet,
+an analyst, an experimenter, an admin: those whose role may call it) on SQLite and on
+PostgreSQL, after a study with participants, sessions, trials in several states, an answer and a
+paired tablet is seeded, so that the path ids name real rows about half of the time, and half of
+the bodies are a good body with generated fields laid over it: the calls reach past the 404s and
+the first 422. Then NUL and an escape go, one at a time, into every query parameter, string path
+parameter and field of a good body, because random text seldom holds exactly those.
 
 What must hold: no answer is a 5xx (a robot route's 503 "robot not reachable" is the one
 designed server-side answer: this app runs without the robot link), no request raises in the
@@ -44,7 +47,7 @@ from tests.service.api_client import Api, basic
 from tests.service.conftest import Clients
 
 MAX_EXAMPLES = 5
-"""Per operation, generation mode and caller: 52 operations x 2 x 4 callers ~ 2,000 requests."""
+"""Per operation, generation mode and caller: some 1,300 requests a database, ~20 s here."""
 
 LEFT_OUT = {("DELETE", "/api/auth/token")}
 """No input to fuzz (no parameters, no body), and it revokes the token the fuzzer calls with."""
@@ -71,6 +74,8 @@ class Seeded:
 
 @dataclass
 class Finding:
+    """A 5xx, an exception raised in the app, or an answer unlike the document's promise."""
+
     operation: str
     caller: str
     mode: str
@@ -80,6 +85,8 @@ class Finding:
 
 @dataclass
 class Run:
+    """What one fuzzing run saw: the findings, and each operation's statuses (for coverage)."""
+
     findings: list[Finding] = field(default_factory=list)
     statuses: Counter[tuple[str, int]] = field(default_factory=Counter)
     fuzzed: dict[str, list[str]] = field(default_factory=dict)
@@ -100,8 +107,7 @@ def _seed(clients: Clients) -> Seeded:
     admin, exp = clients.admin, clients.experimenter
     study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
     sid = study["id"]
-    # Study membership (being added as this is written): the analyst may read this study.
-    admin.call("POST", f"/api/studies/{sid}/members", json={"username": "ana"})
+    admin.check("POST", f"/api/studies/{sid}/members", 201, json={"username": "ana"})
     enrol = {"consent_given": True, "consent_form_version": "1.0"}
     people = [exp.check("POST", f"/api/studies/{sid}/participants", 201, json=enrol) for _ in "abc"]
     sessions = [exp.check("POST", f"/api/participants/{p['id']}/sessions", 201) for p in people[:2]]
@@ -115,7 +121,7 @@ def _seed(clients: Clients) -> Seeded:
         "instrument": study["instrument_id"],
         "answers": {"q1": 4, "q2": 2, "q3": 5, "q4": 1, "q5": 3},
     }
-    response = exp.check("POST", f"/api/trials/{done['id']}/responses", 201, json=answer)
+    exp.check("POST", f"/api/trials/{done['id']}/responses", 201, json=answer)
     aborted = exp.check("GET", f"/api/participants/{people[1]['id']}/schedule")[0]
     exp.check("POST", f"/api/trials/{aborted['id']}/arm")
     exp.check("POST", f"/api/trials/{aborted['id']}/abort", json={"reason": "seeded"})
@@ -140,7 +146,6 @@ def _seed(clients: Clients) -> Seeded:
             "username": [VICTIM],
             "robot_id": [study["robot_id"]],
             "name": ["summary.csv", "report.md", "per_question.png"],
-            "response_id": [response["id"]],
         },
         bodies={
             ("POST", "/api/studies"): {
@@ -298,17 +303,32 @@ class Fuzzer:
             assert mode is GenerationMode.NEGATIVE  # no input that could break the schema
 
     def control_characters(self, operation: Any, caller: str) -> None:
-        """Each query parameter, string path parameter and field of the good body in turn
-        carries NUL and an escape, the rest seeded: random text seldom holds exactly these."""
+        """Each query parameter, string path parameter and field of the good body (a field of
+        a nested object too: the protocol's overrides) in turn carries NUL and an escape, the
+        rest seeded: random text seldom holds exactly these."""
         seeded = self.seeded_case(operation)
         slots = [("query", p.name) for p in operation.query]
         slots += [("path", n) for n, v in seeded.path_parameters.items() if isinstance(v, str)]
-        slots += [("body", k) for k in (seeded.body if isinstance(seeded.body, dict) else ())]
+        body = seeded.body if isinstance(seeded.body, dict) else {}
         for where, name in slots:
             for bad in CONTROL_VALUES:
                 value = quote(bad, safe="") if where == "path" else bad
                 case = self.seeded_case(operation, **{where: {name: value}})
                 self.check(case, caller, f"{where} {name}={bad!r}")
+        for name, inner in _fields(body):
+            for bad in CONTROL_VALUES:
+                changed = {name: {**body[name], inner: bad} if inner else bad}
+                case = self.seeded_case(operation, body=changed)
+                self.check(case, caller, f"body {name}{f'.{inner}' if inner else ''}={bad!r}")
+
+
+def _fields(body: dict[str, Any]) -> list[tuple[str, str | None]]:
+    """The body's fields, and the fields of the objects in it, as (field, inner field)."""
+    fields: list[tuple[str, str | None]] = []
+    for name, value in body.items():
+        fields.append((name, None))
+        fields += [(name, inner) for inner in value] if isinstance(value, dict) else []
+    return fields
 
 
 def _operations(clients: Clients) -> list[Any]:
@@ -357,11 +377,6 @@ KNOWN = (
         "cannot contain NUL",
         "service/api/studies.py list_trials: state is a free str (PostgreSQL refuses the NUL)",
     ),
-    Known(
-        "GET /api/studies/{study_id}/members",
-        'is not a "date-time"',
-        "service/api/members.py MemberOut.added_at: naive datetime on SQLite, no UTC offset",
-    ),
 )
 
 
@@ -374,10 +389,12 @@ def test_no_generated_request_gets_a_server_error(clients: Clients) -> None:
     unknown = [f for f in run.findings if f not in known]
     for owner in sorted({k.owner for k in KNOWN for f in known if k.matches(f)}):
         warnings.warn(f"known finding, not yet fixed: {owner}", stacklevel=1)
-    print(f"{run.requests} requests in {elapsed:.1f} s; {len(known)} known findings")
+    answered = len(run.answered(200, 299))
+    print(f"{run.requests} requests in {elapsed:.1f} s, {answered} operations answered 2xx")
+    print(f"{len(known)} known findings, {len(unknown)} new")
     for caller, labels in run.fuzzed.items():
         print(f"as {caller}: {len(labels)} operations ({', '.join(labels)})")
-    assert len(run.answered(200, 299)) >= 30, "the seeded ids no longer reach past the 404s"
+    assert answered >= 30, "the seeded ids no longer reach past the 404s"
     assert not unknown, _report(unknown)
 
 
@@ -399,17 +416,6 @@ def test_a_trial_state_filter_with_nul_is_refused(
     study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
     reply = exp.call("GET", f"/api/studies/{study['id']}/trials", params={"state": "a\x00"})
     assert reply.status_code in {200, 422}
-
-
-def test_member_timestamps_carry_their_offset(
-    clients: Clients, request: pytest.FixtureRequest
-) -> None:
-    _known_on(clients, request, {"sqlite"})
-    study = clients.experimenter.check(
-        "POST", "/api/studies", 201, json={"template": "frontal-approach"}
-    )
-    members = clients.admin.check("GET", f"/api/studies/{study['id']}/members")
-    assert all(m["added_at"].endswith(("Z", "+00:00")) for m in members)
 
 
 def test_a_lone_surrogate_in_json_is_refused(

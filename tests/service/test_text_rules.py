@@ -6,11 +6,13 @@ refuses it) and stored as sent on SQLite; an escape sequence reached the console
 
 from __future__ import annotations
 
+import json
+
 import pytest
 from pydantic import BaseModel, ValidationError
 
 from service.text_rules import LINE_RULE, TEXT_RULE, Line, Text, control_problem
-from tests.service.api_client import Api
+from tests.service.api_client import Api, basic
 from tests.service.conftest import Clients
 
 ENROL = {"consent_given": True, "consent_form_version": "1.0"}
@@ -154,3 +156,26 @@ def test_a_username_with_control_characters_is_refused(clients: Clients) -> None
     body = {**body, "username": "newuser", "role": "superuser"}
     detail = clients.admin.check("POST", "/api/users", 422, json=body)["detail"][0]
     assert detail["loc"] == ["body", "role"] and "'analyst'" in detail["msg"]
+
+
+def test_basic_auth_and_token_names_with_nul_are_refused_not_500(clients: Clients) -> None:
+    """The token route's own checks (service.users): the username is matched whole before any
+    query, the token name is refused naming ``name``."""
+    http = clients.anonymous
+    anonymous = http.post("/api/auth/token", headers=basic("ad\x00min"), json={"name": "x"})
+    assert anonymous.status_code == 401
+    named = http.post("/api/auth/token", headers=basic("admin"), json={"name": "lap\x00top"})
+    assert named.status_code == 422 and named.json()["detail"][0]["loc"] == ["body", "name"]
+
+
+@pytest.mark.parametrize("text", ["slug: a\x00b\n", "slug: \x1b[2J\n", "title: \ud800\n"])
+def test_protocol_yaml_with_control_characters_is_refused(clients: Clients, text: str) -> None:
+    """The YAML parser refuses what YAML cannot hold; a lone surrogate used to fail in the
+    size check before the parser saw it (a 500)."""
+    body = json.dumps({"protocol_yaml": text}).encode()  # ASCII-escaped, as a client sends it
+    reply = clients.experimenter.call(
+        "POST", "/api/studies", content=body, headers={"Content-Type": "application/json"}
+    )
+    assert reply.status_code == 422, reply.text
+    detail = reply.json()["detail"][0]
+    assert detail["loc"] == ["body", "protocol_yaml"] and "not valid YAML" in detail["msg"]
