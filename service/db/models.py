@@ -12,7 +12,7 @@ from datetime import UTC, datetime, timedelta
 from enum import StrEnum
 from typing import Any
 
-from sqlalchemy import JSON, Column, DateTime, Text, UniqueConstraint
+from sqlalchemy import JSON, Column, DateTime, Index, Text, UniqueConstraint
 from sqlmodel import Field, SQLModel
 
 
@@ -221,7 +221,15 @@ class ItemResponse(SQLModel, table=True):
 
 
 class AuditEvent(SQLModel, table=True):
+    """One change or access. The admin's audit log filters by action or actor and reads newest
+    first by id, so each of those has an index ending in the id: a page costs the same however
+    large the trail grows."""
+
     __tablename__ = "audit_event"
+    __table_args__ = (
+        Index("ix_audit_event_action_id", "action", "id"),
+        Index("ix_audit_event_actor_id", "actor", "id"),
+    )
     id: int | None = Field(default=None, primary_key=True)
     at: datetime = _ts(nullable=False, default_factory=utcnow, index=True)
     actor: str = Field(max_length=64)

@@ -29,7 +29,7 @@ def test_migrations_create_the_schema_and_are_idempotent(database_url: str) -> N
         } <= tables
         with engine.connect() as connection:
             version = connection.execute(sa.text("select version_num from alembic_version"))
-            assert version.scalar_one() == "0004"
+            assert version.scalar_one() == "0005"
     finally:
         engine.dispose()
 
@@ -111,5 +111,32 @@ def test_sqlite_runs_in_wal_mode(tmp_path) -> None:
         with engine.connect() as connection:
             assert connection.execute(sa.text("pragma journal_mode")).scalar() == "wal"
             assert connection.execute(sa.text("pragma foreign_keys")).scalar() == 1
+    finally:
+        engine.dispose()
+
+
+def test_the_audit_log_reads_a_page_by_action_or_actor_from_an_index(tmp_path) -> None:
+    """What ``service.audit.search`` asks, as SQLite plans it: no scan of the trail, no sort."""
+    from sqlmodel import Session, col, select
+
+    from service.db.models import AuditEvent
+
+    engine = make_engine(f"sqlite:///{tmp_path / 'audit.db'}")
+    try:
+        upgrade(engine)
+        with Session(engine) as db:
+            for column, value in ((AuditEvent.action, "login.failed"), (AuditEvent.actor, "exp")):
+                query = (
+                    select(AuditEvent)
+                    .where(column == value, col(AuditEvent.id) < 1000)
+                    .order_by(col(AuditEvent.id).desc())
+                    .limit(101)
+                )
+                compiled = query.compile(engine, compile_kwargs={"literal_binds": True})
+                plan = " ".join(
+                    str(row[-1]) for row in db.exec(sa.text(f"EXPLAIN QUERY PLAN {compiled}"))
+                )
+                assert f"USING INDEX ix_audit_event_{column.key}_id" in plan, plan
+                assert "TEMP B-TREE" not in plan, plan  # read in order, not sorted
     finally:
         engine.dispose()
