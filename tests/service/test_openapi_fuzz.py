@@ -4,12 +4,14 @@ schemathesis is an independent reference: it reads only the document (``app.open
 one ``/openapi.json`` serves when ``NAVSTUDY_API_DOCS`` is set) and generates requests that fit
 each operation's schema (positive) and that break it (negative: wrong types, missing fields,
 numbers past the bounds). Every operation is called as each kind of caller (a paired tablet,
-an analyst, an experimenter, an admin: those whose role may call it) on SQLite and on
-PostgreSQL, after a study with participants, sessions, trials in several states, an answer and a
-paired tablet is seeded, so that the path ids name real rows about half of the time, and half of
-the bodies are a good body with generated fields laid over it: the calls reach past the 404s and
-the first 422. Then NUL and an escape go, one at a time, into every query parameter, string path
-parameter and field of a good body, because random text seldom holds exactly those.
+an analyst, an experimenter, an admin: those whose role may call it; an operation the document
+marks anonymous, anonymously; the HTTP Basic token exchange with a throwaway account's password)
+on SQLite and on PostgreSQL, after a study with participants, sessions, trials in several
+states, an answer and a paired tablet is seeded, so that the path ids name real rows about half
+of the time, and half of the bodies are a good body with generated fields laid over it: the
+calls reach past the 404s and the first 422. Then NUL and an escape go, one at a time, into
+every query parameter, string path parameter and field of a good body, because random text
+seldom holds exactly those.
 
 What must hold: no answer is a 5xx (a robot route's 503 "robot not reachable" is the one
 designed server-side answer: this app runs without the robot link), no request raises in the
@@ -19,6 +21,8 @@ Bounded, and the same every run: ``MAX_EXAMPLES`` requests per operation, mode a
 Hypothesis derandomized, no example database, no shrinking (a finding is reported as found, with
 the request that made it). Operations whose only effect is to lock the fuzzer's own callers out
 (revoking the token it calls with) are left out; the accounts' routes get a throwaway user's name.
+A finding in code this file's author does not own is listed in ``KNOWN`` (reported, not hidden:
+a warning names it) with a strict-xfail reproduction that fails once it is fixed.
 """
 
 from __future__ import annotations
@@ -58,6 +62,8 @@ LAST = ("/delete-data", "/withdraw", "/end", "/disable", "/role", "/password", "
 CHECKS = [not_a_server_error, response_schema_conformance]
 CONTROL_VALUES = ("a\x00b", "a\x1b[2Jb")
 VICTIM = "victim"
+ANONYMOUS = "anonymous"
+BASIC = "victim by HTTP Basic"
 PASSWORD = "victim-password-42"
 
 
@@ -164,9 +170,12 @@ def _seed(clients: Clients) -> Seeded:
             ("POST", "/api/users"): {"username": "fuzzed", "password": PASSWORD, "role": "analyst"},
             ("POST", "/api/studies/{study_id}/members"): {"username": VICTIM},
             ("POST", "/api/tablet/pair"): {"code": code},
+            ("POST", "/api/auth/token"): {"name": "fuzzed", "expires_in_days": 1},
             ("POST", "/api/robots/{robot_id}/estop"): {"engage": True},
         },
         callers={  # the least powerful first: an admin's calls end sessions and unpair tablets
+            ANONYMOUS: {},
+            BASIC: basic(VICTIM, PASSWORD),
             "tablet": {"X-Tablet-Token": tablet},
             "analyst": _bearer(clients.analyst),
             "experimenter": _bearer(exp),
@@ -276,8 +285,10 @@ class Fuzzer:
     def permitted(self, operation: Any, caller: str) -> bool:
         """Whether ``caller``'s role may call the operation at all: a seeded request that gets
         401 or 403 says no, and every other input would get the same answer before any
-        parsing, so the operation is not fuzzed as this caller."""
-        return self.check(self.seeded_case(operation), caller, "seeded") not in {401, 403}
+        parsing, so the operation is not fuzzed as this caller. Anonymous and Basic calls are
+        always fuzzed (their 401 is about the input: a pairing code, a password)."""
+        status = self.check(self.seeded_case(operation), caller, "seeded")
+        return caller in (ANONYMOUS, BASIC) or status not in {401, 403}
 
     def generated(self, operation: Any, mode: GenerationMode, caller: str) -> None:
         """``MAX_EXAMPLES`` cases that schemathesis generates, ids seeded about half the time."""
@@ -338,11 +349,25 @@ def _operations(clients: Clients) -> list[Any]:
     return sorted(operations, key=lambda op: _order(op.method.upper(), op.path))
 
 
+def _callers_for(operation: Any, seeded: Seeded) -> list[str]:
+    """Who calls the operation, from its security requirement in the document: none, the
+    anonymous caller; HTTP Basic, the throwaway account's password; else every role."""
+    schemes = operation.schema.raw_schema["components"]["securitySchemes"]
+    required = [name for need in operation.definition.raw.get("security", []) for name in need]
+    if not required:
+        return [ANONYMOUS]
+    if any(schemes[name].get("scheme") == "basic" for name in required):
+        return [BASIC]
+    return [caller for caller in seeded.callers if caller not in (ANONYMOUS, BASIC)]
+
+
 def _fuzz_all(clients: Clients, seeded: Seeded) -> Run:
     fuzzer = Fuzzer(clients.anonymous, seeded, Run())
     operations = _operations(clients)
     for caller in seeded.callers:
         for operation in operations:
+            if caller not in _callers_for(operation, seeded):
+                continue
             if not fuzzer.permitted(operation, caller):
                 continue
             fuzzer.run.fuzzed.setdefault(caller, []).append(f"{operation.method} {operation.path}")
