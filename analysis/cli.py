@@ -17,7 +17,7 @@ import pandas as pd
 from analysis.loading import TidyDataError
 from analysis.pipeline import run_analysis
 from analysis.plotting import ERROR_BARS
-from questionnaires import InstrumentError
+from questionnaires import Instrument, InstrumentError, load_instrument_file
 
 EXIT_BAD_INPUT = 2
 
@@ -50,6 +50,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def instrument_of(value: str | None) -> str | Instrument | None:
+    """``--instrument``: a shipped id, or an analyst's own YAML file (a path ending in .yaml or
+    .yml). Files are read here, on the analyst's command, never by the library's ``load``: the
+    service passes it ids only."""
+    if value is not None and value.endswith((".yaml", ".yml")):
+        return load_instrument_file(value)
+    return value
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the analysis for parsed arguments; print the files written; return the exit status."""
     try:
@@ -58,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
             args.out,
             error_bar=args.error_bar,
             points=args.points,
-            instrument=args.instrument,
+            instrument=instrument_of(args.instrument),
             planners=args.planners,
             progress=not args.quiet,
         )

@@ -6,11 +6,15 @@ the engine, migrations and the zenoh session belong to the lifespan of one app i
 
 from __future__ import annotations
 
+import json
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from typing import Any
 
 import anyio
 from fastapi import FastAPI, Request
+from fastapi.encoders import jsonable_encoder
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
 from policy_runtime.protocol.local_only import check_local
@@ -33,6 +37,13 @@ from service.settings import Settings
 from service.web import audit_page, install_web
 
 UPLOAD_ROUTES = (("POST", r"/api/studies"), ("POST", r"/studies"))  # protocol uploads
+
+
+class AsciiJSONResponse(JSONResponse):
+    """JSON with every non-ASCII character escaped, so that any str can be written."""
+
+    def render(self, content: Any) -> bytes:
+        return json.dumps(content, separators=(",", ":")).encode("ascii")
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -85,6 +96,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.exception_handler(DomainError)
     async def domain_error(_: Request, exc: DomainError) -> JSONResponse:
         return JSONResponse(exc.body(), status_code=exc.status_code)
+
+    @app.exception_handler(RequestValidationError)
+    async def invalid_request(_: Request, exc: RequestValidationError) -> JSONResponse:
+        """FastAPI's own 422, written as ASCII-escaped JSON: it echoes the input, and a lone
+        surrogate (JSON may carry ``"\\ud800"``) has no UTF-8 form, so the default's answer
+        failed with a 500."""
+        return AsciiJSONResponse({"detail": jsonable_encoder(exc.errors())}, status_code=422)
 
     @app.get("/api/health", tags=["health"])
     async def health() -> dict[str, str]:

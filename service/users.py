@@ -22,10 +22,10 @@ from service.auth import end_user_sessions, revoke_user_tokens
 from service.db.models import Role, User
 from service.errors import FieldError, NotFound
 from service.security import hash_password
+from service.text_rules import control_problem
 
 USERNAME = re.compile(r"[a-z0-9][a-z0-9._-]{1,63}")
 TOKEN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9 ._:@-]{0,63}")
-_CONTROL = re.compile(r"[\x00-\x1f\x7f]")
 
 
 def valid_username(username: str) -> bool:
@@ -33,9 +33,11 @@ def valid_username(username: str) -> bool:
 
 
 def check_text(field: str, value: str) -> str:
-    """Refuse NUL and other control characters (422 naming ``field``)."""
-    if _CONTROL.search(value):
-        raise FieldError([field], "must not contain NUL or other control characters")
+    """The one text rule (:mod:`service.text_rules`) for values checked outside a request
+    model: 422 naming ``field``."""
+    problem = control_problem(value)
+    if problem is not None:
+        raise FieldError([field], problem)
     return value
 
 

@@ -207,6 +207,26 @@ def test_cli_bad_input_exits_non_zero_with_one_line(tmp_path, export, capsys):
     assert "column 'planner': 'move_base' is not one of the planners" in capsys.readouterr().err
 
 
+def test_cli_takes_an_analysts_own_instrument_file_or_a_shipped_id(tmp_path, export, capsys):
+    """Ids are looked up in the registry only (the service's rule); a YAML file is the
+    analyst's own, read on their command."""
+    from importlib import resources
+
+    source = tmp_path / "export.csv"
+    export.to_csv(source, index=False)
+    shipped = export["instrument"].iloc[0]
+    draft = tmp_path / "draft.yaml"
+    draft.write_text(
+        (resources.files("questionnaires") / "instruments" / f"{shipped}.yaml").read_text()
+    )
+    for instrument in (str(draft), shipped):
+        args = [str(source), "--out", str(tmp_path / "o"), "--quiet", "--instrument", instrument]
+        assert main(args) == 0, capsys.readouterr().err
+    missing = [str(source), "--out", str(tmp_path / "o"), "--quiet", "--instrument", "no.yaml"]
+    assert main(missing) == 2
+    assert "no.yaml" in capsys.readouterr().err
+
+
 def test_import_analysis_stays_light():
     probe = (
         "import sys, analysis; heavy = ['matplotlib', 'fastapi', 'sqlmodel', 'torch', "

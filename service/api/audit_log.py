@@ -19,6 +19,7 @@ from service import audit
 from service.api.params import MAX_ROW_ID
 from service.auth import Admin
 from service.deps import get_db
+from service.text_rules import Line
 
 router = APIRouter(prefix="/api", tags=["audit"])
 MAX_PAGE = 1000
@@ -40,8 +41,8 @@ class AuditFilter(BaseModel):
         pattern=r"^[a-z0-9_.:-]{1,64}$",
         description="an action (login.failed), or a prefix ending in '.' (login.)",
     )
-    actor: str | None = Field(
-        default=None, pattern=r"^[^\x00-\x1f\x7f]{1,64}$", description="who did it (exact)"
+    actor: Line | None = Field(
+        default=None, min_length=1, max_length=64, description="who did it (exact)"
     )
     entity: str | None = Field(
         default=None, pattern=r"^[a-z_]{1,32}$", description="what it was done to: user, trial..."

@@ -34,7 +34,7 @@ from service.api.schemas import (
 )
 from service.api.views import INCLUDE_WITHDRAWN, LEFT_OUT_HEADER, study_out, trial_out
 from service.auth import Actor, require
-from service.db.models import AuditEvent, Participant, StudySession, Trial
+from service.db.models import AuditEvent, Participant, StudySession, Trial, TrialState
 from service.deps import get_db
 from service.errors import Conflict, FieldError
 from service.export import tidy_csv, tidy_rows, withdrawn_left_out
@@ -247,7 +247,7 @@ def end_session(
 @router.get("/studies/{study_id}/trials", response_model=list[TrialOut])
 def list_trials(
     study_id: RowId,
-    state: str | None = None,
+    state: TrialState | None = None,
     actor: Actor = Depends(READER),
     db: Session = Depends(get_db),
 ) -> list[TrialOut]:

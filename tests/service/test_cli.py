@@ -77,7 +77,7 @@ def test_user_passwd_disable_enable_list(
     monkeypatch.setenv("NL", "a-long-password")
     newline = ["user", "add", "exp1\n", "--role", "analyst", "--password-env", "NL", *db]
     assert main(newline) == 2
-    assert "username: must not contain NUL or other control" in capsys.readouterr().err
+    assert "username: must be one line of text: no control characters" in capsys.readouterr().err
 
 
 def test_user_role_and_end_sessions_are_audited_as_the_cli(

@@ -21,8 +21,7 @@ Bounded, and the same every run: ``MAX_EXAMPLES`` requests per operation, mode a
 Hypothesis derandomized, no example database, no shrinking (a finding is reported as found, with
 the request that made it). Operations whose only effect is to lock the fuzzer's own callers out
 (revoking the token it calls with) are left out; the accounts' routes get a throwaway user's name.
-A finding in code this file's author does not own is listed in ``KNOWN`` (reported, not hidden:
-a warning names it) with a strict-xfail reproduction that fails once it is fixed.
+What it found is fixed and kept as plain tests at the end of this file.
 """
 
 from __future__ import annotations
@@ -30,14 +29,12 @@ from __future__ import annotations
 import json
 import time
 import traceback
-import warnings
 from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 from urllib.parse import quote
 
 import hypothesis
-import pytest
 import schemathesis
 from hypothesis import HealthCheck, Phase, given
 from hypothesis import strategies as st
@@ -383,76 +380,37 @@ def _report(findings: list[Finding]) -> str:
     )
 
 
-@dataclass(frozen=True)
-class Known:
-    """A finding in code this test's author does not own, reported to its owner; each has its
-    own strict ``xfail`` test below, which starts to fail (XPASS) once the fix lands."""
-
-    operation: str
-    sign: str
-    owner: str
-
-    def matches(self, finding: Finding) -> bool:
-        return finding.operation == self.operation and self.sign in finding.problem
-
-
-KNOWN = (
-    Known(
-        "GET /api/studies/{study_id}/trials",
-        "cannot contain NUL",
-        "service/api/studies.py list_trials: state is a free str (PostgreSQL refuses the NUL)",
-    ),
-)
-
-
 def test_no_generated_request_gets_a_server_error(clients: Clients) -> None:
     seeded = _seed(clients)
     started = time.monotonic()
     run = _fuzz_all(clients, seeded)
     elapsed = time.monotonic() - started
-    known = [f for f in run.findings if any(k.matches(f) for k in KNOWN)]
-    unknown = [f for f in run.findings if f not in known]
-    for owner in sorted({k.owner for k in KNOWN for f in known if k.matches(f)}):
-        warnings.warn(f"known finding, not yet fixed: {owner}", stacklevel=1)
     answered = len(run.answered(200, 299))
     print(f"{run.requests} requests in {elapsed:.1f} s, {answered} operations answered 2xx")
-    print(f"{len(known)} known findings, {len(unknown)} new")
     for caller, labels in run.fuzzed.items():
         print(f"as {caller}: {len(labels)} operations ({', '.join(labels)})")
     assert answered >= 30, "the seeded ids no longer reach past the 404s"
-    assert not unknown, _report(unknown)
+    assert not run.findings, _report(run.findings)
 
 
-def _database(clients: Clients) -> str:
-    return clients.settings.resolved_database_url.split(":", 1)[0].split("+", 1)[0]
-
-
-def _known_on(clients: Clients, request: pytest.FixtureRequest, databases: set[str]) -> None:
-    if _database(clients) in databases:
-        reason = "reported to its owner; remove this mark with the fix"
-        request.applymarker(pytest.mark.xfail(strict=True, reason=reason))
-
-
-def test_a_trial_state_filter_with_nul_is_refused(
-    clients: Clients, request: pytest.FixtureRequest
-) -> None:
-    _known_on(clients, request, {"postgresql"})
+def test_a_trial_state_filter_with_nul_is_refused(clients: Clients) -> None:
+    """Found by the fuzzer: a free-text state reached PostgreSQL, which refuses NUL (500)."""
     exp = clients.experimenter
     study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
     reply = exp.call("GET", f"/api/studies/{study['id']}/trials", params={"state": "a\x00"})
-    assert reply.status_code in {200, 422}
+    assert reply.status_code == 422 and reply.json()["detail"][0]["loc"] == ["query", "state"]
+    running = exp.call("GET", f"/api/studies/{study['id']}/trials", params={"state": "running"})
+    assert running.status_code == 200 and running.json() == []
 
 
-def test_a_lone_surrogate_in_json_is_refused(
-    clients: Clients, request: pytest.FixtureRequest
-) -> None:
-    """JSON may carry "\\ud800"; FastAPI's own 422 echoes the input, which has no UTF-8 form
-    (service/app.py: a RequestValidationError handler that writes ASCII-escaped JSON)."""
-    _known_on(clients, request, {"sqlite", "postgresql"})
+def test_a_lone_surrogate_in_json_is_refused(clients: Clients) -> None:
+    """Found by the fuzzer: JSON may carry "\\ud800"; FastAPI's own 422 echoes the input, which
+    has no UTF-8 form, so its answer failed with a 500 (now written as ASCII-escaped JSON)."""
     reply = clients.experimenter.call(
         "POST",
         "/api/studies",
         content=b'{"template": "\\ud800"}',
         headers={"Content-Type": "application/json"},
     )
-    assert reply.status_code == 422
+    assert reply.status_code == 422, reply.text
+    assert reply.json()["detail"][0]["loc"] == ["body", "template"]
