@@ -7,21 +7,24 @@ authentication, its database lane, its answer - and not a robot's). This process
 and the attacker, with an HTTP client. For SQLite and for PostgreSQL, in turn:
 
 1. 200 concurrent tablet submissions (200 participants, each with a paired tablet and a completed
-   trial, all posting their questionnaire at once): every one must be acknowledged (201), none
-   5xx, none lost (200 responses in the database afterwards); requests/s and p99;
+   trial, all posting their questionnaire at once), three such waves back to back: every one
+   must be acknowledged (201), none 5xx, none lost (all in the database afterwards);
+   requests/s and p99;
 2. a login flood: 40 concurrent clients posting bad Basic credentials to ``/api/auth/token``;
 3. a 100 MB body to ``/api/tablet/pair``, once with a Content-Length and once chunked;
 4. 50 server-sent event streams held open (the service is started with room for 50 per user);
 
 and during each, the e-stop API (``POST /api/robots/jackal1/estop``, every 50 ms) and
-``/api/health`` (every 100 ms): their median, p99 and failures. Target: e-stop p99 under 100 ms,
+``/api/health`` (every 100 ms), asked from a process of their own (the operator is not the
+attacker: the attacker's busy client must not be timed as the service's delay): their median,
+p99 and failures. Target: e-stop p99 under 100 ms,
 the health check answering throughout. Last, what ``synchronous=FULL`` costs SQLite: 200
 single-row commits on this disk with FULL and with NORMAL.
 
-Every phase is bounded in count and time; the whole run takes about two minutes.
+Every phase is bounded in count and time; the whole run takes about three minutes.
 
 Usage: ``python bench/bench_abuse.py [--backend sqlite|postgres|both] [--submissions 200]
-[--phases submissions,logins,bodies,streams]``.
+[--rounds 3] [--phases submissions,logins,bodies,streams]``.
 """
 
 from __future__ import annotations
@@ -53,7 +56,9 @@ from tests.system.study_http import BENCH_PROTOCOL  # noqa: E402
 
 PROTOCOL = {**BENCH_PROTOCOL, "slug": "abuse", "title": "abuse"}
 EXP = {"Authorization": f"Bearer {token_of('exp')}"}
-LIMITS = httpx.Limits(max_connections=400, max_keepalive_connections=400)
+# Idle connections expire before the service closes them (keep-alive 5 s), as a browser would
+# retry: a request sent on a connection that the service is closing that very moment fails.
+LIMITS = httpx.Limits(max_connections=400, max_keepalive_connections=400, keepalive_expiry=2.0)
 
 
 def figures(values: list[float]) -> str:
@@ -196,10 +201,15 @@ async def instrument_items(
     return {item["id"]: 3 for item in shown["instrument"]["items"]}, shown["instrument"]["id"]
 
 
-async def submissions(http: httpx.AsyncClient, tablets: list[tuple], database_url: str) -> None:
+async def submissions(
+    http: httpx.AsyncClient, tablets: list[tuple], database_url: str, rounds: int
+) -> None:
+    """``rounds`` waves of ``len(tablets) // rounds`` concurrent submissions, back to back,
+    under one probe: one wave lasts about three seconds, too few e-stops for a p99."""
     answers, instrument = await instrument_items(http, *tablets[0])
     times: list[float] = []
     codes: list[int | str] = []
+    rates: list[float] = []
 
     async def submit(trial: int, token: str) -> None:
         sheet = {
@@ -220,10 +230,12 @@ async def submissions(http: httpx.AsyncClient, tablets: list[tuple], database_ur
         except httpx.HTTPError as exc:
             codes.append(type(exc).__name__)
 
+    wave = len(tablets) // rounds
     probe = Probe(str(http.base_url)).__enter__()
-    started = time.perf_counter()
-    await asyncio.gather(*(submit(trial, token) for trial, token in tablets))
-    wall = time.perf_counter() - started
+    for start in range(0, wave * rounds, wave):
+        started = time.perf_counter()
+        await asyncio.gather(*(submit(trial, token) for trial, token in tablets[start:][:wave]))
+        rates.append(wave / (time.perf_counter() - started))
     await probe.stop()
     engine = sa.create_engine(database_url.replace("postgresql://", "postgresql+psycopg://"))
     with engine.connect() as connection:
@@ -232,10 +244,10 @@ async def submissions(http: httpx.AsyncClient, tablets: list[tuple], database_ur
     counted = {str(c): codes.count(c) for c in set(codes)}
     errors = sum(1 for c in codes if not isinstance(c, int) or c >= 500)
     print(
-        f"  {len(tablets)} concurrent tablet submissions: answers {counted}, 5xx or lost "
-        f"connection {errors}, stored {stored} of {len(tablets)}"
+        f"  {rounds} x {wave} concurrent tablet submissions: answers {counted}, 5xx or lost "
+        f"connection {errors}, stored {stored} of {wave * rounds}"
     )
-    print(f"    {len(tablets) / wall:7.1f} requests/s   each: {figures(times)}")
+    print(f"    {np.median(rates):7.1f} requests/s (median of the waves)   each: {figures(times)}")
     probe.report("during the submissions")
 
 
@@ -326,7 +338,12 @@ PHASES = ("submissions", "logins", "bodies", "streams")
 
 
 async def run_backend(
-    name: str, database_url: str, folder: Path, count: int, phases: tuple[str, ...] = PHASES
+    name: str,
+    database_url: str,
+    folder: Path,
+    count: int,
+    rounds: int = 3,
+    phases: tuple[str, ...] = PHASES,
 ) -> None:
     print(f"\n== {name} ==")
     create_accounts(database_url)
@@ -346,14 +363,15 @@ async def run_backend(
         wait_for_http(f"{base}/api/health", processes, timeout=60)
         async with httpx.AsyncClient(base_url=base, limits=LIMITS, timeout=30) as http:
             started = time.perf_counter()
-            tablets = await prepare(http, database_url, count)
-            print(f"  prepared {count} participants in {time.perf_counter() - started:.1f} s")
+            tablets = await prepare(http, database_url, count * rounds)
+            took = time.perf_counter() - started
+            print(f"  prepared {count * rounds} participants in {took:.1f} s")
             probe = Probe(str(http.base_url)).__enter__()
             await asyncio.sleep(3)
             await probe.stop()
             probe.report("idle (the baseline)")
             if "submissions" in phases:
-                await submissions(http, tablets, database_url)
+                await submissions(http, tablets, database_url, rounds)
             if "logins" in phases:
                 await login_flood(http)
             if "bodies" in phases:
@@ -389,6 +407,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--backend", choices=("sqlite", "postgres", "both"), default="both")
     parser.add_argument("--submissions", type=int, default=200)
+    parser.add_argument("--rounds", type=int, default=3, help="waves of submissions")
     parser.add_argument(
         "--phases",
         default=",".join(PHASES),
@@ -406,10 +425,13 @@ def main() -> None:
         folder = Path(tmp)
         if args.backend in ("sqlite", "both"):
             url = f"sqlite:///{folder / 'abuse.db'}"
-            asyncio.run(run_backend("SQLite", url, folder, args.submissions, phases))
+            asyncio.run(run_backend("SQLite", url, folder, args.submissions, args.rounds, phases))
         if args.backend in ("postgres", "both"):
             with fresh_schema("bench") as url:
-                asyncio.run(run_backend("PostgreSQL", url, folder, args.submissions, phases))
+                backend = run_backend(
+                    "PostgreSQL", url, folder, args.submissions, args.rounds, phases
+                )
+                asyncio.run(backend)
         sqlite_commit_cost(folder)
 
 
