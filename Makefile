@@ -3,7 +3,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test lint demo bench clean
+.PHONY: install test test-fast lint demo bench clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -21,6 +21,23 @@ lint: $(STAMP)
 test: $(STAMP)
 	./scripts/ensure-chromium
 	$(PY) -m pytest $(PYTEST_ARGS)
+
+# The edit-and-check loop (under a minute on 2 cores): the domain logic and the service's API
+# on SQLite; no browser, no zenoh network of processes, no fuzzers. `make test` runs everything.
+FAST_TESTS := tests/test_analysis_loading.py tests/test_analysis_stats.py \
+	tests/test_questionnaires.py tests/test_protocol_bounds.py tests/test_perception.py \
+	tests/test_sim_physics.py tests/test_sim_people.py tests/test_sim_sensors.py \
+	tests/test_sim_metrics.py tests/test_runtime_safety.py tests/test_runtime_config.py \
+	tests/test_training_dataset.py tests/test_zenoh_log.py tests/test_import_boundaries.py \
+	tests/service/test_counterbalance.py tests/service/test_study_protocol.py \
+	tests/service/test_text_rules.py tests/service/test_row_ids.py tests/service/test_robot_ids.py \
+	tests/service/test_database.py tests/service/test_trials_and_responses.py \
+	tests/service/test_deadline_and_after_answer.py tests/service/test_idempotency.py \
+	tests/service/test_auth.py tests/service/test_accounts_sessions.py \
+	tests/service/test_study_flow.py tests/service/test_privacy.py \
+	tests/service/test_membership.py tests/service/test_audit_log.py
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not slow and not browser" -k "not postgres" $(FAST_TESTS) $(PYTEST_ARGS)
 
 demo: $(STAMP)
 	$(VENV)/bin/navstudy demo
