@@ -75,7 +75,8 @@ def analysis_page(
     )
     table = None
     if result is not None:
-        table = result.tables["summary"].loc[:, list(SUMMARY_SHOWN)].round(2).fillna("—")
+        shown = result.tables["summary"].loc[:, list(SUMMARY_SHOWN)].round(2)
+        table = shown.astype(object).where(shown.notna(), "—")  # a dash where n is too small
     return render(
         request,
         "analysis.html",
