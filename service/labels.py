@@ -1,0 +1,43 @@
+"""Readable words for the ids a study uses: scenarios, approaches and the reasons a trial ended.
+
+One vocabulary for every screen (console, runner, analyst page, tablet), so that a participant,
+an experimenter and an analyst read the same words for the same thing and no page shows a raw id
+such as ``one_side`` or ``goal_reached``. An id missing here (a newer runtime's end reason) is
+shown as it is by :func:`label`, never as an error.
+
+The approach labels are phrases that read on their own ("Walking towards one side") and after a
+scenario ("two people walking towards one side"), which is how the tablet names a walk that is
+rated later (:func:`walk_phrase`).
+"""
+
+from __future__ import annotations
+
+SCENARIO_LABELS: dict[str, str] = {"one_person": "One person", "two_person": "Two people"}
+
+APPROACH_LABELS: dict[str, str] = {
+    "frontal": "Walking straight towards the robot",
+    "direct": "Walking straight at the robot together",
+    "diverge": "Walking forward, then apart",
+    "one_side": "Walking towards one side",
+}
+
+END_REASON_LABELS: dict[str, str] = {
+    "goal_reached": "Reached the goal",
+    "stopped": "Stopped by the experimenter",
+    "timeout": "Ran out of time",
+    "estop": "Emergency stop",
+    "fault": "Robot fault",
+    "runtime_lost": "Lost contact with the robot",
+    "service_lost": "The robot lost contact with the study service",
+}
+
+
+def label(vocabulary: dict[str, str], value: str) -> str:
+    """The readable label of ``value``, or ``value`` itself when the vocabulary lacks it."""
+    return vocabulary.get(value, value)
+
+
+def walk_phrase(scenario: str, approach: str) -> str:
+    """A walk in words, lower case, for the middle of a sentence: "two people walking towards
+    one side"."""
+    return f"{label(SCENARIO_LABELS, scenario)} {label(APPROACH_LABELS, approach)}".lower()
