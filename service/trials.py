@@ -14,12 +14,13 @@ in-memory record of what each robot should be running from it, whichever path mo
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
-from typing import Any, NamedTuple, Protocol
+from typing import Any, Literal, NamedTuple, Protocol
 
-from sqlalchemy import Engine
-from sqlmodel import Session, select
+from sqlalchemy import Engine, func, update
+from sqlalchemy.exc import IntegrityError
+from sqlmodel import Session, col, select
 
 from service import audit
 from service.db.after_commit import CommitChannel
@@ -155,7 +156,6 @@ def arm(
     if participant.withdrawn_at is not None:
         raise Conflict(f"participant {participant.code} has withdrawn; their trials cannot run")
     session = _open_session(db, trial.participant_id, session_id)
-    partner_id = _partner_id(db, trial, participant, partner)
     busy = db.exec(
         select(Trial).where(
             Trial.study_id == trial.study_id,
@@ -167,6 +167,7 @@ def arm(
         raise Conflict(
             f"trial {busy.id} is {busy.state}; finish or abort it first", active_trial=busy.id
         )
+    partner_id = _partner_id(db, trial, participant, partner)
     planner = db.get(PlannerCondition, trial.planner_id)
     ack = world = None
     if robot is not None:
@@ -190,9 +191,15 @@ def arm(
 def _partner_id(
     db: Session, trial: Trial, participant: Participant, partner: str | None
 ) -> int | None:
-    if partner is None:
-        return None
+    """The second participant of a two-person trial, who must be named at every arming: a
+    partner is never carried over from an earlier trial, so the record says who walked."""
     scenario = db.get(Scenario, trial.scenario_id)
+    if partner is None:
+        if scenario.persons >= 2:
+            raise FieldError(
+                ["partner"], "a two-person trial needs the second participant; choose who walks"
+            )
+        return None
     if scenario.persons < 2:
         raise FieldError(["partner"], "only two-person scenarios take a partner")
     match = db.exec(
@@ -313,3 +320,116 @@ def store_metrics(db: Session, trial_id: int, metrics: dict[str, Any], actor: st
     db.add(trial)
     audit.record(db, actor, "trial.metrics", "trial", trial.id, study_id=trial.study_id)
     return trial
+
+
+# --- running an aborted trial again ------------------------------------------------------------
+
+RerunWhen = Literal["next", "end"]
+RAN = frozenset({S.completed, S.awaiting_response, S.responded})
+LEFT_TO_RUN = frozenset({S.scheduled, S.armed, S.running})
+
+
+def rerun(db: Session, trial_id: int, actor: str, when: RerunWhen) -> Trial:
+    """Add a trial that runs an aborted one again, with the same scenario, approach, planner and
+    repetition: ``next`` puts it before the participant's next scheduled trial, ``end`` after
+    their last. The aborted trial stays as it is, in the record and in the exports.
+
+    Positions are unique per participant, so making room for ``next`` moves the later trials
+    one down, in this transaction, through negative positions (one UPDATE each way never meets
+    a position still taken). The participant's row is locked first, so two re-runs for one
+    participant queue instead of computing the same free position."""
+    aborted = get_trial(db, trial_id)
+    db.exec(select(Participant).where(Participant.id == aborted.participant_id).with_for_update())
+    aborted = get_trial(db, trial_id, lock=True)
+    if aborted.abort_reason is None:
+        raise Conflict(
+            f"trial {trial_id} was not aborted; only an aborted trial is run again",
+            state=aborted.state,
+        )
+    replacement = db.exec(select(Trial).where(Trial.replaces_trial_id == aborted.id)).first()
+    if replacement is not None:
+        raise Conflict(
+            f"trial {trial_id} is run again already, as trial {replacement.id}",
+            replaced_by=replacement.id,
+        )
+    position = _free_position(db, aborted, when)
+    trial = Trial(
+        study_id=aborted.study_id,
+        participant_id=aborted.participant_id,
+        position=position,
+        scenario_id=aborted.scenario_id,
+        approach=aborted.approach,
+        planner_id=aborted.planner_id,
+        repetition=aborted.repetition,
+        replaces_trial_id=aborted.id,
+    )
+    db.add(trial)
+    try:
+        db.flush()
+    except IntegrityError as exc:
+        raise Conflict(f"trial {trial_id} is run again already") from exc
+    audit.record(
+        db,
+        actor,
+        "trial.rerun",
+        "trial",
+        trial.id,
+        study_id=trial.study_id,
+        replaces=aborted.id,
+        when=when,
+        position=position,
+    )
+    return trial
+
+
+def _free_position(db: Session, aborted: Trial, when: RerunWhen) -> int:
+    """The position the replacement takes; for ``next``, the later trials move one down."""
+    mine = col(Trial.participant_id) == aborted.participant_id
+    last = db.exec(select(func.max(Trial.position)).where(mine)).one()
+    if when == "end":
+        return last + 1
+    upcoming = db.exec(
+        select(func.min(Trial.position)).where(
+            mine, col(Trial.position) > aborted.position, col(Trial.state) == S.scheduled
+        )
+    ).one()
+    if upcoming is None:
+        return last + 1
+    position = col(Trial.position)
+    db.exec(update(Trial).where(mine, position >= upcoming).values(position=-(position + 1)))
+    db.exec(update(Trial).where(mine, position < 0).values(position=-position))
+    db.expire_all()  # the moved rows' positions in this session are stale
+    return upcoming
+
+
+class Progress(NamedTuple):
+    """How far a participant is: trials run, trials that still count, aborted ones not run again.
+
+    A trial that was run again no longer counts (its replacement does); an aborted trial that
+    was not is not done either, so "done" never hides a trial that cost the participant a walk
+    without a result."""
+
+    done: int
+    total: int
+    aborted: int
+    left: int
+
+    @property
+    def finished(self) -> bool:
+        return self.total > 0 and self.left == 0
+
+
+def progress(trials: Sequence[Trial]) -> Progress:
+    replaced = {t.replaces_trial_id for t in trials if t.replaces_trial_id is not None}
+    counted = [t for t in trials if t.id not in replaced]
+    return Progress(
+        done=sum(t.abort_reason is None and t.state in RAN for t in counted),
+        total=len(counted),
+        aborted=sum(t.abort_reason is not None for t in counted),
+        left=sum(t.state in LEFT_TO_RUN for t in counted),
+    )
+
+
+def replaced_ids(trials: Sequence[Trial]) -> dict[int, int]:
+    """Aborted trial id -> the id of the trial that runs it again."""
+    return {t.replaces_trial_id: t.id for t in trials if t.replaces_trial_id is not None}

@@ -1,4 +1,4 @@
-"""Trial actions (arm, start, stop, complete, abort) and questionnaire responses.
+"""Trial actions (arm, start, stop, complete, abort, run again) and questionnaire responses.
 
 Each route first checks, through :func:`service.access.check_trial`, that the caller may see the
 trial's study (404 otherwise); a paired tablet instead reaches only its own session's trials.
@@ -7,6 +7,7 @@ trial's study (404 otherwise); a paired tablet instead reaches only its own sess
 from __future__ import annotations
 
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
+from pydantic import BaseModel, ConfigDict
 from sqlmodel import Session, select
 
 from service import trials
@@ -120,6 +121,24 @@ def abort(
 ) -> TrialOut:
     check_trial(db, actor, trial_id)
     return _done(db, trials.abort(db, trial_id, actor.name, body.reason, robot_of(request)))
+
+
+class RerunRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    when: trials.RerunWhen
+
+
+@router.post("/{trial_id}/rerun", response_model=TrialOut, status_code=201)
+def rerun(
+    trial_id: RowId,
+    body: RerunRequest,
+    actor: Actor = Depends(EXPERIMENTER),
+    db: Session = Depends(get_db),
+) -> TrialOut:
+    """Run an aborted trial again: a new trial with its conditions, next or at the end; the
+    aborted one stays in the record. 409 for a trial that was not aborted or is run again."""
+    check_trial(db, actor, trial_id)
+    return _done(db, trials.rerun(db, trial_id, actor.name, body.when))
 
 
 @router.post("/{trial_id}/request-response", response_model=TrialOut)

@@ -146,6 +146,11 @@ class Participant(SQLModel, table=True):
     id: int | None = Field(default=None, primary_key=True)
     study_id: int = Field(foreign_key="study.id", index=True)
     code: str = Field(max_length=32)
+    label: str | None = Field(
+        default=None,
+        max_length=40,
+        description="what the tablet calls them (a first name, 'Person in blue'), never the code",
+    )
     enrolment_index: int
     order_row: int = Field(description="row of the counterbalancing design")
     planner_order: list[str] = Field(sa_column=Column(JSON, nullable=False))
@@ -182,6 +187,9 @@ class Trial(SQLModel, table=True):
     approach: str = Field(max_length=32)
     planner_id: int = Field(foreign_key="planner_condition.id")
     repetition: int
+    # The aborted trial this one runs again (same conditions); unique, so a trial is replaced
+    # at most once even when two runners ask at the same moment.
+    replaces_trial_id: int | None = Field(default=None, foreign_key="trial.id", unique=True)
     state: str = Field(default=TrialState.scheduled, max_length=24, index=True)
     abort_reason: str | None = Field(default=None, max_length=500)
     end_reason: str | None = Field(default=None, max_length=64)

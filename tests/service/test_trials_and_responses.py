@@ -21,7 +21,8 @@ def first_trial(exp: Api) -> tuple[dict, dict]:
         201,
         json={"consent_given": True, "consent_form_version": "1.0"},
     )
-    trial = exp.check("GET", f"/api/participants/{participant['id']}/schedule")[0]
+    schedule = exp.check("GET", f"/api/participants/{participant['id']}/schedule")
+    trial = next(t for t in schedule if t["scenario"] == "one_person")  # arms without a partner
     return participant, trial
 
 
