@@ -120,8 +120,12 @@ def enrol(
     consent_given: bool,
     actor: str,
     code: str | None = None,
+    label: str | None = None,
 ) -> Participant:
     """Enrol a consenting participant and create their counterbalanced trial schedule.
+
+    ``label`` is what the tablet calls them (their code means nothing to them); the audit trail
+    records only that one was given, since a label may be a first name.
 
     The next enrolment index is the number enrolled so far, so two enrolments must not count at
     once: a no-op update of the study row first takes its row lock on PostgreSQL and the
@@ -152,6 +156,7 @@ def enrol(
     participant = Participant(
         study_id=study.id,
         code=code or _new_code(db, study.id),
+        label=label,
         enrolment_index=index,
         order_row=assignment.order_row,
         planner_order=assignment.planner_order,
@@ -183,6 +188,7 @@ def enrol(
         participant.id,
         study_id=study.id,
         code=participant.code,
+        labelled=label is not None,
         consent_form_version=consent_form_version,
         order_row=assignment.order_row,
         planner_order=assignment.planner_order,

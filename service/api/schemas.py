@@ -12,7 +12,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, PlainSerializer
+from pydantic import BaseModel, ConfigDict, Field, PlainSerializer, field_validator
 
 from service.api.params import MAX_ROW_ID
 from service.db.models import Role
@@ -101,6 +101,19 @@ class EnrolRequest(_In):
     consent_given: bool
     consent_form_version: Line = Field(min_length=1, max_length=32)
     code: ParticipantCode | None = None
+    label: Line | None = Field(
+        default=None,
+        max_length=40,
+        description="what the tablet calls the participant (a first name, 'Person in blue'), "
+        "since nobody knows their pseudonymous code; spaces around it are dropped, and a label "
+        "of spaces only is no label",
+    )
+
+    @field_validator("label")
+    @classmethod
+    def _trim_label(cls, label: str | None) -> str | None:
+        """A label is shown to participants: spaces around it mean nothing."""
+        return (label or "").strip() or None
 
 
 class WithdrawRequest(_In):
@@ -111,6 +124,7 @@ class ParticipantOut(BaseModel):
     id: int
     study_id: int
     code: str
+    label: str | None
     enrolment_index: int
     order_row: int
     planner_order: list[str]

@@ -133,6 +133,7 @@ def post_participant(
         consent_given=body.consent_given,
         actor=actor.name,
         code=body.code,
+        label=body.label,
     )
     db.commit()
     db.refresh(participant)

@@ -32,10 +32,19 @@ from service import audit
 from service.access import visible_session
 from service.api.params import RowId
 from service.auth import Experimenter, Tablet, limits_for, tablet_actor
-from service.db.models import Participant, QuestionnaireResponse, Study, StudySession, Trial
+from service.db.models import (
+    Participant,
+    PlannerCondition,
+    QuestionnaireResponse,
+    Scenario,
+    Study,
+    StudySession,
+    Trial,
+)
 from service.db.models import TrialState as S
 from service.deps import get_db
 from service.errors import Conflict
+from service.labels import walk_phrase
 from service.login_limits import TooManyAttempts
 from service.security import token_digest
 from service.studies import CODE_ALPHABET
@@ -205,12 +214,56 @@ def _instrument_for_tablet(instrument_id: str) -> dict[str, Any]:
     }
 
 
+def respondent_label(respondent: Participant, trial: Trial) -> str:
+    """What the tablet calls a respondent: the label given at enrolment, else their place in the
+    trial ("Participant 1" is the session's own participant, "Participant 2" the partner); never
+    the pseudonymous code, which means nothing to them."""
+    if respondent.label:
+        return respondent.label
+    return "Participant 1" if respondent.id == trial.participant_id else "Participant 2"
+
+
+def _just_finished(db: Session, trial: Trial) -> bool:
+    """Whether ``trial`` is the walk the participant has just done: it ended without an abort and
+    no trial of its session ended after it."""
+    if trial.abort_reason is not None or trial.ended_at is None:
+        return False
+    latest = db.exec(
+        select(Trial.id)
+        .where(Trial.session_id == trial.session_id, Trial.ended_at.is_not(None))
+        .order_by(Trial.ended_at.desc(), Trial.id.desc())
+        .limit(1)
+    ).first()
+    return latest == trial.id
+
+
+def rating_prompt(db: Session, trial: Trial) -> str:
+    """The sentence above a sheet, saying which walk it rates.
+
+    Right after a walk that is "the walk you just did"; a sheet for any other walk (rated later,
+    or after an abort) names it by the condition's blinded code and the walk in words, so that
+    nobody rates the wrong walk: "the walk with condition B, two people walking towards one
+    side". The blinded code reveals nothing of the planner."""
+    if _just_finished(db, trial):
+        walk = "the walk you just did"
+    else:
+        condition = db.get(PlannerCondition, trial.planner_id)
+        scenario = db.get(Scenario, trial.scenario_id)
+        walk = (
+            f"the walk with condition {condition.code}, "
+            f"{walk_phrase(scenario.name, trial.approach)}"
+        )
+    return f"Please rate each statement about {walk}."
+
+
 @router.get("/tablet/next")
 def next_questionnaire(actor: Tablet, db: Session = Depends(get_db)) -> dict:
     """``waiting``, or the questionnaire of this session's trial that awaits a response.
 
-    Never names the planner or its code: the participant must stay blind to the condition.
-    In a two-person trial the tablet asks each respondent in turn.
+    Never names the planner: the participant must stay blind to it (a late rating names the
+    condition's blinded code, see :func:`rating_prompt`). In a two-person trial the tablet asks
+    each respondent in turn, and ``respondent_label`` says whose sheet it is (``respondent``, the
+    code, is what the tablet sends back with the answers).
     """
     trials = db.exec(
         select(Trial)
@@ -235,7 +288,9 @@ def next_questionnaire(actor: Tablet, db: Session = Depends(get_db)) -> dict:
             "state": "questionnaire",
             "trial_id": trial.id,
             "respondent": respondent.code,
+            "respondent_label": respondent_label(respondent, trial),
             "two_person": trial.partner_participant_id is not None,
+            "prompt": rating_prompt(db, trial),
             "instrument": _instrument_for_tablet(study.instrument_id),
         }
     return {"state": "waiting", "session_id": actor.session_id}

@@ -1,0 +1,149 @@
+"""A participant's label (what the tablet calls them) and the tablet's wording of whose sheet it
+is and which walk it rates, through the API on SQLite and PostgreSQL."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from fastapi.testclient import TestClient
+
+from tests.service.api_client import Api
+from tests.service.conftest import Clients
+
+INSTRUMENT = "pirk2022-social-navigation"
+ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1, "q5": 3}
+CONSENT = {"consent_given": True, "consent_form_version": "1.0"}
+
+
+def enrol(exp: Api, study_id: int, **fields: object) -> dict:
+    return exp.check(
+        "POST", f"/api/studies/{study_id}/participants", 201, json={**CONSENT, **fields}
+    )
+
+
+def paired_session(exp: Api, http: TestClient, participant: dict) -> dict[str, str]:
+    """A session for ``participant`` and the headers of a tablet paired with it."""
+    session = exp.check("POST", f"/api/participants/{participant['id']}/sessions", 201)
+    code = exp.check("POST", f"/api/sessions/{session['id']}/pairing", 201)["code"]
+    reply = http.post("/api/tablet/pair", json={"code": code})
+    assert reply.status_code == 200, reply.text
+    return {"X-Tablet-Token": reply.json()["token"]}
+
+
+def answer(http: TestClient, tablet: dict[str, str], shown: dict) -> None:
+    sheet = {
+        "idempotency_key": f"tab-{shown['trial_id']}-{shown['respondent']}",
+        "participant": shown["respondent"],
+        "instrument": INSTRUMENT,
+        "answers": ANSWERS,
+    }
+    path = f"/api/trials/{shown['trial_id']}/responses"
+    assert http.post(path, json=sheet, headers=tablet).status_code == 201
+
+
+def test_a_label_is_stored_trimmed_and_returned(clients: Clients) -> None:
+    exp = clients.experimenter
+    study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
+    anna = enrol(exp, study["id"], label="  Anna (blue jumper) ")
+    assert anna["label"] == "Anna (blue jumper)"
+    assert exp.check("GET", f"/api/participants/{anna['id']}")["label"] == "Anna (blue jumper)"
+    unnamed = enrol(exp, study["id"])
+    blank = enrol(exp, study["id"], label="   ")
+    assert (unnamed["label"], blank["label"]) == (None, None)
+    listed = exp.check("GET", f"/api/studies/{study['id']}/participants")
+    assert [p["label"] for p in listed] == ["Anna (blue jumper)", None, None]
+    audit = clients.admin.call("GET", "/api/audit", params={"action": "participant.enrolled"})
+    assert audit.status_code == 200 and anna["code"] in audit.text
+    assert "Anna" not in audit.text  # a first name stays out of the trail that is never erased
+
+
+@pytest.mark.parametrize(
+    ("label", "problem"),
+    [
+        ("Anna\x00", "control characters"),
+        ("Anna\nBen", "control characters"),
+        ("Person\tin blue", "control characters"),
+        ("x" * 41, "at most 40"),
+    ],
+)
+def test_a_label_with_control_characters_or_too_long_is_refused_naming_it(
+    clients: Clients, label: str, problem: str
+) -> None:
+    exp = clients.experimenter
+    study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
+    path = f"/api/studies/{study['id']}/participants"
+    refused = exp.check("POST", path, 422, json={**CONSENT, "label": label})
+    assert refused["detail"][0]["loc"] == ["body", "label"]
+    assert problem in refused["detail"][0]["msg"]
+    assert exp.check("GET", f"/api/studies/{study['id']}/participants") == []
+
+
+def test_each_two_person_sheet_names_its_respondent_by_label_or_place_never_by_code(
+    clients: Clients,
+) -> None:
+    exp, http = clients.experimenter, clients.anonymous
+    study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
+    anna = enrol(exp, study["id"], label="Anna")
+    ben = enrol(exp, study["id"])  # no label: "Participant 2", their place in the trial
+    tablet = paired_session(exp, http, anna)
+    schedule = exp.check("GET", f"/api/participants/{anna['id']}/schedule")
+    trial = next(t for t in schedule if t["scenario"] == "two_person")
+    exp.check("POST", f"/api/trials/{trial['id']}/arm", json={"partner": ben["code"]})
+    for action in ("start", "complete"):
+        exp.check("POST", f"/api/trials/{trial['id']}/{action}")
+
+    seen = []
+    for _ in range(2):
+        shown = http.get("/api/tablet/next", headers=tablet).json()
+        seen.append((shown["respondent"], shown["respondent_label"]))
+        assert shown["prompt"] == "Please rate each statement about the walk you just did."
+        answer(http, tablet, shown)
+    assert seen == [(anna["code"], "Anna"), (ben["code"], "Participant 2")]
+
+
+def test_a_sheet_for_an_earlier_or_aborted_walk_names_that_walk(clients: Clients) -> None:
+    exp, http = clients.experimenter, clients.anonymous
+    study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
+    codes = {p["name"]: p["code"] for p in study["planners"]}
+    owner, partner = enrol(exp, study["id"]), enrol(exp, study["id"])
+    tablet = paired_session(exp, http, owner)
+    schedule = exp.check("GET", f"/api/participants/{owner['id']}/schedule")
+    one_side = next(t for t in schedule if t["approach"] == "one_side")
+    frontal = next(t for t in schedule if t["approach"] == "frontal")
+
+    exp.check("POST", f"/api/trials/{one_side['id']}/arm", json={"partner": partner["code"]})
+    exp.check("POST", f"/api/trials/{one_side['id']}/start")
+    exp.check("POST", f"/api/trials/{one_side['id']}/abort", json={"reason": "e-stop"})
+    exp.check("POST", f"/api/trials/{one_side['id']}/request-response")
+    shown = http.get("/api/tablet/next", headers=tablet).json()
+    late = (
+        f"Please rate each statement about the walk with condition "
+        f"{codes[one_side['planner']]}, two people walking towards one side."
+    )
+    assert (shown["trial_id"], shown["prompt"]) == (one_side["id"], late)
+    assert one_side["planner"] not in json.dumps(shown)  # the blinded code, never the name
+    answer(http, tablet, shown)
+    answer(http, tablet, http.get("/api/tablet/next", headers=tablet).json())
+
+    for action in ("arm", "start", "complete"):
+        exp.check("POST", f"/api/trials/{frontal['id']}/{action}")
+    shown = http.get("/api/tablet/next", headers=tablet).json()
+    assert shown["prompt"] == "Please rate each statement about the walk you just did."
+    assert shown["respondent_label"] == "Participant 1"
+    later = next(t for t in schedule if t["approach"] == "diverge")  # another walk ends first
+    exp.check("POST", f"/api/trials/{later['id']}/arm", json={"partner": partner["code"]})
+    exp.check("POST", f"/api/trials/{later['id']}/abort", json={"reason": "partner left"})
+    shown = http.get("/api/tablet/next", headers=tablet).json()
+    assert shown["trial_id"] == frontal["id"]
+    assert shown["prompt"] == (
+        f"Please rate each statement about the walk with condition "
+        f"{codes[frontal['planner']]}, one person walking straight towards the robot."
+    )
+
+
+def test_the_favicon_is_an_image(clients: Clients) -> None:
+    reply = clients.anonymous.get("/favicon.ico")
+    assert reply.status_code == 200
+    assert reply.headers["content-type"].startswith("image/svg+xml")
+    assert reply.text.lstrip().startswith("<svg")
