@@ -60,7 +60,11 @@ def instrument_of(value: str | None) -> str | Instrument | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the analysis for parsed arguments; print the files written; return the exit status."""
+    """Run the analysis for parsed arguments; return the exit status.
+
+    Every file written goes to stdout, one path a line (for scripts and for the analyst who
+    looks for the results), the warnings and a count of the files to stderr.
+    """
     try:
         result = run_analysis(
             args.export,
@@ -84,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"warning: {warning}", file=sys.stderr)
     for path in result.files:
         print(path)
+    print(f"navstudy analyze: wrote {len(result.files)} files to {args.out}", file=sys.stderr)
     return 0
 
 

@@ -16,7 +16,7 @@ from tqdm import tqdm
 from analysis.comparisons import compare
 from analysis.exports import codebook, write_parquet
 from analysis.loading import load
-from analysis.plotting import ERROR_BARS, plot
+from analysis.plotting import ERROR_BARS, figure_warnings, plot
 from analysis.reliability import reliability
 from analysis.report import write_report
 from analysis.summary import summarize
@@ -28,17 +28,23 @@ STAGES = ("read", "summary", "tests", "reliability", "plots", "report", "exports
 
 @dataclass
 class AnalysisResult:
-    """The tables in memory and every file written, in the order they were written."""
+    """The tables in memory and every file written, in the order they were written.
+
+    ``files`` is the one list of what a run produces: the CLI prints it and the service offers
+    exactly these files for download.
+    """
 
     data: TidyData
     summary: pd.DataFrame
     tests: pd.DataFrame
     reliability: pd.DataFrame
     files: list[Path] = field(default_factory=list)
+    figure_warnings: list[str] = field(default_factory=list)
 
     @property
     def warnings(self) -> list[str]:
-        return self.data.warnings
+        """The data's problems, then what the figures cannot show (their captions' warnings)."""
+        return [*self.data.warnings, *self.figure_warnings]
 
 
 def run_analysis(
@@ -80,11 +86,11 @@ def run_analysis(
         bar.set_postfix_str("plots")
         figures = plot(data, out, error_bar=error_bar, points=points, summary=summary)
         result.files += figures
+        result.figure_warnings = figure_warnings(data, error_bar, summary=summary)
         bar.update()
         bar.set_postfix_str("report")
-        result.files.append(
-            write_report(out, data, summary, result.tests, result.reliability, error_bar, figures)
-        )
+        report = write_report(out, result, error_bar, figures)
+        result.files.append(report)
         bar.update()
         bar.set_postfix_str("exports")
         result.files += codebook(data, out)

@@ -42,10 +42,24 @@ AUTO_POINTS_MAX_N = 60
 """With ``points=None`` participant points are drawn only up to this n, where they stay legible."""
 OKABE_ITO = ["#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442", "#000000"]
 PER_QUESTION_LEAD = (
-    "Bars: mean of participant means of the coded ratings (higher is better; * reverse-coded item)."
+    "Bars and black dots: mean of participant means of the coded ratings (higher is better; "
+    "* reverse-coded item)."
 )
-COMPOSITE_LEAD = "Bars: mean of participants' composite scores (mean of the coded items)."
+COMPOSITE_LEAD = (
+    "Bars and black dots: mean of participants' composite scores (mean of the coded items)."
+)
+Y_LABEL = "Rating (coded)"
 _METADATA = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
+INK = "#111111"
+MAX_Y_TICKS = 11
+"""A scale with more points than this gets a tick every few points, so labels never overlap."""
+# Marks that sit on the scale's ends are drawn whole (clip_on=False): the axis ends there.
+MEAN_MARKER = {"linestyle": "none", "marker": "o", "markersize": 3.4, "color": INK,
+               "zorder": 5, "clip_on": False}  # fmt: skip
+CAP = {"linestyle": "none", "marker": "_", "markersize": 5, "markeredgewidth": 0.9,
+       "color": INK, "zorder": 4}  # fmt: skip
+CLIPPED = {"linestyle": "none", "markersize": 4.5, "color": INK, "zorder": 5, "clip_on": False}
+NO_DATA = {"rotation": 90, "ha": "center", "va": "bottom", "fontsize": 6.5, "color": "#555555"}
 
 
 def planner_colours(planners: Sequence[str]) -> dict[str, str]:
@@ -130,7 +144,11 @@ def _draw_group(
     points: bool,
     colours: dict[str, str],
 ) -> dict[str, list[int]]:
-    """Bars for every (scenario, item) slot along the x axis; returns each planner's n values."""
+    """Bars for every (scenario, item) slot along the x axis; returns each planner's n values.
+
+    Every mean also gets a point on top of its bar (a mean at the scale's minimum has a bar of
+    height zero), a slot without data says so, and intervals are drawn within the scale.
+    """
     table = inp.summary.assign(scenario=inp.summary["scenario"].astype(str))
     table = table.assign(item=table["item"].astype(str), planner=table["planner"].astype(str))
     table = table.set_index(["scenario", "item", "planner"])
@@ -162,17 +180,10 @@ def _draw_group(
         )
         for patch, (scenario, item) in zip(bars.patches, slots, strict=True):
             patch.set_gid(_gid("bar", scenario, planner, item))
-        low, high = interval(rows, error_bar)
-        ax.errorbar(
-            x,
-            (low + high) / 2,
-            yerr=(high - low) / 2,
-            fmt="none",
-            ecolor="#111111",
-            elinewidth=0.9,
-            capsize=2.5,
-            zorder=4,
-        )
+        _draw_intervals(ax, x, *interval(rows, error_bar), inp.scale, planner)
+        ax.plot(x, mean, **MEAN_MARKER, gid=_gid("mean", planner))
+        for position in x[np.isnan(mean)]:
+            ax.text(position, bottom, " no data", **NO_DATA, gid=_gid("no-data", planner))
         for position, (scenario, item) in zip(x, slots, strict=True):
             dots = values.get((scenario, planner, item))
             if dots is None:
@@ -186,19 +197,54 @@ def _draw_group(
                 alpha=0.55,
                 linewidths=0,
                 zorder=3,
+                clip_on=False,  # a participant at the scale's end stays a whole dot
             )
         ns[planner] = [int(n) for n in rows["n"].fillna(0)]
     return ns
 
 
+def _draw_intervals(
+    ax: Axes,
+    x: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    scale: tuple[int, int] | None,
+    planner: str,
+) -> None:
+    """Whiskers from ``low`` to ``high``, cut at the scale's ends with a triangle pointing
+    beyond where they are cut (the true limits are in summary.csv), a cap where they are not."""
+    shown = np.isfinite(low) & np.isfinite(high)
+    x, low, high = x[shown], low[shown], high[shown]
+    floor, ceiling = scale if scale else (-np.inf, np.inf)
+    cut_low, cut_high = low < floor, high > ceiling
+    low_drawn, high_drawn = np.clip(low, floor, ceiling), np.clip(high, floor, ceiling)
+    ax.vlines(
+        x, low_drawn, high_drawn, colors=INK, linewidth=0.9, zorder=4, gid=_gid("interval", planner)
+    )
+    ax.plot(
+        np.concatenate([x[~cut_low], x[~cut_high]]),
+        np.concatenate([low_drawn[~cut_low], high_drawn[~cut_high]]),
+        **CAP,
+        gid=_gid("caps", planner),
+    )
+    for end, cut, marker in (("low", cut_low, "v"), ("high", cut_high, "^")):
+        if cut.any():
+            y = low_drawn[cut] if end == "low" else high_drawn[cut]
+            ax.plot(x[cut], y, **CLIPPED, marker=marker, gid=_gid("clipped", end, planner))
+
+
 def _style_axis(ax: Axes, inp: PlotInput, tick_labels: list[str]) -> None:
+    """X labels under the groups; the y axis is exactly the instrument's scale, with a tick at
+    every point (every few points on a long scale): intervals are cut to it, never stretch it."""
     ax.set_xticks(np.arange(len(tick_labels)), tick_labels, fontsize=7)
     ax.tick_params(axis="x", length=0)
     ax.spines[["top", "right"]].set_visible(False)
     ax.grid(axis="y", color="#dddddd", linewidth=0.6, zorder=0)
     ax.set_axisbelow(True)
     if inp.scale:
-        ax.set_yticks(range(inp.scale[0], inp.scale[1] + 1))
+        low, high = inp.scale
+        ax.set_ylim(low, high)
+        ax.set_yticks(range(low, high + 1, -(-(high - low) // (MAX_Y_TICKS - 1))))
 
 
 def _legend(ax: Axes, ns: dict[str, list[int]], title: str) -> None:
@@ -222,9 +268,66 @@ def _legend(ax: Axes, ns: dict[str, list[int]], title: str) -> None:
     )
 
 
-def _caption(lead: str, error_bar: str, points: bool) -> str:
-    dots = " Dots: participant means." if points else ""
-    return f"{lead} Error bars: {ERROR_BARS[error_bar]}.{dots} n counts participants."
+def _caption(lead: str, error_bar: str, points: bool, inp: PlotInput, items: Sequence[str]) -> str:
+    dots = " Grey dots: participant means." if points else ""
+    text = f"{lead} Error bars: {ERROR_BARS[error_bar]}.{dots} n counts participants."
+    warnings = interval_warnings(inp.summary, error_bar, inp.scale, items)
+    return " ".join([text, *(f"Warning: {w}" for w in warnings)])
+
+
+def interval_warnings(
+    summary: pd.DataFrame, error_bar: str, scale: tuple[int, int] | None, items: Sequence[str]
+) -> list[str]:
+    """What a figure of these ``items`` cannot show as computed: intervals that reach beyond the
+    scale (drawn cut at its ends) and cells with too few participants for any interval.
+
+    Both come from small samples (with n = 2 the t interval's half-width is 12.7 sd / sqrt(2)),
+    and both must be said where the figure is read, since the figure alone hides them.
+    """
+    rows = summary[summary["item"].astype(str).isin(items)]
+    if rows.empty:
+        return []
+    label = ERROR_BARS[error_bar]
+    count = "within_n" if error_bar == "within_ci95" and "within_n" in rows else "n"
+    scope = "composite" if list(items) == [COMPOSITE] else "per-question"
+    low, high = interval(rows, error_bar)
+    has_mean = rows["mean"].notna().to_numpy()
+    missing = has_mean & ~(np.isfinite(low) & np.isfinite(high))
+    warnings = []
+    if scale is not None:
+        beyond = (low < scale[0]) | (high > scale[1])
+        if beyond.any():
+            warnings.append(
+                f"{_ns(rows, count, beyond)}: {label} spans beyond the scale "
+                f"{scale[0]}..{scale[1]} in {beyond.sum()} of {len(rows)} {scope} cells; drawn "
+                "cut at the scale's end (▲/▼ marks the cut); summary.csv keeps the true limits."
+            )
+    if missing.any():
+        warnings.append(
+            f"{_ns(rows, count, missing)}: no {label} can be computed in {missing.sum()} of "
+            f"{len(rows)} {scope} cells; only the mean is drawn."
+        )
+    return warnings
+
+
+def figure_warnings(
+    source: TidyData | pd.DataFrame,
+    error_bar: str,
+    instrument: Instrument | None = None,
+    summary: pd.DataFrame | None = None,
+) -> list[str]:
+    """The warnings in the captions of both figures: what the report and the page repeat."""
+    inp = plot_input(source, instrument, summary)
+    return [
+        *interval_warnings(inp.summary, error_bar, inp.scale, inp.items),
+        *interval_warnings(inp.summary, error_bar, inp.scale, [COMPOSITE]),
+    ]
+
+
+def _ns(rows: pd.DataFrame, count: str, chosen: np.ndarray) -> str:
+    """``n = 2`` or ``n = 1, 2``: the sample sizes of the chosen cells."""
+    values = sorted({int(n) for n in rows[count].to_numpy()[chosen]})
+    return f"{count} = {', '.join(map(str, values))}"
 
 
 def _resolve_points(inp: PlotInput, points: bool | None) -> bool:
@@ -233,14 +336,6 @@ def _resolve_points(inp: PlotInput, points: bool | None) -> bool:
     if points is None:
         return int(inp.summary["n"].max()) <= AUTO_POINTS_MAX_N
     return points
-
-
-def _finish_y(axes: list[Axes], inp: PlotInput, error_bar: str) -> None:
-    _, high = interval(inp.summary, error_bar)
-    top = np.nanmax([np.nanmax(high, initial=0), inp.summary["mean"].max()])
-    if inp.scale:
-        axes[0].set_ylim(inp.scale[0], max(inp.scale[1], top) + 0.15)
-    axes[0].set_ylabel("Rating (coded)")
 
 
 def per_question_figure(
@@ -259,10 +354,10 @@ def per_question_figure(
         ns = _draw_group(ax, inp, [scenario], inp.items, error_bar, draw_points, colours)
         _style_axis(ax, inp, inp.labels)
         _legend(ax, ns, scenario_display_name(scenario))
-    _finish_y(axes, inp, error_bar)
+    axes[0].set_ylabel(Y_LABEL)
+    caption = _caption(PER_QUESTION_LEAD, error_bar, draw_points, inp, inp.items)
     figure.supxlabel(
-        textwrap.fill(_caption(PER_QUESTION_LEAD, error_bar, draw_points), width=int(width * 14)),
-        fontsize=7.5,
+        textwrap.fill(caption, width=int(width * 14), break_on_hyphens=False), fontsize=7.5
     )
     return figure
 
@@ -280,9 +375,9 @@ def composite_figure(inp: PlotInput, error_bar: str = "ci95", points: bool | Non
     _style_axis(ax, inp, [scenario_display_name(s) for s in inp.scenarios])
     ax.tick_params(axis="x", labelsize=9)
     _legend(ax, ns, "Composite score")
-    _finish_y([ax], inp, error_bar)
-    caption = _caption(COMPOSITE_LEAD, error_bar, draw_points)
-    figure.supxlabel(textwrap.fill(caption, width=70), fontsize=7)
+    ax.set_ylabel(Y_LABEL)
+    caption = _caption(COMPOSITE_LEAD, error_bar, draw_points, inp, [COMPOSITE])
+    figure.supxlabel(textwrap.fill(caption, width=70, break_on_hyphens=False), fontsize=7)
     return figure
 
 

@@ -9,12 +9,16 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pandas as pd
 
 from analysis.plotting import ERROR_BARS
 from analysis.reliability import UNIT
 from analysis.tidy import COMPOSITE, TidyData, scenario_display_name
+
+if TYPE_CHECKING:
+    from analysis.pipeline import AnalysisResult
 
 
 def _cell(value: object, digits: int) -> str:
@@ -60,17 +64,18 @@ def _items_section(data: TidyData) -> list[str]:
 
 
 def write_report(
-    out_dir: str | Path,
-    data: TidyData,
-    summary: pd.DataFrame,
-    tests: pd.DataFrame,
-    reliability: pd.DataFrame,
-    error_bar: str,
-    figures: Sequence[Path] = (),
+    out_dir: str | Path, result: AnalysisResult, error_bar: str, figures: Sequence[Path] = ()
 ) -> Path:
-    """Write ``report.md`` next to the figures and tables it describes."""
+    """Write ``report.md`` next to the figures and tables it describes.
+
+    Every warning (the data's and the figures') is listed under "Data warnings", and a figure's
+    own warnings are repeated under it, as in its caption: a reader of the report alone must
+    learn that an interval was drawn cut at the scale.
+    """
     out = Path(out_dir)
+    data, summary = result.data, result.summary
     names = {path.name for path in figures}
+    caption_warnings = [f"Warning: {w}" for w in result.figure_warnings]
     lines = [
         "# Study analysis",
         "",
@@ -88,7 +93,9 @@ def write_report(
         "## Data warnings",
         "",
     ]
-    lines += [f"- {w}" for w in data.warnings] or ["None: every participant has every cell."]
+    lines += [f"- {w}" for w in result.warnings] or [
+        "None: every participant has every cell, and every interval lies within the scale."
+    ]
     lines += ["", "## Figures", ""]
     if "per_question.png" in names:
         lines += [
@@ -100,6 +107,8 @@ def write_report(
         ]
     if "composite.png" in names:
         lines += [f"![Composite score, error bars {ERROR_BARS[error_bar]}](composite.png)", ""]
+    if names and caption_warnings:
+        lines += [*caption_warnings, ""]
     lines += [
         "## Summary (summary.csv)",
         "",
@@ -115,13 +124,13 @@ def write_report(
         "more planners a Friedman test first (Kendall's W). p_holm: Holm-adjusted over the "
         "pairwise tests of one scenario and item.",
         "",
-        markdown_table(tests, digits=3),
+        markdown_table(result.tests, digits=3),
         "",
         "## Reliability (reliability.csv)",
         "",
         f"Cronbach's alpha over the coded items; one row per {UNIT} (trials averaged first).",
         "",
-        markdown_table(reliability),
+        markdown_table(result.reliability),
         "",
     ]
     path = out / "report.md"

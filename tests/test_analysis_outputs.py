@@ -29,6 +29,7 @@ from analysis import (
 from analysis.cli import main
 from analysis.exports import parquet_available
 from analysis.plotting import per_question_figure, planner_colours, plot_input
+from tests.figure_artists import artist
 
 PLANNERS = ["multimodal", "lidar", "move_base"]
 ITEMS = ["q1", "q2", "q3", "q4", "q5"]
@@ -107,19 +108,22 @@ def test_figure_draws_the_chosen_error_bars_with_n_and_caption(export, error_bar
     ticks = [t.get_text() for t in axes[0].get_xticklabels()]
     assert [t.split("\n")[0] for t in ticks] == ["q1", "q2*", "q3", "q4*", "q5"]
     assert ERROR_BARS[error_bar] in " ".join(figure.get_supxlabel().split())
-    lows, highs = {"sem": ("mean", "sem"), "sd": ("mean", "sd")}.get(error_bar, (None, None))
+    spread = {"sem": "sem", "sd": "sd"}.get(error_bar)
     for ax, scenario in zip(axes, ("one_person", "two_person"), strict=True):
-        containers = [c for c in ax.containers if c.__class__.__name__ == "ErrorbarContainer"]
-        assert len(containers) == len(PLANNERS)
-        for planner, container in zip(PLANNERS, containers, strict=True):
-            segments = container.lines[2][0].get_segments()
+        assert ax.get_ylim() == (1, 5)
+        for planner in PLANNERS:
+            segments = artist(ax, f"interval-{planner}").get_segments()
             for item, segment in zip(ITEMS, segments, strict=True):
                 row = summary.loc[(scenario, planner, item)]
-                if lows:
-                    expected = (row["mean"] - row[highs], row["mean"] + row[highs])
+                if spread:
+                    expected = (row["mean"] - row[spread], row["mean"] + row[spread])
                 else:
                     expected = (row[f"{error_bar}_low"], row[f"{error_bar}_high"])
-                assert (segment[0][1], segment[1][1]) == pytest.approx(expected)
+                drawn = (segment[0][1], segment[1][1])
+                assert drawn == pytest.approx(np.clip(expected, 1, 5))  # cut to the scale
+            means = artist(ax, f"mean-{planner}").get_ydata()
+            expected_means = [summary.loc[(scenario, planner, i), "mean"] for i in ITEMS]
+            assert list(means) == pytest.approx(expected_means)
         dots = [c for c in ax.collections if c.__class__.__name__ == "PathCollection"]
         assert len(dots) == len(PLANNERS) * len(ITEMS)
         assert all(len(d.get_offsets()) == 8 for d in dots)
@@ -185,8 +189,21 @@ def test_cli_end_to_end_in_a_subprocess(tmp_path, export):
     assert done.returncode == 0, done.stderr
     assert "analysis" in done.stderr and "7/7" in done.stderr  # the tqdm bar of the stages
     listed = [Path(line) for line in done.stdout.splitlines()]
-    assert out / "per_question.png" in listed and all(p.exists() for p in listed)
+    assert sorted(listed) == sorted(out.iterdir())  # every file written, and only those
+    assert f"wrote {len(listed)} files to {out}" in done.stderr
     assert "95% within-subject CI" in (out / "report.md").read_text()
+
+
+def test_the_navstudy_analyze_sub_command_lists_every_file_written(tmp_path, export, capsys):
+    from service.cli import main as navstudy
+
+    source = tmp_path / "export.csv"
+    export.to_csv(source, index=False)
+    out = tmp_path / "results"
+    assert navstudy(["analyze", str(source), "--out", str(out), "--quiet"]) == 0
+    listed = [Path(line) for line in capsys.readouterr().out.splitlines()]
+    assert sorted(listed) == sorted(out.iterdir())
+    assert {p.name for p in listed} >= {"composite.png", "tidy.parquet", "report.md"}
 
 
 def test_cli_bad_input_exits_non_zero_with_one_line(tmp_path, export, capsys):
