@@ -39,8 +39,10 @@ FAST_TESTS := tests/test_analysis_loading.py tests/test_analysis_stats.py \
 test-fast: $(STAMP)
 	$(PY) -m pytest -q -m "not slow and not browser" -k "not postgres" $(FAST_TESTS) $(PYTEST_ARGS)
 
+# `make demo PORT=8080` serves the demo on another port.
+PORT ?= 8000
 demo: $(STAMP)
-	$(VENV)/bin/navstudy demo
+	$(VENV)/bin/navstudy demo --port $(PORT)
 
 bench: $(STAMP)
 	for f in bench/bench_*.py; do echo "== $$f"; $(PY) $$f || exit 1; done

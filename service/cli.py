@@ -8,6 +8,7 @@ imports torch and Ctrl-C reaches the runtime directly.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import gc
 import getpass
 import importlib
@@ -15,6 +16,10 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import uvicorn
 
 from service.settings import Settings
 
@@ -34,7 +39,12 @@ KEEP_ALIVE_S = 5
 MAX_HEADER_BYTES = 16 * 1024
 """The most a request line and headers may take (h11: 400 beyond); real browsers send ~2 KiB."""
 GRACEFUL_SHUTDOWN_S = 5
-"""How long a stop waits for open requests; event streams never end by themselves."""
+"""How long a stop waits for open requests (event streams end at once: :class:`service.
+http_server.StoppingServer`); a second Ctrl-C does not wait."""
+
+
+FORCED_EXIT = 130
+"""The exit status of a stop forced by a second signal (128 + SIGINT, as a shell reports it)."""
 
 
 def _settings(args: argparse.Namespace) -> Settings:
@@ -46,27 +56,46 @@ def _settings(args: argparse.Namespace) -> Settings:
     return Settings(**overrides)
 
 
-def cmd_serve(args: argparse.Namespace) -> int:
-    import uvicorn
+class StoppingServer(uvicorn.Server):
+    """uvicorn's server, stopping the way one Ctrl-C should stop a service beside a robot.
 
-    from service.app import create_app
+    uvicorn waits for every open connection before it runs the app's shutdown, and an event
+    stream (an open runner page) never ends by itself: each stop used to wait out the graceful
+    time-out and then print the cancelled streams' tracebacks. Here the stop first closes the
+    app's :class:`service.limits.Notifier`, which ends every stream at once. A second SIGINT or
+    SIGTERM while stopping ends the process at once (exit 130): uvicorn's own "force quit"
+    skips the app's shutdown, which leaves the zenoh session open, and the process would then
+    never exit. What was committed stays committed; a request cut off was never answered, so
+    its client retries (the tablet's answers carry idempotency keys)."""
+
+    def __init__(self, config: uvicorn.Config, app: Any) -> None:
+        super().__init__(config)
+        self.app = app
+
+    def handle_exit(self, sig: int, frame: FrameType | None) -> None:
+        if self.should_exit:
+            print("navstudy serve: a second signal: stopped at once", file=sys.stderr, flush=True)
+            os._exit(FORCED_EXIT)
+        super().handle_exit(sig, frame)
+
+    async def shutdown(self, sockets: list[Any] | None = None) -> None:
+        notifier = getattr(self.app.state, "notifier", None)  # set by the app's lifespan
+        if notifier is not None:
+            notifier.close()
+        await super().shutdown(sockets)
+
+
+def serve_config(app: Any, args: argparse.Namespace, settings: Settings) -> uvicorn.Config:
+    """uvicorn's config for the service: h11 (its header bound applies) with a deadline for each
+    request's head. No limit_concurrency: uvicorn would answer 503 to an e-stop too once the
+    limit is reached (the service bounds its own work instead)."""
     from service.http_server import HeadDeadlineProtocol
 
-    settings = _settings(args)
-    app = create_app(settings)
-    # What is loaded by now (FastAPI, SQLAlchemy, pydantic, zenoh: ~200k objects) lives as long
-    # as the process; freezing it keeps a full collection of it, 90-140 ms on this 2-core
-    # machine, off the requests that come later, an e-stop among them.
-    gc.collect()
-    gc.freeze()
-    # h11 (its header bound applies) with a deadline for each request's head. No
-    # limit_concurrency: uvicorn would answer 503 to an e-stop too once the limit is reached
-    # (the service bounds its own work instead).
-    uvicorn.run(
+    return uvicorn.Config(
         app,
         host=args.host,
         port=args.port,
-        log_level="info",
+        log_level=args.log_level,
         http=HeadDeadlineProtocol.with_timeout(settings.header_timeout_s),
         proxy_headers=True,
         forwarded_allow_ips=settings.forwarded_allow_ips,
@@ -74,7 +103,24 @@ def cmd_serve(args: argparse.Namespace) -> int:
         h11_max_incomplete_event_size=MAX_HEADER_BYTES,
         timeout_graceful_shutdown=GRACEFUL_SHUTDOWN_S,
     )
-    return 0
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    from service import server_log
+    from service.app import create_app
+
+    settings = _settings(args)
+    app = create_app(settings)
+    server = StoppingServer(serve_config(app, args, settings), app)
+    server_log.install()  # after uvicorn's config, which set up logging
+    # What is loaded by now (FastAPI, SQLAlchemy, pydantic, zenoh: ~200k objects) lives as long
+    # as the process; freezing it keeps a full collection of it, 90-140 ms on this 2-core
+    # machine, off the requests that come later, an e-stop among them.
+    gc.collect()
+    gc.freeze()
+    with contextlib.suppress(KeyboardInterrupt):  # uvicorn raises the SIGINT it caught again
+        server.run()
+    return 0 if server.started else 1
 
 
 def cmd_db_upgrade(args: argparse.Namespace) -> int:
@@ -251,6 +297,12 @@ def build_parser() -> argparse.ArgumentParser:
     serve = sub.add_parser("serve", help="run the web service")
     serve.add_argument("--host", default="127.0.0.1")
     serve.add_argument("--port", type=int, default=8000)
+    serve.add_argument(
+        "--log-level",
+        choices=("debug", "info", "warning"),
+        default="info",
+        help="debug adds the access-log lines of the routes pages and tablets poll",
+    )
     _add_db_options(serve)
     serve.set_defaults(_run=cmd_serve)
 

@@ -4,23 +4,27 @@ The three run as separate processes, exactly as in a lab (the runtime would run 
 the runtime listens on a loopback zenoh endpoint, the simulator and the service connect to it,
 each logging in with its own identity (passwords made on the first start, kept in
 ``<data-dir>/zenoh/users.txt``, 0600), and the runtime enforces the access-control list.
-Children get their own process groups, so Ctrl-C reaches only this process, which stops them in
-order and waits for each; a child that dies early takes the demo down with a clear message.
+Children get their own process groups, so Ctrl-C reaches only this process, which stops them
+all and waits for them (a second Ctrl-C kills them at once). A child that exits by itself (a
+runtime that crashed, say) is restarted, and the others go on: the service and the simulator
+reconnect to the restarted runtime by themselves (their zenoh clients wait for the hub).
+
+Once the three are up the demo prints the URL, the login and the command that adds an account
+to the demo's own database, last, and again each time Enter is pressed.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import selectors
 import signal
 import socket
 import subprocess
 import sys
-import threading
 import time
-import urllib.error
-import urllib.request
-from dataclasses import dataclass
 from pathlib import Path
+from typing import IO
 
 import yaml
 from sqlmodel import Session, select
@@ -37,12 +41,6 @@ DEMO_USER = "demo"
 DEMO_PASSWORD = "navstudy-demo"
 ROBOT_ID = "jackal1"
 CHECKPOINTS = PROTOCOLS_DIR.parent / "checkpoints"
-
-
-@dataclass
-class Child:
-    name: str
-    process: subprocess.Popen[bytes]
 
 
 def free_port() -> int:
@@ -90,53 +88,242 @@ def runtime_config(data_dir: Path) -> tuple[Path, list[str]]:
     return path, untrained
 
 
-def relay_output(child: Child, ready: threading.Event) -> None:
-    """Copy a child's output to ours, and note when it says it is ready."""
-    assert child.process.stdout is not None
-    for line in child.process.stdout:
-        sys.stdout.buffer.write(line)
+class Child:
+    """One of the demo's processes: how it starts, the running one, and when it last exited."""
+
+    def __init__(self, name: str, command: list[str], env: dict[str, str], ready: bytes) -> None:
+        self.name, self.command, self.env, self.ready_marker = name, command, env, ready
+        self.process: subprocess.Popen[bytes] | None = None
+        self.pidfd = -1
+        self.ready = False
+        self.crashes: list[float] = []  # when it exited by itself (monotonic)
+        self._seen = b""  # its output so far, until it said it was ready
+
+    def start(self) -> None:
+        # its own process group, so that Ctrl-C reaches the demo alone, which stops it in order;
+        # its stderr too comes through the demo, so the demo's own lines are the last ones
+        self.process = subprocess.Popen(
+            self.command,
+            env=self.env,
+            start_new_session=True,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+        )
+        assert self.process.stdout is not None
+        os.set_blocking(self.process.stdout.fileno(), False)
+        self.pidfd = os.pidfd_open(self.process.pid)  # readable once the process has exited
+        self.ready, self._seen = False, b""
+        print(f"demo: {self.name} started (pid {self.process.pid})", flush=True)
+
+    @property
+    def running(self) -> bool:
+        return self.process is not None and self.process.poll() is None
+
+    def relay(self, stream: IO[bytes]) -> bool | None:
+        """Copy what the child wrote to ``stream`` to our output: True if there was something,
+        None if there is nothing now, False at the end of its output."""
+        try:
+            data = os.read(stream.fileno(), 65536)
+        except BlockingIOError:
+            return None
+        if not data:
+            return False
+        sys.stdout.buffer.write(data)
         sys.stdout.flush()
-        if b" ready" in line:
-            ready.set()
+        if not self.ready:
+            self._seen += data
+            self.ready = self.ready_marker in self._seen
+        return True
+
+    def signal(self, signum: int) -> None:
+        if self.running:
+            assert self.process is not None
+            self.process.send_signal(signum)
 
 
-def wait_until_ready(child: Child, ready: threading.Event, timeout: float) -> None:
-    deadline = time.monotonic() + timeout
-    while not ready.wait(0.2):
-        if child.process.poll() is not None:
-            raise RuntimeError(f"the {child.name} exited early ({child.process.returncode})")
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"the {child.name} was not ready within {timeout:.0f} s")
+def shown_path(path: Path) -> str:
+    """``path`` as the user would type it here: relative to the working directory if inside."""
+    return str(path.relative_to(Path.cwd()) if path.is_relative_to(Path.cwd()) else path)
 
 
-def wait_for_http(url: str, children: list[Child], timeout: float) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        for child in children:
-            if child.process.poll() is not None:
-                raise RuntimeError(f"the {child.name} exited early ({child.process.returncode})")
-        try:
-            with urllib.request.urlopen(url, timeout=1) as reply:
-                if reply.status == 200:
-                    return
-        except (urllib.error.URLError, ConnectionError, TimeoutError):
-            time.sleep(0.2)
-    raise RuntimeError(f"{url} did not answer within {timeout:.0f} s")
+def banner(url: str, slug: str, untrained: list[str], data_dir: Path) -> str:
+    """What a user needs once the demo is up: printed last, and again on Enter."""
+    untrained_note = f"untrained (no checkpoint): {', '.join(untrained)}\n" if untrained else ""
+    return (
+        f"\nnavstudy demo is up: {url}/  (study '{slug}', robot '{ROBOT_ID}' simulated)\n"
+        f"log in as {DEMO_USER} / {DEMO_PASSWORD}\n"
+        f"{untrained_note}"
+        f"another account: navstudy user add NAME --role analyst --data-dir "
+        f"{shown_path(data_dir)}\n"
+        "press Enter to show this again, Ctrl-C to stop (twice: at once)\n"
+    )
 
 
-def stop_all(children: list[Child], timeout: float = 15.0) -> None:
-    """SIGINT each child (they shut down cleanly on it), then wait; kill what hangs."""
-    for child in reversed(children):
-        if child.process.poll() is None:
-            child.process.send_signal(signal.SIGINT)
-    for child in reversed(children):
-        try:
-            child.process.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            print(f"demo: the {child.name} did not stop in {timeout:.0f} s; killing it")
-            child.process.kill()
-            child.process.wait()
-        print(f"demo: {child.name} stopped (exit {child.process.returncode})", flush=True)
+class Supervisor:
+    """Runs the children from one loop on this thread: relays their output, restarts one that
+    exits by itself (:data:`RESTARTS` times within :data:`RESTART_WINDOW_S`, then the demo
+    stops, naming it), repeats the banner on Enter, and stops them all on a signal.
+
+    The loop waits on file descriptors only (each child's output and its pidfd, the terminal,
+    and the signal wake-up pipe), so it reacts at once and never polls."""
+
+    def __init__(self, children: list[Child], stop_timeout_s: float = 15.0) -> None:
+        self.children = children
+        self.stop_timeout_s = stop_timeout_s
+        self.selector = selectors.DefaultSelector()
+        self.signals = 0
+        self.stopping = False
+        self._wake_read, self._wake_write = os.pipe()
+        for fd in (self._wake_read, self._wake_write):
+            os.set_blocking(fd, False)
+        self.selector.register(self._wake_read, selectors.EVENT_READ, ("wake", None))
+        self._stdin = sys.stdin.fileno() if _reads_terminal_safely() else None
+        if self._stdin is not None:
+            self.selector.register(self._stdin, selectors.EVENT_READ, ("stdin", None))
+        self.entered = False  # Enter was pressed since the caller last looked
+
+    # --- signals -------------------------------------------------------------------------------
+
+    def __enter__(self) -> Supervisor:
+        self._previous = {s: signal.signal(s, self._on_signal) for s in STOP_SIGNALS}
+        self._previous_wakeup = signal.set_wakeup_fd(self._wake_write, warn_on_full_buffer=False)
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.stop()
+        signal.set_wakeup_fd(self._previous_wakeup)
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+        self.selector.close()
+        for fd in (self._wake_read, self._wake_write):
+            os.close(fd)
+
+    def _on_signal(self, _signum: int, _frame: object) -> None:
+        self.signals += 1
+        if self.stopping:  # a second Ctrl-C while stopping: no more waiting
+            for child in self.children:
+                child.signal(signal.SIGKILL)
+
+    # --- the loop ------------------------------------------------------------------------------
+
+    def start(self, child: Child) -> None:
+        child.start()
+        assert child.process is not None and child.process.stdout is not None
+        self.selector.register(child.process.stdout, selectors.EVENT_READ, ("out", child))
+        self.selector.register(child.pidfd, selectors.EVENT_READ, ("exit", child))
+
+    def step(self, timeout: float | None) -> None:
+        """Handle what happened within ``timeout`` seconds (None: until something does)."""
+        for key, _ in self.selector.select(timeout):
+            kind, child = key.data
+            if kind == "wake":
+                with contextlib.suppress(BlockingIOError):
+                    os.read(self._wake_read, 512)
+            elif kind == "stdin":
+                if os.read(key.fd, 1024):
+                    self.entered = True
+                else:  # end of input: nothing more to read
+                    self.selector.unregister(key.fd)
+            elif kind == "out" and not key.fileobj.closed and child.relay(key.fileobj) is False:
+                self._close_output(key.fileobj)
+            elif kind == "exit":
+                self._exited(child)
+
+    def _close_output(self, stream: IO[bytes]) -> None:
+        self.selector.unregister(stream)
+        stream.close()
+
+    def _exited(self, child: Child) -> None:
+        assert child.process is not None
+        self.selector.unregister(child.pidfd)
+        os.close(child.pidfd)
+        code = child.process.wait()
+        stream = child.process.stdout
+        if stream is not None and not stream.closed:
+            while child.relay(stream):  # what it wrote last
+                pass
+            self._close_output(stream)
+        if self.stopping:
+            return
+        now = time.monotonic()
+        child.crashes = [t for t in child.crashes if now - t < RESTART_WINDOW_S] + [now]
+        if len(child.crashes) > RESTARTS:
+            raise DemoFailed(
+                f"the {child.name} exited ({code}) {len(child.crashes)} times within "
+                f"{RESTART_WINDOW_S:.0f} s; stopping the demo"
+            )
+        print(f"demo: the {child.name} exited ({code}); restarting it", flush=True)
+        self.start(child)
+
+    def wait_ready(self, children: list[Child], timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while not all(child.ready for child in children):
+            left = deadline - time.monotonic()
+            if self.signals:
+                raise DemoStopped
+            if left <= 0:
+                late = ", ".join(c.name for c in children if not c.ready)
+                raise DemoFailed(f"not ready within {timeout:.0f} s: {late}")
+            self.step(left)
+
+    def run_until_signal(self, shown: str) -> None:
+        """Serve Enter (the banner again) until a signal comes."""
+        while not self.signals:
+            self.step(None)
+            if self.entered:
+                self.entered = False
+                print(shown, flush=True)
+
+    def stop(self) -> None:
+        """SIGINT every child (they shut down cleanly on it) and wait; kill what hangs."""
+        self.stopping = True
+        for child in reversed(self.children):
+            child.signal(signal.SIGINT)
+        deadline = time.monotonic() + self.stop_timeout_s
+        while any(child.running for child in self.children):
+            left = deadline - time.monotonic()
+            if left <= 0:
+                for child in self.children:
+                    if child.running:
+                        print(f"demo: the {child.name} did not stop in time; killing it")
+                        child.signal(signal.SIGKILL)
+                deadline = float("inf")
+            self.step(None if left <= 0 else left)
+        for child in reversed(self.children):
+            if child.process is not None:
+                code = child.process.wait()
+                print(f"demo: {child.name} stopped (exit {code})", flush=True)
+        self.children = []
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+RESTARTS = 3
+RESTART_WINDOW_S = 60.0
+"""A child that exits by itself is restarted, up to RESTARTS times within RESTART_WINDOW_S (a
+crash loop, from a broken config say, stops the demo instead)."""
+
+
+class DemoFailed(Exception):
+    """The demo cannot go on; the message says why."""
+
+
+class DemoStopped(Exception):
+    """A signal came before the demo was up."""
+
+
+def _reads_terminal_safely() -> bool:
+    """Whether reading our input cannot stop us: a pipe or file, or the terminal we are in the
+    foreground of (a background process that reads its terminal is stopped by SIGTTIN)."""
+    try:
+        fd = sys.stdin.fileno()
+    except (AttributeError, ValueError, OSError):
+        return False
+    if not os.isatty(fd):
+        return True
+    try:
+        return os.tcgetpgrp(fd) == os.getpgrp()
+    except OSError:
+        return False
 
 
 def run_demo(port: int, data_dir: Path, host: str = "127.0.0.1") -> int:
@@ -152,66 +339,38 @@ def run_demo(port: int, data_dir: Path, host: str = "127.0.0.1") -> int:
     runtime_cmd = [*python, "policy_runtime", "runtime", "--robot", ROBOT_ID]
     runtime_cmd += ["--zenoh-config", str(zenoh["runtime"]), "--config", str(config)]
     runtime_cmd += ["--log-level", "WARNING"]
-    sim_cmd = [*python, "policy_runtime", "sim", "--robot", ROBOT_ID]
-    sim_cmd += ["--zenoh-config", str(zenoh["sim"])]
     if untrained:
         runtime_cmd.append("--allow-untrained")
-    plans = [
-        # Three processes share this machine's cores: torch must not spin waiting for them.
-        ("runtime", runtime_cmd, {"OMP_WAIT_POLICY": "PASSIVE", **env}),
-        ("simulator", sim_cmd, env),
-        (
-            "service",
-            [*python, "service.cli", "serve", "--host", host, "--port", str(port)],
-            {
-                **env,
-                "NAVSTUDY_DATABASE_URL": database_url,
-                "NAVSTUDY_DATA_DIR": str(data_dir),
-                "NAVSTUDY_ROBOT_ID": ROBOT_ID,
-                "NAVSTUDY_ZENOH_CONFIG": str(zenoh["service"]),
-            },
-        ),
+    sim_cmd = [*python, "policy_runtime", "sim", "--robot", ROBOT_ID]
+    sim_cmd += ["--zenoh-config", str(zenoh["sim"])]
+    service_cmd = [*python, "service.cli", "serve", "--host", host, "--port", str(port)]
+    service_env = {
+        **env,
+        "NAVSTUDY_DATABASE_URL": database_url,
+        "NAVSTUDY_DATA_DIR": str(data_dir),
+        "NAVSTUDY_ROBOT_ID": ROBOT_ID,
+        "NAVSTUDY_ZENOH_CONFIG": str(zenoh["service"]),
+    }
+    # Three processes share this machine's cores: torch must not spin waiting for them.
+    runtime = Child("runtime", runtime_cmd, {"OMP_WAIT_POLICY": "PASSIVE", **env}, b" ready")
+    others = [
+        Child("simulator", sim_cmd, env, b" ready"),
+        Child("service", service_cmd, service_env, b"Uvicorn running on"),
     ]
-    children: list[Child] = []
-    stop = {"signal": None}
-
-    def on_signal(signum: int, _frame: object) -> None:
-        stop["signal"] = signum
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        for name, command, child_env in plans:
-            process = subprocess.Popen(
-                command, env=child_env, start_new_session=True, stdout=subprocess.PIPE
-            )
-            child = Child(name, process)
-            children.append(child)
-            print(f"demo: {name} started (pid {process.pid})", flush=True)
-            ready = threading.Event()
-            threading.Thread(target=relay_output, args=(child, ready), daemon=True).start()
-            if name == "runtime":
-                # The runtime is the zenoh hub: the others connect once it listens.
-                wait_until_ready(child, ready, timeout=120)
-        url = f"http://{host}:{port}"
-        wait_for_http(f"{url}/api/health", children, timeout=120)
-        print(
-            f"\nnavstudy demo is up: {url}/  (study '{slug}', robot '{ROBOT_ID}' simulated)\n"
-            f"log in as {DEMO_USER} / {DEMO_PASSWORD}; "
-            + (f"untrained (no checkpoint): {', '.join(untrained)}; " if untrained else "")
-            + "press Ctrl-C to stop.\n",
-            flush=True,
-        )
-        while stop["signal"] is None:
-            exited = [c for c in children if c.process.poll() is not None]
-            if exited:
-                print(f"demo: the {exited[0].name} exited ({exited[0].process.returncode})")
-                return 1
-            time.sleep(0.2)
-        return 0
-    except RuntimeError as exc:
-        print(f"demo: {exc}", file=sys.stderr)
-        return 1
-    finally:
-        stop_all(children)
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
+    url = f"http://{host}:{port}"
+    shown = banner(url, slug, untrained, data_dir)
+    with Supervisor([runtime, *others]) as supervisor:
+        try:
+            supervisor.start(runtime)  # the zenoh hub: the others connect to it
+            supervisor.wait_ready([runtime], timeout=120)
+            for child in others:
+                supervisor.start(child)
+            supervisor.wait_ready(others, timeout=120)
+            print(shown, flush=True)
+            supervisor.run_until_signal(shown)
+        except DemoStopped:
+            return 0
+        except DemoFailed as exc:
+            print(f"demo: {exc}", file=sys.stderr, flush=True)
+            return 1
+    return 0

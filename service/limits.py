@@ -321,11 +321,16 @@ class RequestDeadline:
 
 
 class Notifier:
-    """Wakes every waiting coroutine when :meth:`bump` is called, from any thread."""
+    """Wakes every waiting coroutine when :meth:`bump` is called, from any thread.
+
+    :meth:`close` (the server is stopping) wakes them for good: uvicorn waits for every open
+    connection before the app's shutdown runs, and an event stream never ends by itself, so
+    the streams must hear of the stop here and end (they check :attr:`closing`)."""
 
     def __init__(self) -> None:
         self._loop = asyncio.get_running_loop()
         self.seq = 0
+        self.closing = False
         self._event = asyncio.Event()
 
     def _wake(self) -> None:
@@ -337,9 +342,15 @@ class Notifier:
         with contextlib.suppress(RuntimeError):  # a closed loop: nobody is waiting any more
             self._loop.call_soon_threadsafe(self._wake)
 
+    def close(self) -> None:
+        """Wake every waiter now and every later one at once; called on the loop's thread."""
+        self.closing = True
+        self._wake()
+
     async def wait(self, seq: int, timeout: float) -> int:
-        """Return once ``seq`` is stale (at once if it already is), or after ``timeout``."""
-        if self.seq == seq:
+        """Return once ``seq`` is stale (at once if it already is, or once closing), or after
+        ``timeout``."""
+        if self.seq == seq and not self.closing:
             event = self._event
             with anyio.move_on_after(timeout):
                 await event.wait()

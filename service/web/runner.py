@@ -158,7 +158,7 @@ async def robot_events(
         yield "retry: 2000\n\n"
         seq = notifier.seq
         sent, sent_at = "", 0.0
-        while not await request.is_disconnected():
+        while not notifier.closing and not await request.is_disconnected():
             snapshot = robot.snapshot(robot_id) if robot is not None else _disabled(robot_id)
             version = versions.of(study_id)
             message = json.dumps({**status_view(snapshot, labels), "trials_version": version})

@@ -130,18 +130,18 @@ def test_user_role_and_end_sessions_are_audited_as_the_cli(
 def test_serve_bounds_connections_and_trusts_only_the_configured_proxies(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import uvicorn
+    from service.cli import StoppingServer
 
     seen: dict = {}
-    monkeypatch.setattr(uvicorn, "run", lambda app, **options: seen.update(options))
+    monkeypatch.setattr(StoppingServer, "run", lambda self: seen.update(vars(self.config)))
     monkeypatch.setattr(gc, "freeze", lambda: None)  # not this test process's objects
     monkeypatch.setenv("NAVSTUDY_FORWARDED_ALLOW_IPS", "10.0.0.7,192.168.1.0/24")
-    assert main(["serve", "--data-dir", str(tmp_path), "--port", "8123"]) == 0
+    assert main(["serve", "--data-dir", str(tmp_path), "--port", "8123"]) == 1  # never started
     assert seen["forwarded_allow_ips"] == "10.0.0.7,192.168.1.0/24" and seen["proxy_headers"]
     assert issubclass(seen["http"], H11Protocol) and seen["http"].head_timeout_s == 10
     assert seen["h11_max_incomplete_event_size"] == 16 * 1024
     assert seen["timeout_keep_alive"] == 5 and seen["timeout_graceful_shutdown"] > 0
-    assert "limit_concurrency" not in seen  # it would refuse the e-stop too
+    assert seen["limit_concurrency"] is None  # it would refuse the e-stop too
 
 
 def test_settings_come_from_the_environment_and_a_dotenv_file(
