@@ -11,6 +11,7 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 COMMANDS: dict[str, tuple[str, str]] = {
     "runtime": ("policy_runtime.node.command", "run the policy runtime node that drives a robot"),
@@ -29,19 +30,32 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "policy_runtime.training.sim_evaluate_command",
         "closed-loop simulator trials of planners",
     ),
-    "export": ("policy_runtime.training.export_command", "copy a checkpoint for shipping"),
 }
+GROUPS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
+    "policy": (
+        "trained policies' checkpoints",
+        {"export": ("policy_runtime.training.export_command", "copy a checkpoint for shipping")},
+    ),
+}
+"""Commands under a common first word (``navstudy policy export``), as ``COMMANDS``."""
 
 
 def build_parser(prog: str = "navstudy") -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=prog, description="navstudy runtime-side commands")
     sub = parser.add_subparsers(dest="command", required=True)
-    for name, (module_name, help_text) in COMMANDS.items():
+    _add_commands(sub, COMMANDS)
+    for group, (help_text, commands) in GROUPS.items():
+        inner = sub.add_parser(group, help=help_text).add_subparsers(dest=group, required=True)
+        _add_commands(inner, commands)
+    return parser
+
+
+def _add_commands(sub: Any, commands: dict[str, tuple[str, str]]) -> None:
+    for name, (module_name, help_text) in commands.items():
         module = importlib.import_module(module_name)
         command = sub.add_parser(name, help=help_text, description=module.__doc__)
         module.configure(command)
         command.set_defaults(_run=module.run)
-    return parser
 
 
 def main(argv: Sequence[str] | None = None, prog: str = "navstudy") -> int:

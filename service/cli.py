@@ -31,9 +31,15 @@ ROBOT_COMMANDS = (
     "evaluate",
     "sim-record",
     "sim-evaluate",
-    "export",
+    "policy",
 )
+RENAMED = {
+    "export": "renamed: 'navstudy policy export SOURCE TARGET' copies a checkpoint, "
+    "'navstudy study export STUDY --out FILE' writes a study's data"
+}
+"""Old command names, refused with where their work went."""
 ANALYSIS_COMMAND = "analysis.cli"
+STUDY_EXPORT_COMMAND = "service.study_export_cli"
 KEEP_ALIVE_S = 5
 """How long an idle keep-alive connection is kept open (uvicorn closes it after)."""
 MAX_HEADER_BYTES = 16 * 1024
@@ -47,7 +53,8 @@ FORCED_EXIT = 130
 """The exit status of a stop forced by a second signal (128 + SIGINT, as a shell reports it)."""
 
 
-def _settings(args: argparse.Namespace) -> Settings:
+def settings_of(args: argparse.Namespace) -> Settings:
+    """The settings, with the ``--data-dir`` and ``--database-url`` a command was given."""
     overrides = {}
     if getattr(args, "data_dir", None):
         overrides["data_dir"] = args.data_dir
@@ -109,7 +116,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from service import server_log
     from service.app import create_app
 
-    settings = _settings(args)
+    settings = settings_of(args)
     app = create_app(settings)
     server = StoppingServer(serve_config(app, args, settings), app)
     server_log.install()  # after uvicorn's config, which set up logging
@@ -126,7 +133,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
 def cmd_db_upgrade(args: argparse.Namespace) -> int:
     from service.db.engine import make_engine, upgrade
 
-    settings = _settings(args)
+    settings = settings_of(args)
     settings.ensure_dirs()
     engine = make_engine(settings.resolved_database_url)
     try:
@@ -140,7 +147,7 @@ def cmd_db_upgrade(args: argparse.Namespace) -> int:
 def _user_db(args: argparse.Namespace):
     from service.db.engine import make_engine, upgrade
 
-    settings = _settings(args)
+    settings = settings_of(args)
     settings.ensure_dirs()
     engine = make_engine(settings.resolved_database_url)
     upgrade(engine)
@@ -405,6 +412,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     credentials.set_defaults(_run=cmd_zenoh_credentials)
 
+    study = sub.add_parser("study", help="a study's data").add_subparsers(
+        dest="study", required=True
+    )
+    study_export = importlib.import_module(STUDY_EXPORT_COMMAND)
+    export = study.add_parser(
+        "export",
+        help="write a study's tidy export (CSV or parquet), from a service or the database",
+        description="Writes a study's tidy export (one row per item response, the format "
+        "'navstudy analyze' reads) into FILE: from a running service with an API token (--url, "
+        "--token or $NAVSTUDY_TOKEN), or from the database directly (--data-dir, "
+        "--database-url). Withdrawn participants are left out unless --include-withdrawn.",
+    )
+    study_export.configure(export)
+    export.set_defaults(_run=study_export.run)
+
     analysis_cli = importlib.import_module(ANALYSIS_COMMAND)
     analyze = sub.add_parser("analyze", help="summaries, statistics and plots from a tidy export")
     analysis_cli.configure(analyze)
@@ -420,6 +442,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in ROBOT_COMMANDS:
         os.execv(sys.executable, [sys.executable, "-m", "policy_runtime", *argv])
+    if argv and argv[0] in RENAMED:
+        print(f"navstudy {argv[0]}: {RENAMED[argv[0]]}", file=sys.stderr)
+        return 2
     args = build_parser().parse_args(argv)
     return int(args._run(args) or 0)
 

@@ -1,4 +1,4 @@
-"""Copy a trained checkpoint for shipping, optionally stored in float16 (``navstudy export``).
+"""Copy a trained checkpoint for shipping, maybe stored in float16 (``navstudy policy export``).
 
 A multimodal policy's ResNet-18 alone is 11 million parameters, 45 MB in float32: over what a
 repository should carry. Stored in float16 it is half that, and ``load_checkpoint`` casts the
@@ -25,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         policy, info = load_checkpoint(args.source)
     except CheckpointError as exc:
-        print(f"navstudy export: {exc}", file=sys.stderr)
+        print(f"navstudy policy export: {exc}", file=sys.stderr)
         return 2
     metadata = {
         **info.metadata,
