@@ -4,7 +4,9 @@ The tidy export is read from the database and handed to :func:`analysis.run_anal
 land in ``<data_dir>/analysis/study-<id>/<export digest>-<error bar>/``. The digest of the export
 names the folder, so a page view re-runs the analysis only when a response was added since, and
 two analysts never see tables and plots of different data. A run writes into a temporary folder
-that is renamed when complete, so a reader never sees half-written files.
+that is renamed when complete, so a reader never sees half-written files. Its ``manifest.json``
+keeps the run's list of files and its warnings: the page and the API offer exactly the files the
+pipeline wrote, whatever it writes.
 
 Withdrawn participants are left out unless ``include_withdrawn=true`` (the answer says how many
 were); every answer and file download is audited (``analysis.read``, ``analysis.file``) in the
@@ -43,20 +45,18 @@ router = APIRouter(prefix="/api", tags=["analysis"])
 READER = require("experimenter", "analyst")
 TABLES = ("summary", "tests", "reliability")
 KEEP_RUNS = 4  # analyses of older exports kept per study (a download may still be reading one)
-DOWNLOADS: dict[str, str] = {
-    "summary.csv": "text/csv; charset=utf-8",
-    "tests.csv": "text/csv; charset=utf-8",
-    "reliability.csv": "text/csv; charset=utf-8",
-    "codebook.json": "application/json",
-    "dataset_description.json": "application/json",
-    "report.md": "text/markdown; charset=utf-8",
-    "per_question.png": "image/png",
-    "per_question.svg": "image/svg+xml",
-    "per_question.pdf": "application/pdf",
-    "composite.png": "image/png",
-    "composite.svg": "image/svg+xml",
-    "composite.pdf": "application/pdf",
+MANIFEST = "manifest.json"
+"""Written last into a run's folder: its files (the pipeline's list, in order) and warnings."""
+MEDIA_TYPES: dict[str, str] = {
+    ".csv": "text/csv; charset=utf-8",
+    ".json": "application/json",
+    ".md": "text/markdown; charset=utf-8",
+    ".png": "image/png",
+    ".svg": "image/svg+xml",
+    ".pdf": "application/pdf",
+    ".parquet": "application/vnd.apache.parquet",
 }
+"""By file suffix; a file of another kind the pipeline may write is sent as bytes."""
 
 
 @dataclass
@@ -68,6 +68,11 @@ class StudyAnalysis:
     error_bar: str
     tables: dict[str, pd.DataFrame]
     warnings: list[str]
+    files: list[str]
+    """The names of the files the pipeline wrote, in its order: what may be downloaded."""
+
+    def media_type(self, name: str) -> str:
+        return MEDIA_TYPES.get(Path(name).suffix, "application/octet-stream")
 
 
 def response_counts(db: Session, study: Study, frame: pd.DataFrame) -> list[dict[str, Any]]:
@@ -117,9 +122,12 @@ def analyse(
     digest = hashlib.sha256(frame.to_csv(index=False).encode()).hexdigest()
     root = settings.data_dir / "analysis" / f"study-{study.id}"
     folder = root / f"{digest[:16]}-{error_bar}"
-    if not (folder / "warnings.json").exists():
+    if not (folder / MANIFEST).exists():
         for part in (root.parent, root):  # <data_dir>/analysis/study-<id>/, 0750
             part.mkdir(mode=0o750, exist_ok=True)
+        # A complete run always holds its manifest (it is renamed into place with it), so a
+        # folder without one is an older service's run: redo it, with today's figures.
+        shutil.rmtree(folder, ignore_errors=True)
         scratch = Path(tempfile.mkdtemp(prefix=".run-", dir=root))
         try:
             result = run_analysis(
@@ -130,23 +138,26 @@ def analyse(
                 planners=[p.name for p in planners_of(db, study.id)],
                 progress=False,
             )
-            (scratch / "warnings.json").write_text(json.dumps(result.warnings))
+            manifest = {"files": [p.name for p in result.files], "warnings": result.warnings}
+            (scratch / MANIFEST).write_text(json.dumps(manifest))
             _restrict(scratch)
             scratch.rename(folder)
             _prune(root)
         except TidyDataError as exc:
             raise Conflict(f"the study's data cannot be analysed: {exc}") from exc
         except OSError:
-            if not (folder / "warnings.json").exists():  # not a concurrent run that won
+            if not (folder / MANIFEST).exists():  # not a concurrent run that won
                 raise
         finally:
             shutil.rmtree(scratch, ignore_errors=True)
+    manifest = json.loads((folder / MANIFEST).read_text())
     return StudyAnalysis(
         folder=folder,
         export_sha256=digest,
         error_bar=error_bar,
         tables={name: pd.read_csv(folder / f"{name}.csv") for name in TABLES},
-        warnings=json.loads((folder / "warnings.json").read_text()),
+        warnings=manifest["warnings"],
+        files=manifest["files"],
     )
 
 
@@ -209,7 +220,7 @@ def study_analysis(
         "warnings": result.warnings,
         **{name: _records(table) for name, table in result.tables.items()},
         "files": {
-            name: f"/api/studies/{study_id}/analysis/files/{name}?{query}" for name in DOWNLOADS
+            name: f"/api/studies/{study_id}/analysis/files/{name}?{query}" for name in result.files
         },
     }
 
@@ -225,15 +236,16 @@ def analysis_file(
     actor: Actor = Depends(READER),
     db: Session = Depends(get_db),
 ) -> FileResponse:
-    """One file of the current analysis (tables, codebook, report, figures in PNG/SVG/PDF);
-    the ``X-Withdrawn-Left-Out`` header says how many withdrawn participants it leaves out."""
+    """One file of the current analysis: any file ``navstudy analyze`` writes (tables, codebook,
+    report, figures in PNG/SVG/PDF, tidy.parquet where pyarrow is installed); the
+    ``X-Withdrawn-Left-Out`` header says how many withdrawn participants it leaves out."""
     study = visible_study(db, actor, study_id)
-    if name not in DOWNLOADS:
-        raise NotFound(f"no analysis file {name!r}; known: {', '.join(DOWNLOADS)}")
     frame = export_frame(db, study_id, include_withdrawn)
     if frame.empty:
         raise Conflict("no responses yet: the analysis runs once a questionnaire is stored")
     result = analyse(db, request.app.state.settings, study, frame, checked_error_bar(error_bar))
+    if name not in result.files:
+        raise NotFound(f"no analysis file {name!r}; known: {', '.join(result.files)}")
     left_out = withdrawn_left_out(db, study_id, include_withdrawn)
     audit_read(
         db,
@@ -248,7 +260,7 @@ def analysis_file(
     )
     return FileResponse(
         result.folder / name,
-        media_type=DOWNLOADS[name],
+        media_type=result.media_type(name),
         filename=f"{study.slug}-{name}",
         content_disposition_type="attachment" if download else "inline",
         headers={LEFT_OUT_HEADER: str(left_out)},

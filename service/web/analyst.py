@@ -1,7 +1,8 @@
-"""The analyst page of a study: response counts, the per-question figure, and downloads.
+"""The analyst page of a study: response counts, the figures, their warnings, and downloads.
 
 It runs the same cached analysis as ``GET /api/studies/{id}/analysis`` (see
-``service.api.analysis``), so the page, the JSON and the downloaded files always agree: withdrawn
+``service.api.analysis``), so the page, the JSON and the downloaded files always agree, and it
+offers every file that run wrote (the pipeline's own list, never one kept here): withdrawn
 participants are left out unless ``include_withdrawn=true``, the page says how many, and each
 view is audited (``analysis.read``).
 """
@@ -15,7 +16,6 @@ from sqlmodel import Session
 from analysis import ERROR_BARS
 from service.access import visible_study
 from service.api.analysis import (
-    DOWNLOADS,
     analyse,
     audit_read,
     checked_error_bar,
@@ -93,7 +93,7 @@ def analysis_page(
         summary_columns=SUMMARY_SHOWN,
         error_bar=error_bar,
         error_bars=[(e, ERROR_BAR_LABELS.get(e, e)) for e in ERROR_BARS],
-        downloads=[n for n in DOWNLOADS if not n.startswith("composite")],
+        downloads=result.files if result is not None else [],
         files_url=f"/api/studies/{study_id}/analysis/files",
         files_query="&include_withdrawn=true" if include_withdrawn else "",
         include_withdrawn=include_withdrawn,
