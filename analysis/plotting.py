@@ -54,8 +54,9 @@ INK = "#111111"
 MAX_Y_TICKS = 11
 """A scale with more points than this gets a tick every few points, so labels never overlap."""
 # Marks that sit on the scale's ends are drawn whole (clip_on=False): the axis ends there.
-MEAN_MARKER = {"linestyle": "none", "marker": "o", "markersize": 3.4, "color": INK,
-               "zorder": 5, "clip_on": False}  # fmt: skip
+MEAN_MARKER = {"linestyle": "none", "marker": "o", "markersize": 4.2, "color": INK,
+               "markeredgecolor": "white", "markeredgewidth": 0.6, "zorder": 5,
+               "clip_on": False}  # fmt: skip
 CAP = {"linestyle": "none", "marker": "_", "markersize": 5, "markeredgewidth": 0.9,
        "color": INK, "zorder": 4}  # fmt: skip
 CLIPPED = {"linestyle": "none", "markersize": 4.5, "color": INK, "zorder": 5, "clip_on": False}

@@ -144,3 +144,16 @@ def test_one_participant_has_no_interval_and_the_caption_says_so(tmp_path):
     ax = figure.axes[0]
     assert artist(ax, "interval-lidar").get_segments() == []
     assert list(artist(ax, "mean-lidar").get_ydata()) == [1.0] * len(ITEMS)
+
+
+def test_a_slot_without_data_says_so_and_is_not_a_mean_at_the_minimum():
+    ratings = two_participants()
+    gone = (ratings["scenario"] == "two_person") & (ratings["planner"] == "lidar")
+    data = load(ratings[~gone])
+    figure = per_question_figure(plot_input(data), error_bar="ci95")
+    one_person, two_person = figure.axes
+    assert artists(one_person, "no-data-lidar") == []
+    marks = artists(two_person, "no-data-lidar")
+    assert [m.get_text().strip() for m in marks] == ["no data"] * len(ITEMS)
+    assert np.isnan(artist(two_person, "mean-lidar").get_ydata()).all()
+    assert list(artist(two_person, "mean-move_base").get_ydata()) == [1.0] * len(ITEMS)
