@@ -6,6 +6,11 @@ figure registry is touched: the service can render from several threads, and ``i
 does not pay for matplotlib until a figure is drawn. Planner colours come from the colour-blind
 safe petroff10 cycle (Okabe-Ito where matplotlib lacks it) and follow the planner order, so a
 planner has the same colour in every panel and every figure.
+
+The y axis is the instrument's scale and nothing else, at any n: with two participants a 95 %
+t interval can span ±25 on a 1-5 scale, and an axis stretched to fit it hides the means. Such
+intervals are drawn cut at the scale's ends with a triangle where cut, and the caption says so
+(:func:`interval_warnings`); the tables keep the true limits.
 """
 
 from __future__ import annotations

@@ -108,7 +108,7 @@ def write_report(
     if "composite.png" in names:
         lines += [f"![Composite score, error bars {ERROR_BARS[error_bar]}](composite.png)", ""]
     if names and caption_warnings:
-        lines += [*caption_warnings, ""]
+        lines += [f"- {w}" for w in caption_warnings] + [""]
     lines += [
         "## Summary (summary.csv)",
         "",
