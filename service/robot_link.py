@@ -38,6 +38,7 @@ import zenoh
 from policy_runtime import protocol as p
 from policy_runtime.protocol.zenoh_config import load_config, open_session
 from service.errors import Conflict, RobotUnavailable
+from service.robot_safety import latched
 from service.settings import Settings
 from service.trials import TrialChange
 
@@ -645,16 +646,24 @@ class RobotLink:
         raise RobotUnavailable(robot_id, f"{reason} on {key} (timeout {self.timeout:g} s)")
 
     def _checked(self, robot_id: str, leaf: str, message: p.Message) -> dict[str, Any]:
-        return self._accepted(robot_id, self.query(robot_id, leaf, message))
+        return self._accepted(robot_id, leaf, self.query(robot_id, leaf, message))
 
-    @staticmethod
-    def _accepted(robot_id: str, reply: dict[str, Any]) -> dict[str, Any]:
+    def _accepted(self, robot_id: str, leaf: str, reply: dict[str, Any]) -> dict[str, Any]:
+        """The reply, or a 409 whose ``advice`` names what to do about the refusal's cause."""
         if not reply.get("ok"):
             raise Conflict(
                 f"the runtime of {robot_id!r} refused: {reply.get('error', 'no reason given')}",
                 robot_reply=reply,
+                advice=self._advice(robot_id, leaf),
             )
         return reply
+
+    def _advice(self, robot_id: str, leaf: str) -> str:
+        if latched(self.snapshot(robot_id)):
+            return "Release the e-stop (the red banner) once the way is clear, then try again."
+        if leaf == "planner":
+            return "Check the runtime's planner configuration, or abort this trial with a reason."
+        return "Read the runtime's log on the robot, or abort this trial with a reason."
 
     def prepare_trial(
         self, robot_id: str, planner: str, scenario: str, approach: str, seed: int
@@ -664,7 +673,7 @@ class RobotLink:
         switching = self._ask(robot_id, "planner", p.PlannerRequest(planner=planner))
         world = p.ScenarioLoad(scenario=scenario, approach=approach, seed=seed)
         loading = self._ask(robot_id, "sim/scenario", world)
-        ack = self._accepted(robot_id, self._reply(robot_id, "planner", switching))
+        ack = self._accepted(robot_id, "planner", self._reply(robot_id, "planner", switching))
         return ack, self._world(loading)
 
     def start_trial(

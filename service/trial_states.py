@@ -31,6 +31,16 @@ TRANSITIONS: dict[str, Transition] = {
     "respond": Transition(frozenset({S.awaiting_response}), S.responded),
 }
 ACTIVE_STATES = frozenset({S.armed, S.running})
+STATE_LABELS: dict[str, str] = {
+    S.scheduled: "Scheduled",
+    S.armed: "Armed",
+    S.running: "Running",
+    S.completed: "Completed",
+    S.aborted: "Aborted",
+    S.awaiting_response: "Waiting for the questionnaire",
+    S.responded: "Answered",
+}
+"""What the console calls each state (one set of words for the runner and the study page)."""
 
 
 class IllegalTransition(Exception):

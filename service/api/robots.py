@@ -15,6 +15,7 @@ from service import audit
 from service.auth import Actor, require
 from service.db.models import Study, Trial
 from service.errors import FieldError
+from service.robot_safety import safety_of
 
 router = APIRouter(prefix="/api/robots", tags=["robots"])
 EXPERIMENTER = require("experimenter")
@@ -36,18 +37,24 @@ def _checked_id(robot_id: str) -> str:
 def robot_status(
     robot_id: str, request: Request, _: Actor = Depends(require("experimenter", "analyst"))
 ) -> dict:
-    """Liveliness, active planner and the latest status the runtime published."""
-    robot = request.app.state.robot
-    if robot is None:
-        return {
-            "robot_id": _checked_id(robot_id),
-            "link": "disabled",
-            "alive": False,
-            "status": None,
-            "status_age_s": None,
-            "last_event": None,
-        }
-    return robot.snapshot(_checked_id(robot_id))
+    """Liveliness, active planner, the latest status the runtime published, and the safety
+    state every console page shows from it (:func:`service.robot_safety.safety_of`)."""
+    robot, robot_id = request.app.state.robot, _checked_id(robot_id)
+    snapshot = disabled_snapshot(robot_id) if robot is None else robot.snapshot(robot_id)
+    return {**snapshot, "safety": safety_of(snapshot)}
+
+
+def disabled_snapshot(robot_id: str) -> dict[str, Any]:
+    """What a snapshot says when the service has no robot link (no zenoh config); the id is
+    checked already."""
+    return {
+        "robot_id": robot_id,
+        "link": "disabled",
+        "alive": False,
+        "status": None,
+        "status_age_s": None,
+        "last_event": None,
+    }
 
 
 def _active_trial(db: Session, robot_id: str) -> Trial | None:

@@ -38,11 +38,11 @@ from service.api.studies import (
 )
 from service.auth import Actor
 from service.db.models import Participant, QuestionnaireResponse, Study, StudySession, Trial
-from service.db.models import TrialState as S
 from service.deps import get_db
 from service.errors import Conflict, DomainError, FieldError
 from service.studies import get_study, planners_of, scenarios_of
 from service.templates_catalog import template_names
+from service.trials import progress
 from service.web.browser_session import end_session, require_csrf, save_session, start_session
 from service.web.pages import condition_label, page_user, render
 
@@ -215,19 +215,14 @@ def _participant_rows(db: Session, study_id: int) -> list[dict]:
     rows = []
     query = select(Participant).where(Participant.study_id == study_id)
     for participant in db.exec(query.order_by(Participant.enrolment_index)):
-        states = list(db.exec(select(Trial.state).where(Trial.participant_id == participant.id)))
+        schedule = db.exec(select(Trial).where(Trial.participant_id == participant.id)).all()
         open_session = db.exec(
             select(StudySession).where(
                 StudySession.participant_id == participant.id, StudySession.ended_at.is_(None)
             )
         ).first()
         rows.append(
-            {
-                "p": participant,
-                "done": sum(s in (S.responded, S.aborted) for s in states),
-                "total": len(states),
-                "open_session": open_session,
-            }
+            {"p": participant, "progress": progress(schedule), "open_session": open_session}
         )
     return rows
 

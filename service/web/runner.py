@@ -18,13 +18,19 @@ from sqlmodel import Session, select
 
 from service.access import visible_participant, visible_study
 from service.api.params import RowId
+from service.api.robots import disabled_snapshot
 from service.auth import Actor, require
-from service.db.models import Scenario, Study, StudySession, Trial
+from service.db.models import Participant, Scenario, Study, StudySession, Trial
 from service.db.models import TrialState as S
 from service.deps import get_db, release_db
+from service.labels import APPROACH_LABELS, END_REASON_LABELS, SCENARIO_LABELS
+from service.labels import label as label_of
 from service.limits import StreamSlots
+from service.robot_safety import EVENT_LABELS, ROBOT_STATE_LABELS, safety_of
 from service.studies import get_study, planners_of
-from service.web.pages import APPROACH_LABELS, SCENARIO_LABELS, condition_label
+from service.trial_states import STATE_LABELS
+from service.trials import progress, replaced_ids
+from service.web.pages import condition_label
 
 router = APIRouter(prefix="/web", include_in_schema=False)
 EXPERIMENTER = require("experimenter")
@@ -35,35 +41,53 @@ KEEPALIVE_S = 10.0
 TELEMETRY_SHOWN = ("duration_s", "path_length_m", "nearest_obstacle_m", "safety_stops")
 
 
-def _ack_view(trial: Trial, labels: dict[str, str]) -> dict[str, Any] | None:
-    """The runtime's acknowledgement with the planner name replaced by its label."""
+def _ack_view(trial: Trial, labels: dict[str, str], blinded: bool) -> dict[str, Any] | None:
+    """The runtime's acknowledgement with the planner name replaced by its label.
+
+    Only a learned planner has a checkpoint, so its hash would tell a blinded experimenter
+    which conditions are learned: in a blinded study every confirmation reads the same. The
+    hash stays stored on the trial (``Trial.ack``) for the record."""
     if trial.ack is None:
         return None
     sha = trial.ack.get("checkpoint_sha256")
     return {
         "ok": bool(trial.ack.get("ok")),
         "active": labels.get(trial.ack.get("active", ""), "another planner"),
-        "checkpoint": sha[:12] if sha else None,
-        "switched_at": trial.ack.get("switched_at"),
+        "checkpoint": sha[:12] if sha and not blinded else None,
+        "switched_at": trial.ack.get("switched_at"),  # epoch seconds, as the runtime sent it
     }
 
 
-def trial_view(trial: Trial, scenario: Scenario, label: str, labels: dict[str, str]) -> dict:
+def trial_view(
+    trial: Trial,
+    scenario: Scenario,
+    label: str,
+    labels: dict[str, str],
+    *,
+    blinded: bool,
+    partner: str | None,
+    replaced_by: int | None,
+) -> dict:
     telemetry = trial.telemetry or {}
     return {
         "id": trial.id,
         "position": trial.position,
-        "scenario": SCENARIO_LABELS.get(scenario.name, scenario.name),
+        "scenario": label_of(SCENARIO_LABELS, scenario.name),
         "persons": scenario.persons,
-        "approach": APPROACH_LABELS.get(trial.approach, trial.approach),
+        "approach": label_of(APPROACH_LABELS, trial.approach),
         "instruction": scenario.instructions.get(trial.approach, ""),
         "condition": label,
         "repetition": trial.repetition,
         "state": trial.state,
+        "state_label": STATE_LABELS[trial.state],
         "armed": trial.armed_at is not None,
-        "ack": _ack_view(trial, labels),
+        "partner": partner,
+        "ack": _ack_view(trial, labels, blinded),
         "abort_reason": trial.abort_reason,
-        "end_reason": trial.end_reason,
+        "end_reason": label_of(END_REASON_LABELS, trial.end_reason) if trial.end_reason else None,
+        "replaces": trial.replaces_trial_id,
+        "replaced_by": replaced_by,
+        "may_rerun": trial.abort_reason is not None and replaced_by is None,
         "telemetry": {k: telemetry[k] for k in TELEMETRY_SHOWN if k in telemetry} or None,
     }
 
@@ -77,16 +101,33 @@ def runtime_labels(db: Session, study: Study) -> dict[str, str]:
 def runner_state(
     participant_id: RowId, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
 ) -> dict[str, Any]:
-    """The participant's schedule (blinded) and which trial is the current one."""
+    """The participant's schedule (blinded), which trial is the current one, and progress:
+    trials run out of those that count (a trial run again counts once, as its replacement)."""
     participant = visible_participant(db, actor, participant_id)
     study = get_study(db, participant.study_id)
     labels = runtime_labels(db, study)
     planner_labels = {p.id: condition_label(p, study.blinded) for p in planners_of(db, study.id)}
     scenarios = {s.id: s for s in db.exec(select(Scenario).where(Scenario.study_id == study.id))}
-    query = select(Trial).where(Trial.participant_id == participant.id)
+    codes = dict(
+        db.exec(
+            select(Participant.id, Participant.code).where(Participant.study_id == study.id)
+        ).all()
+    )
+    rows = db.exec(
+        select(Trial).where(Trial.participant_id == participant.id).order_by(Trial.position)
+    ).all()
+    replaced = replaced_ids(rows)
     trials = [
-        trial_view(t, scenarios[t.scenario_id], planner_labels[t.planner_id], labels)
-        for t in db.exec(query.order_by(Trial.position))
+        trial_view(
+            t,
+            scenarios[t.scenario_id],
+            planner_labels[t.planner_id],
+            labels,
+            blinded=study.blinded,
+            partner=codes.get(t.partner_participant_id),
+            replaced_by=replaced.get(t.id),
+        )
+        for t in rows
     ]
     current = next((t["id"] for t in trials if t["state"] not in FINISHED), None)
     session = db.exec(
@@ -94,13 +135,25 @@ def runner_state(
         .where(StudySession.participant_id == participant.id, StudySession.ended_at.is_(None))
         .order_by(StudySession.id.desc())
     ).first()
+    counts = progress(rows)
     return {
         "session_id": session.id if session else None,
         "tablet_paired": bool(session and session.tablet_token_hash),
         "trials": trials,
         "current": current,
-        "done": sum(t["state"] in FINISHED for t in trials),
+        "done": counts.done,
+        "total": counts.total,
+        "aborted": counts.aborted,
     }
+
+
+def _event_text(event: dict[str, Any]) -> str | None:
+    """The runtime's last event in words: "Trial ended: Reached the goal"."""
+    if not event:
+        return None
+    kind = label_of(EVENT_LABELS, str(event.get("event", "")))
+    why = event.get("reason") or event.get("rule")
+    return f"{kind}: {label_of(END_REASON_LABELS, str(why))}" if why else kind
 
 
 def status_view(snapshot: dict[str, Any], labels: dict[str, str]) -> dict[str, Any]:
@@ -108,11 +161,14 @@ def status_view(snapshot: dict[str, Any], labels: dict[str, str]) -> dict[str, A
     status = snapshot.get("status") or {}
     event = snapshot.get("last_event") or {}
     active = status.get("active")
+    state = status.get("state")
     return {
         "robot_id": snapshot.get("robot_id"),
         "link": snapshot.get("link"),
         "alive": bool(snapshot.get("alive")),
-        "state": status.get("state"),
+        "state": state,
+        "state_label": label_of(ROBOT_STATE_LABELS, state) if state else None,
+        "safety": safety_of(snapshot),
         "active": labels.get(active, active),
         "nearest_obstacle_m": status.get("nearest_obstacle_m"),
         "safety_stops": status.get("safety_stops"),
@@ -122,11 +178,8 @@ def status_view(snapshot: dict[str, Any], labels: dict[str, str]) -> dict[str, A
         "status_age_s": snapshot.get("status_age_s"),
         "event": {k: event[k] for k in ("event", "reason", "rule", "trial_id") if k in event}
         or None,
+        "event_text": _event_text(event),
     }
-
-
-def _disabled(robot_id: str) -> dict[str, Any]:
-    return {"robot_id": robot_id, "link": "disabled", "alive": False, "status": None}
 
 
 @router.get("/studies/{study_id}/robot-events")
@@ -159,7 +212,7 @@ async def robot_events(
         seq = notifier.seq
         sent, sent_at = "", 0.0
         while not notifier.closing and not await request.is_disconnected():
-            snapshot = robot.snapshot(robot_id) if robot is not None else _disabled(robot_id)
+            snapshot = robot.snapshot(robot_id) if robot else disabled_snapshot(robot_id)
             version = versions.of(study_id)
             message = json.dumps({**status_view(snapshot, labels), "trials_version": version})
             now = anyio.current_time()

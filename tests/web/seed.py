@@ -13,7 +13,7 @@ from sqlmodel import Session, select
 from questionnaires import load_instrument
 from service import trials
 from service.db.engine import make_engine
-from service.db.models import StudySession, Trial
+from service.db.models import Participant, Scenario, StudySession, Trial
 from service.responses import record_response
 from service.studies import enrol, get_study
 
@@ -44,8 +44,21 @@ def answered_participants(database_url: str, study_id: int, count: int, seed: in
                     .where(Trial.participant_id == participant.id)
                     .order_by(Trial.position)
                 ).all()
+                partner = db.exec(
+                    select(Participant.code).where(
+                        Participant.study_id == study.id, Participant.id != participant.id
+                    )
+                ).first()
                 for trial in schedule:
-                    trials.arm(db, trial.id, "seed", None, session_id=session.id)
+                    pair = db.get(Scenario, trial.scenario_id).persons == 2
+                    trials.arm(
+                        db,
+                        trial.id,
+                        "seed",
+                        None,
+                        session_id=session.id,
+                        partner=partner if pair else None,
+                    )
                     trials.start(db, trial.id, "seed", None)
                     trials.complete(db, trial.id, "seed")
                     db.commit()

@@ -34,7 +34,7 @@ PROTOCOL = """\
 slug: hallway-web
 title: Hallway approach (browser test)
 robot_id: jackal1
-seed: 11
+seed: 12
 goal_distance_m: 30.0
 repetitions: 1
 counterbalancing: williams
@@ -155,13 +155,16 @@ def test_a_session_from_login_to_the_export(
         card = console.locator("#trial-card")
         expect(card.locator("#trial-condition")).to_have_text(re.compile(r"^Condition [AB]$"))
         expect(card.locator("#trial-instruction")).to_contain_text(re.compile("walk", re.I))
+        # seed 12 puts one person first (two-person arming: tests/web/test_runner_safety.py)
+        expect(card.locator("#trial-scenario")).to_have_text("One person")
         card.get_by_role("button", name="Arm").click()
         expect(card.locator("#trial-ack")).to_contain_text("Runtime confirmed: Condition")
         condition = card.locator("#trial-condition").inner_text()
         expect(console.locator("#robot-active")).to_have_text(condition)
         card.get_by_role("button", name="Start").click()
         expect(card.locator("#trial-state")).to_have_text("Running")
-        expect(console.locator("#robot-state")).to_have_text("driving")
+        expect(console.locator("#robot-state")).to_have_text("Moving")
+        expect(card.locator("#robot-moving")).to_be_visible()
         lab.peer.wait_command(lambda c: c.v > 0.05, timeout=5)
         console.screenshot(path=screenshots / "console.png")
         for name in PLANNER_NAMES:  # blinded: the console names no planner
@@ -249,7 +252,8 @@ def engage_and_release_the_estop(console: Page) -> None:
     expect(console.locator("#estop-result")).to_have_text(
         "E-stop engaged: confirmed by the runtime."
     )
-    expect(console.locator("#robot-state")).to_have_text("E-STOP engaged")
+    expect(console.locator("#robot-state")).to_have_text("E-stop latched")
+    expect(console.locator("#safety")).to_contain_text("E-stop latched")
     console.get_by_role("button", name="Release e-stop").click()
     expect(console.locator("#estop-result")).to_have_text(
         "E-stop released: confirmed by the runtime."
@@ -314,6 +318,10 @@ def test_forged_anonymous_and_wrong_role_requests_are_refused(
         f"/api/studies/{created['id']}/participants",
         json={"consent_given": True, "consent_form_version": "1.0"},
     ).json()
+    partner = experimenter.post(
+        f"/api/studies/{created['id']}/participants",
+        json={"consent_given": True, "consent_form_version": "1.0"},
+    ).json()
     experimenter.post(f"/api/participants/{participant['id']}/sessions")
     trial_id = first_trial(experimenter, created["id"])
     experimenter.close()
@@ -340,6 +348,7 @@ def test_forged_anonymous_and_wrong_role_requests_are_refused(
 
         page.goto(f"/participants/{participant['id']}/run")
         expect(page.locator("#robot-alive")).to_contain_text("Robot link disabled")
+        page.get_by_label("Second participant").select_option(partner["code"])  # two people
         page.get_by_role("button", name="Arm").click()
         expect(page.locator("#trial-ack")).to_contain_text("Armed without a robot link")
         # Enable and click in one step: a refresh in between (the event stream hears the arm)

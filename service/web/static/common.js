@@ -36,9 +36,7 @@ const navstudy = (() => {
       case 404:
         return `${detail}. Reload the page: it may be out of date.`;
       case 409:
-        if (data && data.robot_reply) {
-          return `${detail}. Check the runtime's planner configuration, or abort this trial with a reason.`;
-        }
+        if (data && data.advice) return `${detail}. ${data.advice}`;
         return `${detail}. The schedule shows each trial's current state; choose a step that fits it.`;
       case 422:
         return `Please correct this: ${detail}.`;
@@ -75,13 +73,86 @@ const navstudy = (() => {
     return data;
   }
 
-  /* The emergency stop in the top bar: always answers, and says whether the runtime confirmed. */
+  /* A time as the experimenter reads clocks: the browser's own time zone, with its name. */
+  function clock(date) {
+    return date.toLocaleTimeString([], { hour12: false, timeZoneName: "short" });
+  }
+
+  /* The server writes stored times in UTC (<time datetime=…>); show them in local time. */
+  function localTimes() {
+    document.querySelectorAll("time[datetime]").forEach((element) => {
+      const moment = new Date(element.getAttribute("datetime"));
+      if (Number.isNaN(moment.getTime())) return;
+      element.textContent =
+        element.dataset.style === "date"
+          ? moment.toLocaleDateString()
+          : moment.toLocaleString([], {
+              year: "numeric",
+              month: "2-digit",
+              day: "2-digit",
+              hour: "2-digit",
+              minute: "2-digit",
+              hour12: false,
+              timeZoneName: "short",
+            });
+    });
+  }
+
+  /* The robot's safety state, read from the runtime's status through the service on every page
+     (never remembered by a page: a latched e-stop still shows after a reload), as a banner with
+     the action it needs. Pages that need more (the runner) follow it with onSafety. */
+  const SAFETY_POLL_MS = 700;
+  const safetyListeners = [];
+  let safety = null;
+
+  function onSafety(listener) {
+    safetyListeners.push(listener);
+    if (safety) listener(safety);
+  }
+
+  function showSafety(next) {
+    safety = next;
+    const banner = document.getElementById("safety");
+    if (banner) {
+      banner.hidden = !next.headline;
+      banner.dataset.state = next.state;
+      document.getElementById("safety-headline").textContent = next.headline;
+      document.getElementById("safety-action").textContent = next.action;
+    }
+    const release = document.querySelector(".safety-release");
+    if (release) release.hidden = next.state !== "estop";
+    document.querySelector(".estop")?.classList.toggle("engaged", next.state === "estop");
+    safetyListeners.forEach((listener) => listener(next));
+  }
+
+  async function readSafety() {
+    const banner = document.getElementById("safety");
+    if (!banner) return;
+    try {
+      const status = await api("GET", `/api/robots/${banner.dataset.robot}/status`);
+      showSafety(status.safety);
+    } catch (error) {
+      showSafety({
+        state: "lost",
+        headline: "No answer from the service: the robot's state is unknown.",
+        action: "Check the laptop's network. In danger, use the robot's hardware stop.",
+      });
+    }
+  }
+
+  function watchSafety() {
+    if (!document.getElementById("safety")) return;
+    readSafety();
+    setInterval(readSafety, SAFETY_POLL_MS);
+  }
+
+  /* The emergency stop in the top bar (and Release in the banner): always answers, and says
+     whether the runtime confirmed. */
   function setUpEstop() {
     const box = document.querySelector(".estop");
     if (!box) return;
     const result = box.querySelector(".estop-result");
-    const release = box.querySelector(".estop-release");
-    box.querySelectorAll("button[data-engage]").forEach((button) => {
+    document.querySelectorAll("button[data-engage]").forEach((button) => {
       button.addEventListener("click", async () => {
         const engage = button.dataset.engage === "true";
         result.textContent = engage ? "Stopping…" : "Releasing…";
@@ -91,21 +162,25 @@ const navstudy = (() => {
             result.textContent = engage
               ? "E-stop engaged: confirmed by the runtime."
               : "E-stop released: confirmed by the runtime.";
-            box.classList.toggle("engaged", engage);
-            release.hidden = !engage;
+            box.classList.remove("unconfirmed");
           } else {
             result.textContent = `NOT confirmed: ${reply.error || "the runtime did not confirm"}. Use the robot's hardware stop now.`;
             box.classList.add("unconfirmed");
-            release.hidden = false;
+            box.querySelector(".estop-release").hidden = false;
           }
         } catch (error) {
           result.textContent = `NOT confirmed: ${error.message} Use the robot's hardware stop now.`;
           box.classList.add("unconfirmed");
         }
+        readSafety();
       });
     });
   }
 
-  document.addEventListener("DOMContentLoaded", setUpEstop);
-  return { api, explain, ApiError };
+  document.addEventListener("DOMContentLoaded", () => {
+    setUpEstop();
+    localTimes();
+    watchSafety();
+  });
+  return { api, explain, ApiError, clock, onSafety };
 })();

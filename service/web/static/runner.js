@@ -6,15 +6,6 @@ document.addEventListener("DOMContentLoaded", () => {
   if (!root) return;
   const { participant, study, session, robot, link } = root.dataset;
   const $ = (id) => document.getElementById(id);
-  const STATE_LABELS = {
-    scheduled: "Scheduled",
-    armed: "Armed",
-    running: "Running",
-    completed: "Completed",
-    aborted: "Aborted",
-    awaiting_response: "Waiting for the questionnaire",
-    responded: "Answered",
-  };
   const ENABLED = {
     arm: ["scheduled"],
     start: ["armed"],
@@ -22,9 +13,13 @@ document.addEventListener("DOMContentLoaded", () => {
     complete: ["running"],
     abort: ["armed", "running"],
   };
+  /* Arm and Start make the robot act: off while the runtime reports its e-stop latched. */
+  const HELD_BY_ESTOP = ["arm", "start"];
   let view = null;
   let busy = false;
   let lastSeen = "";
+  let safety = null;
+  let partnerFor = null; // the trial the partner choice was made for: never carried over
 
   const currentTrial = () => (view ? view.trials.find((t) => t.id === view.current) : null);
 
@@ -44,7 +39,7 @@ document.addEventListener("DOMContentLoaded", () => {
       parts.push(`nearest obstacle ${t.nearest_obstacle_m.toFixed(2)} m`);
     }
     if (t.safety_stops !== undefined) parts.push(`${t.safety_stops} safety stops`);
-    const end = trial.end_reason ? ` (${trial.end_reason.replaceAll("_", " ")})` : "";
+    const end = trial.end_reason ? ` (${trial.end_reason})` : "";
     return ` Robot${end}: ${parts.join(", ")}.`;
   }
 
@@ -63,14 +58,21 @@ document.addEventListener("DOMContentLoaded", () => {
     }
     const parts = [`Runtime confirmed: ${trial.ack.active} is active`];
     if (trial.ack.checkpoint) parts.push(`checkpoint ${trial.ack.checkpoint}…`);
-    if (trial.ack.switched_at) parts.push(`at ${new Date(trial.ack.switched_at).toLocaleTimeString([], { hour12: false })}`);
+    // switched_at is epoch seconds (the runtime's clock); Date takes milliseconds
+    if (trial.ack.switched_at) parts.push(`at ${navstudy.clock(new Date(trial.ack.switched_at * 1000))}`);
     return parts.join(", ") + ".";
   }
 
   function renderCard() {
+    if (!view) return;
     const trial = currentTrial();
-    $("progress").textContent = view ? `${view.done} of ${view.trials.length} trials done` : "";
+    const aborted = view.aborted ? `, ${view.aborted} aborted and not run again` : "";
+    $("progress").textContent = `${view.done} of ${view.total} trials done${aborted}`;
     const buttons = root.querySelectorAll("button[data-action]");
+    const moving = safety?.state === "moving";
+    $("robot-moving").hidden = !moving;
+    $("trial-card").classList.toggle("moving", moving);
+    renderRerunOffer();
     if (!trial) {
       $("trial-heading").textContent = "All trials are done";
       $("trial-state").textContent = "Finished";
@@ -81,19 +83,63 @@ document.addEventListener("DOMContentLoaded", () => {
       return;
     }
     $("trial-heading").textContent = `Trial ${trial.position} of ${view.trials.length}`;
-    $("trial-state").textContent = STATE_LABELS[trial.state] || trial.state;
+    $("trial-state").textContent = trial.state_label;
     $("trial-state").dataset.state = trial.state;
     $("trial-scenario").textContent = trial.scenario;
     $("trial-approach").textContent = trial.approach;
     $("trial-condition").textContent = trial.condition;
     $("trial-repetition").textContent = trial.repetition;
     $("trial-instruction").textContent = trial.instruction;
+    if (partnerFor !== trial.id) {
+      $("partner").value = "";
+      partnerFor = trial.id;
+    }
     $("partner-row").hidden = !(trial.persons === 2 && trial.state === "scheduled");
+    $("partner-fact").hidden = !trial.partner;
+    $("trial-partner").textContent = trial.partner || "–";
+    const latched = safety?.state === "estop";
     buttons.forEach((b) => {
-      b.disabled = busy || !ENABLED[b.dataset.action].includes(trial.state);
+      const held = latched && HELD_BY_ESTOP.includes(b.dataset.action);
+      b.disabled = busy || held || !ENABLED[b.dataset.action].includes(trial.state);
     });
+    const blocked = latched && ["scheduled", "armed"].includes(trial.state);
+    $("trial-blocked").hidden = !blocked;
+    $("trial-blocked").textContent = blocked
+      ? "Arm and Start are off: the e-stop is latched. Release it in the red banner once the way is clear."
+      : "";
     $("trial-ack").textContent = ackText(trial);
   }
+
+  /* The latest aborted trial that was not run again, before the current one: offer a re-run. */
+  function abortedToOffer() {
+    const current = currentTrial();
+    const before = view.trials.filter((t) => t.may_rerun && (!current || t.position < current.position));
+    return before.length ? before[before.length - 1] : null;
+  }
+
+  function renderRerunOffer() {
+    const trial = abortedToOffer();
+    $("rerun-offer").hidden = !trial;
+    if (!trial) return;
+    $("rerun-offer").dataset.trial = trial.id;
+    const why = trial.end_reason || trial.abort_reason;
+    $("rerun-text").textContent =
+      `Trial ${trial.position} was aborted (${why}). Run it again with the same conditions?`;
+  }
+
+  async function rerun(trialId, when) {
+    showMessage("");
+    try {
+      await navstudy.api("POST", `/api/trials/${trialId}/rerun`, { when });
+    } catch (error) {
+      showMessage(error.message);
+    }
+    await refresh();
+  }
+
+  root.querySelectorAll("button[data-rerun]").forEach((button) => {
+    button.addEventListener("click", () => rerun(Number($("rerun-offer").dataset.trial), button.dataset.rerun));
+  });
 
   function renderSchedule() {
     const body = $("schedule");
@@ -110,9 +156,15 @@ document.addEventListener("DOMContentLoaded", () => {
         const badge = document.createElement("span");
         badge.className = "state";
         badge.dataset.state = t.state;
-        badge.textContent = STATE_LABELS[t.state] || t.state;
+        badge.textContent = t.state_label;
         if (t.abort_reason) badge.title = t.abort_reason;
         state.append(badge);
+        if (t.replaced_by) {
+          const note = document.createElement("span");
+          note.className = "muted small-text";
+          note.textContent = " run again";
+          state.append(note);
+        }
         if (t.state === "aborted") state.append(ratingButton(t));
         row.append(state);
         return row;
@@ -220,15 +272,12 @@ document.addEventListener("DOMContentLoaded", () => {
         : alive
           ? "Runtime alive"
           : "Runtime not reachable: start it on the robot, or check the network.";
-    $("robot-state").textContent = status.estop ? "E-STOP engaged" : status.state || "–";
+    $("robot-state").textContent = status.state_label || "–";
     $("robot-active").textContent = status.active || "–";
     $("robot-obstacle").textContent = fmt(status.nearest_obstacle_m, "m");
     $("robot-stops").textContent = status.safety_stops ?? "–";
     const seen = JSON.stringify([status.event, status.trials_version]);
-    if (status.event) {
-      const e = status.event;
-      $("robot-event").textContent = `Last event: ${e.event.replace("_", " ")}${e.reason ? ` (${e.reason})` : ""}${e.rule ? ` (${e.rule})` : ""}`;
-    }
+    if (status.event_text) $("robot-event").textContent = `Last event: ${status.event_text}`;
     if (seen !== lastSeen) {
       lastSeen = seen; // a trial changed (tablet answered, runtime ended it): fetch the schedule
       refresh();
@@ -277,5 +326,9 @@ document.addEventListener("DOMContentLoaded", () => {
     }
   });
 
+  navstudy.onSafety((next) => {
+    safety = next;
+    renderCard();
+  });
   refresh();
 });
