@@ -4,24 +4,31 @@ An answer sheet lives in local storage from its first tap, with an idempotency k
 sheet. Submitting sends it, and keeps re-sending the same sheet with the same key (backing off,
 and at once when the network returns) until the service confirms it; only then is it removed.
 A reload resumes an unconfirmed sheet. The service stores a key once, so repeats are harmless.
+
+In a two-person trial one tablet serves both people. Whenever the next sheet is for someone else
+than the person who last submitted on this tablet, a handover screen asks to pass the tablet on,
+naming the next person by the label the experimenter gave them (their code means nothing to
+them), and waits for them to tap; every such sheet then says in large type whose it is.
 */
 "use strict";
 
 (() => {
   const TOKEN_KEY = "navstudy.tablet.token";
   const SHEET_KEY = "navstudy.tablet.sheet";
+  const LAST_KEY = "navstudy.tablet.last"; // the code of whoever last submitted here
   const POLL_MS = 1500;
   const THANKS_MS = 4000;
   const $ = (id) => document.getElementById(id);
   const csrf = document.querySelector('meta[name="csrf-token"]').content;
-  let mode = "start"; // pair | wait | sheet | sending | thanks
+  let mode = "start"; // pair | wait | handover | sheet | sending | thanks
   let sheet = null;
+  let handover = null; // the next questionnaire, waiting for its respondent to take the tablet
   let polling = false;
 
   function show(next) {
     mode = next;
     const screen = next === "sending" ? "sheet" : next;
-    for (const name of ["pair", "wait", "sheet", "thanks"]) {
+    for (const name of ["pair", "wait", "handover", "sheet", "thanks"]) {
       $(`${name}-screen`).hidden = name !== screen;
     }
   }
@@ -64,6 +71,7 @@ A reload resumes an unconfirmed sheet. The service stores a key once, so repeats
 
   function unpaired(message) {
     localStorage.removeItem(TOKEN_KEY);
+    localStorage.removeItem(LAST_KEY);
     show("pair");
     $("pair-error").textContent = message || "";
     $("pair-error").hidden = !message;
@@ -92,7 +100,8 @@ A reload resumes an unconfirmed sheet. The service stores a key once, so repeats
 
   /* --- waiting for the next questionnaire --------------------------------------------- */
 
-  /* One loop for the page's lifetime; it acts only while waiting or showing a sheet. */
+  /* One loop for the page's lifetime; it acts only while waiting, handing over or showing a
+     sheet. */
   function startPolling() {
     if (polling) return;
     polling = true;
@@ -100,7 +109,7 @@ A reload resumes an unconfirmed sheet. The service stores a key once, so repeats
   }
 
   async function poll() {
-    if (mode === "wait" || mode === "sheet") {
+    if (mode === "wait" || mode === "handover" || mode === "sheet") {
       try {
         const reply = await call("GET", "/api/tablet/next");
         if (reply.status === 401) {
@@ -110,7 +119,7 @@ A reload resumes an unconfirmed sheet. The service stores a key once, so repeats
         }
         $("wait-note").textContent = "";
         if (reply.status === 200 && reply.data.state === "questionnaire") openSheet(reply.data);
-        else if (reply.status === 200 && mode === "sheet") show("wait");
+        else if (reply.status === 200 && mode !== "wait") show("wait");
       } catch (error) {
         $("wait-note").textContent = "No network at the moment; the questions will come when it is back.";
       }
@@ -120,33 +129,72 @@ A reload resumes an unconfirmed sheet. The service stores a key once, so repeats
 
   /* --- the answer sheet ----------------------------------------------------------------- */
 
+  const sameSheet = (a, b) => a && b && a.trial_id === b.trial_id && a.participant === b.respondent;
+
+  /* The next questionnaire: resumed, handed over to its respondent, or opened. */
   function openSheet(next) {
-    if (mode === "sheet" && sheet && sheet.trial_id === next.trial_id && sheet.participant === next.respondent) {
-      return;
-    }
+    if (mode === "sheet" && sameSheet(sheet, next)) return;
     const stored = loadSheet();
-    if (stored && stored.trial_id === next.trial_id && stored.participant === next.respondent) {
+    if (sameSheet(stored, next)) {
       sheet = stored;
     } else {
-      sheet = {
-        trial_id: next.trial_id,
-        participant: next.respondent,
-        instrument: next.instrument.id,
-        items: next.instrument.items.map((i) => i.id),
-        view: { instrument: next.instrument, respondent: next.two_person ? next.respondent : null },
-        key: newKey(),
-        answers: {},
-        status: "draft",
-      };
-      saveSheet();
+      const last = localStorage.getItem(LAST_KEY);
+      if (last && last !== next.respondent) return showHandover(next, null);
+      sheet = newSheet(next, false);
     }
-    renderSheet(sheet.view.instrument, sheet.view.respondent);
+    renderSheet(sheet.view);
     show("sheet");
   }
 
-  function renderSheet(instrument, respondent) {
-    $("sheet-who").hidden = !respondent;
-    $("sheet-who").textContent = respondent ? `Answers of participant ${respondent}` : "";
+  function newSheet(next, handedOver) {
+    const fresh = {
+      trial_id: next.trial_id,
+      participant: next.respondent,
+      instrument: next.instrument.id,
+      items: next.instrument.items.map((i) => i.id),
+      view: {
+        instrument: next.instrument,
+        who: next.two_person || handedOver ? next.respondent_label : null,
+        prompt: next.prompt,
+      },
+      key: newKey(),
+      answers: {},
+      status: "draft",
+    };
+    sheet = fresh;
+    saveSheet();
+    return fresh;
+  }
+
+  /* "Please pass the tablet to the other participant", and who that is; ``thanked`` is the
+     label of whoever just submitted ("" when they have none), null when nobody just did. */
+  function showHandover(next, thanked) {
+    if (mode === "handover" && handover && handover.trial_id === next.trial_id && handover.respondent === next.respondent) {
+      return;
+    }
+    handover = next;
+    $("handover-thanks").hidden = thanked === null;
+    $("handover-thanks").textContent = `Thank you${thanked ? `, ${thanked}` : ""}: your answers are saved.`;
+    $("handover-name").textContent = next.respondent_label;
+    $("handover-ready").textContent = `I am ${next.respondent_label}: show my questions`;
+    show("handover");
+    $("handover-ready").focus();
+  }
+
+  $("handover-ready").addEventListener("click", () => {
+    if (mode !== "handover" || !handover) return;
+    localStorage.setItem(LAST_KEY, handover.respondent);
+    renderSheet(newSheet(handover, true).view);
+    handover = null;
+    show("sheet");
+    window.scrollTo(0, 0);
+  });
+
+  function renderSheet(view) {
+    $("sheet-who").hidden = !view.who;
+    $("sheet-who-name").textContent = view.who || "";
+    $("sheet-prompt").textContent = view.prompt || "Please rate each statement about the walk you just did.";
+    const instrument = view.instrument;
     const template = $("item-template");
     $("items").replaceChildren(
       ...instrument.items.map((item, index) => {
@@ -245,11 +293,24 @@ A reload resumes an unconfirmed sheet. The service stores a key once, so repeats
     }
   }
 
-  function stored() {
+  /* The sheet is stored: hand the tablet over if the next sheet is someone else's, else thank
+     and wait. Offline, the poll finds the next sheet (and hands over) once the network is back. */
+  async function stored() {
+    const done = sheet;
     localStorage.removeItem(SHEET_KEY);
+    localStorage.setItem(LAST_KEY, done.participant);
     sheet = null;
+    let next = null;
+    try {
+      const reply = await call("GET", "/api/tablet/next");
+      if (reply.status === 200 && reply.data.state === "questionnaire") next = reply.data;
+    } catch (error) {
+      next = null;
+    }
+    if (mode !== "sending") return; // unpaired or reloaded meanwhile
+    if (next && next.respondent !== done.participant) return showHandover(next, done.view.who || "");
     show("thanks");
-    setTimeout(() => show("wait"), THANKS_MS);
+    setTimeout(() => mode === "thanks" && show("wait"), THANKS_MS);
   }
 
   function closed() {
@@ -281,7 +342,7 @@ A reload resumes an unconfirmed sheet. The service stores a key once, so repeats
   }
   sheet = loadSheet();
   if (sheet && sheet.status === "sending") {
-    renderSheet(sheet.view.instrument, sheet.view.respondent);
+    renderSheet(sheet.view);
     send();
   } else {
     show("wait");

@@ -1,0 +1,217 @@
+"""The tablet in a real headless Chromium at a tablet's size and touch (820x1180): a two-person
+trial's handover by label, late ratings worded for their walk, the offline message in view; and
+the console after a logout, where Back must show nothing of a participant (#14).
+
+The experimenter's side is driven through the API (the console's own pages have their tests);
+what is asserted is what a participant or a passer-by sees.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+from playwright.sync_api import Browser, BrowserContext, Page, expect
+
+from tests.web.conftest import Lab, api_client
+from tests.web.test_pages import WAIT_MS, log_in, new_context
+
+SCREENSHOTS = Path(__file__).resolve().parents[2] / "docs" / "screenshots"
+TABLET = {"viewport": {"width": 820, "height": 1180}, "has_touch": True, "is_mobile": True}
+CONSENT = {"consent_given": True, "consent_form_version": "1.0"}
+ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1, "q5": 3}
+ACTION_BODIES = {"abort": {"reason": "emergency stop pressed"}}
+
+
+@pytest.fixture
+def exp(offline_lab: Lab) -> Iterator[httpx.Client]:
+    with api_client(offline_lab.url, "exp") as client:
+        yield client
+
+
+@pytest.fixture
+def tablet_context(browser: Browser, offline_lab: Lab) -> Iterator[BrowserContext]:
+    context = new_context(browser, offline_lab, **TABLET)
+    try:
+        yield context
+    finally:
+        context.close()
+
+
+def ok(reply: httpx.Response) -> dict:
+    assert reply.is_success, f"{reply.request.method} {reply.request.url}: {reply.text}"
+    return reply.json()
+
+
+def study_with(exp: httpx.Client, *labels: str | None) -> tuple[dict, list[dict], int]:
+    """A study, its participants (labelled as given), and a session of the first one."""
+    study = ok(exp.post("/api/studies", json={"template": "frontal-approach"}))
+    people = []
+    for label in labels:
+        fields = CONSENT if label is None else {**CONSENT, "label": label}
+        people.append(ok(exp.post(f"/api/studies/{study['id']}/participants", json=fields)))
+    session = ok(exp.post(f"/api/participants/{people[0]['id']}/sessions"))
+    return study, people, session["id"]
+
+
+def paired_tablet(context: BrowserContext, exp: httpx.Client, session_id: int) -> Page:
+    pairing = ok(exp.post(f"/api/sessions/{session_id}/pairing"))
+    tablet = context.new_page()
+    tablet.goto(pairing["url"])
+    tablet.get_by_role("button", name="Connect").tap()
+    expect(tablet.get_by_role("heading", name="Thank you for taking part")).to_be_visible()
+    return tablet
+
+
+def trial_of(exp: httpx.Client, participant: dict, approach: str) -> dict:
+    schedule = ok(exp.get(f"/api/participants/{participant['id']}/schedule"))
+    return next(t for t in schedule if t["approach"] == approach)
+
+
+def run(exp: httpx.Client, trial: dict, partner: dict | None, *actions: str) -> None:
+    body = {"partner": partner["code"]} if partner else {}
+    ok(exp.post(f"/api/trials/{trial['id']}/arm", json=body))
+    for action in actions:
+        ok(exp.post(f"/api/trials/{trial['id']}/{action}", json=ACTION_BODIES.get(action)))
+
+
+def answer_sheet(tablet: Page) -> None:
+    for item, value in ANSWERS.items():
+        tablet.locator(f'input[name="{item}"][value="{value}"]').tap()
+    tablet.get_by_role("button", name="Submit answers").tap()
+
+
+def font_px(page: Page, selector: str) -> float:
+    return page.locator(selector).evaluate("e => parseFloat(getComputedStyle(e).fontSize)")
+
+
+def test_a_two_person_trial_hands_the_tablet_over_by_label(
+    exp: httpx.Client, tablet_context: BrowserContext
+) -> None:
+    _, (anna, blue), session_id = study_with(exp, "Anna", "Person in blue")
+    tablet = paired_tablet(tablet_context, exp, session_id)
+    trial = trial_of(exp, anna, "one_side")
+    run(exp, trial, blue, "start", "complete")
+
+    whose = tablet.locator("#sheet-who")
+    expect(whose).to_have_text("This sheet is for Anna")
+    assert font_px(tablet, "#sheet-who-name") >= 36  # large type, read at arm's length
+    expect(tablet.locator("#sheet-prompt")).to_have_text(
+        "Please rate each statement about the walk you just did."
+    )
+    answer_sheet(tablet)
+
+    handover = tablet.locator("#handover-screen")
+    expect(
+        handover.get_by_role("heading", name="Please pass the tablet to the other participant")
+    ).to_be_visible()
+    expect(handover).to_contain_text("Thank you, Anna: your answers are saved.")
+    expect(handover.locator("#handover-name")).to_have_text("Person in blue")
+    assert font_px(tablet, "#handover-name") >= 36
+    page_text = tablet.locator("body").inner_text()
+    assert anna["code"] not in page_text and blue["code"] not in page_text
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    tablet.screenshot(path=SCREENSHOTS / "tablet_handover.png")
+
+    tablet.reload()  # the handover survives a reload: it is not the sheet of the one who left
+    expect(handover.locator("#handover-name")).to_have_text("Person in blue")
+    tablet.get_by_role("button", name="I am Person in blue: show my questions").tap()
+    expect(whose).to_have_text("This sheet is for Person in blue")
+    expect(whose).to_be_in_viewport()
+    assert tablet.locator('#items input[type="radio"]:checked').count() == 0  # a fresh sheet
+    answer_sheet(tablet)
+    expect(tablet.get_by_role("heading", name="Thank you!")).to_be_visible()
+
+    stored = ok(exp.get(f"/api/trials/{trial['id']}/responses"))
+    assert sorted(r["participant"] for r in stored) == sorted([anna["code"], blue["code"]])
+    assert ok(exp.get(f"/api/trials/{trial['id']}"))["state"] == "responded"
+
+    # The next two-person walk starts with Anna again: the tablet asks for it back, by label.
+    waiting = tablet.get_by_role("heading", name="Thank you for taking part")
+    expect(waiting).to_be_visible(timeout=WAIT_MS)  # after the thanks
+    run(exp, trial_of(exp, anna, "direct"), blue, "start", "complete")
+    expect(handover.locator("#handover-name")).to_have_text("Anna")
+    expect(handover.locator("#handover-thanks")).to_be_hidden()
+
+
+def test_participants_without_labels_are_named_by_their_place_in_the_trial(
+    exp: httpx.Client, tablet_context: BrowserContext
+) -> None:
+    _, (owner, partner), session_id = study_with(exp, None, None)
+    tablet = paired_tablet(tablet_context, exp, session_id)
+    run(exp, trial_of(exp, owner, "diverge"), partner, "start", "complete")
+    expect(tablet.locator("#sheet-who")).to_have_text("This sheet is for Participant 1")
+    answer_sheet(tablet)
+    expect(tablet.locator("#handover-name")).to_have_text("Participant 2")
+    expect(tablet.locator("#handover-thanks")).to_have_text(
+        "Thank you, Participant 1: your answers are saved."
+    )
+    assert owner["code"] not in tablet.locator("body").inner_text()
+
+
+def test_a_late_rating_names_the_walk_it_rates(
+    exp: httpx.Client, tablet_context: BrowserContext
+) -> None:
+    study, (owner,), session_id = study_with(exp, None)
+    codes = {p["name"]: p["code"] for p in study["planners"]}
+    tablet = paired_tablet(tablet_context, exp, session_id)
+    trial = trial_of(exp, owner, "frontal")
+    run(exp, trial, None, "start", "abort", "request-response")
+    prompt = tablet.locator("#sheet-prompt")
+    expect(prompt).to_have_text(
+        f"Please rate each statement about the walk with condition {codes[trial['planner']]}, "
+        "one person walking straight towards the robot."
+    )
+    expect(tablet.locator("#sheet-screen")).not_to_contain_text("the walk you just did")
+    expect(tablet.locator("#sheet-who")).to_be_hidden()  # one person: nobody to tell apart
+
+
+def test_the_offline_message_is_in_view_where_submit_was_tapped(
+    exp: httpx.Client, tablet_context: BrowserContext
+) -> None:
+    _, (owner,), session_id = study_with(exp, None)
+    tablet = paired_tablet(tablet_context, exp, session_id)
+    run(exp, trial_of(exp, owner, "frontal"), None, "start", "complete")
+    for item, value in ANSWERS.items():
+        tablet.locator(f'input[name="{item}"][value="{value}"]').tap()
+    tablet.evaluate("window.scrollTo(0, document.documentElement.scrollHeight)")
+    tablet_context.set_offline(True)
+    tablet.get_by_role("button", name="Submit answers").tap()
+    status = tablet.locator("#sheet-status")
+    expect(status).to_contain_text("saved on this tablet")
+    expect(status).to_be_in_viewport()
+    tablet.evaluate("window.scrollTo(0, 0)")  # wherever the participant scrolls
+    expect(status).to_be_in_viewport()
+    tablet_context.set_offline(False)
+    expect(tablet.get_by_role("heading", name="Thank you!")).to_be_visible()
+
+
+def test_after_logout_back_shows_nothing_of_a_participant(
+    browser: Browser, offline_lab: Lab, exp: httpx.Client
+) -> None:
+    _, (owner,), _ = study_with(exp, "Anna")
+    context = new_context(browser, offline_lab)
+    try:
+        page = context.new_page()
+        log_in(page, "exp")
+        page.goto(f"/participants/{owner['id']}/run")
+        expect(page.locator("main")).to_contain_text(owner["code"])
+        page.get_by_role("button", name="Log out").click()
+        expect(page).to_have_url(re.compile(r"/login"))
+        page.go_back()
+        expect(page).to_have_url(re.compile(r"/login\?next="))
+        expect(page.get_by_label("Username")).to_be_visible()
+        assert owner["code"] not in page.content()
+    finally:
+        context.close()
+
+
+def test_the_favicon_is_linked_and_served(tablet_context: BrowserContext) -> None:
+    page = tablet_context.new_page()
+    page.goto("/tablet")
+    href = page.locator('link[rel="icon"]').get_attribute("href")
+    reply = page.request.get(href)
+    assert reply.status == 200 and reply.headers["content-type"].startswith("image/svg+xml")
