@@ -52,6 +52,7 @@ def test_page_and_api_offer_every_file_the_pipeline_writes(
     offered = re.findall(rf'href="{re.escape(files)}([^"?]+)\?', shown)
     assert offered == written
     assert small_n in shown
+    assert "<td>9.85</td>" in shown  # multimodal's true ci95_high (3.5 + 12.71 x 0.5), not 5
 
 
 def test_a_run_folder_without_its_manifest_is_analysed_again(clients: Clients) -> None:
