@@ -173,7 +173,7 @@ them), and waits for them to tap; every such sheet then says in large type whose
       return;
     }
     handover = next;
-    $("handover-thanks").hidden = thanked === null;
+    $("handover-check").hidden = $("handover-thanks").hidden = thanked === null;
     $("handover-thanks").textContent = `Thank you${thanked ? `, ${thanked}` : ""}: your answers are saved.`;
     $("handover-name").textContent = next.respondent_label;
     $("handover-ready").textContent = `I am ${next.respondent_label}: show my questions`;
@@ -193,7 +193,7 @@ them), and waits for them to tap; every such sheet then says in large type whose
   function renderSheet(view) {
     $("sheet-who").hidden = !view.who;
     $("sheet-who-name").textContent = view.who || "";
-    $("sheet-prompt").textContent = view.prompt || "Please rate each statement about the walk you just did.";
+    $("sheet-prompt").textContent = view.prompt || ""; // the service words it (which walk)
     const instrument = view.instrument;
     const template = $("item-template");
     $("items").replaceChildren(
