@@ -33,7 +33,8 @@ class Sitting:
 def _sitting(clients: Clients, exp: Api, study_id: int) -> Sitting:
     participant = exp.check("POST", f"/api/studies/{study_id}/participants", 201, json=ENROL)
     session = exp.check("POST", f"/api/participants/{participant['id']}/sessions", 201)
-    trial = exp.check("GET", f"/api/participants/{participant['id']}/schedule")[0]
+    schedule = exp.check("GET", f"/api/participants/{participant['id']}/schedule")
+    trial = next(t for t in schedule if t["scenario"] == "one_person")  # arms alone
     for action in ("arm", "start", "complete"):
         exp.check("POST", f"/api/trials/{trial['id']}/{action}")
     code = exp.check("POST", f"/api/sessions/{session['id']}/pairing", 201)["code"]

@@ -21,6 +21,7 @@ PARAMS = ("study_id", "participant_id", "session_id", "trial_id")
 BODIES = {
     "/api/studies/{study_id}/participants": {"consent_given": True, "consent_form_version": "1"},
     "/api/trials/{trial_id}/abort": {"reason": "a test"},
+    "/api/trials/{trial_id}/rerun": {"when": "next"},
     "/api/trials/{trial_id}/responses": {
         "idempotency_key": "membership-1",
         "instrument": "pirk2022-social-navigation",
@@ -53,7 +54,8 @@ def study(clients: Clients) -> Study:
         json={"consent_given": True, "consent_form_version": "1.0"},
     )
     session = exp.check("POST", f"/api/participants/{participant['id']}/sessions", 201)
-    trial = exp.check("GET", f"/api/participants/{participant['id']}/schedule")[0]
+    schedule = exp.check("GET", f"/api/participants/{participant['id']}/schedule")
+    trial = next(t for t in schedule if t["scenario"] == "one_person")  # arms alone
     members = clients.admin.check("GET", f"/api/studies/{study['id']}/members")
     return Study(
         ids={

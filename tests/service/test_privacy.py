@@ -31,7 +31,8 @@ def answered(exp: Api, study_id: int, key: str) -> tuple[dict, dict]:
         json={"consent_given": True, "consent_form_version": "1.0"},
     )
     exp.check("POST", f"/api/participants/{participant['id']}/sessions", 201)
-    trial = exp.check("GET", f"/api/participants/{participant['id']}/schedule")[0]
+    schedule = exp.check("GET", f"/api/participants/{participant['id']}/schedule")
+    trial = next(t for t in schedule if t["scenario"] == "one_person")  # arms alone
     for action in ("arm", "start", "complete"):
         exp.check("POST", f"/api/trials/{trial['id']}/{action}")
     body = {"idempotency_key": f"privacy-{key}", "instrument": INSTRUMENT, "answers": ANSWERS}

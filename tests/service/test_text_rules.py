@@ -110,7 +110,8 @@ def test_trial_and_response_fields_refuse_control_characters(clients: Clients) -
     study = _study(exp)
     participant = exp.check("POST", f"/api/studies/{study['id']}/participants", 201, json=ENROL)
     exp.check("POST", f"/api/participants/{participant['id']}/sessions", 201)
-    trial = exp.check("GET", f"/api/participants/{participant['id']}/schedule")[0]
+    schedule = exp.check("GET", f"/api/participants/{participant['id']}/schedule")
+    trial = next(t for t in schedule if t["scenario"] == "one_person")  # arms alone
     path = f"/api/trials/{trial['id']}"
     exp.check("POST", f"{path}/arm")
     _refused(exp, f"{path}/abort", {"reason": "tripped\x00"}, ["reason"])

@@ -17,13 +17,19 @@ from tests.web.test_pages import csv_rows, log_in, new_context
 
 
 def study_with_answers(lab: Lab) -> tuple[int, str, int]:
-    """A study of ``exp`` with one participant who answered every trial: its id, their code,
-    and how many answer sheets they gave."""
+    """A study of ``exp`` with one participant who answered every trial (and the partner they
+    walked with in the two-person trials): its id, their code, and how many answer sheets they
+    gave."""
     with api_client(lab.url, "exp") as exp:
         study = exp.post("/api/studies", json={"template": "frontal-approach"}).json()
+        exp.post(
+            f"/api/studies/{study['id']}/participants",
+            json={"consent_given": True, "consent_form_version": "1.0"},
+        ).raise_for_status()
         answered_participants(lab.settings.database_url, study["id"], count=1)
-        (participant,) = exp.get(f"/api/studies/{study['id']}/participants").json()
-        sheets = len(exp.get(f"/api/studies/{study['id']}/trials").json())
+        participant = exp.get(f"/api/studies/{study['id']}/participants").json()[-1]
+        trials = exp.get(f"/api/studies/{study['id']}/trials").json()
+        sheets = sum(t["participant"] == participant["code"] for t in trials)
     return study["id"], participant["code"], sheets
 
 
@@ -88,7 +94,7 @@ def test_withdraw_and_delete_answers_needs_the_code(browser: Browser, offline_la
             f"confirm_code: type the participant's code {code} to confirm the deletion"
         )
         row = page.locator(f'tr[data-code="{code}"]')
-        expect(row.locator(".badge")).to_have_text("session open")  # nothing happened
+        expect(row.locator(".badge")).to_have_text("finished")  # nothing happened
 
         row.get_by_text("Withdraw…").click()
         row.get_by_label(re.compile(f"delete all of {code}'s answers", re.I)).check()

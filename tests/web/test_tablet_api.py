@@ -35,7 +35,8 @@ def pair(http: TestClient, code: str) -> dict[str, str]:
 
 
 def run_first_trial(exp: Api, participant: dict) -> dict:
-    trial = exp.check("GET", f"/api/participants/{participant['id']}/schedule")[0]
+    schedule = exp.check("GET", f"/api/participants/{participant['id']}/schedule")
+    trial = next(t for t in schedule if t["scenario"] == "one_person")  # arms alone
     for action in ("arm", "start", "complete"):
         exp.check("POST", f"/api/trials/{trial['id']}/{action}")
     return trial
