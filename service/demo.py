@@ -177,9 +177,10 @@ class Supervisor:
         for fd in (self._wake_read, self._wake_write):
             os.set_blocking(fd, False)
         self.selector.register(self._wake_read, selectors.EVENT_READ, ("wake", None))
-        self._stdin = sys.stdin.fileno() if _reads_terminal_safely() else None
-        if self._stdin is not None:
-            self.selector.register(self._stdin, selectors.EVENT_READ, ("stdin", None))
+        if _reads_terminal_safely():
+            # a file or /dev/null cannot be waited on (epoll refuses it), nor typed into
+            with contextlib.suppress(PermissionError):
+                self.selector.register(sys.stdin.fileno(), selectors.EVENT_READ, ("stdin", None))
         self.entered = False  # Enter was pressed since the caller last looked
 
     # --- signals -------------------------------------------------------------------------------
