@@ -23,6 +23,7 @@ APPROACH_LABELS: dict[str, str] = {
 
 END_REASON_LABELS: dict[str, str] = {
     "goal_reached": "Reached the goal",
+    "completed_by_experimenter": "Completed by the experimenter",
     "stopped": "Stopped by the experimenter",
     "timeout": "Ran out of time",
     "estop": "Emergency stop",
