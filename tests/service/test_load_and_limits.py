@@ -407,7 +407,8 @@ def test_an_event_stream_hears_a_trial_change_from_memory(live: Live) -> None:
             ).json()
             await http.post(f"/api/participants/{participant['id']}/sessions", headers=exp)
             path = f"/api/participants/{participant['id']}/schedule"
-            trial = (await http.get(path, headers=exp)).json()[0]["id"]
+            schedule = (await http.get(path, headers=exp)).json()
+            trial = next(t["id"] for t in schedule if t["scenario"] == "one_person")
             events = f"/web/studies/{study['id']}/robot-events"
             async with http.stream("GET", events, headers=exp) as stream:
                 lines = stream.aiter_lines()

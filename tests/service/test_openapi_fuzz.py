@@ -115,7 +115,7 @@ def _seed(clients: Clients) -> Seeded:
     people = [exp.check("POST", f"/api/studies/{sid}/participants", 201, json=enrol) for _ in "abc"]
     sessions = [exp.check("POST", f"/api/participants/{p['id']}/sessions", 201) for p in people[:2]]
     schedule = exp.check("GET", f"/api/participants/{people[0]['id']}/schedule")
-    done, awaiting = schedule[0], schedule[1]
+    done, awaiting = [t for t in schedule if t["scenario"] == "one_person"][:2]  # arm alone
     for trial in (done, awaiting):
         for action in ("arm", "start", "complete"):
             exp.check("POST", f"/api/trials/{trial['id']}/{action}")
@@ -125,7 +125,8 @@ def _seed(clients: Clients) -> Seeded:
         "answers": {"q1": 4, "q2": 2, "q3": 5, "q4": 1, "q5": 3},
     }
     exp.check("POST", f"/api/trials/{done['id']}/responses", 201, json=answer)
-    aborted = exp.check("GET", f"/api/participants/{people[1]['id']}/schedule")[0]
+    later = exp.check("GET", f"/api/participants/{people[1]['id']}/schedule")
+    aborted = next(t for t in later if t["scenario"] == "one_person")
     exp.check("POST", f"/api/trials/{aborted['id']}/arm")
     exp.check("POST", f"/api/trials/{aborted['id']}/abort", json={"reason": "seeded"})
     exp.check("POST", f"/api/participants/{people[2]['id']}/withdraw", json={"reason": "seeded"})

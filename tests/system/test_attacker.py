@@ -166,7 +166,8 @@ def test_logins_without_the_right_credentials_are_refused_and_logged(demo: Demo)
 def test_wrong_roles_have_no_effect_and_every_refusal_is_logged(demo: Demo) -> None:
     http, network = demo.http, demo.network
     study = next(s for s in ok(http.get("/api/studies")) if s["robot_id"] == ROBOT)
-    first, second, *_ = new_participant_schedule(http, study["id"])
+    schedule = new_participant_schedule(http, study["id"])
+    first, second = [t for t in schedule if t["scenario"] == "one_person"][:2]  # arm alone
     armed = ok(http.post(f"/api/trials/{first['id']}/arm", json={}))
     assert ok(http.post(f"/api/robots/{ROBOT}/estop", json={"engage": True}))["confirmed"]
     observer = Observer(network)

@@ -97,10 +97,13 @@ def test_small_study_through_the_http_api(stack: httpx.Client) -> None:
     http = stack
     study = ok(http.post("/api/studies", json={"protocol": PROTOCOL}), 201)
     answered = []
-    for _ in range(2):
-        for trial in new_participant_schedule(http, study["id"]):
+    schedules = [new_participant_schedule(http, study["id"]) for _ in range(2)]
+    for schedule, others in zip(schedules, reversed(schedules), strict=True):
+        partner = others[0]["participant"]  # walks beside them in the two-person trials
+        for trial in schedule:
             path = f"/api/trials/{trial['id']}"
-            armed = ok(http.post(f"{path}/arm", json={}))
+            pair = {"partner": partner} if trial["scenario"] == "two_person" else {}
+            armed = ok(http.post(f"{path}/arm", json=pair))
             assert armed["ack"]["active"] == trial["planner"]
             assert armed["ack"]["untrained"] is (trial["planner"] == "lidar")
             ok(http.post(f"{path}/start"))
