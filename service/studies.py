@@ -236,9 +236,10 @@ def withdraw(
 
 def delete_participant_data(db: Session, participant: Participant, actor: str) -> dict[str, int]:
     """Delete a withdrawn participant's questionnaire answers: their responses with every item,
-    and the raw answers that the ``response.recorded`` audit events hold (those events keep
-    only that a response existed and was deleted). A ``participant.data_deleted`` event with
-    the counts records the deletion itself. Runs in the caller's transaction: all or nothing.
+    the raw answers that the ``response.recorded`` audit events hold (those events keep only
+    that a response existed and was deleted), and the label they were called by on the tablet.
+    A ``participant.data_deleted`` event with the counts records the deletion itself. Runs in
+    the caller's transaction: all or nothing.
     """
     if participant.withdrawn_at is None:
         raise Conflict(
@@ -270,6 +271,9 @@ def delete_participant_data(db: Session, participant: Participant, actor: str) -
             event.detail = {"trial_id": event.detail.get("trial_id"), "data_deleted": True}
             db.add(event)
             audits += 1
+    labelled = participant.label is not None
+    participant.label = None  # the name they gave for the tablet is their data too
+    db.add(participant)
     counts = {"responses": len(response_ids), "item_responses": items, "audit_events": audits}
     audit.record(
         db,
@@ -279,6 +283,7 @@ def delete_participant_data(db: Session, participant: Participant, actor: str) -
         participant.id,
         study_id=participant.study_id,
         code=participant.code,
+        label_deleted=labelled,
         **counts,
     )
     return counts

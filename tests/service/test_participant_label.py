@@ -42,6 +42,21 @@ def answer(http: TestClient, tablet: dict[str, str], shown: dict) -> None:
     assert http.post(path, json=sheet, headers=tablet).status_code == 201
 
 
+def test_withdrawing_with_deletion_deletes_the_label_too(clients: Clients) -> None:
+    exp = clients.experimenter
+    study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
+    anna = enrol(exp, study["id"], label="Anna")
+    kept = enrol(exp, study["id"], label="Ben")
+    body = {"reason": "asked", "delete_data": True}
+    gone = exp.check("POST", f"/api/participants/{anna['id']}/withdraw", json=body)
+    assert gone["label"] is None
+    assert exp.check("GET", f"/api/participants/{kept['id']}")["label"] == "Ben"
+    (fact,) = clients.admin.check(
+        "GET", "/api/audit", params={"action": "participant.data_deleted"}
+    )["events"]
+    assert fact["detail"]["label_deleted"] is True and "Anna" not in str(fact)
+
+
 def test_a_label_is_stored_trimmed_and_returned(clients: Clients) -> None:
     exp = clients.experimenter
     study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
