@@ -173,6 +173,7 @@ class Supervisor:
         self.selector = selectors.DefaultSelector()
         self.signals = 0
         self.stopping = False
+        self.forced = False  # a second signal came while stopping
         self._wake_read, self._wake_write = os.pipe()
         for fd in (self._wake_read, self._wake_write):
             os.set_blocking(fd, False)
@@ -201,7 +202,9 @@ class Supervisor:
 
     def _on_signal(self, _signum: int, _frame: object) -> None:
         self.signals += 1
-        if self.stopping:  # a second Ctrl-C while stopping: no more waiting
+        if self.stopping and not self.forced:  # a second Ctrl-C while stopping: no more waiting
+            self.forced = True
+            os.write(sys.stdout.fileno(), b"demo: a second signal: killing them now\n")
             for child in self.children:
                 child.signal(signal.SIGKILL)
 
@@ -328,6 +331,9 @@ def _reads_terminal_safely() -> bool:
 
 
 def run_demo(port: int, data_dir: Path, host: str = "127.0.0.1") -> int:
+    """Run the demo until a signal; the exit status (1: it could not go on, 130: forced)."""
+    from service.cli import FORCED_EXIT
+
     data_dir = data_dir.resolve()
     data_dir.mkdir(parents=True, exist_ok=True)
     database_url = f"sqlite:///{data_dir / 'navstudy.db'}"
@@ -361,6 +367,7 @@ def run_demo(port: int, data_dir: Path, host: str = "127.0.0.1") -> int:
     url = f"http://{host}:{port}"
     shown = banner(url, slug, untrained, data_dir)
     with Supervisor([runtime, *others]) as supervisor:
+        code = 0
         try:
             supervisor.start(runtime)  # the zenoh hub: the others connect to it
             supervisor.wait_ready([runtime], timeout=120)
@@ -370,8 +377,9 @@ def run_demo(port: int, data_dir: Path, host: str = "127.0.0.1") -> int:
             print(shown, flush=True)
             supervisor.run_until_signal(shown)
         except DemoStopped:
-            return 0
+            pass
         except DemoFailed as exc:
             print(f"demo: {exc}", file=sys.stderr, flush=True)
-            return 1
-    return 0
+            code = 1
+        supervisor.stop()
+    return FORCED_EXIT if supervisor.forced else code

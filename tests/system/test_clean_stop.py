@@ -133,82 +133,125 @@ def test_make_demo_takes_a_port() -> None:
     assert re.search(r"navstudy demo --port 8123$", dry.stdout, re.MULTILINE), dry.stdout
 
 
-def test_demo_restarts_its_runtime_adds_accounts_and_stops_at_once(tmp_path: Path) -> None:
-    port = free_port()
-    data = tmp_path / "data"
-    log = tmp_path / "demo.log"
-    command = ["service.cli", "demo", "--port", str(port), "--data-dir", str(data)]
-    with log.open("wb") as out:
-        demo = subprocess.Popen(
-            [sys.executable, "-m", *command],
-            stdout=out,
-            stderr=subprocess.STDOUT,
-            stdin=subprocess.PIPE,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"},
-        )
+class Demo:
+    """``navstudy demo`` as a user starts it, its output in a file; killed if a test fails."""
 
-    def text() -> str:
-        return log.read_text(errors="replace")
+    def __init__(self, folder: Path) -> None:
+        self.port = free_port()
+        self.base = f"http://127.0.0.1:{self.port}"
+        self.data = folder / "data"
+        self.log = folder / "demo.log"
+        command = ["service.cli", "demo", "--port", str(self.port), "--data-dir", str(self.data)]
+        with self.log.open("wb") as out:
+            self.process = subprocess.Popen(
+                [sys.executable, "-m", *command],
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.PIPE,
+                env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            )
+        wait_for(lambda: "navstudy demo is up" in self.text(), 180, "the demo banner")
 
+    def text(self) -> str:
+        return self.log.read_text(errors="replace")
+
+    def pids(self) -> list[int]:
+        return [int(pid) for pid in re.findall(r"demo: \w+ started \(pid (\d+)\)", self.text())]
+
+    def close(self) -> None:
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.wait()
+
+
+@pytest.fixture
+def demo(tmp_path: Path) -> Iterator[Demo]:
+    running = Demo(tmp_path)
     try:
-        wait_for(lambda: "navstudy demo is up" in text(), 180, "the demo banner")
-        base = f"http://127.0.0.1:{port}"
-        banner = text()[text().index("navstudy demo is up") :]
-        assert f"{base}/" in banner and "demo / navstudy-demo" in banner
-        add = f"navstudy user add NAME --role analyst --data-dir {data}"
-        assert add in banner, banner
-        assert demo.stdin is not None
-        demo.stdin.write(b"\n")
-        demo.stdin.flush()
-        wait_for(lambda: text().count(add) == 2, 10, "the banner again on Enter")
-
-        # the command the banner names reaches the demo's database: the new login works
-        password = {**os.environ, "ANA_PASSWORD": PASSWORD}
-        as_ana = add.replace("NAME", "ana").split()[1:]
-        added = subprocess.run(
-            [sys.executable, "-m", "service.cli", *as_ana, "--password-env", "ANA_PASSWORD"],
-            cwd=ROOT,
-            env=password,
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
-        assert added.returncode == 0, added.stderr
-        login = httpx.post(f"{base}/api/auth/token", auth=("ana", PASSWORD), timeout=30)
-        assert login.status_code == 201, login.text
-
-        token = ok(
-            httpx.post(f"{base}/api/auth/token", auth=("demo", "navstudy-demo"), timeout=30), 201
-        )["token"]
-        headers = {"Authorization": f"Bearer {token}"}
-
-        def alive() -> bool:
-            reply = httpx.get(f"{base}/api/robots/jackal1/status", headers=headers, timeout=10)
-            return bool(ok(reply).get("alive"))
-
-        wait_for(alive, 120, "the service to see the runtime")
-        pid = int(re.findall(r"demo: runtime started \(pid (\d+)\)", text())[-1])
-        os.kill(pid, signal.SIGKILL)
-        wait_for(lambda: "demo: the runtime exited (-9); restarting it" in text(), 10, "restart")
-        assert httpx.get(f"{base}/api/health", timeout=10).status_code == 200  # service up
-        wait_for(lambda: not alive() or "runtime started" in text(), 10, "runtime lost")
-        wait_for(alive, 120, "the restarted runtime")
-        assert len(re.findall(r"demo: runtime started", text())) == 2
-        assert len(re.findall(r"demo: service started", text())) == 1
-        assert demo.poll() is None
-
-        study = ok(httpx.get(f"{base}/api/studies", headers=headers, timeout=10))[0]
-        stream = EventStream(base, study["id"], token)
-        started = time.monotonic()
-        demo.send_signal(signal.SIGINT)
-        assert demo.wait(timeout=STOP_S) == 0, text()
-        assert time.monotonic() - started < STOP_S
-        assert stream.ended.wait(1)
+        yield running
     finally:
-        if demo.poll() is None:
-            demo.kill()
-            demo.wait()
+        running.close()
+
+
+def gone(pid: int) -> bool:
+    status = Path(f"/proc/{pid}/status")
+    return not status.exists() or "zombie" in status.read_text().lower()
+
+
+def test_demo_restarts_its_runtime_adds_accounts_and_stops_at_once(demo: Demo) -> None:
+    base, text = demo.base, demo.text
+    banner = text()[text().index("navstudy demo is up") :]
+    assert f"{base}/" in banner and "demo / navstudy-demo" in banner
+    add = f"navstudy user add NAME --role analyst --data-dir {demo.data}"
+    assert add in banner, banner
+    assert demo.process.stdin is not None
+    demo.process.stdin.write(b"\n")
+    demo.process.stdin.flush()
+    wait_for(lambda: text().count(add) == 2, 10, "the banner again on Enter")
+
+    # the command the banner names reaches the demo's database: the new login works
+    as_ana = add.replace("NAME", "ana").split()[1:]
+    added = subprocess.run(
+        [sys.executable, "-m", "service.cli", *as_ana, "--password-env", "ANA_PASSWORD"],
+        cwd=ROOT,
+        env={**os.environ, "ANA_PASSWORD": PASSWORD},
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert added.returncode == 0, added.stderr
+    login = httpx.post(f"{base}/api/auth/token", auth=("ana", PASSWORD), timeout=30)
+    assert login.status_code == 201, login.text
+
+    token = ok(
+        httpx.post(f"{base}/api/auth/token", auth=("demo", "navstudy-demo"), timeout=30), 201
+    )["token"]
+    headers = {"Authorization": f"Bearer {token}"}
+
+    def alive() -> bool:
+        reply = httpx.get(f"{base}/api/robots/jackal1/status", headers=headers, timeout=10)
+        return bool(ok(reply).get("alive"))
+
+    wait_for(alive, 120, "the service to see the runtime")
+    pid = int(re.findall(r"demo: runtime started \(pid (\d+)\)", text())[-1])
+    os.kill(pid, signal.SIGKILL)
+    wait_for(lambda: "demo: the runtime exited (-9); restarting it" in text(), 10, "restart")
+    assert httpx.get(f"{base}/api/health", timeout=10).status_code == 200  # the service is up
+    wait_for(alive, 120, "the restarted runtime")
+    assert len(re.findall(r"demo: runtime started", text())) == 2
+    assert len(re.findall(r"demo: service started", text())) == 1
+    assert demo.process.poll() is None
+
+    study = ok(httpx.get(f"{base}/api/studies", headers=headers, timeout=10))[0]
+    stream = EventStream(base, study["id"], token)
+    started = time.monotonic()
+    demo.process.send_signal(signal.SIGINT)
+    assert demo.process.wait(timeout=STOP_S) == 0, text()
+    assert time.monotonic() - started < STOP_S
+    assert stream.ended.wait(1)
     final = text()
     for name in ("runtime", "simulator", "service"):
         assert f"demo: {name} stopped (exit 0)" in final, final
-    assert "Traceback" not in final and "killing it" not in final, final
+    assert "Traceback" not in final and "killing" not in final, final
+    assert all(gone(pid) for pid in demo.pids())
+
+
+def test_a_second_sigint_stops_the_demo_at_once(demo: Demo) -> None:
+    with socket.create_connection(("127.0.0.1", demo.port)) as stalled:
+        stalled.sendall(
+            b"POST /api/studies HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+            b"Content-Length: 1000\r\n\r\n{"  # the rest of the body never comes
+        )
+        assert httpx.get(f"{demo.base}/api/health", timeout=10).status_code == 200
+        demo.process.send_signal(signal.SIGINT)
+        wait_for(
+            lambda: "Waiting for connections to close" in demo.text(),
+            STOP_S,
+            "the service's stop to wait for the stalled request",
+        )
+        started = time.monotonic()
+        demo.process.send_signal(signal.SIGINT)
+        assert demo.process.wait(timeout=STOP_S) == 130
+        assert time.monotonic() - started < 1.5
+    assert "demo: a second signal: killing them now" in demo.text()
+    assert all(gone(pid) for pid in demo.pids())
