@@ -134,8 +134,8 @@ const navstudy = (() => {
     } catch (error) {
       showSafety({
         state: "lost",
-        headline: "No answer from the service: the robot's state is unknown.",
-        action: "Check the laptop's network. In danger, use the robot's hardware stop.",
+        headline: "The robot's state is unknown.",
+        action: `${error.message} In danger, use the robot's hardware stop.`,
       });
     }
   }
