@@ -94,7 +94,7 @@ class Child:
     def __init__(self, name: str, command: list[str], env: dict[str, str], ready: bytes) -> None:
         self.name, self.command, self.env, self.ready_marker = name, command, env, ready
         self.process: subprocess.Popen[bytes] | None = None
-        self.pidfd = -1
+        self.pidfd = -1  # open while the process runs or its exit is not yet handled
         self.ready = False
         self.crashes: list[float] = []  # when it exited by itself (monotonic)
         self._seen = b""  # its output so far, until it said it was ready
@@ -241,6 +241,7 @@ class Supervisor:
         assert child.process is not None
         self.selector.unregister(child.pidfd)
         os.close(child.pidfd)
+        child.pidfd = -1
         code = child.process.wait()
         stream = child.process.stdout
         if stream is not None and not stream.closed:
@@ -284,7 +285,7 @@ class Supervisor:
         for child in reversed(self.children):
             child.signal(signal.SIGINT)
         deadline = time.monotonic() + self.stop_timeout_s
-        while any(child.running for child in self.children):
+        while any(child.pidfd >= 0 for child in self.children):  # until each exit is handled
             left = deadline - time.monotonic()
             if left <= 0:
                 for child in self.children:
