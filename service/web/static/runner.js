@@ -80,6 +80,9 @@ document.addEventListener("DOMContentLoaded", () => {
       $("trial-instruction").textContent = "Thank the participant and end the session.";
       buttons.forEach((b) => (b.disabled = true));
       $("trial-ack").textContent = "";
+      $("trial-blocked").hidden = true;
+      $("partner-row").hidden = true;
+      $("partner-fact").hidden = true;
       return;
     }
     $("trial-heading").textContent = `Trial ${trial.position} of ${view.trials.length}`;
