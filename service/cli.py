@@ -289,7 +289,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _add_db_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--data-dir", help="overrides NAVSTUDY_DATA_DIR")
+    parser.add_argument(
+        "--data-dir",
+        help="the service's data folder, its SQLite database in it (overrides "
+        "NAVSTUDY_DATA_DIR; the demo's is data/demo)",
+    )
     parser.add_argument("--database-url", help="overrides NAVSTUDY_DATABASE_URL")
 
 
