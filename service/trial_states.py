@@ -4,8 +4,10 @@ scheduled -> armed -> running -> completed | aborted -> awaiting_response -> res
 
 Arming may be undone (disarm) and an armed trial may be aborted before it starts. A completed
 trial goes straight on to awaiting its questionnaire; an aborted one waits only when the
-experimenter asks for the participant's rating anyway. Anything else is illegal and the API answers
-409 with the current state, so two browser tabs can never drive one trial into nonsense.
+experimenter asks for the participant's rating anyway. An aborted trial never runs again itself:
+:func:`service.trials.rerun` adds a new trial with its conditions, so the record keeps both.
+Anything else is illegal and the API answers 409 with the current state, so two browser tabs
+can never drive one trial into nonsense.
 """
 
 from __future__ import annotations
