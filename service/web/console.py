@@ -283,6 +283,7 @@ def enrol_form(
     consent_form_version: Annotated[str, Form()] = "",
     consent_given: Annotated[bool, Form()] = False,
     code: Annotated[str, Form()] = "",
+    label: Annotated[str, Form()] = "",
     actor: Actor = Depends(EXPERIMENTER),
     db: Session = Depends(get_db),
 ) -> Response:
@@ -292,6 +293,7 @@ def enrol_form(
             consent_given=consent_given,
             consent_form_version=consent_form_version.strip(),
             code=code.strip() or None,
+            label=label,
         )
         participant = post_participant(study_id, body, actor, db)
     except (DomainError, ValidationError) as exc:

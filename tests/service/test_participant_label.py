@@ -10,6 +10,7 @@ from fastapi.testclient import TestClient
 
 from tests.service.api_client import Api
 from tests.service.conftest import Clients
+from tests.web.test_cookie_and_analysis_api import log_in
 
 INSTRUMENT = "pirk2022-social-navigation"
 ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1, "q5": 3}
@@ -162,3 +163,18 @@ def test_the_favicon_is_an_image(clients: Clients) -> None:
     assert reply.status_code == 200
     assert reply.headers["content-type"].startswith("image/svg+xml")
     assert reply.text.lstrip().startswith("<svg")
+
+
+def test_the_enrol_form_takes_a_label_and_the_study_page_shows_it(clients: Clients) -> None:
+    exp, http = clients.experimenter, clients.anonymous
+    study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
+    csrf = log_in(http, "exp")
+    form = {"csrf_token": csrf, **CONSENT, "consent_given": "true", "label": " Person in blue "}
+    reply = http.post(f"/studies/{study['id']}/participants", data=form, follow_redirects=False)
+    assert reply.status_code == 303, reply.text
+    (enrolled,) = exp.check("GET", f"/api/studies/{study['id']}/participants")
+    assert enrolled["label"] == "Person in blue"
+    assert "(Person in blue)" in http.get(f"/studies/{study['id']}").text
+    bad = {**form, "label": "Anna\x00"}
+    refused = http.post(f"/studies/{study['id']}/participants", data=bad)
+    assert refused.status_code == 422 and "label" in refused.text
