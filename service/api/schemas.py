@@ -164,6 +164,9 @@ class TrialOut(BaseModel):
     telemetry: dict[str, Any] | None
     metrics: dict[str, Any] | None
     instruction: str
+    replaces_trial_id: int | None = Field(
+        default=None, description="the aborted trial this one runs again, if it is a re-run"
+    )
 
 
 class ArmRequest(_In):

@@ -41,6 +41,7 @@ def test_an_aborted_trial_runs_again_next_with_its_conditions(clients: Clients) 
     same = ("scenario", "approach", "planner", "repetition")
     assert {k: again[k] for k in same} == {k: aborted[k] for k in same}
     assert again["state"] == "scheduled" and again["position"] == aborted["position"] + 1
+    assert again["replaces_trial_id"] == aborted["id"] and aborted["replaces_trial_id"] is None
     after = {t["id"]: t["position"] for t in schedule(exp, person)}
     assert sorted(after.values()) == list(range(1, len(before) + 2))
     for trial_id, position in before.items():  # later trials moved one down, earlier stayed
