@@ -7,12 +7,14 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import httpx
 import pytest
+import zenoh
 from playwright.sync_api import Browser, sync_playwright
 
 from service.settings import Settings
@@ -20,6 +22,7 @@ from tests.service.api_client import create_accounts, token_of
 from tests.web.live import serve
 
 if TYPE_CHECKING:
+    from policy_runtime.node.config import RuntimeConfig
     from policy_runtime.node.node import RuntimeNode
     from tests.robot_peer import RobotPeer
 
@@ -66,6 +69,47 @@ class Lab:
     settings: Settings
     peer: RobotPeer | None = None
     runtime: RuntimeNode | None = None
+
+
+@contextmanager
+def robot_lab(
+    runtime_config: RuntimeConfig,
+    sqlite_url: str,
+    tmp_path: Path,
+    zenoh_endpoint: str,
+    *,
+    follow_commands: bool = False,
+    robot_timeout_s: float = 1.0,
+) -> Iterator[Lab]:
+    """A runtime listening on the endpoint, a robot peer streaming odometry (moving as it is
+    told when ``follow_commands``) and LiDAR, and the service linked to them."""
+    from policy_runtime.node.node import RuntimeNode
+    from policy_runtime.protocol.zenoh_config import loopback_config
+    from tests.robot_peer import RobotPeer, wall_points
+
+    runtime = RuntimeNode(
+        "jackal1",
+        runtime_config,
+        zenoh.Config.from_json5(loopback_config(listen=[zenoh_endpoint])),
+    )
+    peer = None
+    try:
+        peer = RobotPeer(zenoh_endpoint)
+        peer.stream_odom(50, follow_commands=follow_commands)
+        peer.stream_lidar(10, world=wall_points())
+        settings = Settings(
+            data_dir=tmp_path / "data",
+            database_url=sqlite_url,
+            zenoh_connect=[zenoh_endpoint],
+            robot_timeout_s=robot_timeout_s,
+            secret_key="browser-test-signing-key",
+        )
+        with serve(settings) as url:
+            yield Lab(url, settings, peer, runtime)
+    finally:
+        if peer is not None:
+            peer.close()
+        runtime.close()
 
 
 @pytest.fixture

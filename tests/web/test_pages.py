@@ -17,17 +17,11 @@ from pathlib import Path
 
 import httpx
 import pytest
-import zenoh
 from playwright.sync_api import Browser, BrowserContext, Page, expect
 
 from policy_runtime.node.config import RuntimeConfig
-from policy_runtime.node.node import RuntimeNode
-from policy_runtime.protocol.zenoh_config import loopback_config
-from service.settings import Settings
-from tests.robot_peer import RobotPeer, wall_points
 from tests.service.api_client import PASSWORD
-from tests.web.conftest import Lab, api_client
-from tests.web.live import serve
+from tests.web.conftest import Lab, api_client, robot_lab
 from tests.web.seed import answered_participants
 
 PROTOCOL = """\
@@ -59,30 +53,11 @@ WAIT_MS = 10_000
 
 @pytest.fixture
 def lab(sqlite_url: str, tmp_path: Path, zenoh_endpoint: str) -> Iterator[Lab]:
-    """Runtime listening on the endpoint, robot peer streaming odometry and LiDAR, service."""
-    runtime = RuntimeNode(
-        "jackal1",
-        RuntimeConfig(),
-        zenoh.Config.from_json5(loopback_config(listen=[zenoh_endpoint])),
-    )
-    peer = None
-    try:
-        peer = RobotPeer(zenoh_endpoint)
-        peer.stream_odom(50, follow_commands=True)
-        peer.stream_lidar(10, world=wall_points())
-        settings = Settings(
-            data_dir=tmp_path / "data",
-            database_url=sqlite_url,
-            zenoh_connect=[zenoh_endpoint],
-            robot_timeout_s=1.0,
-            secret_key="browser-test-signing-key",
-        )
-        with serve(settings) as url:
-            yield Lab(url, settings, peer, runtime)
-    finally:
-        if peer is not None:
-            peer.close()
-        runtime.close()
+    """The default runtime, a robot peer that drives as told, and the service."""
+    with robot_lab(
+        RuntimeConfig(), sqlite_url, tmp_path, zenoh_endpoint, follow_commands=True
+    ) as lab:
+        yield lab
 
 
 def new_context(browser: Browser, lab: Lab, **options: object) -> BrowserContext:

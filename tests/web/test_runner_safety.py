@@ -16,21 +16,15 @@ from pathlib import Path
 from zoneinfo import ZoneInfo
 
 import pytest
-import zenoh
 from playwright.sync_api import Browser, Page, expect
 
 from policy_runtime.node.config import parse_config
-from policy_runtime.node.node import RuntimeNode
-from policy_runtime.protocol.zenoh_config import loopback_config
-from service.settings import Settings
-from tests.robot_peer import RobotPeer, wall_points
 from tests.web import test_pages
-from tests.web.conftest import Lab, api_client
-from tests.web.live import serve
+from tests.web.conftest import Lab, api_client, robot_lab
 from tests.web.seed import answered_participants
 from tests.web.test_pages import log_in, new_context
 
-robot_lab = test_pages.lab  # the classical runtime, a robot peer and the service
+classical_lab = test_pages.lab  # the classical runtime, a robot peer and the service
 
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "screenshots"
 HEADER = """\
@@ -101,9 +95,9 @@ def csrf_of(page: Page) -> dict[str, str]:
 
 
 def test_a_latched_estop_shows_everywhere_until_released_and_its_trial_runs_again(
-    browser: Browser, robot_lab: Lab
+    browser: Browser, classical_lab: Lab
 ) -> None:
-    lab = robot_lab
+    lab = classical_lab
     study, (person,) = study_with(lab, ONE_PERSON, 1)
     context = new_context(browser, lab, viewport={"width": 1440, "height": 1000})
     page = context.new_page()
@@ -204,29 +198,9 @@ def learned_lab(sqlite_url: str, tmp_path: Path, zenoh_endpoint: str) -> Iterato
         "lidar": {"kind": "learned", "checkpoint": str(checkpoint)},
         "idle": {"kind": "idle"},
     }
-    runtime = RuntimeNode(
-        "jackal1",
-        parse_config({"planners": {**planners, "classical": {"kind": "classical"}}}),
-        zenoh.Config.from_json5(loopback_config(listen=[zenoh_endpoint])),
-    )
-    peer = None
-    try:
-        peer = RobotPeer(zenoh_endpoint)
-        peer.stream_odom(50)
-        peer.stream_lidar(10, world=wall_points())
-        settings = Settings(
-            data_dir=tmp_path / "data",
-            database_url=sqlite_url,
-            zenoh_connect=[zenoh_endpoint],
-            robot_timeout_s=5.0,
-            secret_key="browser-test-signing-key",
-        )
-        with serve(settings) as url:
-            yield Lab(url, settings, peer, runtime)
-    finally:
-        if peer is not None:
-            peer.close()
-        runtime.close()
+    config = parse_config({"planners": {**planners, "classical": {"kind": "classical"}}})
+    with robot_lab(config, sqlite_url, tmp_path, zenoh_endpoint, robot_timeout_s=5.0) as lab:
+        yield lab
 
 
 def confirmation(page: Page, exp_trial: dict, zone: str) -> str:
