@@ -77,7 +77,7 @@ def test_an_admin_reads_the_trail_in_a_browser(
 ) -> None:
     settings = Settings(data_dir=tmp_path / "data", database_url=sqlite_url)
     with serve(settings) as url:
-        context = browser.new_context(base_url=url)
+        context = browser.new_context(base_url=url, timezone_id="Asia/Tokyo")
         page = context.new_page()
         page.set_default_timeout(WAIT_MS)
         refused: list[str] = []  # what the content security policy blocked, if anything
@@ -94,6 +94,8 @@ def test_an_admin_reads_the_trail_in_a_browser(
             expect(page.get_by_role("heading", name="Audit log")).to_be_visible()
             rows = page.locator("#audit-events tbody tr")
             expect(rows.first).to_contain_text("session.started")
+            # in the browser's zone, named (Tokyo is UTC+9 all year), not the server's UTC
+            expect(rows.first.locator("time")).to_contain_text(re.compile(r"GMT\+9|JST"))
             page.screenshot(path=screenshots / "audit.png", full_page=True)
 
             page.get_by_label("Action").fill("login.")
