@@ -60,3 +60,14 @@ def test_other_lines_pass_without_colours() -> None:
     )
     out = log.line(line)
     assert out is not None and b"\x1b" not in out and b"Invalid password." in out
+
+
+def test_a_login_that_succeeded_is_not_written() -> None:
+    """It is logged at the level of a refused one; in the demo it scrolled the URL away."""
+    line = (
+        b"2026-12-15T19:59:58.752203Z DEBUG acc-0 ThreadId(05) "
+        b"zenoh_transport::unicast::establishment::accept: New transport link accepted from "
+        b"4860fc6692af338f6c36204306682757 to 12f3880df5f4653afc475d3cc008a7a1: "
+        b"TransportLinkUnicast { link: Link { src: tcp/127.0.0.1:47411 } }\n"
+    )
+    assert RefusalFilter().line(line) is None

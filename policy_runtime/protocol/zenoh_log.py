@@ -37,6 +37,8 @@ _DECISION = re.compile(
     rb"is (?P<verdict>authorized|unauthorized) to (?P<action>.+?) on (?P<key>\S+)\s*$"
 )
 _USERNAME = re.compile(rb"Username\(([^)]*)\)")
+_ACCEPTED = re.compile(rb"establishment::accept: New transport link accepted")
+"""A login that succeeded: at the same level as a refused one, and not one."""
 REPEAT_EVERY = 100
 """A refusal repeated (a flood) is written once, then once every this many times."""
 
@@ -58,6 +60,8 @@ class RefusalFilter:
     def line(self, raw: bytes) -> bytes | None:
         """The line to write for ``raw`` (None: nothing)."""
         text = _ANSI.sub(b"", raw)
+        if _ACCEPTED.search(text):
+            return None
         thread_match = _THREAD.search(text)
         thread = thread_match.group(1) if thread_match else b""
         caching = _CACHING.search(text)
