@@ -26,7 +26,6 @@ from tests.web.test_pages import log_in, new_context
 
 classical_lab = test_pages.lab  # the classical runtime, a robot peer and the service
 
-DOCS = Path(__file__).resolve().parents[2] / "docs" / "screenshots"
 HEADER = """\
 robot_id: jackal1
 seed: 3
@@ -95,7 +94,7 @@ def csrf_of(page: Page) -> dict[str, str]:
 
 
 def test_a_latched_estop_shows_everywhere_until_released_and_its_trial_runs_again(
-    browser: Browser, classical_lab: Lab
+    browser: Browser, classical_lab: Lab, screenshots: Path
 ) -> None:
     lab = classical_lab
     study, (person,) = study_with(lab, ONE_PERSON, 1)
@@ -139,8 +138,7 @@ def test_a_latched_estop_shows_everywhere_until_released_and_its_trial_runs_agai
         expect(release).to_be_visible()
         expect(arm).to_be_disabled()
         expect(card.locator("#trial-blocked")).to_be_visible()
-        DOCS.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=DOCS / "estop-banner.png")
+        page.screenshot(path=screenshots / "estop-banner.png")  # docs/screenshots has a copy
         page.goto("/studies")
         expect(banner).to_contain_text("E-stop latched")
         expect(release).to_be_visible()

@@ -19,7 +19,6 @@ from playwright.sync_api import Browser, BrowserContext, Page, expect
 from tests.web.conftest import Lab, api_client
 from tests.web.test_pages import WAIT_MS, log_in, new_context
 
-SCREENSHOTS = Path(__file__).resolve().parents[2] / "docs" / "screenshots"
 TABLET = {"viewport": {"width": 820, "height": 1180}, "has_touch": True, "is_mobile": True}
 CONSENT = {"consent_given": True, "consent_form_version": "1.0"}
 ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1, "q5": 3}
@@ -89,7 +88,7 @@ def font_px(page: Page, selector: str) -> float:
 
 
 def test_a_two_person_trial_hands_the_tablet_over_by_label(
-    exp: httpx.Client, tablet_context: BrowserContext
+    exp: httpx.Client, tablet_context: BrowserContext, screenshots: Path
 ) -> None:
     _, (anna, blue), session_id = study_with(exp, "Anna", "Person in blue")
     tablet = paired_tablet(tablet_context, exp, session_id)
@@ -113,8 +112,7 @@ def test_a_two_person_trial_hands_the_tablet_over_by_label(
     assert font_px(tablet, "#handover-name") >= 36
     page_text = tablet.locator("body").inner_text()
     assert anna["code"] not in page_text and blue["code"] not in page_text
-    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-    tablet.screenshot(path=SCREENSHOTS / "tablet_handover.png")
+    tablet.screenshot(path=screenshots / "tablet_handover.png")  # docs/screenshots has a copy
 
     tablet.reload()  # the handover survives a reload: it is not the sheet of the one who left
     expect(handover.locator("#handover-name")).to_have_text("Person in blue")
