@@ -30,7 +30,7 @@ import re
 import threading
 import time
 from collections.abc import Callable, Hashable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 import zenoh
@@ -209,7 +209,6 @@ class RobotView:
     status: dict[str, Any] | None = None
     status_at: float | None = None
     last_event: dict[str, Any] | None = None
-    events: list[dict[str, Any]] = field(default_factory=list)
 
     def snapshot(self) -> dict[str, Any]:
         age = None if self.status_at is None else round(time.monotonic() - self.status_at, 3)
@@ -491,7 +490,6 @@ class RobotLink:
             return
         event = p.decode(sample.payload.to_bytes(), p.Event)
         view.last_event = event.model_dump(mode="json")
-        view.events = [*view.events[-49:], view.last_event]
         if isinstance(event, p.TrialEnded):
             self.sink.trial_ended(robot_id, event)
         elif isinstance(event, p.PlannerSwitched):

@@ -59,11 +59,8 @@ class CheckpointInfo:
 
 def checkpoint_sha256(path: str | Path) -> str:
     """Hex sha256 of the file: the checkpoint's identity."""
-    digest = hashlib.sha256()
     with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
+        return hashlib.file_digest(handle, "sha256").hexdigest()
 
 
 def _check_plain(value: Any, where: str) -> None:

@@ -33,7 +33,6 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 VERSION = 1
 ROBOT_ID_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
 
-PLANNER_KINDS = ("learned", "classical", "external", "idle")
 SCENARIOS = ("one_person", "two_person")
 APPROACHES = {"one_person": ("frontal",), "two_person": ("direct", "diverge", "one_side")}
 TRIAL_END_REASONS = (
@@ -352,7 +351,3 @@ def decode(payload: bytes | bytearray | memoryview | str, schema: Any) -> Any:
         first = exc.errors()[0]
         where = ".".join(str(part) for part in first["loc"]) or "(body)"
         raise ProtocolError(f"{where}: {first['msg']}") from exc
-
-
-def encode(message: Message) -> bytes:
-    return message.to_bytes()

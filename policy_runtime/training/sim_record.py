@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -31,7 +31,6 @@ from policy_runtime.training.expert import SocialExpert
 BAG_EPOCH_S = 1_700_000_000.0  # bag clock of t = 0, a plausible wall time like a real bag's
 CONTROL_EVERY = 5  # physics steps per expert command and LiDAR scan (10 Hz at dt 0.02)
 CAMERA_PHASE = 2  # physics steps from a scan to its camera frame
-LIDAR_TO_BASE_Z_M = 0.35  # the simulated VLP-16's mount height: pass as --lidar-offset 0 0 0.35
 SCENARIOS = {
     "frontal": "one_person",
     "direct": "two_person",
@@ -146,10 +145,3 @@ def record_episode(settings: RecordSettings, episode: int, approach: str) -> Epi
             if math.hypot(sim.robot.x - far_goal[0], sim.robot.y - far_goal[1]) <= 0.3:
                 break
     return EpisodeSummary(name, scenario, approach, seed, reached, round(sim.time, 3), nearest)
-
-
-def approach_list(values: Sequence[str]) -> tuple[str, ...]:
-    unknown = [v for v in values if v not in SCENARIOS]
-    if unknown:
-        raise ValueError(f"--approaches: unknown {', '.join(unknown)}; use {', '.join(SCENARIOS)}")
-    return tuple(values)

@@ -39,7 +39,6 @@ from service.security import token_digest
 
 COOKIE = "navstudy_session"
 CSRF_HEADER = "x-csrf-token"
-CSRF_FIELD = "csrf_token"
 MAX_AGE_S = 12 * 3600  # the cookie's own life; the server-side session decides (service.auth)
 SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 
