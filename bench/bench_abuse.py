@@ -155,17 +155,15 @@ async def prepare(http: httpx.AsyncClient, database_url: str, count: int) -> lis
     """``count`` participants with a session, a completed trial and a tablet token each."""
     study = (await http.post("/api/studies", json={"protocol": PROTOCOL}, headers=EXP)).json()
     gate = asyncio.Semaphore(1)  # one robot: one trial armed or running at a time
-    enrolling = asyncio.Lock()
 
     async def one(i: int) -> tuple[int, int]:
-        async with enrolling:  # one at a time: concurrent enrolments clash on the index (500)
-            participant = (
-                await http.post(
-                    f"/api/studies/{study['id']}/participants",
-                    json={"consent_given": True, "consent_form_version": "1"},
-                    headers=EXP,
-                )
-            ).json()
+        participant = (
+            await http.post(
+                f"/api/studies/{study['id']}/participants",
+                json={"consent_given": True, "consent_form_version": "1"},
+                headers=EXP,
+            )
+        ).json()
         async with gate:
             session = (
                 await http.post(f"/api/participants/{participant['id']}/sessions", headers=EXP)

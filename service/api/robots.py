@@ -13,7 +13,7 @@ from sqlmodel import Session, col, select
 from policy_runtime.protocol import ROBOT_ID_PATTERN
 from service import audit
 from service.auth import Actor, require
-from service.db.models import Study, Trial
+from service.db.models import Study, Trial, TrialState
 from service.errors import FieldError
 from service.robot_safety import safety_of
 
@@ -62,7 +62,9 @@ def _active_trial(db: Session, robot_id: str) -> Trial | None:
     query = (
         select(Trial)
         .join(Study, Study.id == Trial.study_id)
-        .where(Study.robot_id == robot_id, col(Trial.state).in_(("armed", "running")))
+        .where(
+            Study.robot_id == robot_id, col(Trial.state).in_((TrialState.armed, TrialState.running))
+        )
         .order_by(col(Trial.updated_at).desc())
     )
     return db.exec(query).first()

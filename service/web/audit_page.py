@@ -45,6 +45,6 @@ def audit_page(
         "audit.html",
         actor=actor,
         form=form,
-        events=[audit.as_dict(event) for event in page.events],
+        events=page.events,
         older_url=older,
     )

@@ -83,11 +83,11 @@ def shown_title(study: Study, actor: Actor | None) -> str:
 templates.env.globals.update(shown_title=shown_title)
 
 
-def time_tag(value: datetime | str, style: str = "datetime") -> Markup:
-    """A stored time (or the API's ISO 8601 form of one) as ``<time>`` in UTC with its zone;
-    ``common.js`` rewrites it in the browser's own time zone (with that zone's name), the one
-    the experimenter reads clocks in. ``style`` is ``datetime`` or ``date``."""
-    moment = as_utc(datetime.fromisoformat(value) if isinstance(value, str) else value)
+def time_tag(value: datetime, style: str = "datetime") -> Markup:
+    """A stored time as ``<time>`` in UTC with its zone; ``common.js`` rewrites it in the
+    browser's own time zone (with that zone's name), the one the experimenter reads clocks in.
+    ``style`` is ``datetime`` or ``date``."""
+    moment = as_utc(value)
     shown = moment.strftime("%Y-%m-%d" if style == "date" else "%Y-%m-%d %H:%M UTC")
     return Markup('<time datetime="{}" data-style="{}">{}</time>').format(
         utc_iso(moment), style, shown

@@ -12,15 +12,16 @@ from typing import Any
 import anyio
 import pytest
 from fastapi.testclient import TestClient
-from sqlmodel import Session, select
+from sqlmodel import Session
 
 from service.after_answer import AfterAnswer
 from service.app import create_app
-from service.db.engine import make_engine
-from service.db.models import AuditEvent, Trial
+from service.db.models import Trial, TrialState
 from service.limits import RequestDeadline
 from service.settings import Settings
 from tests.service.api_client import Api, create_accounts, token_of
+from tests.service.test_load_and_limits import _estop_audits
+from tests.service.test_trials_and_responses import first_trial
 from tests.system.processes import wait_for
 
 SCOPE = {"type": "http", "method": "GET", "path": "/slow", "headers": []}
@@ -121,15 +122,6 @@ def test_writes_still_under_way_are_waited_for_and_those_left_are_logged(
     assert "shutting down before writing a write that never ends" in caplog.text
 
 
-def _estops(database_url: str) -> list[AuditEvent]:
-    engine = make_engine(database_url)
-    try:
-        with Session(engine) as db:
-            return list(db.exec(select(AuditEvent).where(AuditEvent.action == "robot.estop")))
-    finally:
-        engine.dispose()
-
-
 def test_an_estop_audit_pending_at_shutdown_is_written_before_the_service_stops(
     database_url: str, tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
@@ -155,7 +147,7 @@ def test_an_estop_audit_pending_at_shutdown_is_written_before_the_service_stops(
         http.portal.call(gate._slots.release)  # the busy request ends during the shutdown
         stopping.join(30)
     assert not stopping.is_alive()
-    (event,) = _estops(database_url)
+    (event,) = _estop_audits(database_url)
     assert event.actor == "exp" and event.detail["engage"] is True
 
 
@@ -165,24 +157,18 @@ def test_an_estop_names_the_study_and_trial_on_the_robot(database_url: str, tmp_
     with TestClient(create_app(settings)) as http:
         exp = Api.as_user(http, "exp")
         exp.check("POST", "/api/robots/jackal1/estop", json={"engage": True})
-        study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
-        participant = exp.check(
-            "POST",
-            f"/api/studies/{study['id']}/participants",
-            201,
-            json={"consent_given": True, "consent_form_version": "1.0"},
-        )
-        trial_id = exp.check("GET", f"/api/participants/{participant['id']}/schedule")[0]["id"]
+        _, scheduled = first_trial(exp)
+        trial_id = scheduled["id"]
         engine = http.app.state.engine
         with Session(engine) as db:  # armed as a runtime would acknowledge it
             trial = db.get(Trial, trial_id)
-            trial.state = "armed"
+            trial.state = TrialState.armed
             db.add(trial)
             db.commit()
         exp.check("POST", "/api/robots/jackal1/estop", json={"engage": False})
         exp.check("POST", "/api/robots/other-robot/estop", json={"engage": True})
-        wait_for(lambda: len(_estops(database_url)) == 3, 20, "three e-stop audit events")
-    before, during, elsewhere = sorted(_estops(database_url), key=lambda e: e.id)
+        wait_for(lambda: len(_estop_audits(database_url)) == 3, 20, "three e-stop audit events")
+    before, during, elsewhere = sorted(_estop_audits(database_url), key=lambda e: e.id)
     assert before.study_id is None and before.detail["trial_id"] is None
-    assert during.study_id == study["id"] and during.detail["trial_id"] == trial_id
+    assert during.study_id == scheduled["study_id"] and during.detail["trial_id"] == trial_id
     assert elsewhere.study_id is None and elsewhere.detail["robot_id"] == "other-robot"
