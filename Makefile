@@ -24,11 +24,13 @@ test: $(STAMP)
 
 # The edit-and-check loop (under a minute on 2 cores): the domain logic and the service's API
 # on SQLite; no browser, no zenoh network of processes, no fuzzers. `make test` runs everything.
-FAST_TESTS := tests/test_analysis_loading.py tests/test_analysis_stats.py \
-	tests/test_questionnaires.py tests/test_protocol_bounds.py tests/test_perception.py \
-	tests/test_sim_physics.py tests/test_sim_people.py tests/test_sim_sensors.py \
-	tests/test_sim_metrics.py tests/test_runtime_safety.py tests/test_runtime_config.py \
-	tests/test_training_dataset.py tests/test_zenoh_log.py tests/test_import_boundaries.py \
+FAST_TESTS := tests/test_import_boundaries.py tests/questionnaires tests/policy_runtime/perception \
+	tests/analysis/test_loading.py tests/analysis/test_stats.py \
+	tests/policy_runtime/protocol/test_bounds.py tests/policy_runtime/protocol/test_zenoh_log.py \
+	tests/policy_runtime/sim/test_physics.py tests/policy_runtime/sim/test_people.py \
+	tests/policy_runtime/sim/test_sensors.py tests/policy_runtime/sim/test_metrics.py \
+	tests/policy_runtime/node/test_safety.py tests/policy_runtime/node/test_config.py \
+	tests/policy_runtime/training/test_dataset.py \
 	tests/service/test_counterbalance.py tests/service/test_study_protocol.py \
 	tests/service/test_text_rules.py tests/service/test_row_ids.py tests/service/test_robot_ids.py \
 	tests/service/test_database.py tests/service/test_trials_and_responses.py \
@@ -37,7 +39,7 @@ FAST_TESTS := tests/test_analysis_loading.py tests/test_analysis_stats.py \
 	tests/service/test_study_flow.py tests/service/test_privacy.py \
 	tests/service/test_membership.py tests/service/test_audit_log.py
 test-fast: $(STAMP)
-	$(PY) -m pytest -q -m "not slow and not browser" -k "not postgres" $(FAST_TESTS) $(PYTEST_ARGS)
+	$(PY) -m pytest -q -m "not slow and not browser and not postgres" $(FAST_TESTS) $(PYTEST_ARGS)
 
 # `make demo PORT=8080` serves the demo on another port.
 PORT ?= 8000

@@ -34,7 +34,6 @@ import asyncio
 import multiprocessing
 import os
 import sqlite3
-import sys
 import tempfile
 import time
 import uuid
@@ -45,14 +44,11 @@ import httpx
 import numpy as np
 import sqlalchemy as sa
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))  # the test accounts and the process helpers live with the tests
-
-from service.security import token_digest  # noqa: E402
-from tests.postgres import fresh_schema  # noqa: E402
-from tests.service.api_client import create_accounts, token_of  # noqa: E402
-from tests.system.processes import Processes, free_port, wait_for_http  # noqa: E402
-from tests.system.study_http import BENCH_PROTOCOL  # noqa: E402
+from service.security import token_digest
+from testkit.api_client import create_accounts, token_of
+from testkit.postgres import fresh_schema
+from testkit.processes import Processes, free_port, wait_for_http
+from testkit.study_http import BENCH_PROTOCOL
 
 PROTOCOL = {**BENCH_PROTOCOL, "slug": "abuse", "title": "abuse"}
 EXP = {"Authorization": f"Bearer {token_of('exp')}"}

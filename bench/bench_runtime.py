@@ -50,16 +50,15 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))  # the robot peer lives with the tests
+from policy_runtime.node.clearance import clearance_field
+from policy_runtime.node.config import ClassicalPlanner, RuntimeConfig
+from policy_runtime.node.planners.base import Observation
+from policy_runtime.node.planners.classical import DynamicWindowPlanner
+from policy_runtime.node.sensors import obstacle_points
+from testkit.processes import Network, spawn_runtime
+from testkit.robot_peer import LIDAR_HEIGHT_M, RobotPeer, person_points
 
-from policy_runtime.node.clearance import clearance_field  # noqa: E402
-from policy_runtime.node.config import ClassicalPlanner, RuntimeConfig  # noqa: E402
-from policy_runtime.node.planners.base import Observation  # noqa: E402
-from policy_runtime.node.planners.classical import DynamicWindowPlanner  # noqa: E402
-from policy_runtime.node.sensors import obstacle_points  # noqa: E402
-from tests.robot_peer import LIDAR_HEIGHT_M, RobotPeer, person_points  # noqa: E402
-from tests.system.processes import Network, spawn_runtime  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 RATE_HZ = 10.0
 CONFIG = """

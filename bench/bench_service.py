@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import signal
 import statistics
-import sys
 import tempfile
 import time
 from collections.abc import Iterator
@@ -35,13 +34,10 @@ from pathlib import Path
 import httpx
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))  # the robot peer and the test accounts live with the tests
-
-from tests.robot_peer import RobotPeer, wall_points  # noqa: E402
-from tests.service.api_client import create_accounts, token_of  # noqa: E402
-from tests.system.processes import Network, Processes, spawn_runtime, wait_for  # noqa: E402
-from tests.system.study_http import BENCH_PROTOCOL  # noqa: E402
+from testkit.api_client import create_accounts, token_of
+from testkit.processes import Network, Processes, spawn_runtime, wait_for
+from testkit.robot_peer import RobotPeer, wall_points
+from testkit.study_http import BENCH_PROTOCOL
 
 PROTOCOL = BENCH_PROTOCOL
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.postgres import POSTGRES_URL, fresh_schema
+from testkit.postgres import POSTGRES_URL, fresh_schema
 
 _counter = itertools.count()
 
@@ -61,3 +61,18 @@ def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str
         pytest.skip(reason)
     with fresh_schema() as url:
         yield url
+
+
+# --- markers ---------------------------------------------------------------------------------
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark each test by what it needs, read from its fixtures, so that `-m` selects truthfully:
+    a marker written by hand is forgotten on the next test that opens a browser or a database."""
+    for item in items:
+        fixtures = getattr(item, "fixturenames", ())
+        if "browser" in fixtures:
+            item.add_marker(pytest.mark.browser)
+        callspec = getattr(item, "callspec", None)
+        if callspec is not None and callspec.params.get("database_url") == "postgres":
+            item.add_marker(pytest.mark.postgres)

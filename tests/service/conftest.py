@@ -11,7 +11,7 @@ from fastapi.testclient import TestClient
 
 from service.app import create_app
 from service.settings import Settings
-from tests.service.api_client import Api, create_accounts
+from testkit.api_client import Api, create_accounts
 
 
 @dataclass

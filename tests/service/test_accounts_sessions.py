@@ -19,9 +19,9 @@ from sqlmodel import Session, select
 from service import auth
 from service.db.models import ApiToken, AuditEvent, LoginSession
 from service.login_limits import Limits
-from tests.service.api_client import PASSWORD, Api, basic
+from testkit.api_client import PASSWORD, Api, basic
 from tests.service.conftest import Clients
-from tests.web.test_cookie_and_analysis_api import csrf_of, log_in
+from tests.service.web.test_cookie_and_analysis_api import csrf_of, log_in
 
 
 class FakeClock:
@@ -119,7 +119,7 @@ def test_basic_usernames_with_nul_or_a_newline_are_unknown_users(clients: Client
 
 
 def _pairing_code(exp: Api) -> tuple[str, str]:
-    from tests.web.test_tablet_api import enrolled_with_session
+    from tests.service.web.test_tablet_api import enrolled_with_session
 
     study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
     _, session = enrolled_with_session(exp, study["id"])

@@ -17,9 +17,9 @@ from sqlmodel import Session, select
 from service import auth, login_limits
 from service.audit import Action
 from service.db.models import AuditEvent, LoginSession, User
-from tests.service.api_client import PASSWORD, Api, basic
+from testkit.api_client import PASSWORD, Api, basic
 from tests.service.conftest import Clients
-from tests.web.test_cookie_and_analysis_api import csrf_of, log_in
+from tests.service.web.test_cookie_and_analysis_api import csrf_of, log_in
 
 NEW_PASSWORD = "a-new-long-passphrase"
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 
-from tests.service.api_client import Api, add_members, basic
+from testkit.api_client import Api, add_members, basic
 from tests.service.conftest import Clients
 
 

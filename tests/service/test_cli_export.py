@@ -14,11 +14,11 @@ import sqlalchemy as sa
 
 import analysis
 from service.cli import main
-from tests.service.api_client import add_members, token_of
+from testkit.api_client import add_members, token_of
+from testkit.processes import Processes, free_port, wait_for_http
+from testkit.study_http import BENCH_PROTOCOL
 from tests.service.conftest import Clients
 from tests.service.test_privacy import answered
-from tests.system.processes import Processes, free_port, wait_for_http
-from tests.system.study_http import BENCH_PROTOCOL
 
 
 def api_export(clients: Clients, study_id: int, query: str = "") -> str:

@@ -19,10 +19,10 @@ from service.app import create_app
 from service.db.models import Trial, TrialState
 from service.limits import RequestDeadline
 from service.settings import Settings
-from tests.service.api_client import Api, create_accounts, token_of
+from testkit.api_client import Api, create_accounts, token_of
+from testkit.processes import wait_for
 from tests.service.test_load_and_limits import _estop_audits
 from tests.service.test_trials_and_responses import first_trial
-from tests.system.processes import wait_for
 
 SCOPE = {"type": "http", "method": "GET", "path": "/slow", "headers": []}
 

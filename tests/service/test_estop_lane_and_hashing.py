@@ -17,7 +17,7 @@ from service.app import create_app
 from service.db.models import AuditEvent, User
 from service.security import hash_password, needs_rehash
 from service.settings import Settings
-from tests.service.api_client import PASSWORD, basic, create_accounts, token_of
+from testkit.api_client import PASSWORD, basic, create_accounts, token_of
 from tests.service.test_load_and_limits import FakeRobot
 
 T = TypeVar("T")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from tests.service.api_client import Api
+from testkit.api_client import Api
 from tests.service.conftest import Clients
 
 INSTRUMENT = "pirk2022-social-navigation"

@@ -34,9 +34,9 @@ from service.db.models import AuditEvent
 from service.security import token_digest
 from service.settings import Settings
 from service.timestamps import as_utc
-from tests.service.api_client import create_accounts, token_of
-from tests.system.processes import wait_for
-from tests.web.live import serve
+from testkit.api_client import create_accounts, token_of
+from testkit.processes import wait_for
+from tests.service.web.live import serve
 
 STUDY = {"template": "frontal-approach"}
 T = TypeVar("T")
@@ -429,7 +429,7 @@ def test_an_event_stream_hears_a_trial_change_from_memory(live: Live) -> None:
 
 
 def test_the_upload_form_is_bounded_too(client: TestClient) -> None:
-    from tests.web.test_cookie_and_analysis_api import log_in
+    from tests.service.web.test_cookie_and_analysis_api import log_in
 
     csrf = log_in(client, "exp")
     form = {"csrf_token": csrf, "source": "file"}

@@ -44,7 +44,7 @@ from schemathesis.core import NOT_SET
 from schemathesis.core.failures import FailureGroup
 from schemathesis.specs.openapi.checks import response_schema_conformance
 
-from tests.service.api_client import Api, basic
+from testkit.api_client import Api, basic
 from tests.service.conftest import Clients
 
 MAX_EXAMPLES = 5

@@ -8,9 +8,9 @@ import json
 import pytest
 from fastapi.testclient import TestClient
 
-from tests.service.api_client import Api
+from testkit.api_client import Api
 from tests.service.conftest import Clients
-from tests.web.test_cookie_and_analysis_api import log_in
+from tests.service.web.test_cookie_and_analysis_api import log_in
 
 INSTRUMENT = "pirk2022-social-navigation"
 ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1, "q5": 3}

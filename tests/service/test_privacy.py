@@ -15,7 +15,7 @@ from service import audit
 from service.db.engine import make_engine
 from service.db.models import AuditEvent, ItemResponse, QuestionnaireResponse
 from service.studies import enrol, get_study
-from tests.service.api_client import Api, add_members
+from testkit.api_client import Api, add_members
 from tests.service.conftest import Clients
 
 ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1, "q5": 3}

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from tests.service.api_client import Api
+from testkit.api_client import Api
 from tests.service.conftest import Clients
 
 

@@ -21,9 +21,9 @@ from policy_runtime.node.node import RuntimeNode
 from policy_runtime.protocol.zenoh_config import load_config
 from service.app import create_app
 from service.settings import Settings
-from tests.robot_peer import RobotPeer, wall_points
-from tests.service.api_client import Api, create_accounts
-from tests.system.processes import Network, spawn_runtime, wait_for
+from testkit.api_client import Api, create_accounts
+from testkit.processes import Network, spawn_runtime, wait_for
+from testkit.robot_peer import RobotPeer, wall_points
 
 PROTOCOL = {
     "slug": "robot-flow",

@@ -33,7 +33,7 @@ from service.db.models import AuditEvent, Trial
 from service.robot_events import DatabaseSink
 from service.robot_link import RobotLink
 from service.settings import Settings
-from tests.service.api_client import Api, create_accounts
+from testkit.api_client import Api, create_accounts
 
 T = TypeVar("T")
 ROBOT = "jackal1"

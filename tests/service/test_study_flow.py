@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 import io
 
-from tests.service.api_client import add_members
+from testkit.api_client import add_members
 from tests.service.conftest import Clients
 
 PROTOCOL = {

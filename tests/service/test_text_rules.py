@@ -12,7 +12,7 @@ import pytest
 from pydantic import BaseModel, ValidationError
 
 from service.text_rules import LINE_RULE, TEXT_RULE, Line, Text, control_problem
-from tests.service.api_client import Api, basic
+from testkit.api_client import Api, basic
 from tests.service.conftest import Clients
 
 ENROL = {"consent_given": True, "consent_form_version": "1.0"}

@@ -6,7 +6,7 @@ import threading
 
 import pytest
 
-from tests.service.api_client import Api
+from testkit.api_client import Api
 from tests.service.conftest import Clients
 
 INSTRUMENT = "pirk2022-social-navigation"

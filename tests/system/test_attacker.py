@@ -27,8 +27,8 @@ import zenoh
 
 from policy_runtime import rosmsg
 from policy_runtime.protocol import Keys
-from tests.system.processes import Network, free_port, wait_for
-from tests.system.study_http import new_participant_schedule, ok
+from testkit.processes import Network, free_port, wait_for
+from testkit.study_http import new_participant_schedule, ok
 
 pytestmark = pytest.mark.slow
 

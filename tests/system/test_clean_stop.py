@@ -19,9 +19,9 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.service.api_client import PASSWORD, create_accounts, token_of
-from tests.system.processes import Processes, free_port, wait_for, wait_for_http
-from tests.system.study_http import BENCH_PROTOCOL, ok
+from testkit.api_client import PASSWORD, create_accounts, token_of
+from testkit.processes import Processes, free_port, wait_for, wait_for_http
+from testkit.study_http import BENCH_PROTOCOL, ok
 
 pytestmark = pytest.mark.slow
 

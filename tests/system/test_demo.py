@@ -12,7 +12,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.system.processes import free_port, wait_for
+from testkit.processes import free_port, wait_for
 
 pytestmark = pytest.mark.slow
 

@@ -16,9 +16,9 @@ import httpx
 import pytest
 import yaml
 
-from tests.service.api_client import create_accounts, token_of
-from tests.system.processes import Network, Processes, free_port, wait_for
-from tests.system.study_http import new_participant_schedule, ok
+from testkit.api_client import create_accounts, token_of
+from testkit.processes import Network, Processes, free_port, wait_for
+from testkit.study_http import new_participant_schedule, ok
 
 pytestmark = pytest.mark.slow
 

@@ -20,8 +20,8 @@ import httpx
 import pytest
 import sqlalchemy as sa
 
-from tests.service.api_client import basic
-from tests.system.processes import Processes, free_port, wait_for_http
+from testkit.api_client import basic
+from testkit.processes import Processes, free_port, wait_for_http
 
 SERVERS = {
     "trusting": {},  # the default: the proxy on this machine (127.0.0.1) is trusted

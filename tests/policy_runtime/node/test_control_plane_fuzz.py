@@ -54,8 +54,8 @@ from policy_runtime.protocol import (
     decode,
 )
 from policy_runtime.sim.node import SCENARIO_RING, SimNode
-from tests.robot_peer import RobotPeer, tiny_jpeg
-from tests.system.processes import Network
+from testkit.processes import Network
+from testkit.robot_peer import RobotPeer, tiny_jpeg
 
 T = TypeVar("T")
 

@@ -18,7 +18,7 @@ from policy_runtime.model import load_checkpoint
 from policy_runtime.training import evaluate_command, export_command, train_command
 from policy_runtime.training.shards import Dataset
 from policy_runtime.training.trainer import Trainer, TrainingError, TrainSettings
-from tests.test_training_dataset import build, write_drive_bag
+from tests.policy_runtime.training.test_dataset import build, write_drive_bag
 
 torch.set_num_threads(2)
 

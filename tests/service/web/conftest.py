@@ -18,16 +18,16 @@ import zenoh
 from playwright.sync_api import Browser, sync_playwright
 
 from service.settings import Settings
-from tests.service.api_client import create_accounts, token_of
-from tests.web.live import serve
+from testkit.api_client import create_accounts, token_of
+from tests.service.web.live import serve
 
 if TYPE_CHECKING:
     from policy_runtime.node.config import RuntimeConfig
     from policy_runtime.node.node import RuntimeNode
-    from tests.robot_peer import RobotPeer
+    from testkit.robot_peer import RobotPeer
 
 CHROMIUM = Path(os.environ.get("NAVSTUDY_CHROMIUM", "/usr/bin/chromium"))
-ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts" / "screenshots"
+ARTIFACTS = Path(__file__).resolve().parents[3] / "artifacts" / "screenshots"
 
 
 @pytest.fixture(scope="session")
@@ -85,7 +85,7 @@ def robot_lab(
     told when ``follow_commands``) and LiDAR, and the service linked to them."""
     from policy_runtime.node.node import RuntimeNode
     from policy_runtime.protocol.zenoh_config import loopback_config
-    from tests.robot_peer import RobotPeer, wall_points
+    from testkit.robot_peer import RobotPeer, wall_points
 
     runtime = RuntimeNode(
         "jackal1",

@@ -24,7 +24,7 @@ from policy_runtime.node.node import RuntimeNode
 from policy_runtime.node.planners.base import Observation, Plan
 from policy_runtime.protocol import SERVICE_TOKEN
 from policy_runtime.protocol.zenoh_config import loopback_config
-from tests.robot_peer import RobotPeer, person_points, wall_points
+from testkit.robot_peer import RobotPeer, person_points, wall_points
 
 FAST = {"control_rate_hz": 20, "safety": {"event_interval_s": 0.0}}
 RELAYED = 0.42  # the external planner's distinctive speed

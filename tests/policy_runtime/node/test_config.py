@@ -100,7 +100,7 @@ def test_unreadable_and_invalid_files(tmp_path: Path) -> None:
 
 
 def test_the_shipped_example_is_valid_and_shows_the_defaults() -> None:
-    path = Path(__file__).resolve().parents[1] / "policy_runtime/node/runtime.example.yaml"
+    path = Path(__file__).resolve().parents[3] / "policy_runtime/node/runtime.example.yaml"
     config = load_config(path)
     defaults = RuntimeConfig()
     for section in ("topics", "safety", "lidar", "control_rate_hz", "status_rate_hz"):

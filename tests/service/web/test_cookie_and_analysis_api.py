@@ -7,7 +7,7 @@ import re
 import pytest
 from fastapi.testclient import TestClient
 
-from tests.service.api_client import PASSWORD, Api, add_members
+from testkit.api_client import PASSWORD, Api, add_members
 from tests.service.conftest import Clients
 
 INSTRUMENT = "pirk2022-social-navigation"

@@ -12,7 +12,7 @@ from policy_runtime.node.planners.base import Observation
 from policy_runtime.node.planners.classical import DynamicWindowPlanner
 from policy_runtime.node.safety import SafetyLayer, corridor_blocked
 from policy_runtime.node.sensors import obstacle_points
-from tests.robot_peer import LIDAR_HEIGHT_M, person_points, wall_points
+from testkit.robot_peer import LIDAR_HEIGHT_M, person_points, wall_points
 
 CONFIG = RuntimeConfig()
 PERIOD = 0.1

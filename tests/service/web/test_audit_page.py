@@ -12,10 +12,10 @@ from pathlib import Path
 from playwright.sync_api import Browser, expect
 
 from service.settings import Settings
-from tests.service.api_client import PASSWORD, basic
+from testkit.api_client import PASSWORD, basic
 from tests.service.conftest import Clients
-from tests.web.live import serve
-from tests.web.test_cookie_and_analysis_api import log_in
+from tests.service.web.live import serve
+from tests.service.web.test_cookie_and_analysis_api import log_in
 
 WAIT_MS = 10_000
 

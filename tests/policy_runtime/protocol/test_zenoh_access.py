@@ -56,7 +56,7 @@ from policy_runtime.protocol.zenoh_access import (
     parse_robot,
     write_lab_configs,
 )
-from tests.system.processes import free_port
+from testkit.processes import free_port
 
 TIMEOUT_S = 10.0
 """Longest wait for anything that must happen; a passing run waits milliseconds."""

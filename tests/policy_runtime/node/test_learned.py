@@ -25,7 +25,7 @@ from policy_runtime.node.planners.base import STOP, Observation
 from policy_runtime.node.planners.learned import LearnedPolicyPlanner
 from policy_runtime.node.sensors import decode_camera_frame
 from policy_runtime.protocol.zenoh_config import loopback_config
-from tests.robot_peer import RobotPeer, person_points
+from testkit.robot_peer import RobotPeer, person_points
 
 TINY = PolicyConfig(
     lidar_channels=(2, 4, 4),

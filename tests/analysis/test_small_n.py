@@ -26,7 +26,7 @@ from analysis.plotting import (
     plot_input,
 )
 from analysis.tidy import COMPOSITE, TidyData
-from tests.figure_artists import artist, artists
+from tests.analysis.figure_artists import artist, artists
 
 ITEMS = ["q1", "q2", "q3", "q4", "q5"]
 SCENARIOS = ["one_person", "two_person"]

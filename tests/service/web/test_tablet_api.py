@@ -10,7 +10,7 @@ from sqlmodel import update
 
 from service.db.engine import make_engine
 from service.db.models import StudySession
-from tests.service.api_client import Api
+from testkit.api_client import Api
 from tests.service.conftest import Clients
 
 INSTRUMENT = "pirk2022-social-navigation"

@@ -12,9 +12,9 @@ import pandas as pd
 
 from analysis import run_analysis
 from service.api.analysis import MEDIA_TYPES
-from tests.service.api_client import add_members
+from testkit.api_client import add_members
 from tests.service.conftest import Clients
-from tests.web.test_cookie_and_analysis_api import answered_study, log_in
+from tests.service.web.test_cookie_and_analysis_api import answered_study, log_in
 
 INSTRUMENT = "pirk2022-social-navigation"
 

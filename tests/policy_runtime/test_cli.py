@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from tests.robot_peer import RobotPeer
-from tests.system.processes import wait_for
+from testkit.processes import wait_for
+from testkit.robot_peer import RobotPeer
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def start(*args: str) -> subprocess.Popen[str]:

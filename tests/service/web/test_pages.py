@@ -20,9 +20,9 @@ import pytest
 from playwright.sync_api import Browser, BrowserContext, Page, expect
 
 from policy_runtime.node.config import RuntimeConfig
-from tests.service.api_client import PASSWORD
-from tests.web.conftest import Lab, api_client, robot_lab
-from tests.web.seed import answered_participants
+from testkit.api_client import PASSWORD
+from tests.service.web.conftest import Lab, api_client, robot_lab
+from tests.service.web.seed import answered_participants
 
 PROTOCOL = """\
 slug: hallway-web
@@ -130,7 +130,7 @@ def test_a_session_from_login_to_the_export(
         card = console.locator("#trial-card")
         expect(card.locator("#trial-condition")).to_have_text(re.compile(r"^Condition [AB]$"))
         expect(card.locator("#trial-instruction")).to_contain_text(re.compile("walk", re.I))
-        # seed 12 puts one person first (two-person arming: tests/web/test_runner_safety.py)
+        # seed 12 puts one person first (two-person arming: tests/service/web/test_runner_safety.py)
         expect(card.locator("#trial-scenario")).to_have_text("One person")
         card.get_by_role("button", name="Arm").click()
         expect(card.locator("#trial-ack")).to_contain_text("Runtime confirmed: Condition")

@@ -11,9 +11,9 @@ import re
 
 from playwright.sync_api import Browser, expect
 
-from tests.web.conftest import Lab, api_client
-from tests.web.test_pages import log_in, new_context
-from tests.web.test_tablet_handover import study_with
+from tests.service.web.conftest import Lab, api_client
+from tests.service.web.test_pages import log_in, new_context
+from tests.service.web.test_tablet_handover import study_with
 
 RESTORED = "window.dispatchEvent(new PageTransitionEvent('pageshow', {persisted: true}))"
 

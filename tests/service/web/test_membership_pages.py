@@ -11,9 +11,9 @@ import re
 
 from playwright.sync_api import Browser, Page, expect
 
-from tests.web.conftest import Lab, api_client
-from tests.web.seed import answered_participants
-from tests.web.test_pages import csv_rows, log_in, new_context
+from tests.service.web.conftest import Lab, api_client
+from tests.service.web.seed import answered_participants
+from tests.service.web.test_pages import csv_rows, log_in, new_context
 
 
 def study_with_answers(lab: Lab) -> tuple[int, str, int]:

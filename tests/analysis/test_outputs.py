@@ -29,7 +29,7 @@ from analysis import (
 from analysis.cli import main
 from analysis.exports import parquet_available
 from analysis.plotting import per_question_figure, planner_colours, plot_input
-from tests.figure_artists import artist
+from tests.analysis.figure_artists import artist
 
 PLANNERS = ["multimodal", "lidar", "move_base"]
 ITEMS = ["q1", "q2", "q3", "q4", "q5"]

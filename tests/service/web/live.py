@@ -16,7 +16,7 @@ import uvicorn
 
 from service.app import create_app
 from service.settings import Settings
-from tests.system.processes import wait_for
+from testkit.processes import wait_for
 
 
 @contextmanager

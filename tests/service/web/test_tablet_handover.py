@@ -16,8 +16,8 @@ import httpx
 import pytest
 from playwright.sync_api import Browser, BrowserContext, Page, expect
 
-from tests.web.conftest import Lab, api_client
-from tests.web.test_pages import WAIT_MS, log_in, new_context
+from tests.service.web.conftest import Lab, api_client
+from tests.service.web.test_pages import WAIT_MS, log_in, new_context
 
 TABLET = {"viewport": {"width": 820, "height": 1180}, "has_touch": True, "is_mobile": True}
 CONSENT = {"consent_given": True, "consent_form_version": "1.0"}

@@ -19,10 +19,10 @@ import pytest
 from playwright.sync_api import Browser, Page, expect
 
 from policy_runtime.node.config import parse_config
-from tests.web import test_pages
-from tests.web.conftest import Lab, api_client, robot_lab
-from tests.web.seed import answered_participants
-from tests.web.test_pages import log_in, new_context
+from tests.service.web import test_pages
+from tests.service.web.conftest import Lab, api_client, robot_lab
+from tests.service.web.seed import answered_participants
+from tests.service.web.test_pages import log_in, new_context
 
 classical_lab = test_pages.lab  # the classical runtime, a robot peer and the service
 
@@ -187,7 +187,7 @@ def learned_lab(sqlite_url: str, tmp_path: Path, zenoh_endpoint: str) -> Iterato
     import torch
 
     from policy_runtime.model import FusionPolicy, save_checkpoint
-    from tests.test_runtime_learned import TINY
+    from tests.policy_runtime.node.test_learned import TINY
 
     torch.manual_seed(0)
     checkpoint = tmp_path / "lidar.pt"
