@@ -17,6 +17,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/hadolint docker/*.Dockerfile
+	$(VENV)/bin/mypy
 
 test: $(STAMP)
 	./scripts/ensure-chromium
