@@ -1,4 +1,5 @@
-"""Questionnaire instruments: YAML files, their validation, and scoring with reverse-coding.
+"""Questionnaire instruments: YAML files, their pydantic validation, scoring with reverse-coding,
+and the registry of shipped ones (loaded once per process).
 
 This package imports nothing else of navstudy, so that the service, the analysis and an analyst's
 laptop all score a response the same way.
@@ -10,11 +11,10 @@ from questionnaires.instrument import (
     Item,
     Scale,
     ScoredItem,
-    available_instruments,
-    load_instrument,
     load_instrument_file,
     parse_instrument,
 )
+from questionnaires.registry import available_instruments, load_instrument
 
 __all__ = [
     "Instrument",

@@ -1,22 +1,50 @@
-"""Loading, validating and scoring questionnaire instruments.
+"""Questionnaire instruments as validated, immutable pydantic models, and their scoring.
 
 An instrument file names its scale and items; negatively worded items carry ``reversed: true`` and
-are scored ``min + max - raw`` so that a higher coded value always means a better-rated robot. A
-broken file is refused with the path of the field and the rule it breaks, because an experimenter
-editing YAML by hand needs to know exactly what to fix.
+are scored ``min + max - raw`` so that a higher coded value always means a better-rated robot. The
+models are frozen and refuse unknown fields, like the study protocols and the runtime's
+configuration, and every size is bounded. A broken file is refused with the path of the field and
+the rule it breaks (``items[1].reversed: must be true or false``), because an experimenter editing
+YAML by hand needs to know exactly what to fix.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
-from typing import Any
+from types import MappingProxyType
+from typing import Annotated, Any
 
 import yaml
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    StrictBool,
+    StrictInt,
+    StrictStr,
+    StringConstraints,
+    ValidationError,
+    ValidationInfo,
+    field_serializer,
+    field_validator,
+    model_validator,
+)
+from pydantic_core import ErrorDetails
 
-_ID_CHARS = set("abcdefghijklmnopqrstuvwxyz0123456789-_.")
+MAX_FILE_BYTES = 64 * 1024
+"""An instrument file larger than this is refused before YAML parsing."""
+MAX_SCALE_POINTS = 101
+"""The tablet draws one button per scale point; a 0-100 slider-like scale is the widest."""
+SCALE_BOUND = 1000
+"""Scale ends lie within ±this: the coded values are stored as small integers."""
+MAX_ITEMS = 100
+RESERVED_ITEM_ID = "composite"
+"""The analysis' item id of the mean score (``analysis.tidy.COMPOSITE``), so no item may use it."""
+_ID_CHARS = frozenset("abcdefghijklmnopqrstuvwxyz0123456789-_.")
 
 
 class InstrumentError(ValueError):
@@ -32,13 +60,93 @@ class InstrumentError(ValueError):
         self.rule = rule
 
 
-@dataclass(frozen=True)
-class Scale:
-    """An integer rating scale ``min..max`` with optional labels for some or all points."""
+class _Rule(ValueError):
+    """A validator's refusal that names a field below the one being validated.
 
-    min: int
-    max: int
-    labels: Mapping[int, str]
+    ``below`` is appended to pydantic's location (``("labels", 9)`` under ``scale``), so that a
+    check that needs several fields still names the one at fault.
+    """
+
+    def __init__(self, below: tuple[str | int, ...], rule: str) -> None:
+        super().__init__(rule)
+        self.below = below
+
+
+def _identifier(value: str) -> str:
+    if not set(value) <= _ID_CHARS:
+        raise ValueError("may only hold lower-case letters, digits, '-', '_' and '.'")
+    return value
+
+
+def _non_blank(value: str) -> str:
+    if not value.strip():
+        raise ValueError("must be non-empty text")
+    return value
+
+
+def _version_text(value: Any) -> Any:
+    """YAML reads ``version: 1.0`` as a float: a number becomes its text; a boolean is refused."""
+    if isinstance(value, bool):
+        raise ValueError("must be a string such as '1.0'")
+    if isinstance(value, int | float):
+        return str(value)
+    return value
+
+
+Identifier = Annotated[StrictStr, Field(min_length=1, max_length=64), AfterValidator(_identifier)]
+Label = Annotated[StrictStr, Field(max_length=200), AfterValidator(_non_blank)]
+ItemText = Annotated[
+    StrictStr, StringConstraints(strip_whitespace=True, min_length=1, max_length=500)
+]
+Version = Annotated[StrictStr, BeforeValidator(_version_text), Field(min_length=1, max_length=32)]
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Scale(_Frozen):
+    """An integer rating scale ``min..max`` with optional labels for some or all points.
+
+    ``labels`` is read-only and sorted by point.
+    """
+
+    min: StrictInt = Field(ge=-SCALE_BOUND, le=SCALE_BOUND)
+    max: StrictInt = Field(ge=-SCALE_BOUND, le=SCALE_BOUND)
+    labels: Annotated[
+        Mapping[StrictInt, Label],
+        BeforeValidator(lambda value: {} if value is None else value),
+        Field(max_length=MAX_SCALE_POINTS),
+    ] = MappingProxyType({})
+
+    @field_validator("max")
+    @classmethod
+    def _above_min(cls, high: int, info: ValidationInfo) -> int:
+        low = info.data.get("min")
+        if low is None:
+            return high
+        if high <= low:
+            raise ValueError(f"must be greater than scale.min ({low})")
+        if high - low + 1 > MAX_SCALE_POINTS:
+            widest = low + MAX_SCALE_POINTS - 1
+            raise ValueError(
+                f"must be at most {widest}: a scale has at most {MAX_SCALE_POINTS} points"
+            )
+        return high
+
+    @field_validator("labels")
+    @classmethod
+    def _on_the_scale(cls, labels: Mapping[int, str], info: ValidationInfo) -> Mapping[int, str]:
+        low, high = info.data.get("min"), info.data.get("max")
+        if low is not None and high is not None:
+            for point in labels:
+                if not low <= point <= high:
+                    raise _Rule((point,), f"must be a point of {low}..{high}")
+        return MappingProxyType(dict(sorted(labels.items())))
+
+    @field_serializer("labels")
+    def _plain_labels(self, labels: Mapping[int, str]) -> dict[int, str]:
+        return dict(labels)
 
     def contains(self, value: int) -> bool:
         return self.min <= value <= self.max
@@ -48,13 +156,19 @@ class Scale:
         return list(range(self.min, self.max + 1))
 
 
-@dataclass(frozen=True)
-class Item:
+class Item(_Frozen):
     """One questionnaire item; ``reversed`` marks a negatively worded one."""
 
-    id: str
-    text: str
-    reversed: bool
+    id: Identifier
+    text: ItemText
+    reversed: StrictBool = False
+
+    @field_validator("id")
+    @classmethod
+    def _not_reserved(cls, item_id: str) -> str:
+        if item_id == RESERVED_ITEM_ID:
+            raise ValueError(f"{RESERVED_ITEM_ID!r} is reserved for the mean score")
+        return item_id
 
 
 @dataclass(frozen=True)
@@ -67,15 +181,34 @@ class ScoredItem:
     coded: int
 
 
-@dataclass(frozen=True)
-class Instrument:
-    """A validated instrument. ``score`` is the only place where reverse-coding happens."""
+class Instrument(_Frozen):
+    """A validated instrument. ``score`` is the only place where reverse-coding happens.
 
-    id: str
-    version: str
-    title: str
+    ``title`` defaults to the id.
+    """
+
+    id: Identifier
+    version: Version
+    title: Annotated[StrictStr, Field(max_length=200)]
     scale: Scale
-    items: tuple[Item, ...]
+    items: tuple[Item, ...] = Field(min_length=1, max_length=MAX_ITEMS)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _title_defaults_to_id(cls, data: Any) -> Any:
+        if isinstance(data, Mapping) and "title" not in data and "id" in data:
+            return {**data, "title": data["id"]}
+        return data
+
+    @field_validator("items")
+    @classmethod
+    def _unique_ids(cls, items: tuple[Item, ...]) -> tuple[Item, ...]:
+        seen: set[str] = set()
+        for index, item in enumerate(items):
+            if item.id in seen:
+                raise _Rule((index, "id"), f"duplicates item {item.id!r}")
+            seen.add(item.id)
+        return items
 
     @property
     def item_ids(self) -> list[str]:
@@ -122,148 +255,74 @@ class Instrument:
         return scored
 
     def to_dict(self) -> dict[str, Any]:
-        """The instrument as plain data (for codebooks and the tablet page)."""
-        return {
-            "id": self.id,
-            "version": self.version,
-            "title": self.title,
-            "scale": {
-                "min": self.scale.min,
-                "max": self.scale.max,
-                "labels": {str(k): v for k, v in self.scale.labels.items()},
-            },
-            "items": [
-                {"id": item.id, "text": item.text, "reversed": item.reversed} for item in self.items
-            ],
-        }
+        """The instrument as plain JSON data (for codebooks): scale labels keyed by text."""
+        return self.model_dump(mode="json")
 
 
-def _require(data: Mapping[str, Any], key: str, where: str) -> Any:
-    if key not in data:
-        raise InstrumentError(f"{where}{key}", "is required")
-    return data[key]
+def _field_path(loc: tuple[str | int, ...]) -> str:
+    """``("items", 1, "reversed")`` -> ``items[1].reversed``, ``("scale", "labels", 9)`` ->
+    ``scale.labels.9``: a position in a list is bracketed, a mapping's key is not."""
+    path = ""
+    for previous, part in zip((None, *loc), loc, strict=False):
+        if part == "[key]":
+            continue
+        if previous == "items":
+            path += f"[{part}]"
+        else:
+            path += f".{part}" if path else str(part)
+    return path or "(file)"
 
 
-def _identifier(value: Any, field: str) -> str:
-    if not isinstance(value, str) or not value:
-        raise InstrumentError(field, "must be a non-empty string")
-    if not set(value) <= _ID_CHARS:
-        raise InstrumentError(field, "may only hold lower-case letters, digits, '-', '_' and '.'")
-    return value
-
-
-def _integer(value: Any, field: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise InstrumentError(field, f"must be an integer, got {value!r}")
-    return value
-
-
-def _parse_scale(raw: Any) -> Scale:
-    if not isinstance(raw, Mapping):
-        raise InstrumentError("scale", "must be a mapping with min, max and labels")
-    low = _integer(_require(raw, "min", "scale."), "scale.min")
-    high = _integer(_require(raw, "max", "scale."), "scale.max")
-    if high <= low:
-        raise InstrumentError("scale.max", f"must be greater than scale.min ({low})")
-    labels_raw = raw.get("labels") or {}
-    if not isinstance(labels_raw, Mapping):
-        raise InstrumentError("scale.labels", "must map scale points to label text")
-    labels: dict[int, str] = {}
-    for key, text in labels_raw.items():
-        point = _integer(key, f"scale.labels.{key}")
-        if not low <= point <= high:
-            raise InstrumentError(f"scale.labels.{key}", f"must be a point of {low}..{high}")
-        if not isinstance(text, str) or not text.strip():
-            raise InstrumentError(f"scale.labels.{key}", "must be non-empty text")
-        labels[point] = text
-    return Scale(min=low, max=high, labels=dict(sorted(labels.items())))
-
-
-def _parse_items(raw: Any) -> tuple[Item, ...]:
-    if not isinstance(raw, list) or not raw:
-        raise InstrumentError("items", "must be a non-empty list")
-    items: list[Item] = []
-    seen: set[str] = set()
-    for index, entry in enumerate(raw):
-        where = f"items[{index}]"
-        if not isinstance(entry, Mapping):
-            raise InstrumentError(where, "must be a mapping with id, text and reversed")
-        item_id = _identifier(_require(entry, "id", f"{where}."), f"{where}.id")
-        if item_id in seen:
-            raise InstrumentError(f"{where}.id", f"duplicates item {item_id!r}")
-        if item_id == "composite":
-            raise InstrumentError(f"{where}.id", "'composite' is reserved for the mean score")
-        seen.add(item_id)
-        text = _require(entry, "text", f"{where}.")
-        if not isinstance(text, str) or not text.strip():
-            raise InstrumentError(f"{where}.text", "must be non-empty text")
-        reversed_ = entry.get("reversed", False)
-        if not isinstance(reversed_, bool):
-            raise InstrumentError(f"{where}.reversed", "must be true or false")
-        unknown = set(entry) - {"id", "text", "reversed"}
-        if unknown:
-            raise InstrumentError(f"{where}.{sorted(unknown)[0]}", "is not a known item field")
-        items.append(Item(id=item_id, text=text.strip(), reversed=reversed_))
-    return tuple(items)
+def _rule(error: ErrorDetails) -> str:
+    """The rule an error breaks, in the words of an instrument file's author."""
+    kind, given, context = error["type"], error.get("input"), error.get("ctx") or {}
+    if kind == "missing":
+        return "is required"
+    if kind == "extra_forbidden":
+        return "is not a known field"
+    if kind in ("int_type", "int_parsing", "int_from_float"):
+        return f"must be an integer, got {given!r}"
+    if kind in ("bool_type", "bool_parsing"):
+        return "must be true or false"
+    if kind == "string_type":
+        return "must be text"
+    if kind in ("model_type", "model_attributes_type", "dict_type", "mapping_type"):
+        return "must be a mapping"
+    if kind in ("tuple_type", "list_type"):
+        return "must be a list"
+    if kind == "too_short":
+        return f"must hold at least {context.get('min_length')} entries"
+    if kind == "too_long":
+        return f"must hold at most {context.get('max_length')} entries"
+    if kind == "string_too_short":
+        return "must be non-empty text"
+    if kind == "string_too_long":
+        return f"must be at most {context.get('max_length')} characters"
+    return error["msg"].removeprefix("Value error, ")
 
 
 def parse_instrument(data: Any) -> Instrument:
-    """Validate instrument data already read from YAML or JSON."""
+    """Validate instrument data already read from YAML or JSON; raises :class:`InstrumentError`."""
     if not isinstance(data, Mapping):
         raise InstrumentError("(file)", "must be a mapping with id, version, scale and items")
-    unknown = set(data) - {"id", "version", "title", "scale", "items"}
-    if unknown:
-        raise InstrumentError(sorted(unknown)[0], "is not a known instrument field")
-    instrument_id = _identifier(_require(data, "id", ""), "id")
-    version = _require(data, "version", "")
-    if not isinstance(version, str | int | float) or isinstance(version, bool):
-        raise InstrumentError("version", "must be a string such as '1.0'")
-    title = data.get("title", instrument_id)
-    if not isinstance(title, str):
-        raise InstrumentError("title", "must be text")
-    return Instrument(
-        id=instrument_id,
-        version=str(version),
-        title=title,
-        scale=_parse_scale(_require(data, "scale", "")),
-        items=_parse_items(_require(data, "items", "")),
-    )
+    try:
+        return Instrument.model_validate(data)
+    except ValidationError as exc:
+        error = exc.errors()[0]
+        cause = (error.get("ctx") or {}).get("error")
+        below = cause.below if isinstance(cause, _Rule) else ()
+        raise InstrumentError(_field_path((*error["loc"], *below)), _rule(error)) from exc
 
 
 def load_instrument_file(path: str | Path) -> Instrument:
-    """Load and validate an instrument from a YAML file."""
+    """Load and validate an instrument from a YAML file (an analyst's draft; never cached, so
+    an edited draft is read afresh)."""
+    with Path(path).open("rb") as file:
+        raw = file.read(MAX_FILE_BYTES + 1)
+    if len(raw) > MAX_FILE_BYTES:
+        raise InstrumentError("(file)", f"is larger than {MAX_FILE_BYTES // 1024} KiB")
     try:
-        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+        data = yaml.safe_load(raw)
     except yaml.YAMLError as exc:
         raise InstrumentError("(file)", f"is not valid YAML: {exc}") from exc
     return parse_instrument(data)
-
-
-def available_instruments() -> list[str]:
-    """Ids of the instruments shipped with navstudy."""
-    folder = resources.files("questionnaires") / "instruments"
-    return sorted(
-        p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml")
-    )
-
-
-def load_instrument(instrument_id: str) -> Instrument:
-    """Load a shipped instrument by its id, the name of its file in ``instruments/``.
-
-    Only ids of the registry (:func:`available_instruments`) are looked up, and an id is never
-    taken as a path: a study protocol or a request names its instrument, so it must not make the
-    service open a file of its choosing, nor learn from the answer whether one exists. The
-    refusal is the same for every unknown id and lists the shipped ones. A YAML file of one's own
-    (an analyst's draft) is loaded with :func:`load_instrument_file`.
-    """
-    known = available_instruments()
-    if instrument_id not in known:
-        raise InstrumentError(
-            "instrument", f"{instrument_id!r} is not a shipped instrument (known: {known})"
-        )
-    resource = resources.files("questionnaires") / "instruments" / f"{instrument_id}.yaml"
-    with resources.as_file(resource) as path:
-        instrument = load_instrument_file(path)
-    if instrument.id != instrument_id:
-        raise InstrumentError("id", f"must match its file name {instrument_id!r}")
-    return instrument
