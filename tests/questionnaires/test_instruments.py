@@ -1,7 +1,8 @@
-"""Instrument files: validation that names the field, and reverse-coding."""
+"""Instrument files: pydantic validation that names the field and the rule, and reverse-coding."""
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 import pytest
@@ -9,7 +10,7 @@ import yaml
 
 import questionnaires
 from questionnaires import InstrumentError, available_instruments, load_instrument
-from questionnaires.instrument import load_instrument_file, parse_instrument
+from questionnaires.instrument import MAX_FILE_BYTES, load_instrument_file, parse_instrument
 
 GOOD = {
     "id": "mini",
@@ -39,29 +40,69 @@ def test_scoring_reverse_codes_on_the_scale() -> None:
 
 
 @pytest.mark.parametrize(
-    ("change", "field"),
+    ("change", "field", "rule"),
     [
-        (lambda d: d.pop("id"), "id"),
-        (lambda d: d.update(id="Bad Id"), "id"),
-        (lambda d: d["scale"].update(max=1), "scale.max"),
-        (lambda d: d["scale"].update(min="1"), "scale.min"),
-        (lambda d: d["scale"]["labels"].update({9: "x"}), "scale.labels.9"),
-        (lambda d: d.update(items=[]), "items"),
-        (lambda d: d["items"][1].update(reversed="yes"), "items[1].reversed"),
-        (lambda d: d["items"][1].update(id="a"), "items[1].id"),
-        (lambda d: d["items"][0].pop("text"), "items[0].text"),
-        (lambda d: d["items"][0].update(colour="red"), "items[0].colour"),
-        (lambda d: d.update(extra=1), "extra"),
+        (lambda d: d.pop("id"), "id", "is required"),
+        (lambda d: d.update(id="Bad Id"), "id", "may only hold lower-case letters"),
+        (lambda d: d.update(id="x" * 65), "id", "must be at most 64 characters"),
+        (lambda d: d.update(version=True), "version", "must be a string such as '1.0'"),
+        (lambda d: d.update(title=["a"]), "title", "must be text"),
+        (lambda d: d.update(scale=[1, 5]), "scale", "must be a mapping"),
+        (lambda d: d["scale"].update(max=1), "scale.max", "must be greater than scale.min (1)"),
+        (lambda d: d["scale"].update(max=500), "scale.max", "a scale has at most 101 points"),
+        (lambda d: d["scale"].update(min="1"), "scale.min", "must be an integer, got '1'"),
+        (lambda d: d["scale"]["labels"].update({9: "x"}), "scale.labels.9", "must be a point of"),
+        (lambda d: d["scale"]["labels"].update({2: " "}), "scale.labels.2", "non-empty text"),
+        (lambda d: d.update(items=[]), "items", "must hold at least 1 entries"),
+        (lambda d: d.update(items=[{"id": "a", "text": "A"}] * 101), "items", "at most 100"),
+        (lambda d: d["items"][1].update(reversed="yes"), "items[1].reversed", "true or false"),
+        (lambda d: d["items"][1].update(id="a"), "items[1].id", "duplicates item 'a'"),
+        (lambda d: d["items"][1].update(id="composite"), "items[1].id", "reserved"),
+        (lambda d: d["items"][0].pop("text"), "items[0].text", "is required"),
+        (lambda d: d["items"][0].update(text="  "), "items[0].text", "must be non-empty text"),
+        (lambda d: d["items"][0].update(colour="red"), "items[0].colour", "not a known field"),
+        (lambda d: d.update(extra=1), "extra", "is not a known field"),
     ],
 )
-def test_broken_files_name_the_field(change, field: str) -> None:
-    import copy
-
+def test_broken_files_name_the_field_and_the_rule(change, field: str, rule: str) -> None:
     data = copy.deepcopy(GOOD)
     change(data)
     with pytest.raises(InstrumentError) as error:
         parse_instrument(data)
     assert error.value.field == field
+    assert rule in error.value.rule
+
+
+def test_a_valid_file_reads_as_before() -> None:
+    """Numbers as versions become text, the title defaults to the id, item texts are stripped,
+    labels are optional and sorted, and the plain form keys the labels by text (JSON)."""
+    data = {**copy.deepcopy(GOOD), "version": 1.0}
+    data["scale"]["labels"] = {7: "yes", 1: "no"}
+    data["items"][0]["text"] = "  A?  "
+    instrument = parse_instrument(data)
+    assert (instrument.version, instrument.title) == ("1.0", "mini")
+    assert list(instrument.scale.labels) == [1, 7]
+    assert instrument.to_dict() == {
+        "id": "mini",
+        "version": "1.0",
+        "title": "mini",
+        "scale": {"min": 1, "max": 7, "labels": {"1": "no", "7": "yes"}},
+        "items": [
+            {"id": "a", "text": "A?", "reversed": False},
+            {"id": "b", "text": "B?", "reversed": True},
+        ],
+    }
+    unlabelled = parse_instrument({**GOOD, "scale": {"min": 0, "max": 3, "labels": None}})
+    assert dict(unlabelled.scale.labels) == {}
+    assert unlabelled.scale.points == [0, 1, 2, 3]
+
+
+def test_an_oversized_file_is_refused_before_parsing(tmp_path: Path) -> None:
+    huge = tmp_path / "huge.yaml"
+    huge.write_text(yaml.safe_dump(GOOD) + "#" * MAX_FILE_BYTES)
+    with pytest.raises(InstrumentError, match="is larger than 64 KiB") as error:
+        load_instrument_file(huge)
+    assert error.value.field == "(file)"
 
 
 def test_invalid_yaml_and_unknown_ids(tmp_path: Path) -> None:
