@@ -16,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, PlainSerializer, field_valida
 
 from service.api.params import MAX_ROW_ID
 from service.db.models import Role
+from service.robot_safety import SafetyState
 from service.text_rules import Line, Text
 from service.timestamps import utc_iso
 
@@ -214,3 +215,85 @@ class AuditOut(BaseModel):
     entity: str
     entity_id: int | None
     detail: dict[str, Any]
+
+# --- analysis, robots and the caller: response models ------------------------------------------
+
+
+class ResponseCountOut(BaseModel):
+    """Stored answer sheets of one scenario and planner (zero where none is stored yet)."""
+
+    scenario: str
+    planner: str
+    responses: int
+
+
+class AnalysisOut(BaseModel):
+    """A study's analysis so far: the tables are the rows of the run's CSV files, as objects
+    keyed by their columns (null where a test could not run)."""
+
+    study: str
+    error_bar: str
+    include_withdrawn: bool
+    withdrawn_left_out: int = Field(description="withdrawn participants whose answers are out")
+    responses: int = Field(description="answer sheets analyzed")
+    counts: list[ResponseCountOut]
+    export_sha256: str | None = Field(description="the analyzed export's digest; null if empty")
+    warnings: list[str]
+    summary: list[dict[str, Any]] = Field(description="rows of summary.csv")
+    tests: list[dict[str, Any]] = Field(description="rows of tests.csv")
+    reliability: list[dict[str, Any]] = Field(description="rows of reliability.csv")
+    files: dict[str, str] = Field(description="file name -> its download URL; empty if no run")
+
+
+class SafetyOut(BaseModel):
+    """The safety state every console page shows (``service.robot_safety.safety_of``)."""
+
+    state: SafetyState
+    headline: str
+    action: str
+
+
+class RobotStatusOut(BaseModel):
+    robot_id: str
+    link: str = Field(description="disabled (no zenoh config), connecting or connected")
+    alive: bool = Field(description="the runtime's liveliness token is up")
+    status: dict[str, Any] | None = Field(
+        description="the runtime's latest status message, as published"
+    )
+    status_age_s: float | None
+    last_event: dict[str, Any] | None
+    safety: SafetyOut
+
+
+class EstopOut(BaseModel):
+    """The e-stop's answer: ``error`` when it was not confirmed, else the runtime's ``reply``."""
+
+    robot_id: str
+    engage: bool
+    confirmed: bool
+    error: str | None = None
+    reply: dict[str, Any] | None = None
+
+
+class CallerOut(BaseModel):
+    """Who the request was made by, and how it authenticated (token, cookie or tablet)."""
+
+    name: str
+    role: str
+    via: str
+
+
+class TokenListed(BaseModel):
+    """An API token as listed: never the token itself."""
+
+    id: int
+    name: str
+    username: str
+    created_at: Timestamp
+    expires_at: Timestamp
+    revoked_at: Timestamp | None
+
+
+class SessionsEndedOut(BaseModel):
+    username: str
+    sessions_ended: int

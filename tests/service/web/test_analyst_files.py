@@ -11,7 +11,7 @@ from pathlib import Path
 import pandas as pd
 
 from analysis import run_analysis
-from service.api.analysis import MEDIA_TYPES
+from service.study_analysis import MEDIA_TYPES
 from testkit.api_client import add_members
 from tests.service.conftest import Clients
 from tests.service.web.test_cookie_and_analysis_api import answered_study, log_in
