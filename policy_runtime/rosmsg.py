@@ -1,7 +1,7 @@
 """ROS 2 messages as CDR bytes, exactly as zenoh-bridge-ros2dds carries them.
 
 The runtime, the simulator, the tests and the dataset tools all go through this module, so that
-there is one definition of what a Twist or a PointCloud2 looks like on the wire. Serialisation is
+there is one definition of what a Twist or a PointCloud2 looks like on the wire. Serialization is
 done by ``rosbags`` (no ROS install); payloads include the 4-byte CDR encapsulation header.
 Decoding failures of any kind surface as :class:`MessageDecodeError`, so that a long-running node
 can count and drop a malformed sample instead of dying on it. Every decode is bounded first:
@@ -121,7 +121,7 @@ def check_size(size: int, typename: str) -> None:
 
 
 def deserialize(raw: bytes | bytearray | memoryview, typename: str) -> Any:
-    """Deserialise CDR bytes, mapping every failure to :class:`MessageDecodeError`."""
+    """Deserialize CDR bytes, mapping every failure to :class:`MessageDecodeError`."""
     check_size(len(raw), typename)
     data = bytes(raw) if not isinstance(raw, bytes) else raw
     if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
@@ -151,7 +151,7 @@ def decode_twist(raw: bytes) -> tuple[float, float]:
 def encode_pointcloud2(
     points: np.ndarray, stamp: float, frame_id: str = "velodyne", *, extra_intensity: bool = True
 ) -> bytes:
-    """An unorganised cloud (height 1) of float32 x, y, z, intensity, as a VLP-16 driver sends."""
+    """An unorganized cloud (height 1) of float32 x, y, z, intensity, as a VLP-16 driver sends."""
     xyz = np.asarray(points, dtype=np.float32)
     if xyz.ndim != 2 or xyz.shape[1] < 3:
         raise ValueError(f"points must have shape (N, >=3), got {xyz.shape}")

@@ -1,12 +1,12 @@
 """3D CNN over the binary voxel grid (VoxNet-style, Maturana & Scherer 2015), built to be cheap.
 
 The reference implementation convolved the full-resolution grid without strides and flattened
-158,400 features into a 162-million-parameter matrix (630 ms a frame on a 2-core CPU). Here the
-grid is reduced early instead: a 4x4x4 stride-4 "patch" convolution turns each 20 cm cube of
-64 binary cells into learned features (the occupancy is sparse, so little is lost), two
-stride-2 3x3x3 convolutions with BatchNorm follow, a 1x1x1 convolution narrows the channels,
-and the small remaining grid (10 x 8 x 4 for the paper's 160 x 120 x 50) is flattened, keeping
-where things are, into one linear projection. A few milliseconds a frame on a CPU.
+158,400 features into a 162-million-parameter matrix (the README compares the two encoders'
+timings). Here the grid is reduced early instead: a 4x4x4 stride-4 "patch" convolution turns
+each 20 cm cube of 64 binary cells into learned features (the occupancy is sparse, so little is
+lost), two stride-2 3x3x3 convolutions with BatchNorm follow, a 1x1x1 convolution narrows the
+channels, and the small remaining grid (10 x 8 x 4 for the paper's 160 x 120 x 50) is
+flattened, keeping where things are, into one linear projection.
 """
 
 from __future__ import annotations
@@ -64,6 +64,6 @@ class VoxelEncoder(nn.Module):
                 f"voxels must have shape (B, {', '.join(map(str, self.grid_shape))}), "
                 f"got {tuple(voxels.shape)}"
             )
-        x = voxels.to(dtype=self.stem[0].weight.dtype).unsqueeze(1)
+        x = voxels.to(dtype=next(self.stem.parameters()).dtype).unsqueeze(1)
         x = self.reduce(self.down2(self.down1(self.stem(x))))
         return self.project(x)

@@ -48,7 +48,7 @@ def _mlp(*sizes: int, dropout: float = 0.0) -> nn.Sequential:
 class FusionPolicy(nn.Module):
     """``policy(voxels, image, goal) -> (waypoints (B, 5, 2), action (B, 2))``.
 
-    ``voxels`` (B, N, 160, 120, 50) bool/float and ``image`` (B, N, 3, 224, 224) normalised
+    ``voxels`` (B, N, 160, 120, 50) bool/float and ``image`` (B, N, 3, 224, 224) normalized
     (see :func:`policy_runtime.perception.preprocess_image`), ``None`` for the modality a
     unimodal policy lacks; ``goal`` (B, 2) metres in the base frame (2.5 m ahead on the path).
     """
@@ -126,9 +126,9 @@ class FusionPolicy(nn.Module):
         return sum(p.numel() for p in self.parameters())
 
     def load_imagenet_weights(self, path: str | Path) -> None:
-        """Initialise the ResNet-18 trunk from torchvision's ImageNet file (``fc`` excluded)."""
+        """Initialize the ResNet-18 trunk from torchvision's ImageNet file (``fc`` excluded)."""
         if self.image_encoder is None:
-            raise ValueError(f"a {self.modality!r} policy has no image encoder to initialise")
+            raise ValueError(f"a {self.modality!r} policy has no image encoder to initialize")
         self.image_encoder.load_imagenet_weights(path)
 
     def encode_lidar(self, voxels: torch.Tensor) -> torch.Tensor:
@@ -138,7 +138,7 @@ class FusionPolicy(nn.Module):
         return self.lidar_encoder(voxels)
 
     def encode_image(self, image: torch.Tensor) -> torch.Tensor:
-        """One frame per sample: ``(B, 3, 224, 224)`` normalised to ``(B, image_features)``."""
+        """One frame per sample: ``(B, 3, 224, 224)`` normalized to ``(B, image_features)``."""
         if self.image_encoder is None:
             raise ValueError(f"a {self.modality!r} policy has no image encoder")
         size = self.image_spec.size

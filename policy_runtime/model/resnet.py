@@ -40,7 +40,7 @@ class BasicBlock(nn.Module):
 
 
 class ResNet18(nn.Module):
-    """``(B, 3, H, W)`` ImageNet-normalised images to ``(B, out_features)`` embeddings."""
+    """``(B, 3, H, W)`` ImageNet-normalized images to ``(B, out_features)`` embeddings."""
 
     def __init__(self, out_features: int) -> None:
         super().__init__()
@@ -57,8 +57,8 @@ class ResNet18(nn.Module):
         for module in self.modules():
             if isinstance(module, nn.Conv2d):
                 nn.init.kaiming_normal_(module.weight, mode="fan_out", nonlinearity="relu")
-        # channels_last lets oneDNN pick its fast kernels: about 2x on a CPU at batch 1.
-        self.to(memory_format=torch.channels_last)
+        # channels_last lets oneDNN pick its fast convolution kernels on a CPU.
+        self.to(memory_format=torch.channels_last)  # type: ignore[call-overload]  # torch's stubs of Module.to omit memory_format, which it accepts
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         x = x.contiguous(memory_format=torch.channels_last)

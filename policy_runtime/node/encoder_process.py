@@ -3,10 +3,10 @@
 Why a process: the control tick must never wait for an encoder, and threads cannot promise that.
 A ResNet-18 forward pass is a few hundred Python calls between torch kernels, each holding the
 GIL; when the machine is busy the encoder thread is preempted while it holds the GIL and the
-control thread waits behind it, whatever their priorities (on this 2-core machine, with another
-job on one core, encoder threads pushed the tick jitter p99 from 0.9 ms with the idle planner to
-20 ms). In a child process the encoders have their own GIL, and the operating system's scheduler,
-which knows the child is niced, is all that stands between them and the control loop.
+control thread waits behind it, whatever their priorities (the README's tick-jitter figures,
+from ``bench/bench_runtime.py``, show the effect). In a child process the encoders have their own
+GIL, and the operating system's scheduler, which knows the child is niced, is all that stands
+between them and the control loop.
 
 The child is started with the ``spawn`` method (the parent runs zenoh and torch threads, whose
 locks ``fork`` would copy mid-use) and receives the planners' extractors by pickling; their torch
@@ -34,7 +34,7 @@ import numpy as np
 import torch
 import torch.multiprocessing
 
-from policy_runtime.node.encoders import EncoderError, FrameRejected
+from policy_runtime.node.encoder_errors import EncoderError, FrameRejected
 from policy_runtime.node.planners.base import FrameExtractor, Modality
 from policy_runtime.perception.images import UndecodableImage
 

@@ -24,8 +24,9 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
+from policy_runtime.node.encoder_errors import EncoderError, FrameRejected
 from policy_runtime.node.planners import PlannerEntry
-from policy_runtime.node.planners.base import FeatureEncoder, Modality
+from policy_runtime.node.planners.base import FeatureEncoder, FrameExtractor, Modality
 from policy_runtime.node.sensors import Latest, SensorHub
 from policy_runtime.protocol.supervised import Supervisor
 
@@ -38,20 +39,10 @@ _POLL_S = 0.5
 _RATE_WINDOW_S = 2.0
 
 
-class EncoderError(RuntimeError):
-    """An encode that failed, in the extractor (its exception, as ``Type: message``) or because
-    the encoder process is gone."""
-
-
-class FrameRejected(ValueError):
-    """The frame itself could not be read (a truncated camera frame): it is dropped and counted
-    as malformed, and the planner keeps driving on the frames before and after it."""
-
-
 class EncoderThreads:
     """The LiDAR and camera encoder threads of one runtime, and the process they feed.
 
-    The constructor starts the encoder process (seconds: it imports torch) so that a runtime is
+    The constructor starts the encoder process (which imports torch) so that a runtime is
     ready only once its encoders are; :meth:`start` starts the threads once the control loop,
     which says which planner is active, exists.
     """
@@ -78,24 +69,21 @@ class EncoderThreads:
             ("image", hub.image, lambda image: image.data),
         )
         self.process: EncoderProcess | None = None
-        encoders = {
-            name: entry
-            for name, entry in planners.items()
-            if isinstance(entry.planner, FeatureEncoder)
-        }
-        if not encoders:
+        extractors: dict[str, FrameExtractor] = {}
+        for name, entry in planners.items():
+            planner = entry.planner
+            if isinstance(planner, FeatureEncoder):
+                extractors[name] = planner.extractor
+        if not extractors:
             return
         from policy_runtime.node.encoder_process import EncoderProcess
 
         try:
-            self.process = EncoderProcess(
-                {name: entry.planner.extractor for name, entry in encoders.items()},  # type: ignore[union-attr]
-                torch_threads=torch_threads,
-            )
+            self.process = EncoderProcess(extractors, torch_threads=torch_threads)
         except EncoderError as exc:  # the learned planners are refused; the others still work
             log.error("encoder process did not start: %s", exc)
-            for entry in encoders.values():
-                entry.fault = f"encoder process did not start: {exc}"
+            for name in extractors:
+                planners[name].fault = f"encoder process did not start: {exc}"
             return
 
     def start(self, active: Callable[[], PlannerEntry]) -> None:

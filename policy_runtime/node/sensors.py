@@ -11,7 +11,7 @@ times are monotonic, so sensor ages never depend on the robot's clock.
 
 LiDAR frames are reduced here, once per frame, to the 2D obstacle points (base frame, within the
 obstacle height band and range, one point per 5 cm cell) that the safety layer and the classical
-planner read every tick, and to their clearance field (:mod:`.clearance`).
+planner read every tick (:mod:`.obstacles`), and to their clearance field (:mod:`.clearance`).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 import zenoh
@@ -31,7 +31,8 @@ from PIL import Image as PILImage
 
 from policy_runtime import rosmsg
 from policy_runtime.node.clearance import ClearanceField, clearance_field
-from policy_runtime.node.config import RuntimeConfig, SafetyConfig
+from policy_runtime.node.config import RuntimeConfig
+from policy_runtime.node.obstacles import obstacle_points
 from policy_runtime.perception.pointcloud import points_from_pointcloud2
 from policy_runtime.protocol.supervised import Supervisor
 
@@ -40,7 +41,6 @@ log = logging.getLogger(__name__)
 T = TypeVar("T")
 
 LIDAR, IMAGE, ODOM, EXTERNAL = "lidar", "image", "odom", "external_cmd"
-_OBSTACLE_CELL_M = 0.05
 MAX_IMAGE_SIDE = 8192
 """Widest or tallest camera frame accepted, in pixels."""
 _IMAGE_FORMATS = {b"\xff\xd8\xff": "JPEG", b"\x89PNG\r\n\x1a\n": "PNG"}
@@ -48,7 +48,7 @@ _IMAGE_FORMATS = {b"\xff\xd8\xff": "JPEG", b"\x89PNG\r\n\x1a\n": "PNG"}
 
 def decode_camera_frame(raw: bytes) -> rosmsg.Image:
     """A CompressedImage whose data is a JPEG or PNG of at most :data:`MAX_IMAGE_SIDE` pixels a
-    side; only the image header is parsed (microseconds), the pixels are left to the encoder."""
+    side; only the image header is parsed, the pixels are left to the encoder."""
     image = rosmsg.decode_compressed_image(raw)
     if not any(image.data.startswith(magic) for magic in _IMAGE_FORMATS):
         raise rosmsg.MessageDecodeError("CompressedImage.data: not a JPEG or PNG image")
@@ -72,29 +72,6 @@ class LidarFrame:
     points: np.ndarray
     obstacles: np.ndarray
     clearance: ClearanceField
-
-
-def obstacle_points(points: np.ndarray, lidar_to_base: np.ndarray, cfg: SafetyConfig) -> np.ndarray:
-    """``(M, 2)`` float32 x, y (base frame) of the points that can block the robot, deduplicated to
-    one per 5 cm cell so that a tick's cost does not grow with the LiDAR's resolution."""
-    base = points @ lidar_to_base[:3, :3].T.astype(np.float32) + lidar_to_base[:3, 3].astype(
-        np.float32
-    )
-    z = base[:, 2]
-    planar = base[:, :2]
-    keep = (
-        (z > cfg.obstacle_min_height_m)
-        & (z < cfg.obstacle_max_height_m)
-        & (np.einsum("ij,ij->i", planar, planar) < cfg.obstacle_range_m**2)
-    )
-    planar = planar[keep]
-    if planar.shape[0] == 0:
-        return np.empty((0, 2), dtype=np.float32)
-    cells = np.floor(planar / _OBSTACLE_CELL_M).astype(np.int64)
-    span = int(2 * cfg.obstacle_range_m / _OBSTACLE_CELL_M) + 2
-    keys = (cells[:, 0] + span) * (2 * span) + (cells[:, 1] + span)
-    _, first = np.unique(keys, return_index=True)
-    return np.ascontiguousarray(planar[first])
 
 
 class Latest(Generic[T]):
@@ -233,7 +210,8 @@ class SensorHub:
             subscriber.undeclare()
         for thread in self._threads:
             thread.join(timeout=2.0)
-        for slot in (self.lidar, self.image, self.odom, *self.external.values()):
+        slots: list[Latest[Any]] = [self.lidar, self.image, self.odom, *self.external.values()]
+        for slot in slots:
             slot.close()
 
 

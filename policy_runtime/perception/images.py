@@ -1,13 +1,13 @@
-"""Camera frames to the normalised ``3 x 224 x 224`` tensor the image encoder takes.
+"""Camera frames to the normalized ``3 x 224 x 224`` tensor the image encoder takes.
 
 Aspect handling: the shorter side is resized to ``spec.size`` (bilinear, Pillow's antialiased
 filter) and the centre ``size x size`` square is cropped, so nothing is squashed; a 16:9 frame
-loses the outer 22 % on each side. Values are scaled to [0, 1] and normalised with the ImageNet
-mean and std, as the ImageNet-initialised ResNet-18 expects.
+loses the outer 22 % on each side. Values are scaled to [0, 1] and normalized with the ImageNet
+mean and std, as the ImageNet-initialized ResNet-18 expects.
 
 JPEG frames are decoded with Pillow's draft mode (DCT scaling) at the smallest power-of-two
-reduction that still covers the target size: a 1280x720 frame decodes at 640x360, about twice
-as fast, and training and runtime use this same function, so both see the same pixels.
+reduction that still covers the target size (a 1280x720 frame decodes at 640x360, a quarter of
+the pixels), and training and runtime use this same function, so both see the same pixels.
 """
 
 from __future__ import annotations
@@ -21,13 +21,15 @@ import numpy as np
 import torch
 from PIL import Image, UnidentifiedImageError
 
+from policy_runtime.perception.triples import float_triple
+
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
 @dataclass(frozen=True)
 class ImageSpec:
-    """Square input size and per-channel (RGB) normalisation of the image encoder's input."""
+    """Square input size and per-channel (RGB) normalization of the image encoder's input."""
 
     size: int = 224
     mean: tuple[float, float, float] = IMAGENET_MEAN
@@ -46,8 +48,8 @@ class ImageSpec:
     def from_dict(cls, data: dict[str, Any]) -> ImageSpec:
         return cls(
             size=int(data["size"]),
-            mean=tuple(float(v) for v in data["mean"]),  # type: ignore[arg-type]
-            std=tuple(float(v) for v in data["std"]),  # type: ignore[arg-type]
+            mean=float_triple(data["mean"], "ImageSpec.mean"),
+            std=float_triple(data["std"], "ImageSpec.std"),
         )
 
 
@@ -107,5 +109,5 @@ def preprocess_image(
     pixels = np.asarray(image, dtype=np.float32)
     mean = np.asarray(spec.mean, dtype=np.float32) * 255.0
     inverse_std = 1.0 / (np.asarray(spec.std, dtype=np.float32) * 255.0)
-    normalised = (pixels - mean) * inverse_std
-    return torch.from_numpy(np.ascontiguousarray(normalised.transpose(2, 0, 1)))
+    normalized = (pixels - mean) * inverse_std
+    return torch.from_numpy(np.ascontiguousarray(normalized.transpose(2, 0, 1)))

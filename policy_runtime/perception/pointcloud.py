@@ -1,8 +1,8 @@
 """sensor_msgs/PointCloud2 to an ``(N, 3)`` float32 array of x, y, z.
 
 The fields are read through one numpy structured view of the message's byte buffer (any field
-order, offsets, ``point_step`` padding, row padding of organised clouds, either endianness,
-float32 or float64 coordinates), so the only copy is the final vectorised gather of three
+order, offsets, ``point_step`` padding, row padding of organized clouds, either endianness,
+float32 or float64 coordinates), so the only copy is the final vectorized gather of three
 columns; no Python code runs per point. Any layout the message cannot satisfy raises
 :class:`~policy_runtime.rosmsg.MessageDecodeError`, which the runtime counts and drops.
 """

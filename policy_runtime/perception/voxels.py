@@ -25,6 +25,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from policy_runtime.perception.triples import float_triple
+
 
 @dataclass(frozen=True)
 class VoxelSpec:
@@ -50,9 +52,10 @@ class VoxelSpec:
     @property
     def shape(self) -> tuple[int, int, int]:
         """Cells along x, y, z: (160, 120, 50) for the paper's grid."""
-        return tuple(  # type: ignore[return-value]
+        x, y, z = (
             round((hi - lo) / self.cell) for lo, hi in zip(self.lower, self.upper, strict=True)
         )
+        return x, y, z
 
     @property
     def cells_per_metre(self) -> float:
@@ -67,8 +70,8 @@ class VoxelSpec:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> VoxelSpec:
         return cls(
-            lower=tuple(float(v) for v in data["lower"]),  # type: ignore[arg-type]
-            upper=tuple(float(v) for v in data["upper"]),  # type: ignore[arg-type]
+            lower=float_triple(data["lower"], "VoxelSpec.lower"),
+            upper=float_triple(data["upper"], "VoxelSpec.upper"),
             cell=float(data["cell"]),
         )
 
@@ -112,10 +115,10 @@ def flat_cell_indices(
         columns = _transformed(columns, _as_extrinsics(extrinsics))
     # One boolean pass per axis, then gather the survivors per axis: 1-D numpy passes over the
     # strided columns are several times faster than masking an (N, 3) block or a BLAS matmul.
-    keep = None
-    for column, lo, hi in zip(columns, spec.lower, spec.upper, strict=True):
-        inside = (column >= np.float64(lo)) & (column < np.float64(hi))
-        keep = inside if keep is None else keep & inside
+    bounds = list(zip(columns, spec.lower, spec.upper, strict=True))
+    keep = _inside(*bounds[0])
+    for column, lo, hi in bounds[1:]:
+        keep &= _inside(column, lo, hi)
     rows = np.flatnonzero(keep)
     flat = np.zeros(len(rows), dtype=np.int64)
     for column, lo, size in zip(columns, spec.lower, spec.shape, strict=True):
@@ -127,6 +130,11 @@ def flat_cell_indices(
         flat *= size
         flat += cells
     return flat
+
+
+def _inside(column: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """The half-open range test ``lo <= column < hi`` (False for NaN) of one axis."""
+    return (column >= np.float64(lo)) & (column < np.float64(hi))
 
 
 def _transformed(columns: list[np.ndarray], matrix: np.ndarray) -> list[np.ndarray]:

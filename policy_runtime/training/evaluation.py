@@ -114,7 +114,7 @@ def evaluate_classical(dataset: Dataset, bags: Sequence[str]) -> list[BagLoss]:
     from policy_runtime.node.config import ClassicalPlanner, SafetyConfig
     from policy_runtime.node.planners.base import Observation
     from policy_runtime.node.planners.classical import DynamicWindowPlanner
-    from policy_runtime.node.sensors import obstacle_points
+    from policy_runtime.node.obstacles import obstacle_points
 
     safety = SafetyConfig()
     planner = DynamicWindowPlanner(ClassicalPlanner(kind="classical"), safety)

@@ -32,7 +32,7 @@ from policy_runtime.node.planners.base import FeatureEncoder, Observation, Plann
 from policy_runtime.node.planners.classical import DynamicWindowPlanner
 from policy_runtime.node.planners.learned import LearnedPolicyPlanner
 from policy_runtime.node.safety import SafetyLayer
-from policy_runtime.node.sensors import obstacle_points
+from policy_runtime.node.obstacles import obstacle_points
 from policy_runtime.node.trial import to_robot_frame
 from policy_runtime.protocol import Point2, TrialMetrics
 from policy_runtime.sim.metrics import TrialRecorder

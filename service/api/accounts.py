@@ -14,11 +14,18 @@ from fastapi import APIRouter, Depends, HTTPException, Request, status
 from fastapi.concurrency import run_in_threadpool
 from fastapi.security import HTTPBasic, HTTPBasicCredentials
 from pydantic import BaseModel, ConfigDict, Field
-from sqlmodel import Session, select
+from sqlmodel import Session, col, select
 
 from service import auth, users
 from service.api.params import RowId
-from service.api.schemas import TokenOut, UserCreate, UserOut
+from service.api.schemas import (
+    CallerOut,
+    SessionsEndedOut,
+    TokenListed,
+    TokenOut,
+    UserCreate,
+    UserOut,
+)
 from service.auth import Admin, Caller, Staff
 from service.db.models import ApiToken, User
 from service.deps import get_db
@@ -53,15 +60,16 @@ class RoleChange(BaseModel):
     role: str
 
 
-def _token_out(row: ApiToken, username: str) -> dict:
-    return {
-        "id": row.id,
-        "name": row.name,
-        "username": username,
-        "created_at": utc_iso(row.created_at),
-        "expires_at": utc_iso(row.expires_at),
-        "revoked_at": utc_iso(row.revoked_at) if row.revoked_at else None,
-    }
+def _token_listed(row: ApiToken, username: str) -> TokenListed:
+    assert row.id is not None, "a stored token has an id"
+    return TokenListed(
+        id=row.id,
+        name=row.name,
+        username=username,
+        created_at=row.created_at,
+        expires_at=row.expires_at,
+        revoked_at=row.revoked_at,
+    )
 
 
 @router.post("/auth/token", response_model=TokenIssued, status_code=201)
@@ -110,21 +118,20 @@ def delete_token(actor: Staff, db: Db) -> None:
         db.commit()
 
 
-@router.get("/auth/tokens")
-def list_tokens(actor: Staff, db: Db, username: str | None = None) -> list[dict]:
+@router.get("/auth/tokens", response_model=list[TokenListed])
+def list_tokens(actor: Staff, db: Db, username: str | None = None) -> list[TokenListed]:
     """The caller's tokens (an admin: anyone's, with ``?username=``); never the token itself."""
-    query = select(ApiToken, User).join(User, User.id == ApiToken.user_id)
+    query = select(ApiToken, User).join(User, col(User.id) == col(ApiToken.user_id))
     if username is not None and username != actor.name:
         if not actor.may("admin"):
             raise HTTPException(status.HTTP_403_FORBIDDEN, "only an admin lists others' tokens")
-        query = query.where(User.id == users.get_user(db, username).id)
+        query = query.where(col(User.id) == users.get_user(db, username).id)
     elif username is None and actor.may("admin"):
         pass
     else:
-        query = query.where(ApiToken.user_id == actor.user_id)
-    return [
-        _token_out(token, user.username) for token, user in db.exec(query.order_by(ApiToken.id))
-    ]
+        query = query.where(col(ApiToken.user_id) == actor.user_id)
+    rows = db.exec(query.order_by(col(ApiToken.id)))
+    return [_token_listed(token, user.username) for token, user in rows]
 
 
 @router.delete("/auth/tokens/{token_id}", status_code=204)
@@ -137,9 +144,10 @@ def revoke_token_by_id(token_id: RowId, actor: Staff, db: Db) -> None:
         db.commit()
 
 
-@router.get("/me")
-def me(actor: Caller) -> dict:
-    return {"name": actor.name, "role": actor.role, "via": actor.via}
+@router.get("/me", response_model=CallerOut)
+def me(actor: Caller) -> CallerOut:
+    """Who is asking: a user by token or cookie, or a paired tablet."""
+    return CallerOut(name=actor.name, role=actor.role, via=actor.via)
 
 
 @router.get("/users", response_model=list[UserOut])
@@ -200,10 +208,10 @@ def change_role(username: str, body: RoleChange, actor: Admin, db: Db) -> User:
     return user
 
 
-@router.delete("/users/{username}/sessions")
-def end_sessions(username: str, actor: Admin, db: Db) -> dict:
+@router.delete("/users/{username}/sessions", response_model=SessionsEndedOut)
+def end_sessions(username: str, actor: Admin, db: Db) -> SessionsEndedOut:
     """End every browser session of a user (they log in again)."""
     user = users.get_user(db, username)
     ended = users.end_sessions(db, user, actor.name)
     db.commit()
-    return {"username": user.username, "sessions_ended": ended}
+    return SessionsEndedOut(username=user.username, sessions_ended=ended)

@@ -1,4 +1,5 @@
-"""Robot status and the emergency stop."""
+"""Robot status and the emergency stop (the snapshots and the e-stop's audit:
+:mod:`service.robots`)."""
 
 from __future__ import annotations
 
@@ -8,14 +9,13 @@ from typing import Any
 import anyio
 from fastapi import APIRouter, Depends, Request
 from pydantic import BaseModel, ConfigDict
-from sqlmodel import Session, col, select
 
 from policy_runtime.protocol import ROBOT_ID_PATTERN
-from service import audit
+from service.api.schemas import EstopOut, RobotStatusOut, SafetyOut
 from service.auth import Actor, require
-from service.db.models import Study, Trial, TrialState
 from service.errors import FieldError
 from service.robot_safety import safety_of
+from service.robots import audit_estop, estop_disabled, snapshot_of
 
 router = APIRouter(prefix="/api/robots", tags=["robots"])
 EXPERIMENTER = require("experimenter")
@@ -33,72 +33,27 @@ def _checked_id(robot_id: str) -> str:
     return robot_id
 
 
-@router.get("/{robot_id}/status")
+@router.get("/{robot_id}/status", response_model=RobotStatusOut)
 def robot_status(
     robot_id: str, request: Request, _: Actor = Depends(require("experimenter", "analyst"))
-) -> dict:
+) -> RobotStatusOut:
     """Liveliness, active planner, the latest status the runtime published, and the safety
     state every console page shows from it (:func:`service.robot_safety.safety_of`)."""
-    robot, robot_id = request.app.state.robot, _checked_id(robot_id)
-    snapshot = disabled_snapshot(robot_id) if robot is None else robot.snapshot(robot_id)
-    return {**snapshot, "safety": safety_of(snapshot)}
-
-
-def disabled_snapshot(robot_id: str) -> dict[str, Any]:
-    """What a snapshot says when the service has no robot link (no zenoh config); the id is
-    checked already."""
-    return {
-        "robot_id": robot_id,
-        "link": "disabled",
-        "alive": False,
-        "status": None,
-        "status_age_s": None,
-        "last_event": None,
-    }
-
-
-def _active_trial(db: Session, robot_id: str) -> Trial | None:
-    """The trial armed or running on the robot, if any: the study an e-stop belongs to."""
-    query = (
-        select(Trial)
-        .join(Study, Study.id == Trial.study_id)
-        .where(
-            Study.robot_id == robot_id, col(Trial.state).in_((TrialState.armed, TrialState.running))
-        )
-        .order_by(col(Trial.updated_at).desc())
-    )
-    return db.exec(query).first()
-
-
-def _audit_estop(engine: Any, actor: str, robot_id: str, engage: bool, confirmed: bool) -> None:
-    with Session(engine) as db:
-        trial = _active_trial(db, robot_id)
-        audit.record(
-            db,
-            actor,
-            "robot.estop",
-            "robot",
-            None,
-            study_id=trial.study_id if trial else None,
-            robot_id=robot_id,
-            engage=engage,
-            confirmed=confirmed,
-            trial_id=trial.id if trial else None,
-        )
-        db.commit()
+    snapshot = snapshot_of(request.app.state.robot, _checked_id(robot_id))
+    return RobotStatusOut(**snapshot, safety=SafetyOut(**safety_of(snapshot)))
 
 
 async def _write_audit(app: Any, *args: Any) -> None:
     """The e-stop's audit event, written after the answer (its failure is logged by
     :class:`service.after_answer.AfterAnswer`, never raised to the e-stop)."""
     async with app.state.db_gate.slot():
-        await anyio.to_thread.run_sync(_audit_estop, app.state.engine, *args)
+        await anyio.to_thread.run_sync(audit_estop, app.state.engine, *args)
 
 
-@router.post("/{robot_id}/estop")
+@router.post("/{robot_id}/estop", response_model=EstopOut, response_model_exclude_unset=True)
 async def estop(
     robot_id: str, body: EstopBody, request: Request, actor: Actor = Depends(EXPERIMENTER)
-) -> dict:
+) -> dict[str, Any]:
     """Engage or release the e-stop. Always answers; ``confirmed`` says if the runtime did.
 
     Who asks is read on the e-stop's own database lane (``service.deps.PRIORITY_ROUTES``: its
@@ -110,12 +65,7 @@ async def estop(
     robot = request.app.state.robot
     robot_id = _checked_id(robot_id)
     if robot is None:
-        result = {
-            "robot_id": robot_id,
-            "engage": body.engage,
-            "confirmed": False,
-            "error": "the robot link is disabled (NAVSTUDY_ZENOH_CONFIG is not set)",
-        }
+        result = estop_disabled(robot_id, body.engage)
     else:
         result = await anyio.to_thread.run_sync(
             robot.estop, robot_id, body.engage, limiter=request.app.state.db_gate.priority_threads

@@ -18,7 +18,6 @@ from sqlmodel import Session, select
 
 from service.access import visible_participant, visible_study
 from service.api.params import RowId
-from service.api.robots import disabled_snapshot
 from service.auth import Actor, require
 from service.db.models import Participant, Scenario, Study, StudySession, Trial
 from service.db.models import TrialState as S
@@ -27,6 +26,7 @@ from service.labels import APPROACH_LABELS, END_REASON_LABELS, SCENARIO_LABELS
 from service.labels import label as label_of
 from service.limits import StreamSlots
 from service.robot_safety import EVENT_LABELS, ROBOT_STATE_LABELS, safety_of
+from service.robots import disabled_snapshot
 from service.studies import get_study, planners_of
 from service.trial_states import STATE_LABELS
 from service.trials import progress, replaced_ids

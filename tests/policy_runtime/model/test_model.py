@@ -154,13 +154,13 @@ def test_the_model_overfits_a_tiny_batch() -> None:
     policy = FusionPolicy("multimodal", TINY, image_spec=TINY_IMAGE).train()
     voxels, image, goal = inputs(4, size=32, seed=4)
     target = (torch.cumsum(torch.rand(4, 5, 2) * 0.5, dim=1), torch.rand(4, 2))
-    optimiser = torch.optim.Adam(policy.parameters(), lr=3e-3)
+    optimizer = torch.optim.Adam(policy.parameters(), lr=3e-3)
     losses = []
     for _ in range(25):
         loss = bc_loss(policy(voxels, image, goal), target)
-        optimiser.zero_grad()
+        optimizer.zero_grad()
         loss.total.backward()
-        optimiser.step()
+        optimizer.step()
         losses.append(loss.total.item())
     assert min(losses[-5:]) < losses[0] / 10, losses
 

@@ -11,7 +11,7 @@ from policy_runtime.node.config import ClassicalPlanner, RuntimeConfig
 from policy_runtime.node.planners.base import Observation
 from policy_runtime.node.planners.classical import DynamicWindowPlanner
 from policy_runtime.node.safety import SafetyLayer, corridor_blocked
-from policy_runtime.node.sensors import obstacle_points
+from policy_runtime.node.obstacles import obstacle_points
 from testkit.robot_peer import LIDAR_HEIGHT_M, person_points, wall_points
 
 CONFIG = RuntimeConfig()

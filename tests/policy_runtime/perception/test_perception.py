@@ -1,4 +1,4 @@
-"""Voxelisation at every boundary, PointCloud2 layouts as real CDR bytes, image preprocessing."""
+"""Voxelization at every boundary, PointCloud2 layouts as real CDR bytes, image preprocessing."""
 
 from __future__ import annotations
 
@@ -238,7 +238,7 @@ def test_pointcloud2_layouts(points: np.ndarray, layout: dict) -> None:
     assert np.array_equal(out, points)  # float32 values survive float64 storage exactly
 
 
-def test_pointcloud2_nan_points_reach_the_voxeliser_and_are_dropped() -> None:
+def test_pointcloud2_nan_points_reach_the_voxelizer_and_are_dropped() -> None:
     points = np.array([[1.0, 0.0, 1.0], [np.nan, np.nan, np.nan]], dtype=np.float32)
     out = points_from_pointcloud2(rosmsg.encode_pointcloud2(points, stamp=1.0))
     assert np.isnan(out[1]).all()
@@ -273,17 +273,17 @@ def encoded(array: np.ndarray, fmt: str) -> bytes:
     return buffer.getvalue()
 
 
-def normalised(rgb: tuple[int, int, int]) -> np.ndarray:
+def normalized(rgb: tuple[int, int, int]) -> np.ndarray:
     mean, std = np.array(ImageSpec().mean), np.array(ImageSpec().std)
     return (np.array(rgb) / 255.0 - mean) / std
 
 
-def test_png_pixel_value_is_normalised_exactly() -> None:
+def test_png_pixel_value_is_normalized_exactly() -> None:
     frame = np.empty((480, 640, 3), dtype=np.uint8)
     frame[:] = (10, 128, 250)
     tensor = preprocess_image(encoded(frame, "PNG"))
     assert tensor.dtype == torch.float32 and tensor.shape == (3, 224, 224)
-    expected = normalised((10, 128, 250))
+    expected = normalized((10, 128, 250))
     assert np.allclose(tensor.numpy(), expected[:, None, None], atol=1e-5)
 
 
@@ -292,7 +292,7 @@ def test_jpeg_bytes_decode_close_to_the_colour() -> None:
     frame[:] = (200, 60, 30)
     tensor = preprocess_image(encoded(frame, "JPEG"))
     assert tensor.shape == (3, 224, 224)
-    expected = normalised((200, 60, 30))
+    expected = normalized((200, 60, 30))
     # JPEG is lossy: a few levels of 255 per channel.
     assert np.abs(tensor.mean(dim=(1, 2)).numpy() - expected).max() < 4 / 255 / 0.224
 
@@ -303,7 +303,7 @@ def test_shorter_side_is_resized_and_the_centre_cropped() -> None:
     frame[:, 100:200, 1] = 255
     frame[:, 200:, 2] = 255
     tensor = preprocess_image(frame)
-    green, inner = normalised((0, 255, 0)), tensor[:, :, 4:-4].numpy()
+    green, inner = normalized((0, 255, 0)), tensor[:, :, 4:-4].numpy()
     assert np.allclose(inner, green[:, None, None], atol=1e-4)  # no red or blue: not squashed
     portrait = np.ascontiguousarray(frame.transpose(1, 0, 2))  # top to bottom now
     assert np.allclose(preprocess_image(portrait)[:, 4:-4, :], green[:, None, None], atol=1e-4)
@@ -319,7 +319,7 @@ def test_bgr_arrays_are_reordered() -> None:
     corner = np.zeros((224, 224, 3), dtype=np.uint8)
     corner[:] = (0, 0, 255)  # pure blue in BGR order is red
     assert np.allclose(
-        preprocess_image(corner, encoding="bgr")[:, 100, 100].numpy(), normalised((255, 0, 0))
+        preprocess_image(corner, encoding="bgr")[:, 100, 100].numpy(), normalized((255, 0, 0))
     )
 
 
