@@ -19,14 +19,14 @@ class AfterAnswer:
     """The writes under way, each with a description of what it writes."""
 
     def __init__(self) -> None:
-        self._tasks: dict[asyncio.Task, str] = {}
+        self._tasks: dict[asyncio.Task[None], str] = {}
 
     def spawn(self, write: Coroutine[Any, Any, None], what: str) -> None:
         task = asyncio.get_running_loop().create_task(write)
         self._tasks[task] = what
         task.add_done_callback(self._ended)
 
-    def _ended(self, task: asyncio.Task) -> None:
+    def _ended(self, task: asyncio.Task[None]) -> None:
         what = self._tasks.pop(task)
         if not task.cancelled() and task.exception() is not None:
             log.error("could not write %s", what, exc_info=task.exception())

@@ -25,14 +25,12 @@ used (see :func:`prune_login_sessions`).
 
 from __future__ import annotations
 
-import inspect
-import os
 import weakref
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
-from typing import Annotated, Any
+from typing import Annotated
 
 import anyio
 from fastapi import Depends, HTTPException, Request, status
@@ -45,9 +43,11 @@ from sqlmodel import Session, col, select
 from service import audit
 from service.audit import Action
 from service.db.models import ApiToken, LoginSession, Role, StudySession, User
+from service.db.rows import rows_changed, stored_id
 from service.deps import get_db, on_priority_lane
 from service.login_limits import Limits
 from service.security import needs_rehash, new_token, rehash, token_digest, verify_or_dummy
+from service.settings import env_int
 from service.timestamps import as_utc
 
 GRANTS: dict[str, frozenset[str]] = {
@@ -56,21 +56,13 @@ GRANTS: dict[str, frozenset[str]] = {
     Role.analyst: frozenset({"analyst"}),
     "tablet": frozenset({"tablet"}),
 }
-USER_ROLES = ("admin", "experimenter", "analyst")
 TABLET_HEADER = "x-tablet-token"
 
 
-def _env_int(name: str, default: int) -> int:
-    try:
-        return int(os.environ.get(name, default))
-    except ValueError:
-        return default
-
-
-SESSION_IDLE = timedelta(seconds=_env_int("NAVSTUDY_SESSION_IDLE_S", 7200))
-SESSION_MAX = timedelta(seconds=_env_int("NAVSTUDY_SESSION_MAX_S", 12 * 3600))
-TOKEN_MAX_DAYS = _env_int("NAVSTUDY_TOKEN_MAX_DAYS", 365)
-SESSION_RETENTION = timedelta(days=_env_int("NAVSTUDY_SESSION_RETENTION_DAYS", 30))
+SESSION_IDLE = timedelta(seconds=env_int("NAVSTUDY_SESSION_IDLE_S", 7200))
+SESSION_MAX = timedelta(seconds=env_int("NAVSTUDY_SESSION_MAX_S", 12 * 3600))
+TOKEN_MAX_DAYS = env_int("NAVSTUDY_TOKEN_MAX_DAYS", 365)
+SESSION_RETENTION = timedelta(days=env_int("NAVSTUDY_SESSION_RETENTION_DAYS", 30))
 PRUNE_BATCH = 100
 TOUCH_EVERY = timedelta(seconds=60)
 
@@ -119,8 +111,8 @@ def use_limits(engine: Engine, limits: Limits) -> None:
 def token_actor(db: Session, token: str) -> Actor | None:
     row = db.exec(
         select(ApiToken, User)
-        .join(User, User.id == ApiToken.user_id)
-        .where(ApiToken.token_hash == token_digest(token.strip()))
+        .join(User, col(User.id) == col(ApiToken.user_id))
+        .where(col(ApiToken.token_hash) == token_digest(token.strip()))
     ).first()
     if row is None:
         return None
@@ -139,7 +131,7 @@ def tablet_actor(request: Request, db: Session) -> Actor | None:
     token = request.headers.get(TABLET_HEADER, "").strip()
     if not token:
         return None
-    query = select(StudySession).where(StudySession.tablet_token_hash == token_digest(token))
+    query = select(StudySession).where(col(StudySession.tablet_token_hash) == token_digest(token))
     session = db.exec(query).first()
     if session is None or session.ended_at is not None:
         return None
@@ -159,49 +151,55 @@ def session_expired(login: LoginSession, now: datetime) -> str | None:
     return None
 
 
-def _cookies() -> Any:
-    from service.web import browser_session  # imported late: service.web imports this module
-
-    return browser_session
-
-
 def logged_in_user(request: Request, db: Session) -> Actor | None:
-    """The user of the request's cookie session, if the session is live and the account enabled."""
-    cookies = _cookies()
-    cached = getattr(request.state, "cookie_actor", False)
-    if cached is not False:
+    """The user of the request's cookie session, if the session is live and the account enabled
+    (looked up once per request: the answer is kept on ``request.state``)."""
+    from service.web import browser_session as cookies  # late: service.web imports this module
+
+    if hasattr(request.state, "cookie_actor"):
+        cached: Actor | None = request.state.cookie_actor
         return cached
     actor = None
     sid = cookies.browser_session(request).sid if cookies.COOKIE in request.cookies else None
     if sid:
-        row = db.exec(
-            select(LoginSession, User)
-            .join(User, User.id == LoginSession.user_id)
-            .where(LoginSession.token_hash == token_digest(sid))
-        ).first()
-        now = utcnow()
-        if row is not None and not row[1].disabled and session_expired(row[0], now) is None:
-            login, user = row
-            if now - as_utc(login.last_seen_at) >= TOUCH_EVERY:
-                db.execute(
-                    update(LoginSession).where(LoginSession.id == login.id).values(last_seen_at=now)
-                )
-                db.commit()
-            actor = Actor(
-                name=user.username,
-                role=user.role,
-                user_id=user.id,
-                via="cookie",
-                login_session_id=login.id,
-            )
+        actor = _live_login(db, sid)
     request.state.cookie_actor = actor
     return actor
+
+
+def _live_login(db: Session, sid: str) -> Actor | None:
+    """The user of the login session ``sid`` if it is live and the account enabled; its
+    ``last_seen_at`` is moved on (at most every :data:`TOUCH_EVERY`)."""
+    row = db.exec(
+        select(LoginSession, User)
+        .join(User, col(User.id) == col(LoginSession.user_id))
+        .where(col(LoginSession.token_hash) == token_digest(sid))
+    ).first()
+    now = utcnow()
+    if row is None:
+        return None
+    login, user = row
+    if user.disabled or session_expired(login, now) is not None:
+        return None
+    if now - as_utc(login.last_seen_at) >= TOUCH_EVERY:
+        db.execute(
+            update(LoginSession).where(col(LoginSession.id) == login.id).values(last_seen_at=now)
+        )
+        db.commit()
+    return Actor(
+        name=user.username,
+        role=user.role,
+        user_id=user.id,
+        via="cookie",
+        login_session_id=login.id,
+    )
 
 
 def cookie_actor(request: Request, db: Session) -> Actor | None:
     """The cookie's user for the JSON API: a changing request must carry the CSRF header, else
     it is refused (403) rather than treated as anonymous."""
-    cookies = _cookies()
+    from service.web import browser_session as cookies  # late: service.web imports this module
+
     actor = logged_in_user(request, db)
     if actor is not None and request.method not in cookies.SAFE_METHODS:
         cookies.require_csrf(request, request.headers.get(cookies.CSRF_HEADER))
@@ -244,7 +242,7 @@ async def caller(
     return actor
 
 
-def require(*roles: str) -> Callable[..., Actor]:
+def require(*roles: str) -> Callable[[Actor], Awaitable[Actor]]:
     """A dependency that admits a caller holding any of ``roles`` (401 anonymous, 403 other)."""
 
     async def dependency(actor: Annotated[Actor, Depends(caller)]) -> Actor:  # no I/O: no thread
@@ -259,7 +257,7 @@ def require(*roles: str) -> Callable[..., Actor]:
 
 
 Caller = Annotated[Actor, Depends(caller)]
-Staff = Annotated[Actor, Depends(require(*USER_ROLES))]
+Staff = Annotated[Actor, Depends(require(*Role))]
 Admin = Annotated[Actor, Depends(require("admin"))]
 Experimenter = Annotated[Actor, Depends(require("experimenter"))]
 Reader = Annotated[Actor, Depends(require("experimenter", "analyst"))]
@@ -275,7 +273,7 @@ def _find_user(db: Session, username: str) -> User | None:
     try:
         if not valid_username(username):
             return None  # never sent to the database: NUL and friends break PostgreSQL queries
-        return db.exec(select(User).where(User.username == username)).first()
+        return db.exec(select(User).where(col(User.username) == username)).first()
     finally:
         # Give the connection back before the hash: a flood of logins waiting for the hash pool
         # must not hold every connection of the engine's pool (the user stays loaded, detached).
@@ -332,18 +330,11 @@ async def database(request: Request) -> AsyncIterator[Session]:
     """A database session as :func:`service.deps.get_db` gives one (whatever it waits for),
     for a route that must not hold one across a slow step (the hash of a login)."""
     made = get_db(request)
-    if inspect.isasyncgen(made):
-        db = await anext(made)
-        try:
-            yield db
-        finally:
-            await made.aclose()
-    else:
-        db = next(made)
-        try:
-            yield db
-        finally:
-            made.close()
+    db = await anext(made)
+    try:
+        yield db
+    finally:
+        await made.aclose()
 
 
 async def login(request: Request, username: str, password: str) -> User | None:
@@ -359,13 +350,13 @@ async def login(request: Request, username: str, password: str) -> User | None:
     limits.check_login(address, username)
     async with database(request) as db:
         user = await run_in_threadpool(_find_user, db, username)
-    usable = user is not None and not user.disabled
-    ok = await limits.hashing.run(verify_or_dummy, user.password_hash if usable else None, password)
-    if ok and usable and needs_rehash(user.password_hash):
-        user.password_hash = await limits.hashing.run(rehash, password)
+    usable = user if user is not None and not user.disabled else None
+    stored = usable.password_hash if usable is not None else None
+    ok = await limits.hashing.run(verify_or_dummy, stored, password)
+    rehashed = False
+    if ok and usable is not None and needs_rehash(usable.password_hash):
+        usable.password_hash = await limits.hashing.run(rehash, password)
         rehashed = True
-    else:
-        rehashed = False
     async with database(request) as db:
         return await run_in_threadpool(
             _outcome, db, limits, address, via, username, user, ok, rehashed
@@ -382,7 +373,10 @@ def issue_token(
     token = new_token()
     lifetime = timedelta(days=min(days or 90, TOKEN_MAX_DAYS))
     row = ApiToken(
-        user_id=user.id, name=name, token_hash=token_digest(token), expires_at=utcnow() + lifetime
+        user_id=stored_id(user),
+        name=name,
+        token_hash=token_digest(token),
+        expires_at=utcnow() + lifetime,
     )
     db.add(row)
     db.flush()
@@ -407,10 +401,10 @@ def prune_login_sessions(db: Session, now: datetime, limit: int = PRUNE_BATCH) -
     ``SESSION_RETENTION`` ago (none of them can log in any more, and the audit trail keeps who
     logged in when); how many were deleted. Bounded, so a login that prunes stays quick."""
     cutoff = now - SESSION_MAX - SESSION_RETENTION
-    old = select(LoginSession.id).where(LoginSession.created_at < cutoff)
-    ids = list(db.exec(old.order_by(LoginSession.id).limit(limit)))
+    old = select(LoginSession.id).where(col(LoginSession.created_at) < cutoff)
+    ids = list(db.exec(old.order_by(col(LoginSession.id)).limit(limit)))
     if ids:
-        db.execute(delete(LoginSession).where(LoginSession.id.in_(ids)))
+        db.execute(delete(LoginSession).where(col(LoginSession.id).in_(ids)))
         audit.record(
             db,
             audit.SYSTEM,
@@ -425,18 +419,19 @@ def prune_login_sessions(db: Session, now: datetime, limit: int = PRUNE_BATCH) -
 
 def end_user_sessions(db: Session, user_id: int, reason: str) -> int:
     """End every live login session of a user; how many ended."""
-    result = db.execute(
+    return rows_changed(
+        db,
         update(LoginSession)
-        .where(LoginSession.user_id == user_id, LoginSession.ended_at.is_(None))
-        .values(ended_at=utcnow(), end_reason=reason)
+        .where(col(LoginSession.user_id) == user_id, col(LoginSession.ended_at).is_(None))
+        .values(ended_at=utcnow(), end_reason=reason),
     )
-    return result.rowcount or 0
 
 
 def revoke_user_tokens(db: Session, user_id: int) -> int:
-    result = db.execute(
+    """Revoke every live API token of a user; how many were revoked."""
+    return rows_changed(
+        db,
         update(ApiToken)
-        .where(ApiToken.user_id == user_id, ApiToken.revoked_at.is_(None))
-        .values(revoked_at=utcnow())
+        .where(col(ApiToken.user_id) == user_id, col(ApiToken.revoked_at).is_(None))
+        .values(revoked_at=utcnow()),
     )
-    return result.rowcount or 0

@@ -24,7 +24,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import IO
+from typing import IO, cast
 
 import yaml
 from sqlmodel import Session, select
@@ -46,7 +46,8 @@ CHECKPOINTS = PROTOCOLS_DIR.parent / "checkpoints"
 def free_port() -> int:
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
+        port: int = probe.getsockname()[1]
+        return port
 
 
 def prepare_database(database_url: str) -> str:
@@ -228,8 +229,10 @@ class Supervisor:
                     self.entered = True
                 else:  # end of input: nothing more to read
                     self.selector.unregister(key.fd)
-            elif kind == "out" and not key.fileobj.closed and child.relay(key.fileobj) is False:
-                self._close_output(key.fileobj)
+            elif kind == "out":
+                stream = cast(IO[bytes], key.fileobj)  # registered by start: a child's stdout
+                if not stream.closed and child.relay(stream) is False:
+                    self._close_output(stream)
             elif kind == "exit":
                 self._exited(child)
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import AsyncIterator
+from collections.abc import AsyncGenerator
 
 from fastapi import Request
 from sqlmodel import Session
@@ -17,7 +17,7 @@ def on_priority_lane(request: Request) -> bool:
     return getattr(request.scope.get("route"), "path", None) in PRIORITY_ROUTES
 
 
-async def get_db(request: Request) -> AsyncIterator[Session]:
+async def get_db(request: Request) -> AsyncGenerator[Session, None]:
     """One session per request; anything not committed is rolled back.
 
     The request first waits, on the event loop, for one of the database's slots

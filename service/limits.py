@@ -35,6 +35,7 @@ import anyio
 from fastapi import HTTPException, status
 from sqlalchemy import Engine, event
 from sqlmodel import Session
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service.db.after_commit import CommitChannel
 from service.settings import PRIORITY_SLOTS, Settings
@@ -127,7 +128,7 @@ class DatabaseGate:
 
 
 async def refuse(
-    send: Any, code: int, body: dict[str, Any], headers: tuple[tuple[bytes, bytes], ...] = ()
+    send: Send, code: int, body: dict[str, Any], headers: tuple[tuple[bytes, bytes], ...] = ()
 ) -> None:
     """Answer a request from ASGI middleware with small JSON, and close the connection (what
     the client may still send is never read)."""
@@ -158,7 +159,7 @@ class BodyLimit:
 
     def __init__(
         self,
-        app: Any,
+        app: ASGIApp,
         default: int,
         large: int,
         large_routes: tuple[tuple[str, str], ...],
@@ -183,65 +184,28 @@ class BodyLimit:
             "limit_bytes": limit,
         }
 
-    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
         limit = self.limit_for(scope["method"], scope["path"])
-        length = None
-        for name, value in scope.get("headers", ()):
-            if name == b"content-length":
-                length = value
-        if length is not None:
-            if not length.isdigit():
-                await refuse(send, 400, {"error": "bad_content_length"})
-                return
-            if int(length) > limit:
-                await refuse(send, 413, self._too_large(limit))
-                return
-        received = 0
-        exceeded = False
-        timed_out = False
-        started = False
-
-        body_done = False
-
-        async def counted_receive() -> dict:
-            nonlocal received, exceeded, timed_out, body_done
-            if body_done:  # after the body: a stream waiting to hear of a disconnect
-                return await receive()
-            with anyio.move_on_after(self.timeout_s) as wait:
-                message = await receive()
-            if wait.cancelled_caught:
-                timed_out = True
-                raise _BodyTooLarge
-            if message["type"] == "http.request":
-                received += len(message.get("body", b""))
-                if received > limit:
-                    exceeded = True
-                    raise _BodyTooLarge
-                body_done = not message.get("more_body", False)
-            return message
-
-        async def guarded_send(message: dict) -> None:
-            nonlocal started
-            if exceeded or timed_out:
-                return  # whatever the app answers to a refused body, the refusal is the answer
-            started = started or message["type"] == "http.response.start"
-            await send(message)
-
+        refusal = self._refuse_by_header(scope, limit)
+        if refusal is not None:
+            await refuse(send, *refusal)
+            return
+        body = _CountedBody(receive, send, limit, self.timeout_s)
         try:
-            await self.app(scope, counted_receive, guarded_send)
+            await self.app(scope, body.receive, body.send)
         except _BodyTooLarge:
             pass
         except Exception:
-            if not (exceeded or timed_out):
+            if not body.refused:
                 raise
-        if started:
+        if body.started:
             return
-        if exceeded:
+        if body.exceeded:
             await refuse(send, 413, self._too_large(limit))
-        elif timed_out:
+        elif body.timed_out:
             await refuse(
                 send,
                 408,
@@ -250,6 +214,64 @@ class BodyLimit:
                     "detail": f"no part of the body came for {self.timeout_s:g} s",
                 },
             )
+
+    def _refuse_by_header(self, scope: Scope, limit: int) -> tuple[int, dict[str, Any]] | None:
+        """The status and body that refuse the request by its ``Content-Length`` alone (not a
+        number, or over ``limit``), before a byte of the body is read; None to read on."""
+        length = None
+        for name, value in scope.get("headers", ()):
+            if name == b"content-length":
+                length = value
+        if length is None:
+            return None
+        if not length.isdigit():
+            return 400, {"error": "bad_content_length"}
+        if int(length) > limit:
+            return 413, self._too_large(limit)
+        return None
+
+
+class _CountedBody:
+    """One request's body as :class:`BodyLimit` passes it on: counted chunk by chunk, each chunk
+    awaited ``timeout_s`` at most; past the limit or the time, the app's ``receive`` raises
+    :class:`_BodyTooLarge` and whatever the app still sends is dropped (the refusal answers)."""
+
+    def __init__(self, receive: Receive, send: Send, limit: int, timeout_s: float) -> None:
+        self._receive = receive
+        self._send = send
+        self.limit = limit
+        self.timeout_s = timeout_s
+        self.received = 0
+        self.exceeded = False
+        self.timed_out = False
+        self.started = False
+        self.done = False
+
+    @property
+    def refused(self) -> bool:
+        return self.exceeded or self.timed_out
+
+    async def receive(self) -> Message:
+        if self.done:  # after the body: a stream waiting to hear of a disconnect
+            return await self._receive()
+        with anyio.move_on_after(self.timeout_s) as wait:
+            message = await self._receive()
+        if wait.cancelled_caught:
+            self.timed_out = True
+            raise _BodyTooLarge
+        if message["type"] == "http.request":
+            self.received += len(message.get("body", b""))
+            if self.received > self.limit:
+                self.exceeded = True
+                raise _BodyTooLarge
+            self.done = not message.get("more_body", False)
+        return message
+
+    async def send(self, message: Message) -> None:
+        if self.refused:
+            return  # whatever the app answers to a refused body, the refusal is the answer
+        self.started = self.started or message["type"] == "http.response.start"
+        await self._send(message)
 
 
 # --- time to answer -----------------------------------------------------------------------------
@@ -266,17 +288,17 @@ class RequestDeadline:
     own bounds are :class:`StreamSlots`.
     """
 
-    def __init__(self, app: Any, timeout_s: float) -> None:
+    def __init__(self, app: ASGIApp, timeout_s: float) -> None:
         self.app = app
         self.timeout_s = timeout_s
 
-    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
         started = timed_out = False
 
-        async def watched_send(message: dict) -> None:
+        async def watched_send(message: Message) -> None:
             nonlocal started
             if timed_out:
                 return  # the 503 was the answer

@@ -34,26 +34,21 @@ from typing import Any, TypeVar
 
 from fastapi import HTTPException, status
 
+from service.settings import env_int
+
 T = TypeVar("T")
 Clock = Callable[[], float]
 
 
-def _env_int(name: str, default: int) -> int:
-    try:
-        return int(os.environ.get(name, default))
-    except ValueError:
-        return default
-
-
-ACCOUNT_FAILURES = _env_int("NAVSTUDY_LOGIN_ACCOUNT_FAILURES", 5)
-ADDRESS_FAILURES = _env_int("NAVSTUDY_LOGIN_ADDRESS_FAILURES", 20)
-LOCK_S = _env_int("NAVSTUDY_LOGIN_LOCK_S", 30)
-LOCK_MAX_S = _env_int("NAVSTUDY_LOGIN_LOCK_MAX_S", 900)
+ACCOUNT_FAILURES = env_int("NAVSTUDY_LOGIN_ACCOUNT_FAILURES", 5)
+ADDRESS_FAILURES = env_int("NAVSTUDY_LOGIN_ADDRESS_FAILURES", 20)
+LOCK_S = env_int("NAVSTUDY_LOGIN_LOCK_S", 30)
+LOCK_MAX_S = env_int("NAVSTUDY_LOGIN_LOCK_MAX_S", 900)
 # Half the cores hash (each hash is one lane, one core); the rest stay with the event loop.
-HASH_THREADS = _env_int("NAVSTUDY_HASH_THREADS", max(1, (os.cpu_count() or 2) // 2))
-HASH_MAX_WAITING = _env_int("NAVSTUDY_HASH_MAX_WAITING", 16)
-PAIRING_ADDRESS_FAILURES = _env_int("NAVSTUDY_PAIRING_ADDRESS_FAILURES", 10)
-PAIRING_GLOBAL_FAILURES = _env_int("NAVSTUDY_PAIRING_GLOBAL_FAILURES", 100)
+HASH_THREADS = env_int("NAVSTUDY_HASH_THREADS", max(1, (os.cpu_count() or 2) // 2))
+HASH_MAX_WAITING = env_int("NAVSTUDY_HASH_MAX_WAITING", 16)
+PAIRING_ADDRESS_FAILURES = env_int("NAVSTUDY_PAIRING_ADDRESS_FAILURES", 10)
+PAIRING_GLOBAL_FAILURES = env_int("NAVSTUDY_PAIRING_GLOBAL_FAILURES", 100)
 FORGET_AFTER_S = 3600.0
 MAX_KEYS = 10_000
 

@@ -20,6 +20,17 @@ from policy_runtime.protocol import ROBOT_ID_PATTERN
 PRIORITY_SLOTS = 2  # database slots kept for the e-stop's own lane
 
 
+def env_int(name: str, default: int) -> int:
+    """The integer in environment variable ``name``; ``default`` when unset or not a number.
+
+    For the module constants read once at import (the log-in time-outs and lock-outs of
+    :mod:`service.auth` and :mod:`service.login_limits`)."""
+    try:
+        return int(os.environ.get(name, default))
+    except ValueError:
+        return default
+
+
 def default_db_concurrency(cores: int | None) -> int:
     """Two database slots a core, 2 to 16. More requests in the database at once than that do
     not go faster (SQLite has one writer; PostgreSQL's work is bounded by the same cores), and

@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import re
 
-from sqlmodel import Session, select
+from sqlmodel import Session, col, select
 
 from service import audit
 from service.audit import Action
 from service.auth import end_user_sessions, revoke_user_tokens
 from service.db.models import Role, User
+from service.db.rows import stored_id
 from service.errors import FieldError, NotFound
 from service.security import hash_password
 from service.text_rules import control_problem
@@ -67,7 +68,7 @@ def _hash(password: str, username: str) -> str:
 def get_user(db: Session, username: str) -> User:
     user = None
     if valid_username(username):
-        user = db.exec(select(User).where(User.username == username)).first()
+        user = db.exec(select(User).where(col(User.username) == username)).first()
     if user is None:
         raise NotFound(f"no user {username.encode('unicode_escape').decode()!r}")
     return user
@@ -82,7 +83,7 @@ def check_role(role: str) -> str:
 def create_user(db: Session, username: str, password: str, role: str, actor: str) -> User:
     check_username(username)
     check_role(role)
-    if db.exec(select(User).where(User.username == username)).first() is not None:
+    if db.exec(select(User).where(col(User.username) == username)).first() is not None:
         raise FieldError(["username"], f"{username!r} exists already")
     user = User(username=username, password_hash=_hash(password, username), role=role)
     db.add(user)
@@ -95,7 +96,7 @@ def set_password(db: Session, user: User, password: str, actor: str) -> User:
     """A new password; the user's login sessions end (their tokens stay, revoke them apart)."""
     user.password_hash = _hash(password, user.username)
     db.add(user)
-    ended = end_user_sessions(db, user.id, "password_changed")
+    ended = end_user_sessions(db, stored_id(user), "password_changed")
     audit.record(db, actor, Action.USER_PASSWORD_CHANGED, "user", user.id, sessions_ended=ended)
     return user
 
@@ -105,8 +106,8 @@ def set_disabled(db: Session, user: User, disabled: bool, actor: str) -> User:
     user.disabled = disabled
     db.add(user)
     if disabled:
-        sessions = end_user_sessions(db, user.id, "disabled")
-        tokens = revoke_user_tokens(db, user.id)
+        sessions = end_user_sessions(db, stored_id(user), "disabled")
+        tokens = revoke_user_tokens(db, stored_id(user))
         audit.record(
             db, actor, Action.USER_DISABLED, "user", user.id, sessions_ended=sessions, tokens=tokens
         )
@@ -127,10 +128,10 @@ def set_role(db: Session, user: User, role: str, actor: str) -> User:
 
 def end_sessions(db: Session, user: User, actor: str) -> int:
     """End every browser session of ``user`` (they log in again); how many ended."""
-    ended = end_user_sessions(db, user.id, "ended_by_admin")
+    ended = end_user_sessions(db, stored_id(user), "ended_by_admin")
     audit.record(db, actor, Action.USER_SESSIONS_ENDED, "user", user.id, sessions=ended)
     return ended
 
 
 def list_users(db: Session) -> list[User]:
-    return list(db.exec(select(User).order_by(User.id)))
+    return list(db.exec(select(User).order_by(col(User.id))))

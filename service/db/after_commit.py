@@ -60,6 +60,8 @@ class CommitChannel(Generic[T]):
             engine = db.get_bind()
         except Exception:  # a session bound to no single engine: nobody can follow it
             return
+        if not isinstance(engine, Engine):  # bound to a connection: followers follow engines
+            return
         with self._lock:
             followers = list(self._followers.get(engine, []))
         for item in items:

@@ -114,4 +114,5 @@ def render(
         **context,
     }
     response = templates.TemplateResponse(request, template, values, status_code=status_code)
-    return save_session(request, response)
+    save_session(request, response)
+    return response
