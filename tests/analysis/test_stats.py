@@ -1,8 +1,10 @@
 """Every number of summary.csv, tests.csv and reliability.csv against an independent computation.
 
-The reference values are computed here with plain Python loops, numpy and scipy on a small
-hand-built study (unequal repetitions, one participant lacking a planner in one scenario), never
-through the package's pandas code paths.
+The participant means are computed here with plain Python loops on a small hand-built study
+(unequal repetitions, one participant lacking a planner in one scenario), never through the
+package's pandas code paths; the statistics on them come from scipy, statsmodels (Holm) and
+pingouin (rank-biserial r, Cronbach's alpha). test_against_references.py compares the
+hand-written statistics with those libraries on more data sets.
 """
 
 from __future__ import annotations
@@ -12,8 +14,10 @@ from itertools import combinations
 
 import numpy as np
 import pandas as pd
+import pingouin
 import pytest
 from scipy import stats
+from statsmodels.stats.multitest import multipletests
 
 from analysis import (
     compare,
@@ -176,27 +180,6 @@ def test_within_subject_interval_is_cousineau_morey(data, records):
     assert summary.loc[("one_person", "lidar", "q1"), "within_n"] == len(PARTICIPANTS)
 
 
-def holm_reference(p: list[float]) -> list[float]:
-    """Holm by its definition: adjusted p_(i) = max over j <= i of min(1, (m - j + 1) p_(j))."""
-    order = sorted(range(len(p)), key=lambda i: p[i])
-    m = len(p)
-    adjusted = [0.0] * m
-    running = 0.0
-    for rank, index in enumerate(order):
-        running = max(running, min(1.0, (m - rank) * p[index]))
-        adjusted[index] = running
-    return adjusted
-
-
-def rank_biserial_reference(a: np.ndarray, b: np.ndarray) -> float:
-    """(W+ - W-) / (n (n + 1) / 2) over the n non-zero differences."""
-    d = a - b
-    d = d[d != 0]
-    ranks = stats.rankdata(np.abs(d))
-    n = len(d)
-    return (ranks[d > 0].sum() - ranks[d < 0].sum()) / (n * (n + 1) / 2)
-
-
 def test_tests_every_number(data, records):
     tests = compare(data)
     reference = participant_means(records)
@@ -234,10 +217,11 @@ def test_tests_every_number(data, records):
                 assert row.n == len(both)
                 assert row.statistic == pytest.approx(expected.statistic)
                 assert row.p == pytest.approx(expected.pvalue)
-                assert row.effect_size == pytest.approx(rank_biserial_reference(a, b))
+                assert row.effect_size == pytest.approx(pingouin.wilcoxon(a, b)["RBC"].iloc[0])
                 assert row.effect_size_name == "rank_biserial"
                 p_values.append(expected.pvalue)
-            assert list(pairwise["p_holm"]) == pytest.approx(holm_reference(p_values))
+            _, adjusted, _, _ = multipletests(p_values, method="holm")
+            assert list(pairwise["p_holm"]) == pytest.approx(adjusted)
 
 
 def test_holm_known_values_nan_and_cap():
@@ -246,16 +230,15 @@ def test_holm_known_values_nan_and_cap():
     assert adjusted[[0, 2]] == pytest.approx([0.02, 0.04])
     assert np.isnan(adjusted[1])
     assert list(holm([0.6, 0.7])) == [1.0, 1.0]
-    p = np.random.default_rng(3).uniform(0, 0.2, 9)
-    assert holm(p) == pytest.approx(holm_reference(list(p)))
 
 
 def test_rank_biserial_sign_and_zero_differences():
     high, low = np.array([5, 4, 4, 3, 5]), np.array([3, 4, 2, 2, 1])
     assert rank_biserial(high, low) == pytest.approx(1.0)
     assert rank_biserial(low, high) == pytest.approx(-1.0)
+    # d = 1, 0, -1, 3, 3: the zero is dropped, ranks of |d| are 1.5, 1.5, 3.5, 3.5
     a, b = np.array([3.0, 4.0, 2.0, 5.0, 4.0]), np.array([2.0, 4.0, 3.0, 2.0, 1.0])
-    assert rank_biserial(a, b) == pytest.approx(rank_biserial_reference(a, b))
+    assert rank_biserial(a, b) == pytest.approx((1.5 + 3.5 + 3.5 - 1.5) / 10)
 
 
 def _two_planner_data(values: dict[str, tuple[int, int]]) -> pd.DataFrame:
@@ -322,9 +305,7 @@ def test_reliability_is_cronbach_alpha_over_participant_by_planner_means(data, r
             for p in PARTICIPANTS
             if p in reference[(scenario, planner, "q1")]
         ]
-        x = np.array(rows)
-        k = x.shape[1]
-        alpha = k / (k - 1) * (1 - x.var(axis=0, ddof=1).sum() / x.sum(axis=1).var(ddof=1))
+        alpha, _ = pingouin.cronbach_alpha(pd.DataFrame(rows))
         assert table.loc[scenario, "alpha"] == pytest.approx(alpha)
         assert table.loc[scenario, "n"] == len(rows)
         assert table.loc[scenario, "n_participants"] == len(PARTICIPANTS)
