@@ -10,7 +10,7 @@ with a 422 naming ``password``.
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PlainSerializer, field_validator
 
@@ -119,6 +119,10 @@ class EnrolRequest(_In):
 
 class WithdrawRequest(_In):
     reason: Text | None = Field(default=None, max_length=500)
+    delete_data: bool = Field(
+        default=False,
+        description="also delete the participant's questionnaire answers (cannot be undone)",
+    )
 
 
 class ParticipantOut(BaseModel):
@@ -141,6 +145,88 @@ class SessionOut(BaseModel):
     participant_id: int
     started_at: Timestamp
     ended_at: Timestamp | None
+
+
+class DeletedDataOut(BaseModel):
+    """How many rows deleting a withdrawn participant's answers cleared."""
+
+    responses: int
+    item_responses: int
+    audit_events: int = Field(description="audit events whose answer details were blanked")
+
+
+# --- tablet pairing and the tablet's questionnaire (``service/web/static/tablet.js`` and
+# ``runner.js`` read these shapes) ----------------------------------------------------------
+
+
+class PairingOut(BaseModel):
+    """Whether a tablet is paired with a session; the runner polls it while showing a code."""
+
+    session_id: int
+    participant: str = Field(description="the session participant's pseudonymous code")
+    paired: bool
+    code: str | None = Field(description="the outstanding pairing code, if any")
+    code_expires_at: Timestamp | None
+    ended: bool = Field(description="the session has ended: no tablet can pair with it")
+
+
+class PairingCodeOut(PairingOut):
+    """A new pairing code, with the tablet link carrying it and that link as a QR code."""
+
+    url: str = Field(description="``/tablet#code=...``: the code in the fragment, never sent")
+    qr_svg: str = Field(description="the link as an inline SVG QR code")
+
+
+class PairRequest(_In):
+    code: str | None = None
+
+
+class TabletTokenOut(BaseModel):
+    """The tablet token (shown once; the tablet sends it as ``X-Tablet-Token``)."""
+
+    token: str
+    session_id: int
+
+
+class ScalePointOut(BaseModel):
+    value: int
+    label: str
+
+
+class SheetItemOut(BaseModel):
+    id: str
+    text: str
+
+
+class TabletInstrumentOut(BaseModel):
+    """An instrument as the tablet shows it: texts and scale labels, nothing about scoring."""
+
+    id: str
+    version: str
+    title: str
+    scale: list[ScalePointOut]
+    items: list[SheetItemOut]
+
+
+class TabletWaitingOut(BaseModel):
+    state: Literal["waiting"]
+    session_id: int
+
+
+class TabletQuestionnaireOut(BaseModel):
+    """The next answer sheet; it never names the planner."""
+
+    state: Literal["questionnaire"]
+    trial_id: int
+    respondent: str = Field(description="the respondent's code, sent back with the answers")
+    respondent_label: str = Field(description="what the tablet calls the respondent")
+    two_person: bool
+    prompt: str = Field(description="the sentence saying which walk the sheet rates")
+    instrument: TabletInstrumentOut
+
+
+TabletNextOut = Annotated[TabletWaitingOut | TabletQuestionnaireOut, Field(discriminator="state")]
+"""What ``GET /api/tablet/next`` answers: ``waiting``, or the questionnaire to show."""
 
 
 class TrialOut(BaseModel):
@@ -215,6 +301,7 @@ class AuditOut(BaseModel):
     entity: str
     entity_id: int | None
     detail: dict[str, Any]
+
 
 # --- analysis, robots and the caller: response models ------------------------------------------
 

@@ -6,12 +6,9 @@ of answers 404, as one that does not exist. The members routes are in :mod:`serv
 
 from __future__ import annotations
 
-from datetime import UTC, datetime
-
 from fastapi import APIRouter, Depends
 from fastapi.responses import PlainTextResponse, Response
-from pydantic import Field
-from sqlmodel import Session, select
+from sqlmodel import Session, col, select
 
 from service import audit
 from service.access import (
@@ -24,6 +21,7 @@ from service.api import members
 from service.api.params import RowId
 from service.api.schemas import (
     AuditOut,
+    DeletedDataOut,
     EnrolRequest,
     ParticipantOut,
     SessionOut,
@@ -32,48 +30,20 @@ from service.api.schemas import (
     TrialOut,
     WithdrawRequest,
 )
-from service.api.views import INCLUDE_WITHDRAWN, LEFT_OUT_HEADER, study_out, trial_out
+from service.api.views import INCLUDE_WITHDRAWN, LEFT_OUT_HEADER, study_out, study_outs, trial_outs
 from service.auth import Actor, require
 from service.db.models import AuditEvent, Participant, StudySession, Trial, TrialState
 from service.deps import get_db
-from service.errors import Conflict, FieldError
 from service.export import tidy_csv, tidy_rows, withdrawn_left_out
-from service.studies import create_study, delete_participant_data, enrol, withdraw
-from service.study_protocol import ProtocolFileError, load_yaml_bounded, parse_protocol
-from service.templates_catalog import template_names, template_text
+from service.studies import delete_participant_data, enrol, withdraw
+from service.study_creation import create_study_from_request
+from service.study_sessions import close_session, open_session
+from service.templates_catalog import template_names
 
 router = APIRouter(prefix="/api", tags=["studies"])
 EXPERIMENTER = require("experimenter")
 READER = require("experimenter", "analyst")
 router.include_router(members.router)
-
-
-class WithdrawBody(WithdrawRequest):
-    delete_data: bool = Field(
-        default=False,
-        description="also delete the participant's questionnaire answers (cannot be undone)",
-    )
-
-
-def protocol_from_request(body: StudyCreate) -> dict:
-    """The protocol data of a create request, with overrides applied, before validation."""
-    given = [k for k in ("protocol_yaml", "protocol", "template") if getattr(body, k) is not None]
-    if len(given) != 1:
-        raise FieldError(["protocol"], "give exactly one of protocol_yaml, protocol or template")
-    if body.protocol is not None:
-        data = dict(body.protocol)
-    else:
-        text = (
-            body.protocol_yaml if body.protocol_yaml is not None else template_text(body.template)
-        )
-        try:
-            data = load_yaml_bounded(text, "protocol_yaml")
-        except ProtocolFileError as exc:
-            raise FieldError(["protocol_yaml"], exc.rule) from exc
-        if not isinstance(data, dict):
-            raise FieldError(["protocol_yaml"], "must be a mapping of protocol fields")
-    data.update(body.overrides)
-    return data
 
 
 @router.get("/templates")
@@ -86,13 +56,7 @@ def post_study(
     body: StudyCreate, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
 ) -> StudyOut:
     """Create a study from a protocol (YAML text, an object, or a shipped template)."""
-    try:
-        protocol = parse_protocol(protocol_from_request(body))
-    except ProtocolFileError as exc:
-        raise FieldError(
-            ["protocol", *exc.field.replace("[", ".").replace("]", "").split(".")], exc.rule
-        ) from exc
-    study = create_study(db, protocol, actor.name)
+    study = create_study_from_request(db, body, actor.name)
     db.commit()
     db.refresh(study)
     return study_out(db, study)
@@ -101,7 +65,7 @@ def post_study(
 @router.get("/studies", response_model=list[StudyOut])
 def list_studies(actor: Actor = Depends(READER), db: Session = Depends(get_db)) -> list[StudyOut]:
     """The studies the caller is a member of (every study for an admin)."""
-    return [study_out(db, s) for s in db.exec(visible_studies(actor))]
+    return study_outs(db, db.exec(visible_studies(actor)).all())
 
 
 @router.get("/studies/{study_id}", response_model=StudyOut)
@@ -146,7 +110,7 @@ def list_participants(
 ) -> list[Participant]:
     visible_study(db, actor, study_id)
     query = select(Participant).where(Participant.study_id == study_id)
-    return list(db.exec(query.order_by(Participant.enrolment_index)))
+    return list(db.exec(query.order_by(col(Participant.enrolment_index))))
 
 
 @router.get("/participants/{participant_id}", response_model=ParticipantOut)
@@ -159,7 +123,7 @@ def read_participant(
 @router.post("/participants/{participant_id}/withdraw", response_model=ParticipantOut)
 def post_withdraw(
     participant_id: RowId,
-    body: WithdrawBody,
+    body: WithdrawRequest,
     actor: Actor = Depends(EXPERIMENTER),
     db: Session = Depends(get_db),
 ) -> Participant:
@@ -177,15 +141,15 @@ def post_withdraw(
     return participant
 
 
-@router.post("/participants/{participant_id}/delete-data")
+@router.post("/participants/{participant_id}/delete-data", response_model=DeletedDataOut)
 def post_delete_data(
     participant_id: RowId, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
-) -> dict[str, int]:
+) -> DeletedDataOut:
     """Delete the answers of a participant who withdrew earlier (409 for one still taking
     part); answers how many responses, item responses and audit events were cleared."""
     counts = delete_participant_data(db, visible_participant(db, actor, participant_id), actor.name)
     db.commit()
-    return counts
+    return DeletedDataOut(**counts)
 
 
 @router.get("/participants/{participant_id}/schedule", response_model=list[TrialOut])
@@ -194,7 +158,7 @@ def read_schedule(
 ) -> list[TrialOut]:
     visible_participant(db, actor, participant_id)
     query = select(Trial).where(Trial.participant_id == participant_id)
-    return [trial_out(db, t) for t in db.exec(query.order_by(Trial.position))]
+    return trial_outs(db, db.exec(query.order_by(col(Trial.position))).all())
 
 
 @router.post("/participants/{participant_id}/sessions", response_model=SessionOut, status_code=201)
@@ -202,20 +166,7 @@ def post_session(
     participant_id: RowId, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
 ) -> StudySession:
     """Open a session (a sitting) for a participant; at most one is open at a time."""
-    participant = visible_participant(db, actor, participant_id)
-    if participant.withdrawn_at is not None:
-        raise Conflict(f"participant {participant.code} has withdrawn")
-    open_query = select(StudySession).where(
-        StudySession.participant_id == participant_id, StudySession.ended_at.is_(None)
-    )
-    if db.exec(open_query).first() is not None:
-        raise Conflict(f"participant {participant.code} already has an open session")
-    session = StudySession(
-        study_id=participant.study_id, participant_id=participant.id, created_by=actor.name
-    )
-    db.add(session)
-    db.flush()
-    audit.record(db, actor.name, "session.opened", "session", session.id, study_id=session.study_id)
+    session = open_session(db, visible_participant(db, actor, participant_id), actor.name)
     db.commit()
     db.refresh(session)
     return session
@@ -232,14 +183,8 @@ def read_session(
 def end_session(
     session_id: RowId, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
 ) -> StudySession:
-    session = visible_session(db, actor, session_id)
-    if session.ended_at is not None:
-        raise Conflict(f"session {session_id} has ended already")
-    session.ended_at = datetime.now(UTC)
-    session.tablet_token_hash = None
-    session.pairing_code = None
-    db.add(session)
-    audit.record(db, actor.name, "session.ended", "session", session.id, study_id=session.study_id)
+    """End a session: its tablet is unpaired and its pairing code void."""
+    session = close_session(db, visible_session(db, actor, session_id), actor.name)
     db.commit()
     db.refresh(session)
     return session
@@ -256,7 +201,8 @@ def list_trials(
     query = select(Trial).where(Trial.study_id == study_id)
     if state is not None:
         query = query.where(Trial.state == state)
-    return [trial_out(db, t) for t in db.exec(query.order_by(Trial.participant_id, Trial.position))]
+    query = query.order_by(col(Trial.participant_id), col(Trial.position))
+    return trial_outs(db, db.exec(query).all())
 
 
 @router.get("/studies/{study_id}/export.csv")
@@ -300,4 +246,4 @@ def read_audit(
 ) -> list[AuditEvent]:
     visible_study(db, actor, study_id)
     query = select(AuditEvent).where(AuditEvent.study_id == study_id)
-    return list(db.exec(query.order_by(AuditEvent.id)))
+    return list(db.exec(query.order_by(col(AuditEvent.id))))

@@ -1,14 +1,34 @@
-"""Turning stored rows into API bodies (shared by the routers and the pages)."""
+"""Turning stored rows into API bodies (shared by the routers and the pages).
+
+A list is shaped with the rows it refers to loaded together (one ``IN`` query per kind of row),
+never with a query per row.
+"""
 
 from __future__ import annotations
 
-from fastapi import Query
-from sqlmodel import Session
+from collections.abc import Iterable, Sequence
+from typing import TypeVar
 
-from service.api.schemas import ItemOut, ResponseOut, StudyOut, TrialOut
-from service.db.models import Participant, PlannerCondition, Scenario, Study, Trial
+from fastapi import Query
+from sqlmodel import Session, col, select
+
+from service.answer_sheets import Sheet
+from service.api.schemas import (
+    ItemOut,
+    PairingOut,
+    PlannerOut,
+    ResponseOut,
+    ScalePointOut,
+    ScenarioOut,
+    SheetItemOut,
+    StudyOut,
+    TabletInstrumentOut,
+    TabletQuestionnaireOut,
+    TrialOut,
+)
+from service.db.models import Participant, PlannerCondition, Scenario, Study, StudySession, Trial
 from service.responses import StoredResponse
-from service.studies import planners_of, scenarios_of
+from service.studies import get_participant
 
 LEFT_OUT_HEADER = "X-Withdrawn-Left-Out"
 """How many withdrawn participants a CSV export or an analysis file left out."""
@@ -17,45 +37,125 @@ INCLUDE_WITHDRAWN = Query(
 )
 
 
+def study_outs(db: Session, studies: Sequence[Study]) -> list[StudyOut]:
+    """The studies with their planner conditions and scenarios (two queries in all)."""
+    ids = [s.id for s in studies]
+    planners = db.exec(
+        select(PlannerCondition)
+        .where(col(PlannerCondition.study_id).in_(ids))
+        .order_by(col(PlannerCondition.position))
+    ).all()
+    scenarios = db.exec(
+        select(Scenario).where(col(Scenario.study_id).in_(ids)).order_by(col(Scenario.position))
+    ).all()
+    return [
+        StudyOut(
+            **study.model_dump(exclude={"protocol_yaml", "created_by"}),
+            planners=[PlannerOut(**p.model_dump()) for p in planners if p.study_id == study.id],
+            scenarios=[ScenarioOut(**s.model_dump()) for s in scenarios if s.study_id == study.id],
+        )
+        for study in studies
+    ]
+
+
 def study_out(db: Session, study: Study) -> StudyOut:
-    return StudyOut(
-        **study.model_dump(exclude={"protocol_yaml", "created_by"}),
-        planners=[p.model_dump() for p in planners_of(db, study.id)],
-        scenarios=[s.model_dump() for s in scenarios_of(db, study.id)],
+    (out,) = study_outs(db, [study])
+    return out
+
+
+Row = TypeVar("Row", Participant, PlannerCondition, Scenario)
+
+
+def _by_id(db: Session, model: type[Row], ids: Iterable[int | None]) -> dict[int | None, Row]:
+    """The rows of ``model`` with these ids, in one query."""
+    wanted = {i for i in ids if i is not None}
+    rows = db.exec(select(model).where(col(model.id).in_(wanted))).all() if wanted else []
+    return {row.id: row for row in rows}
+
+
+def trial_outs(db: Session, trials: Sequence[Trial]) -> list[TrialOut]:
+    """The trials with their scenario, planner and participants' codes (three queries in all)."""
+    scenarios = _by_id(db, Scenario, (t.scenario_id for t in trials))
+    planners = _by_id(db, PlannerCondition, (t.planner_id for t in trials))
+    people = _by_id(
+        db, Participant, [i for t in trials for i in (t.participant_id, t.partner_participant_id)]
     )
+    outs = []
+    for trial in trials:
+        scenario, planner = scenarios[trial.scenario_id], planners[trial.planner_id]
+        partner = people.get(trial.partner_participant_id)
+        outs.append(
+            TrialOut(
+                **trial.model_dump(
+                    exclude={
+                        "participant_id",
+                        "partner_participant_id",
+                        "scenario_id",
+                        "planner_id",
+                    }
+                ),
+                participant=people[trial.participant_id].code,
+                partner=partner.code if partner else None,
+                scenario=scenario.name,
+                planner=planner.name,
+                planner_code=planner.code,
+                instruction=scenario.instructions.get(trial.approach, ""),
+            )
+        )
+    return outs
 
 
 def trial_out(db: Session, trial: Trial) -> TrialOut:
-    scenario = db.get(Scenario, trial.scenario_id)
-    planner = db.get(PlannerCondition, trial.planner_id)
-    owner = db.get(Participant, trial.participant_id)
-    partner = (
-        db.get(Participant, trial.partner_participant_id) if trial.partner_participant_id else None
-    )
-    return TrialOut(
-        **trial.model_dump(
-            exclude={"participant_id", "partner_participant_id", "scenario_id", "planner_id"}
-        ),
-        participant=owner.code,
-        partner=partner.code if partner else None,
-        scenario=scenario.name,
-        planner=planner.name,
-        planner_code=planner.code,
-        instruction=scenario.instructions.get(trial.approach, ""),
-    )
+    (out,) = trial_outs(db, [trial])
+    return out
 
 
 def response_out(db: Session, stored: StoredResponse) -> ResponseOut:
     response = stored.response
-    respondent = db.get(Participant, response.participant_id)
     return ResponseOut(
         id=response.id,
         trial_id=response.trial_id,
-        participant=respondent.code,
+        participant=get_participant(db, response.participant_id).code,
         instrument=response.instrument_id,
         instrument_version=response.instrument_version,
         idempotency_key=response.idempotency_key,
         submitted_at=response.submitted_at,
         items=[ItemOut(**item.model_dump()) for item in stored.items],
         created=stored.created,
+    )
+
+
+def pairing_out(db: Session, session: StudySession) -> PairingOut:
+    """Whether a tablet is paired with ``session``, and its outstanding code if any."""
+    return PairingOut(
+        session_id=session.id,
+        participant=get_participant(db, session.participant_id).code,
+        paired=session.tablet_token_hash is not None,
+        code=session.pairing_code,
+        code_expires_at=session.pairing_expires_at if session.pairing_code else None,
+        ended=session.ended_at is not None,
+    )
+
+
+def sheet_out(sheet: Sheet) -> TabletQuestionnaireOut:
+    """The next answer sheet as the tablet shows it: texts and scale labels, no scoring."""
+    instrument = sheet.instrument
+    scale = instrument.scale
+    return TabletQuestionnaireOut(
+        state="questionnaire",
+        trial_id=sheet.trial.id,
+        respondent=sheet.respondent.code,
+        respondent_label=sheet.respondent_label,
+        two_person=sheet.trial.partner_participant_id is not None,
+        prompt=sheet.prompt,
+        instrument=TabletInstrumentOut(
+            id=instrument.id,
+            version=instrument.version,
+            title=instrument.title,
+            scale=[
+                ScalePointOut(value=value, label=scale.labels.get(value, str(value)))
+                for value in scale.points
+            ],
+            items=[SheetItemOut(id=item.id, text=item.text) for item in instrument.items],
+        ),
     )

@@ -35,6 +35,7 @@ from service import audit
 from service.audit import Action
 from service.auth import prune_login_sessions, utcnow
 from service.db.models import LoginSession, User
+from service.db.rows import stored_id
 from service.security import token_digest
 
 COOKIE = "navstudy_session"
@@ -59,7 +60,7 @@ def _serializer(request: Request) -> URLSafeTimedSerializer:
 def browser_session(request: Request) -> BrowserSession:
     """The request's session (cached on the request); a fresh anonymous one if none is valid."""
     cached = getattr(request.state, "browser_session", None)
-    if cached is not None:
+    if isinstance(cached, BrowserSession):
         return cached
     session = BrowserSession(None, secrets.token_urlsafe(24), dirty=True)
     raw = request.cookies.get(COOKIE)
@@ -84,11 +85,11 @@ def _db_of(request: Request, user: User | None = None) -> tuple[Session, bool]:
 def start_session(request: Request, user: User) -> BrowserSession:
     """Log ``user`` in: a new server-side session and a new CSRF token (none seen before login
     is reused); the session this browser had before, if any, ends."""
-    end_session(request, reason="replaced", record=False)
+    log_out(request, reason="replaced", record=False)
     sid = secrets.token_urlsafe(32)
     db, own = _db_of(request, user)
     try:
-        login = LoginSession(user_id=user.id, token_hash=token_digest(sid))
+        login = LoginSession(user_id=stored_id(user), token_hash=token_digest(sid))
         db.add(login)
         db.flush()
         audit.record(db, user.username, Action.SESSION_STARTED, "user", user.id, session=login.id)
@@ -103,8 +104,11 @@ def start_session(request: Request, user: User) -> BrowserSession:
     return session
 
 
-def end_session(request: Request, reason: str = "logout", record: bool = True) -> BrowserSession:
-    """Log out: the server-side session ends (an old copy of the cookie no longer logs in)."""
+def log_out(request: Request, reason: str = "logout", record: bool = True) -> BrowserSession:
+    """Log out: the server-side session ends (an old copy of the cookie no longer logs in).
+
+    ``reason`` is stored on the login session; a login replacing the browser's session calls
+    this with ``record=False`` (its own audit event says so)."""
     old = browser_session(request) if COOKIE in request.cookies else None
     if old is not None and old.sid:
         db, _ = _db_of(request)
@@ -153,8 +157,9 @@ def save_session(request: Request, response: Response) -> Response:
 
 
 def csrf_matches(request: Request, given: str | None) -> bool:
-    expected = browser_session(request).csrf
-    return bool(given) and hmac.compare_digest(given, expected)
+    if not given:
+        return False
+    return hmac.compare_digest(given, browser_session(request).csrf)
 
 
 def require_csrf(request: Request, given: str | None) -> None:

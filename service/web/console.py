@@ -1,21 +1,24 @@
 """The experimenter console: log in and out, studies, enrolment, and the session runner page.
 
-Forms post here (each with its CSRF token) and call the same functions the JSON API uses, so a
-rule holds the same whether a script or a person breaks it; a refused form is shown again with
-the reason and what to do. The runner's buttons call the JSON API from the page (see
-``static/runner.js``). Pages show only the studies the user is a member of
-(:mod:`service.access`); an admin sees all, and manages a study's members on its page.
+Forms post here (each with its CSRF token) and call the same domain functions the JSON API
+routes call (:mod:`service.study_creation`, :mod:`service.studies`,
+:mod:`service.study_sessions`), so a rule holds the same whether a script or a person breaks
+it; a refused form is shown again with the reason and what to do. The runner's buttons call the
+JSON API from the page (see ``static/runner.js``). Pages show only the studies the user is a
+member of (:mod:`service.access`); an admin sees all, and manages a study's members on its page.
 """
 
 from __future__ import annotations
 
+from collections import defaultdict
+from dataclasses import dataclass
 from typing import Annotated
 
 import yaml
 from fastapi import APIRouter, Depends, File, Form, Request, UploadFile
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from pydantic import ValidationError
-from sqlmodel import Session, func, select
+from sqlmodel import Session, col, func, select
 from starlette.concurrency import run_in_threadpool
 
 from service import auth
@@ -28,22 +31,18 @@ from service.access import (
     visible_study,
 )
 from service.api.params import RowId
-from service.api.schemas import EnrolRequest, StudyCreate
-from service.api.studies import (
-    WithdrawBody,
-    post_participant,
-    post_session,
-    post_study,
-    post_withdraw,
-)
+from service.api.schemas import EnrolRequest, StudyCreate, WithdrawRequest
 from service.auth import Actor
 from service.db.models import Participant, QuestionnaireResponse, Study, StudySession, Trial
+from service.db.rows import stored_id
 from service.deps import get_db
 from service.errors import Conflict, DomainError, FieldError
-from service.studies import get_study, planners_of, scenarios_of
+from service.studies import enrol, get_study, planners_of, scenarios_of, withdraw
+from service.study_creation import create_study_from_request
+from service.study_sessions import open_session, open_session_of, open_sessions_of
 from service.templates_catalog import template_names
-from service.trials import progress
-from service.web.browser_session import end_session, require_csrf, save_session, start_session
+from service.trials import Progress, progress
+from service.web.browser_session import log_out, require_csrf, save_session, start_session
 from service.web.pages import condition_label, page_user, render
 
 router = APIRouter(include_in_schema=False)
@@ -113,27 +112,46 @@ async def login(
 @router.post("/logout")
 def logout(request: Request, csrf: CsrfField = "") -> Response:
     require_csrf(request, csrf)
-    end_session(request)
+    log_out(request)
     return _see_other(request, "/login")
 
 
 # --- studies ---------------------------------------------------------------------------------
 
 
-def _study_rows(db: Session, actor: Actor) -> list[dict]:
-    rows = []
-    for study in db.exec(visible_studies(actor)):
-        enrolled = db.exec(
-            select(func.count()).select_from(Participant).where(Participant.study_id == study.id)
-        ).one()
-        answered = db.exec(
-            select(func.count())
+@dataclass(frozen=True)
+class StudyRow:
+    """A line of the studies page: the study, how many people it enrolled and sheets it holds."""
+
+    study: Study
+    participants: int
+    responses: int
+
+
+def _study_rows(db: Session, actor: Actor) -> list[StudyRow]:
+    """The studies ``actor`` sees with their counts (three queries, however many studies)."""
+    studies = db.exec(visible_studies(actor)).all()
+    ids = [stored_id(s) for s in studies]
+    enrolled = dict(
+        db.exec(
+            select(Participant.study_id, func.count())
+            .where(col(Participant.study_id).in_(ids))
+            .group_by(col(Participant.study_id))
+        ).all()
+    )
+    answered = dict(
+        db.exec(
+            select(Trial.study_id, func.count())
             .select_from(QuestionnaireResponse)
-            .join(Trial, Trial.id == QuestionnaireResponse.trial_id)
-            .where(Trial.study_id == study.id)
-        ).one()
-        rows.append({"study": study, "participants": enrolled, "responses": answered})
-    return rows
+            .join(Trial, col(Trial.id) == QuestionnaireResponse.trial_id)
+            .where(col(Trial.study_id).in_(ids))
+            .group_by(col(Trial.study_id))
+        ).all()
+    )
+    return [
+        StudyRow(s, enrolled.get(i, 0), answered.get(i, 0))
+        for s, i in zip(studies, ids, strict=True)
+    ]
 
 
 def _studies_page(
@@ -157,10 +175,12 @@ def studies_page(
     return _studies_page(request, actor, db)
 
 
-async def _protocol_text(upload: UploadFile | None) -> str | None:
+def _protocol_text(upload: UploadFile | None) -> str | None:
+    """The uploaded protocol's text; the form is parsed already, so this reads the spooled
+    file (in the threadpool, as the page handlers run)."""
     if upload is None or not upload.filename:
         return None
-    raw = await upload.read(MAX_PROTOCOL_BYTES + 1)
+    raw = upload.file.read(MAX_PROTOCOL_BYTES + 1)
     if len(raw) > MAX_PROTOCOL_BYTES:
         raise FieldError(["protocol_file"], "is larger than 256 KiB; is it the right file?")
     try:
@@ -170,7 +190,7 @@ async def _protocol_text(upload: UploadFile | None) -> str | None:
 
 
 @router.post("/studies")
-async def create_study_form(
+def create_study_form(
     request: Request,
     csrf: CsrfField = "",
     source: Annotated[str, Form()] = "template",
@@ -181,18 +201,22 @@ async def create_study_form(
     actor: Actor = Depends(EXPERIMENTER),
     db: Session = Depends(get_db),
 ) -> Response:
-    """Create a study from an uploaded protocol file or a shipped template."""
+    """Create a study from an uploaded protocol file or a shipped template.
+
+    A plain ``def``: creating the study is database work, so it runs in the threadpool, not
+    on the event loop."""
     require_csrf(request, csrf)
     overrides = {k: v.strip() for k, v in (("slug", slug), ("title", title)) if v.strip()}
     try:
         if source == "file":
-            text = await _protocol_text(protocol_file)
+            text = _protocol_text(protocol_file)
             if text is None:
                 raise FieldError(["protocol_file"], "choose a protocol file (YAML) to upload")
             body = StudyCreate(protocol_yaml=text, overrides=overrides)
         else:
             body = StudyCreate(template=template, overrides=overrides)
-        created = post_study(body, actor, db)
+        created = create_study_from_request(db, body, actor.name)
+        db.commit()
     except (DomainError, ValidationError) as exc:
         db.rollback()
         return _studies_page(
@@ -211,20 +235,29 @@ def _consent_version(study: Study) -> str:
     return str(protocol.get("consent_form_version", "1.0"))
 
 
-def _participant_rows(db: Session, study_id: int) -> list[dict]:
-    rows = []
+@dataclass(frozen=True)
+class ParticipantRow:
+    """A line of a study's participants table (``p``, the participant, as the template says)."""
+
+    p: Participant
+    progress: Progress
+    open_session: StudySession | None
+
+
+def _participant_rows(db: Session, study_id: int) -> list[ParticipantRow]:
+    """The study's participants in enrolment order with their progress and open session
+    (three queries, however many participants)."""
     query = select(Participant).where(Participant.study_id == study_id)
-    for participant in db.exec(query.order_by(Participant.enrolment_index)):
-        schedule = db.exec(select(Trial).where(Trial.participant_id == participant.id)).all()
-        open_session = db.exec(
-            select(StudySession).where(
-                StudySession.participant_id == participant.id, StudySession.ended_at.is_(None)
-            )
-        ).first()
-        rows.append(
-            {"p": participant, "progress": progress(schedule), "open_session": open_session}
-        )
-    return rows
+    participants = db.exec(query.order_by(col(Participant.enrolment_index))).all()
+    ids = [stored_id(p) for p in participants]
+    schedules: defaultdict[int, list[Trial]] = defaultdict(list)
+    for trial in db.exec(select(Trial).where(col(Trial.participant_id).in_(ids))):
+        schedules[trial.participant_id].append(trial)
+    open_sessions = open_sessions_of(db, ids)
+    return [
+        ParticipantRow(p, progress(schedules[i]), open_sessions.get(i))
+        for p, i in zip(participants, ids, strict=True)
+    ]
 
 
 def _study_page(
@@ -243,11 +276,11 @@ def _study_page(
         status_code=status_code,
         study=study,
         robot_id=study.robot_id,
-        conditions=[condition_label(p, study.blinded) for p in planners_of(db, study.id)],
-        scenarios=scenarios_of(db, study.id),
-        participants=_participant_rows(db, study.id),
+        conditions=[condition_label(p, study.blinded) for p in planners_of(db, study_id)],
+        scenarios=scenarios_of(db, study_id),
+        participants=_participant_rows(db, study_id),
         consent_version=_consent_version(study),
-        members=members_of(db, study.id) if actor.may("admin") else [],
+        members=members_of(db, study_id) if actor.may("admin") else [],
         **context,
     )
 
@@ -295,7 +328,16 @@ def enrol_form(
             code=code.strip() or None,
             label=label,
         )
-        participant = post_participant(study_id, body, actor, db)
+        participant = enrol(
+            db,
+            visible_study(db, actor, study_id),
+            consent_form_version=body.consent_form_version,
+            consent_given=body.consent_given,
+            actor=actor.name,
+            code=body.code,
+            label=body.label,
+        )
+        db.commit()
     except (DomainError, ValidationError) as exc:
         db.rollback()
         return _study_page(
@@ -336,8 +378,9 @@ def withdraw_form(
             raise FieldError(
                 ["confirm_code"], f"type the participant's code {code} to confirm the deletion"
             )
-        body = WithdrawBody(reason=reason.strip() or None, delete_data=delete_data)
-        post_withdraw(participant_id, body, actor, db)
+        body = WithdrawRequest(reason=reason.strip() or None, delete_data=delete_data)
+        withdraw(db, participant, body.reason, actor.name, delete_data=body.delete_data)
+        db.commit()
     except (DomainError, ValidationError) as exc:
         db.rollback()
         status_code = 422 if isinstance(exc, FieldError | ValidationError) else 409
@@ -406,7 +449,8 @@ def open_session_form(
     require_csrf(request, csrf)
     participant = visible_participant(db, actor, participant_id)
     try:
-        post_session(participant_id, actor, db)
+        open_session(db, participant, actor.name)
+        db.commit()
     except Conflict as exc:
         db.rollback()
         if participant.withdrawn_at is not None:
@@ -426,16 +470,11 @@ def runner_page(
     """The session runner: schedule, current trial, robot status, tablet pairing, e-stop."""
     participant = visible_participant(db, actor, participant_id)
     study = get_study(db, participant.study_id)
-    session = db.exec(
-        select(StudySession)
-        .where(StudySession.participant_id == participant.id, StudySession.ended_at.is_(None))
-        .order_by(StudySession.id.desc())
-    ).first()
     partners = db.exec(
         select(Participant.code).where(
-            Participant.study_id == study.id,
-            Participant.id != participant.id,
-            Participant.withdrawn_at.is_(None),
+            Participant.study_id == participant.study_id,
+            Participant.id != participant_id,
+            col(Participant.withdrawn_at).is_(None),
         )
     ).all()
     return render(
@@ -445,7 +484,7 @@ def runner_page(
         study=study,
         robot_id=study.robot_id,
         participant=participant,
-        session=session,
+        session=open_session_of(db, participant_id),
         partners=partners,
         link_enabled=request.app.state.robot is not None,
     )

@@ -14,20 +14,22 @@ from typing import Any
 import anyio
 from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import JSONResponse, StreamingResponse
-from sqlmodel import Session, select
+from sqlmodel import Session, col, select
 
 from service.access import visible_participant, visible_study
 from service.api.params import RowId
 from service.auth import Actor, require
-from service.db.models import Participant, Scenario, Study, StudySession, Trial
+from service.db.models import Participant, Scenario, Study, Trial
 from service.db.models import TrialState as S
+from service.db.rows import stored_id
 from service.deps import get_db, release_db
 from service.labels import APPROACH_LABELS, END_REASON_LABELS, SCENARIO_LABELS
 from service.labels import label as label_of
 from service.limits import StreamSlots
 from service.robot_safety import EVENT_LABELS, ROBOT_STATE_LABELS, safety_of
 from service.robots import disabled_snapshot
-from service.studies import get_study, planners_of
+from service.studies import get_study, planners_of, scenarios_of
+from service.study_sessions import open_session_of
 from service.trial_states import STATE_LABELS
 from service.trials import progress, replaced_ids
 from service.web.pages import condition_label
@@ -67,7 +69,8 @@ def trial_view(
     blinded: bool,
     partner: str | None,
     replaced_by: int | None,
-) -> dict:
+) -> dict[str, Any]:
+    """A trial as the runner shows it: labels instead of names, the planner as its condition."""
     telemetry = trial.telemetry or {}
     return {
         "id": trial.id,
@@ -94,7 +97,8 @@ def trial_view(
 
 def runtime_labels(db: Session, study: Study) -> dict[str, str]:
     """Runtime planner name -> condition label, for the acks and the status the runtime sends."""
-    return {p.runtime_planner: condition_label(p, study.blinded) for p in planners_of(db, study.id)}
+    planners = planners_of(db, stored_id(study))
+    return {p.runtime_planner: condition_label(p, study.blinded) for p in planners}
 
 
 @router.get("/participants/{participant_id}/runner")
@@ -106,15 +110,18 @@ def runner_state(
     participant = visible_participant(db, actor, participant_id)
     study = get_study(db, participant.study_id)
     labels = runtime_labels(db, study)
-    planner_labels = {p.id: condition_label(p, study.blinded) for p in planners_of(db, study.id)}
-    scenarios = {s.id: s for s in db.exec(select(Scenario).where(Scenario.study_id == study.id))}
-    codes = dict(
+    planners = planners_of(db, participant.study_id)
+    planner_labels = {p.id: condition_label(p, study.blinded) for p in planners}
+    scenarios = {s.id: s for s in scenarios_of(db, participant.study_id)}
+    codes: dict[int | None, str] = dict(
         db.exec(
-            select(Participant.id, Participant.code).where(Participant.study_id == study.id)
+            select(Participant.id, Participant.code).where(
+                Participant.study_id == participant.study_id
+            )
         ).all()
     )
     rows = db.exec(
-        select(Trial).where(Trial.participant_id == participant.id).order_by(Trial.position)
+        select(Trial).where(Trial.participant_id == participant_id).order_by(col(Trial.position))
     ).all()
     replaced = replaced_ids(rows)
     trials = [
@@ -125,16 +132,12 @@ def runner_state(
             labels,
             blinded=study.blinded,
             partner=codes.get(t.partner_participant_id),
-            replaced_by=replaced.get(t.id),
+            replaced_by=replaced.get(stored_id(t)),
         )
         for t in rows
     ]
     current = next((t["id"] for t in trials if t["state"] not in FINISHED), None)
-    session = db.exec(
-        select(StudySession)
-        .where(StudySession.participant_id == participant.id, StudySession.ended_at.is_(None))
-        .order_by(StudySession.id.desc())
-    ).first()
+    session = open_session_of(db, participant_id)
     counts = progress(rows)
     return {
         "session_id": session.id if session else None,
@@ -169,7 +172,7 @@ def status_view(snapshot: dict[str, Any], labels: dict[str, str]) -> dict[str, A
         "state": state,
         "state_label": label_of(ROBOT_STATE_LABELS, state) if state else None,
         "safety": safety_of(snapshot),
-        "active": labels.get(active, active),
+        "active": labels.get(active, active) if isinstance(active, str) else active,
         "nearest_obstacle_m": status.get("nearest_obstacle_m"),
         "safety_stops": status.get("safety_stops"),
         "estop": status.get("estop"),

@@ -1,0 +1,113 @@
+"""The answer sheets a session's tablet asks for: which one is next, whose it is, how it reads.
+
+A sheet is owed for every respondent of a trial awaiting a response (the session's participant,
+and the partner in a two-person trial) who has not answered yet. The tablet shows them one at a
+time, in schedule order; the wording never names the planner, since the participant must stay
+blind to it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from sqlmodel import Session, col, select
+
+from questionnaires import Instrument, load_instrument
+from service.db.models import Participant, PlannerCondition, QuestionnaireResponse, Scenario, Trial
+from service.db.models import TrialState as S
+from service.labels import walk_phrase
+from service.studies import get_participant, get_study
+
+
+@dataclass(frozen=True)
+class Sheet:
+    """The next sheet a tablet shows: the trial it rates, who answers it and how it is worded."""
+
+    trial: Trial
+    respondent: Participant
+    respondent_label: str
+    prompt: str
+    instrument: Instrument
+
+
+def respondent_label(respondent: Participant, trial: Trial) -> str:
+    """What the tablet calls a respondent: the label given at enrolment, else their place in the
+    trial ("Participant 1" is the session's own participant, "Participant 2" the partner); never
+    the pseudonymous code, which means nothing to them."""
+    if respondent.label:
+        return respondent.label
+    return "Participant 1" if respondent.id == trial.participant_id else "Participant 2"
+
+
+def _just_finished(db: Session, trial: Trial) -> bool:
+    """Whether ``trial`` is the walk the participant has just done: it ended without an abort and
+    no trial of its session ended after it."""
+    if trial.abort_reason is not None or trial.ended_at is None:
+        return False
+    latest = db.exec(
+        select(Trial.id)
+        .where(Trial.session_id == trial.session_id, col(Trial.ended_at).is_not(None))
+        .order_by(col(Trial.ended_at).desc(), col(Trial.id).desc())
+        .limit(1)
+    ).first()
+    return latest == trial.id
+
+
+def rating_prompt(db: Session, trial: Trial) -> str:
+    """The sentence above a sheet, saying which walk it rates.
+
+    Right after a walk that is "the walk you just did"; a sheet for any other walk (rated later,
+    or after an abort) names it by the condition's blinded code and the walk in words, so that
+    nobody rates the wrong walk: "the walk with condition B, two people walking towards one
+    side". The blinded code reveals nothing of the planner."""
+    if _just_finished(db, trial):
+        walk = "the walk you just did"
+    else:
+        condition, scenario = db.exec(
+            select(PlannerCondition.code, Scenario.name)
+            .select_from(Trial)
+            .join(PlannerCondition, col(PlannerCondition.id) == Trial.planner_id)
+            .join(Scenario, col(Scenario.id) == Trial.scenario_id)
+            .where(Trial.id == trial.id)
+        ).one()
+        walk = f"the walk with condition {condition}, {walk_phrase(scenario, trial.approach)}"
+    return f"Please rate each statement about {walk}."
+
+
+def _first_unanswered(db: Session, session_id: int) -> tuple[Trial, int] | None:
+    """The session's first trial (in schedule order) awaiting a response with a respondent who
+    has not answered it, and that respondent's id; the answers of every awaiting trial are read
+    in one query."""
+    trials = db.exec(
+        select(Trial)
+        .where(Trial.session_id == session_id, Trial.state == S.awaiting_response)
+        .order_by(col(Trial.position))
+    ).all()
+    answered = set(
+        db.exec(
+            select(QuestionnaireResponse.trial_id, QuestionnaireResponse.participant_id).where(
+                col(QuestionnaireResponse.trial_id).in_([t.id for t in trials])
+            )
+        ).all()
+    )
+    for trial in trials:
+        for respondent_id in (trial.participant_id, trial.partner_participant_id):
+            if respondent_id and (trial.id, respondent_id) not in answered:
+                return trial, respondent_id
+    return None
+
+
+def next_sheet(db: Session, session_id: int) -> Sheet | None:
+    """The sheet the session's tablet shows next, or None while nothing awaits an answer."""
+    found = _first_unanswered(db, session_id)
+    if found is None:
+        return None
+    trial, respondent_id = found
+    respondent = get_participant(db, respondent_id)
+    return Sheet(
+        trial=trial,
+        respondent=respondent,
+        respondent_label=respondent_label(respondent, trial),
+        prompt=rating_prompt(db, trial),
+        instrument=load_instrument(get_study(db, trial.study_id).instrument_id),
+    )
