@@ -11,35 +11,30 @@ import argparse
 import contextlib
 import gc
 import getpass
-import importlib
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import uvicorn
 
+from policy_runtime.protocol.commands import ROBOT_COMMANDS
 from service.settings import Settings
 
-ROBOT_COMMANDS = (
-    "runtime",
-    "sim",
-    "dataset",
-    "train",
-    "evaluate",
-    "sim-record",
-    "sim-evaluate",
-    "policy",
-)
+if TYPE_CHECKING:  # imported where used: each command loads only what it needs
+    from sqlalchemy import Engine
+    from sqlmodel import Session
+
+Change = Callable[["Session", argparse.Namespace], str]
+"""A ``navstudy user`` change: done in the session, it returns the line that reports it."""
+
 RENAMED = {
     "export": "renamed: 'navstudy policy export SOURCE TARGET' copies a checkpoint, "
     "'navstudy study export STUDY --out FILE' writes a study's data"
 }
 """Old command names, refused with where their work went."""
-ANALYSIS_COMMAND = "analysis.cli"
-STUDY_EXPORT_COMMAND = "service.study_export_cli"
 KEEP_ALIVE_S = 5
 """How long an idle keep-alive connection is kept open (uvicorn closes it after)."""
 MAX_HEADER_BYTES = 16 * 1024
@@ -55,7 +50,7 @@ FORCED_EXIT = 130
 
 def settings_of(args: argparse.Namespace) -> Settings:
     """The settings, with the ``--data-dir`` and ``--database-url`` a command was given."""
-    overrides = {}
+    overrides: dict[str, Any] = {}
     if getattr(args, "data_dir", None):
         overrides["data_dir"] = args.data_dir
     if getattr(args, "database_url", None):
@@ -120,9 +115,9 @@ def cmd_serve(args: argparse.Namespace) -> int:
     app = create_app(settings)
     server = StoppingServer(serve_config(app, args, settings), app)
     server_log.install()  # after uvicorn's config, which set up logging
-    # What is loaded by now (FastAPI, SQLAlchemy, pydantic, zenoh: ~200k objects) lives as long
-    # as the process; freezing it keeps a full collection of it, 90-140 ms on this 2-core
-    # machine, off the requests that come later, an e-stop among them.
+    # What is loaded by now (FastAPI, SQLAlchemy, pydantic, zenoh) lives as long as the
+    # process; freezing it keeps a full collection of it off the requests that come later, an
+    # e-stop among them.
     gc.collect()
     gc.freeze()
     with contextlib.suppress(KeyboardInterrupt):  # uvicorn raises the SIGINT it caught again
@@ -144,7 +139,7 @@ def cmd_db_upgrade(args: argparse.Namespace) -> int:
     return 0
 
 
-def _user_db(args: argparse.Namespace):
+def _user_db(args: argparse.Namespace) -> Engine:
     from service.db.engine import make_engine, upgrade
 
     settings = settings_of(args)
@@ -161,7 +156,7 @@ def _password(args: argparse.Namespace, prompt: str) -> str:
     return password
 
 
-def _user_command(args: argparse.Namespace, change) -> int:
+def _user_command(args: argparse.Namespace, change: Change) -> int:
     """Run ``change(db, args)`` in one transaction; a refused field exits 2 with the reason."""
     from sqlmodel import Session
 
@@ -186,7 +181,7 @@ def cmd_user_add(args: argparse.Namespace) -> int:
 
     password = _password(args, f"password for {args.username}: ")
 
-    def change(db, args):
+    def change(db: Session, args: argparse.Namespace) -> str:
         create_user(db, args.username, password, args.role, actor="cli")
         return f"user {args.username} ({args.role}) created"
 
@@ -198,7 +193,7 @@ def cmd_user_passwd(args: argparse.Namespace) -> int:
 
     password = _password(args, f"new password for {args.username}: ")
 
-    def change(db, args):
+    def change(db: Session, args: argparse.Namespace) -> str:
         set_password(db, get_user(db, args.username), password, actor="cli")
         return f"password of {args.username} changed; their browser sessions ended"
 
@@ -210,7 +205,7 @@ def cmd_user_disable(args: argparse.Namespace) -> int:
 
     disabled = args.user == "disable"
 
-    def change(db, args):
+    def change(db: Session, args: argparse.Namespace) -> str:
         set_disabled(db, get_user(db, args.username), disabled, actor="cli")
         if disabled:
             return f"user {args.username} disabled; their sessions ended, their tokens revoked"
@@ -222,7 +217,7 @@ def cmd_user_disable(args: argparse.Namespace) -> int:
 def cmd_user_role(args: argparse.Namespace) -> int:
     from service.users import get_user, set_role
 
-    def change(db, args):
+    def change(db: Session, args: argparse.Namespace) -> str:
         set_role(db, get_user(db, args.username), args.role, actor="cli")
         return f"user {args.username} is now {args.role}"
 
@@ -232,7 +227,7 @@ def cmd_user_role(args: argparse.Namespace) -> int:
 def cmd_user_end_sessions(args: argparse.Namespace) -> int:
     from service.users import end_sessions, get_user
 
-    def change(db, args):
+    def change(db: Session, args: argparse.Namespace) -> str:
         ended = end_sessions(db, get_user(db, args.username), actor="cli")
         return f"{ended} browser session(s) of {args.username} ended"
 
@@ -297,14 +292,27 @@ def _add_db_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--database-url", help="overrides NAVSTUDY_DATABASE_URL")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from service.db.models import Role
+Commands = argparse._SubParsersAction  # argparse's own name for add_subparsers()' result
 
+
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="navstudy", description="Run and analyse human studies of social robot navigation."
+        prog="navstudy", description="Run and analyze human studies of social robot navigation."
     )
     sub = parser.add_subparsers(dest="command", required=True)
+    _add_serve(sub)
+    _add_demo(sub)
+    _add_db(sub)
+    _add_user(sub)
+    _add_zenoh(sub)
+    _add_study(sub)
+    _add_analyze(sub)
+    for name in ROBOT_COMMANDS:
+        sub.add_parser(name, help=f"robot side: see 'navstudy {name} --help'", add_help=False)
+    return parser
 
+
+def _add_serve(sub: Commands[argparse.ArgumentParser]) -> None:
     serve = sub.add_parser("serve", help="run the web service")
     serve.add_argument("--host", default="127.0.0.1")
     serve.add_argument("--port", type=int, default=8000)
@@ -317,6 +325,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_db_options(serve)
     serve.set_defaults(_run=cmd_serve)
 
+
+def _add_demo(sub: Commands[argparse.ArgumentParser]) -> None:
     demo = sub.add_parser(
         "demo", help="service, runtime and simulator on this machine (SQLite), for a first look"
     )
@@ -325,48 +335,56 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--data-dir", type=Path, default=Path("data/demo"))
     demo.set_defaults(_run=cmd_demo)
 
+
+def _add_db(sub: Commands[argparse.ArgumentParser]) -> None:
     db = sub.add_parser("db", help="database maintenance").add_subparsers(dest="db", required=True)
     upgrade = db.add_parser("upgrade", help="apply migrations")
     upgrade.add_argument("revision", nargs="?", default="head")
     _add_db_options(upgrade)
     upgrade.set_defaults(_run=cmd_db_upgrade)
 
+
+def _add_user(sub: Commands[argparse.ArgumentParser]) -> None:
+    from service.db.models import Role
+
     roles = [role.value for role in Role]
     user = sub.add_parser("user", help="accounts").add_subparsers(dest="user", required=True)
-    add = user.add_parser("add", help="create an account")
-    add.add_argument("username")
+
+    def command(
+        name: str, help_text: str, run: Callable[[argparse.Namespace], int]
+    ) -> argparse.ArgumentParser:
+        """A ``navstudy user`` command on the account USERNAME (``list``: on none)."""
+        parser = user.add_parser(name, help=help_text)
+        if name != "list":
+            parser.add_argument("username")
+        parser.set_defaults(_run=run)
+        return parser
+
+    add = command("add", "create an account", cmd_user_add)
     add.add_argument("--role", choices=roles, required=True)
     add.add_argument("--password-env", help="read the password from this environment variable")
-    _add_db_options(add)
-    add.set_defaults(_run=cmd_user_add)
-    passwd = user.add_parser(
-        "passwd", help="set a user's password (resets a forgotten one; their sessions end)"
+    passwd = command(
+        "passwd",
+        "set a user's password (resets a forgotten one; their sessions end)",
+        cmd_user_passwd,
     )
-    passwd.add_argument("username")
     passwd.add_argument("--password-env", help="read the password from this environment variable")
-    _add_db_options(passwd)
-    passwd.set_defaults(_run=cmd_user_passwd)
-    for verb, text in (
-        ("disable", "disable an account (its sessions end, its API tokens are revoked)"),
-        ("enable", "enable a disabled account again"),
-    ):
-        toggle = user.add_parser(verb, help=text)
-        toggle.add_argument("username")
-        _add_db_options(toggle)
-        toggle.set_defaults(_run=cmd_user_disable)
-    role = user.add_parser("role", help="give an account another role")
-    role.add_argument("username")
-    role.add_argument("role", choices=roles)
-    _add_db_options(role)
-    role.set_defaults(_run=cmd_user_role)
-    end = user.add_parser("end-sessions", help="end every browser session of an account")
-    end.add_argument("username")
-    _add_db_options(end)
-    end.set_defaults(_run=cmd_user_end_sessions)
-    listing = user.add_parser("list", help="list the accounts, their roles and states")
-    _add_db_options(listing)
-    listing.set_defaults(_run=cmd_user_list)
+    command(
+        "disable",
+        "disable an account (its sessions end, its API tokens are revoked)",
+        cmd_user_disable,
+    )
+    command("enable", "enable a disabled account again", cmd_user_disable)
+    command("role", "give an account another role", cmd_user_role).add_argument(
+        "role", choices=roles
+    )
+    command("end-sessions", "end every browser session of an account", cmd_user_end_sessions)
+    command("list", "list the accounts, their roles and states", cmd_user_list)
+    for parser in user.choices.values():  # last: they follow each command's own arguments
+        _add_db_options(parser)
 
+
+def _add_zenoh(sub: Commands[argparse.ArgumentParser]) -> None:
     zenoh = sub.add_parser("zenoh", help="zenoh logins and access control").add_subparsers(
         dest="zenoh", required=True
     )
@@ -416,10 +434,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     credentials.set_defaults(_run=cmd_zenoh_credentials)
 
+
+def _add_study(sub: Commands[argparse.ArgumentParser]) -> None:
+    from service import study_export_cli
+
     study = sub.add_parser("study", help="a study's data").add_subparsers(
         dest="study", required=True
     )
-    study_export = importlib.import_module(STUDY_EXPORT_COMMAND)
     export = study.add_parser(
         "export",
         help="write a study's tidy export (CSV or parquet), from a service or the database",
@@ -428,17 +449,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--token or $NAVSTUDY_TOKEN), or from the database directly (--data-dir, "
         "--database-url). Withdrawn participants are left out unless --include-withdrawn.",
     )
-    study_export.configure(export)
-    export.set_defaults(_run=study_export.run)
+    study_export_cli.configure(export)
+    export.set_defaults(_run=study_export_cli.run)
 
-    analysis_cli = importlib.import_module(ANALYSIS_COMMAND)
+
+def _add_analyze(sub: Commands[argparse.ArgumentParser]) -> None:
+    from analysis import cli as analysis_cli
+
     analyze = sub.add_parser("analyze", help="summaries, statistics and plots from a tidy export")
     analysis_cli.configure(analyze)
     analyze.set_defaults(_run=analysis_cli.run)
-
-    for name in ROBOT_COMMANDS:
-        sub.add_parser(name, help=f"robot side: see 'navstudy {name} --help'", add_help=False)
-    return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -450,7 +470,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"navstudy {argv[0]}: {RENAMED[argv[0]]}", file=sys.stderr)
         return 2
     args = build_parser().parse_args(argv)
-    return int(args._run(args) or 0)
+    run: Callable[[argparse.Namespace], int] = args._run
+    return int(run(args) or 0)
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ Create Date: 2026-12-13 07:53:25.898078
 from collections.abc import Sequence
 
 import sqlalchemy as sa
-import sqlmodel
+import sqlmodel.sql.sqltypes  # the module of AutoString, the type autogenerate writes
 from alembic import op
 
 revision: str = "0001"
@@ -18,6 +18,8 @@ depends_on: str | Sequence[str] | None = None
 
 
 def upgrade() -> None:
+    """Every table as the first release had it, as autogenerate wrote it: one statement per table
+    and index, long because the schema is, each a line to compare with :mod:`service.db.models`."""
     op.create_table(
         "audit_event",
         sa.Column("id", sa.Integer(), nullable=False),

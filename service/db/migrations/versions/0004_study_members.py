@@ -12,7 +12,7 @@ becomes its member, so that nobody loses the studies they made when this revisio
 from collections.abc import Sequence
 
 import sqlalchemy as sa
-import sqlmodel
+import sqlmodel.sql.sqltypes  # the module of AutoString, the type autogenerate writes
 from alembic import op
 
 revision: str = "0004"

@@ -13,7 +13,7 @@ calls them "Participant 1" and "Participant 2" by their place in the trial.
 from collections.abc import Sequence
 
 import sqlalchemy as sa
-import sqlmodel
+import sqlmodel.sql.sqltypes  # the module of AutoString, the type autogenerate writes
 from alembic import op
 
 revision: str = "0007"
