@@ -1,7 +1,7 @@
-"""Latency and jitter of the policy runtime on loopback, as the issue's speed targets ask.
+"""Latency and jitter of the policy runtime on loopback, against the targets its README sets.
 
 The runtime runs as its own process (``python -m policy_runtime runtime``, listening on a unix
-socket); this process is the robot: a scripted peer (tests/robot_peer.py) with real CDR streams,
+socket); this process is the robot: a scripted peer (testkit/robot_peer.py) with real CDR streams,
 a VLP-16-sized cloud (28,800 points) at 10 Hz, a 640x480 JPEG camera at 10 Hz, odometry at
 50 Hz. Figures, each as median and p99:
 
@@ -51,7 +51,7 @@ import numpy as np
 from PIL import Image
 
 from policy_runtime.node.clearance import clearance_field
-from policy_runtime.node.config import ClassicalPlanner, RuntimeConfig
+from policy_runtime.node.config import ClassicalPlannerConfig, RuntimeConfig
 from policy_runtime.node.planners.base import Observation
 from policy_runtime.node.planners.classical import DynamicWindowPlanner
 from policy_runtime.node.obstacles import obstacle_points
@@ -238,7 +238,7 @@ def busy_loops(count: int) -> list[subprocess.Popen[bytes]]:
 
 def bench_classical(cloud: np.ndarray, repetitions: int) -> None:
     config = RuntimeConfig()
-    planner = DynamicWindowPlanner(ClassicalPlanner(kind="classical"), config.safety)
+    planner = DynamicWindowPlanner(ClassicalPlannerConfig(kind="classical"), config.safety)
     sensor = (cloud - (0.0, 0.0, LIDAR_HEIGHT_M)).astype(np.float32)
     extract, plan = [], []
     for _ in range(repetitions):

@@ -37,7 +37,7 @@ import zenoh
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 
-from policy_runtime.node.config import LearnedPlanner
+from policy_runtime.node.config import LearnedPlannerConfig
 from policy_runtime.node.config import load_config as load_runtime_config
 from policy_runtime.protocol.zenoh_access import (
     DICTIONARY_FILE,
@@ -588,7 +588,7 @@ def test_runtime_configs_load_and_serve_the_shipped_protocol() -> None:
         config = load_runtime_config(path)
         assert study_planners <= set(config.planners), f"{path.name}: {study_planners}"
         for name, planner in config.planners.items():
-            if isinstance(planner, LearnedPlanner):
+            if isinstance(planner, LearnedPlannerConfig):
                 checkpoint = PurePosixPath(str(planner.checkpoint))
                 assert checkpoint.parent == CHECKPOINTS_IN_CONTAINER, f"{path.name}: {name}"
     assert load_runtime_config(DOCKER / "runtime.jackal.yaml").bridge_namespace == "jackal1"

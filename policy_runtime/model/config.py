@@ -1,5 +1,8 @@
 """Architecture hyper-parameters of the fusion policy, and the modalities it comes in.
 
+The modalities are the control plane's vocabulary (:data:`policy_runtime.protocol.Modality`),
+which the study service and the runtime's configuration name as well.
+
 A checkpoint stores :meth:`PolicyConfig.to_dict` next to the voxel and image specs, so that the
 exact network can be rebuilt from the file alone. The defaults are the production model that
 ``bench/bench_policy.py`` measures; tests use smaller ones only where they train.
@@ -8,16 +11,17 @@ exact network can be rebuilt from the file alone. The defaults are the productio
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
-from typing import Any, Literal, get_args
+from typing import Any
 
-Modality = Literal["multimodal", "lidar", "rgb"]
-MODALITIES: tuple[str, ...] = get_args(Modality)
+from policy_runtime.protocol import MODALITIES, Modality
 
 
-def check_modality(modality: str) -> str:
-    if modality not in MODALITIES:
-        raise ValueError(f"modality must be one of {', '.join(MODALITIES)}; got {modality!r}")
-    return modality
+def check_modality(modality: str) -> Modality:
+    """``modality`` as one of :data:`MODALITIES`, or ValueError naming them."""
+    for known in MODALITIES:
+        if modality == known:
+            return known
+    raise ValueError(f"modality must be one of {', '.join(MODALITIES)}; got {modality!r}")
 
 
 @dataclass(frozen=True)
@@ -74,4 +78,7 @@ class PolicyConfig:
             raise ValueError(
                 f"PolicyConfig: unknown keys {sorted(unknown)}, missing keys {sorted(missing)}"
             )
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+        values: dict[str, Any] = {
+            k: tuple(v) if isinstance(v, list) else v for k, v in data.items()
+        }
+        return cls(**values)

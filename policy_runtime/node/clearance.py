@@ -2,7 +2,7 @@
 
 The classical planner asks "how far is this point from any obstacle?" for a few thousand
 points per tick. A Euclidean distance transform of a 5 cm occupancy grid answers that with one
-array lookup per point, and costs about 1 ms on the sensor thread when the frame arrives, so the
+array lookup per point; the transform runs on the sensor thread when the frame arrives, so the
 control tick pays only for the lookups.
 """
 

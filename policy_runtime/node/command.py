@@ -44,7 +44,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--allow-untrained",
         action="store_true",
-        help="give learned planners without a checkpoint a freshly initialised model (tests, "
+        help="give learned planners without a checkpoint a freshly initialized model (tests, "
         "demos); their acks say untrained: true",
     )
     parser.add_argument(
@@ -136,8 +136,8 @@ def run(args: argparse.Namespace) -> int:
             if entry.refusal is not None:
                 log.warning("%s", entry.refusal)
         # Everything loaded so far (torch, the models) lives as long as the process: moving it
-        # out of the collector's reach turns a full collection from ~120 ms, longer than a
-        # control period, into ~5 ms (measured on this 2-core machine).
+        # out of the collector's reach keeps a full collection from walking it, which would
+        # otherwise take longer than a control period.
         gc.collect()
         gc.freeze()
         print(f"runtime {args.robot} ready: {', '.join(node.planners)}", flush=True)

@@ -34,9 +34,9 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from policy_runtime.protocol import MODALITIES, Modality
 from policy_runtime.protocol.zenoh_access import DATA_TOPICS
 
-LEARNED_NAMES = ("multimodal", "lidar", "rgb")
 MAX_CONTROL_RATE_HZ = 20.0
 
 
@@ -127,15 +127,15 @@ class LidarMount(_Section):
         return matrix
 
 
-class LearnedPlanner(_Section):
+class LearnedPlannerConfig(_Section):
     kind: Literal["learned"]
     checkpoint: Path | None = None
-    modality: Literal["multimodal", "lidar", "rgb"] | None = None
+    modality: Modality | None = None
     seed: int = 0
     local_goal_m: float = Field(2.5, gt=0.0, le=20.0)
 
 
-class ClassicalPlanner(_Section):
+class ClassicalPlannerConfig(_Section):
     """Dynamic-window planner parameters; see :mod:`.planners.classical`."""
 
     kind: Literal["classical"]
@@ -150,7 +150,7 @@ class ClassicalPlanner(_Section):
     progress_weight: float = Field(1.0, ge=0.0)
 
 
-class ExternalPlanner(_Section):
+class ExternalPlannerConfig(_Section):
     kind: Literal["external"]
     topic: str | None = None
 
@@ -160,22 +160,23 @@ class ExternalPlanner(_Section):
         return None if value is None else _check_key(value)
 
 
-class IdlePlanner(_Section):
+class IdlePlannerConfig(_Section):
     kind: Literal["idle"]
 
 
 PlannerConfig = Annotated[
-    LearnedPlanner | ClassicalPlanner | ExternalPlanner | IdlePlanner, Field(discriminator="kind")
+    LearnedPlannerConfig | ClassicalPlannerConfig | ExternalPlannerConfig | IdlePlannerConfig,
+    Field(discriminator="kind"),
 ]
 
 
 def _default_planners() -> dict[str, PlannerConfig]:
     planners: dict[str, PlannerConfig] = {
-        name: LearnedPlanner(kind="learned", modality=name) for name in LEARNED_NAMES
+        name: LearnedPlannerConfig(kind="learned", modality=name) for name in MODALITIES
     }
-    planners["classical"] = ClassicalPlanner(kind="classical")
-    planners["external"] = ExternalPlanner(kind="external")
-    planners["idle"] = IdlePlanner(kind="idle")
+    planners["classical"] = ClassicalPlannerConfig(kind="classical")
+    planners["external"] = ExternalPlannerConfig(kind="external")
+    planners["idle"] = IdlePlannerConfig(kind="idle")
     return planners
 
 
@@ -206,20 +207,20 @@ class RuntimeConfig(_Section):
             if not 1 <= len(name) <= 64:
                 raise ValueError(f"{name!r}: a planner name has 1 to 64 characters")
             if (
-                isinstance(planner, LearnedPlanner)
+                isinstance(planner, LearnedPlannerConfig)
                 and planner.modality is None
-                and name not in LEARNED_NAMES
+                and name not in MODALITIES
             ):
                 raise ValueError(
                     f"{name}.modality: required when the planner is not named "
-                    f"{', '.join(LEARNED_NAMES)}"
+                    f"{', '.join(MODALITIES)}"
                 )
         return value
 
     @model_validator(mode="after")
     def _initial(self) -> RuntimeConfig:
         if self.initial_planner is None:
-            idle = [n for n, p in self.planners.items() if isinstance(p, IdlePlanner)]
+            idle = [n for n, p in self.planners.items() if isinstance(p, IdlePlannerConfig)]
             if not idle:
                 raise ValueError(
                     "planners: needs a planner of kind idle (active at start), "
@@ -233,17 +234,20 @@ class RuntimeConfig(_Section):
     def start_planner(self) -> str:
         if self.initial_planner is not None:
             return self.initial_planner
-        return next(n for n, p in self.planners.items() if isinstance(p, IdlePlanner))
+        return next(n for n, p in self.planners.items() if isinstance(p, IdlePlannerConfig))
 
     def robot_key(self, topic: str) -> str:
         """The zenoh key of a robot topic: the bridge namespace as prefix, if any."""
         return f"{self.bridge_namespace}/{topic}" if self.bridge_namespace else topic
 
-    def modality(self, name: str) -> str:
-        """The modality of learned planner ``name`` (its own field, else its name)."""
+    def modality(self, name: str) -> Modality:
+        """The modality of learned planner ``name`` (its own field, else its name, which the
+        validation made sure is a modality)."""
         planner = self.planners[name]
-        assert isinstance(planner, LearnedPlanner)
-        return planner.modality or name
+        assert isinstance(planner, LearnedPlannerConfig)
+        if planner.modality is not None:
+            return planner.modality
+        return next(modality for modality in MODALITIES if modality == name)
 
 
 def _check_key(value: str) -> str:
@@ -289,7 +293,7 @@ def with_checkpoints_relative_to(config: RuntimeConfig, folder: Path) -> Runtime
     config and its checkpoints can be moved together and started from any working directory."""
     planners = {
         name: planner.model_copy(update={"checkpoint": folder / planner.checkpoint})
-        if isinstance(planner, LearnedPlanner)
+        if isinstance(planner, LearnedPlannerConfig)
         and planner.checkpoint is not None
         and not planner.checkpoint.is_absolute()
         else planner

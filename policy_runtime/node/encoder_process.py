@@ -35,12 +35,12 @@ import torch
 import torch.multiprocessing
 
 from policy_runtime.node.encoder_errors import EncoderError, FrameRejected
-from policy_runtime.node.planners.base import FrameExtractor, Modality
+from policy_runtime.node.planners.base import FrameExtractor, SensorKind
 from policy_runtime.perception.images import UndecodableImage
 
 log = logging.getLogger(__name__)
 
-MODALITIES: tuple[Modality, ...] = get_args(Modality)
+SENSOR_KINDS: tuple[SensorKind, ...] = get_args(SensorKind)
 _READY = "ready"
 _CLOSE_TIMEOUT_S = 5.0
 
@@ -62,10 +62,10 @@ class EncoderProcess:
         start_timeout_s: float = 120.0,
     ) -> None:
         context = torch.multiprocessing.get_context("spawn")
-        self._pipes: dict[Modality, Connection] = {}
-        self._locks = {modality: threading.Lock() for modality in MODALITIES}
-        child_ends: dict[Modality, Connection] = {}
-        for modality in MODALITIES:
+        self._pipes: dict[SensorKind, Connection] = {}
+        self._locks = {modality: threading.Lock() for modality in SENSOR_KINDS}
+        child_ends: dict[SensorKind, Connection] = {}
+        for modality in SENSOR_KINDS:
             self._pipes[modality], child_ends[modality] = context.Pipe()
         self._process = context.Process(
             target=serve,
@@ -91,7 +91,7 @@ class EncoderProcess:
     def pid(self) -> int | None:
         return self._process.pid
 
-    def encode(self, modality: Modality, planner: str, payload: Any) -> np.ndarray:
+    def encode(self, modality: SensorKind, planner: str, payload: Any) -> np.ndarray:
         """The feature of one frame (points for ``lidar``, JPEG bytes for ``image``); blocks the
         calling thread, without the GIL, until the child answers."""
         pipe = self._pipes[modality]
@@ -124,7 +124,7 @@ class EncoderProcess:
 
 def serve(
     extractors: dict[str, FrameExtractor],
-    pipes: dict[Modality, Connection],
+    pipes: dict[SensorKind, Connection],
     torch_threads: int,
     niceness: int,
 ) -> None:
@@ -146,7 +146,7 @@ def serve(
         thread.join()
 
 
-def _answer(extractors: dict[str, FrameExtractor], modality: Modality, pipe: Connection) -> None:
+def _answer(extractors: dict[str, FrameExtractor], modality: SensorKind, pipe: Connection) -> None:
     pipe.send(_READY)
     while True:
         try:

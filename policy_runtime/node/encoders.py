@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 
 from policy_runtime.node.encoder_errors import EncoderError, FrameRejected
 from policy_runtime.node.planners import PlannerEntry
-from policy_runtime.node.planners.base import FeatureEncoder, FrameExtractor, Modality
+from policy_runtime.node.planners.base import FeatureEncoder, FrameExtractor, SensorKind
 from policy_runtime.node.sensors import Latest, SensorHub
 from policy_runtime.protocol.supervised import Supervisor
 
@@ -59,12 +59,12 @@ class EncoderThreads:
         self._hub = hub
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
-        self._done: dict[Modality, collections.deque[float]] = {
+        self._done: dict[SensorKind, collections.deque[float]] = {
             "lidar": collections.deque(),
             "image": collections.deque(),
         }
         self._done_lock = threading.Lock()
-        self._streams: tuple[tuple[Modality, Latest[Any], Callable[[Any], Any]], ...] = (
+        self._streams: tuple[tuple[SensorKind, Latest[Any], Callable[[Any], Any]], ...] = (
             ("lidar", hub.lidar, lambda frame: frame.points),
             ("image", hub.image, lambda image: image.data),
         )
@@ -97,7 +97,7 @@ class EncoderThreads:
     def _follow(
         self,
         active: Callable[[], PlannerEntry],
-        modality: Modality,
+        modality: SensorKind,
         slot: Latest[Any],
         payload: Callable[[Any], Any],
     ) -> None:
@@ -127,7 +127,7 @@ class EncoderThreads:
                 continue
             self._count(modality)
 
-    def _count(self, modality: Modality) -> None:
+    def _count(self, modality: SensorKind) -> None:
         now = time.monotonic()
         with self._done_lock:
             done = self._done[modality]

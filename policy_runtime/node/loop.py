@@ -58,9 +58,12 @@ from policy_runtime.protocol import (
     PlannerAck,
     PlannerRequest,
     PlannerSwitched,
+    RuntimeState,
     RuntimeStatus,
+    SafetyRule,
     SafetyStop,
     TrialEnded,
+    TrialEndReason,
     TrialReply,
     TrialStart,
     TrialStarted,
@@ -252,7 +255,7 @@ class ControlLoop:
 
     # --- requests --------------------------------------------------------------------------
 
-    def _answer(self, request: Message) -> Message:
+    def _answer(self, request: Message | _EstopEngaged) -> Message:
         try:
             if isinstance(request, PlannerRequest):
                 return self._switch(request.planner)
@@ -339,8 +342,9 @@ class ControlLoop:
             return ErrorReply(
                 error=f"trial_id: trial {self.trial.trial_id} is running, not {request.trial_id}"
             )
-        if request.reason in TRIAL_END_REASONS:
-            self._end_trial(request.reason, None)
+        reason = next((known for known in TRIAL_END_REASONS if known == request.reason), None)
+        if reason is not None:
+            self._end_trial(reason, None)
         else:
             self._end_trial("stopped", request.reason)
         return TrialReply(trial_id=request.trial_id, state="stopped")
@@ -456,7 +460,7 @@ class ControlLoop:
         elif trial.timed_out(now):
             self._end_trial("timeout", f"no goal within {trial.timeout_s:.1f} s")
 
-    def _end_trial(self, reason: str, detail: str | None) -> None:
+    def _end_trial(self, reason: TrialEndReason, detail: str | None) -> None:
         trial = self.trial
         if trial is None:
             return
@@ -467,7 +471,7 @@ class ControlLoop:
         self._event(
             TrialEnded(
                 trial_id=trial.trial_id,
-                reason=reason,  # type: ignore[arg-type]
+                reason=reason,
                 detail=shorten(detail),
                 telemetry=trial.telemetry(now, self.stops.count),
                 time=time.time(),
@@ -488,11 +492,13 @@ class ControlLoop:
             while self._sent_at and self._sent_at[0] < now - _RATE_WINDOW_S:
                 self._sent_at.popleft()
 
-    def _safety_event(self, rule: str, detail: str, now: float, *, force: bool = False) -> None:
+    def _safety_event(
+        self, rule: SafetyRule, detail: str, now: float, *, force: bool = False
+    ) -> None:
         if self.stops.observe(rule, now) or force:
             trial_id = self.trial.trial_id if self.trial is not None else None
             event = SafetyStop(
-                rule=rule,  # type: ignore[arg-type]
+                rule=rule,
                 detail=shorten(detail),
                 trial_id=trial_id,
                 time=time.time(),
@@ -505,7 +511,7 @@ class ControlLoop:
         if isinstance(message, TrialEnded) and not self.service.present():
             self._kept.append(payload)
 
-    def state(self) -> str:
+    def state(self) -> RuntimeState:
         if self.estop:
             return "estopped"
         if self.active.fault is not None:
@@ -524,7 +530,7 @@ class ControlLoop:
             malformed.update(source())
         return RuntimeStatus(
             robot_id=self.robot_id,
-            state=self.state(),  # type: ignore[arg-type]
+            state=self.state(),
             active=self.active.name,
             planners=[entry.info() for entry in self.planners.values()],
             trial_id=self.trial.trial_id if self.trial is not None else None,

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from policy_runtime.node.config import SafetyConfig
+from policy_runtime.protocol import SafetyRule
 
 _CORRIDOR_STEP_M = 0.05
 
@@ -35,7 +36,7 @@ class Verdict:
 
     v: float
     omega: float
-    rule: str | None = None
+    rule: SafetyRule | None = None
     detail: str = ""
 
 
@@ -115,7 +116,8 @@ class SafetyLayer:
             return Verdict(0.0, 0.0, "watchdog" if moving else None, detail)
         v = min(max(v, -cfg.max_speed_mps), cfg.max_speed_mps)
         omega = min(max(omega, -cfg.max_angular_speed_radps), cfg.max_angular_speed_radps)
-        rule, detail = None, ""
+        rule: SafetyRule | None = None
+        detail = ""
         distance = corridor_blocked(obstacles, v, omega, cfg)
         if distance is not None:
             rule, detail = "obstacle", f"obstacle {distance:.2f} m away in the path"
@@ -136,14 +138,14 @@ class StopMonitor:
 
     interval_s: float
     count: int = 0
-    _active: str | None = None
-    _last_event: dict[str, float] | None = None
+    _active: SafetyRule | None = None
+    _last_event: dict[SafetyRule, float] | None = None
 
-    def observe(self, rule: str | None, now: float) -> bool:
+    def observe(self, rule: SafetyRule | None, now: float) -> bool:
         """Record one tick's rule (None when no rule stopped it); True when to send an event."""
-        started = rule is not None and rule != self._active
+        started = rule != self._active
         self._active = rule
-        if not started:
+        if rule is None or not started:
             return False
         self.count += 1
         last = self._last_event or {}

@@ -26,27 +26,49 @@ peer that sends a huge or deeply nested body gets an error reply, never a dead s
 from __future__ import annotations
 
 import json
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args, overload
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
-VERSION = 1
+VERSION: Literal[1] = 1
 ROBOT_ID_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
 
-SCENARIOS = ("one_person", "two_person")
-APPROACHES = {"one_person": ("frontal",), "two_person": ("direct", "diverge", "one_side")}
-TRIAL_END_REASONS = (
-    "goal_reached",
-    "stopped",
-    "timeout",
-    "estop",
-    "fault",
-    "runtime_lost",
-    "service_lost",
-)
+Scenario = Literal["one_person", "two_person"]
+"""A study scenario: how many people walk towards the robot."""
+SCENARIOS: tuple[Scenario, ...] = get_args(Scenario)
+Approach = Literal["frontal", "direct", "diverge", "one_side"]
+"""How the people of a scenario walk: one person frontally; two directly at the robot, forward
+then apart, or towards one side of it."""
+APPROACHES: tuple[Approach, ...] = get_args(Approach)
+SCENARIO_APPROACHES: dict[Scenario, tuple[Approach, ...]] = {
+    "one_person": ("frontal",),
+    "two_person": ("direct", "diverge", "one_side"),
+}
+"""The approaches each scenario has; every approach belongs to exactly one scenario."""
+APPROACH_SCENARIO: dict[Approach, Scenario] = {
+    approach: scenario
+    for scenario, approaches in SCENARIO_APPROACHES.items()
+    for approach in approaches
+}
+"""The scenario an approach belongs to (:data:`SCENARIO_APPROACHES` inverted)."""
+
 TrialEndReason = Literal[
     "goal_reached", "stopped", "timeout", "estop", "fault", "runtime_lost", "service_lost"
 ]
+"""Why a trial ended, as the runtime reports it in :class:`TrialEnded` (``runtime_lost`` is the
+service's own, for a runtime that disappeared mid-trial)."""
+TRIAL_END_REASONS: tuple[TrialEndReason, ...] = get_args(TrialEndReason)
+
+Modality = Literal["multimodal", "lidar", "rgb"]
+"""The sensors a learned planner's policy fuses: LiDAR and RGB, LiDAR only, or RGB only."""
+MODALITIES: tuple[Modality, ...] = get_args(Modality)
+PlannerKind = Literal["learned", "classical", "external", "idle"]
+"""How a planner drives: a learned policy, the built-in classical planner, the robot's own
+planner relayed (move_base), or not at all."""
+RuntimeState = Literal["idle", "driving", "estopped", "faulted"]
+"""What the runtime is doing, as its :class:`RuntimeStatus` says."""
+SafetyRule = Literal["obstacle", "watchdog", "estop", "fault"]
+"""The rule of the safety layer (or the fault) that stopped a planner's command."""
 
 SERVICE_TOKEN = "navstudy/service"
 """Liveliness token of the study service (one per service session, whatever the robot)."""
@@ -64,6 +86,10 @@ Detail = Annotated[str, Field(max_length=DETAIL_MAX_CHARS)]
 column that stores it; a sender shortens its own text with :func:`shorten`."""
 
 
+@overload
+def shorten(text: str) -> str: ...
+@overload
+def shorten(text: None) -> None: ...
 def shorten(text: str | None) -> str | None:
     """``text`` cut to :data:`DETAIL_MAX_CHARS` (an exception's message can be any length)."""
     if text is None or len(text) <= DETAIL_MAX_CHARS:
@@ -131,7 +157,7 @@ class PlannerInfo(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
     name: str
-    kind: Literal["learned", "classical", "external", "idle"]
+    kind: PlannerKind
     available: bool
     reason: str | None = None
     checkpoint_sha256: str | None = None
@@ -187,7 +213,7 @@ class EstopReply(Message):
 
 class RuntimeStatus(Message):
     robot_id: str
-    state: Literal["idle", "driving", "estopped", "faulted"]
+    state: RuntimeState
     active: str
     planners: list[PlannerInfo]
     trial_id: TrialId | None = None
@@ -240,7 +266,7 @@ class TrialEnded(Message):
 
 class SafetyStop(Message):
     event: Literal["safety_stop"] = "safety_stop"
-    rule: Literal["obstacle", "watchdog", "estop", "fault"]
+    rule: SafetyRule
     detail: Detail
     trial_id: TrialId | None = None
     time: float
@@ -264,8 +290,8 @@ Event = Annotated[
 
 class ScenarioLoad(Message):
     action: Literal["load"] = "load"
-    scenario: Literal["one_person", "two_person"]
-    approach: Literal["frontal", "direct", "diverge", "one_side"]
+    scenario: Scenario
+    approach: Approach
     seed: int = 0
 
 

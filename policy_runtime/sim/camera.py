@@ -1,9 +1,9 @@
 """A forward pinhole camera: floor, walls and people in colour, encoded as JPEG.
 
-The picture is a vectorised per-column ray cast with a depth buffer: each image column is one
+The picture is a vectorized per-column ray cast with a depth buffer: each image column is one
 horizontal ray, intersected once with the walls and once with each person's circle; each row
-then only decides, by height, whether a pixel shows floor, wall, person or sky. That costs a few
-milliseconds for 320x240, which matters because the runtime's model shares the CPU. Textures (a
+then only decides, by height, whether a pixel shows floor, wall, person or sky: no per-pixel
+Python, which matters because the runtime's model shares the CPU. Textures (a
 1 m floor checker, wall panels every metre, a darker head on each person) give a learned policy
 motion and depth cues; shirts have saturated colours so people stand out as in a real image.
 """
@@ -81,7 +81,7 @@ class PinholeCamera:
         m = self.mount
         c, s = math.cos(robot.yaw), math.sin(robot.yaw)
         origin = np.array([robot.x + c * m.x - s * m.y, robot.y + s * m.x + c * m.y])
-        # One unnormalised ray per column with unit forward component: ray parameter = depth.
+        # One unnormalized ray per column with unit forward component: ray parameter = depth.
         directions = np.stack([c - s * self._lateral, s + c * self._lateral], axis=1)
         wall_depth = self.walkway.wall_distance(origin, directions)
         wall_hit = origin + directions * wall_depth[:, None]

@@ -79,8 +79,10 @@ def _payload(payload: zenoh.ZBytes | None, limit: int, what: str) -> bytes:
 
 
 @dataclass(frozen=True)
-class Topics:
-    """The data-plane keys of design.md, prefixed by the bridge namespace when there is one."""
+class SimTopics:
+    """The robot data-plane keys the simulator speaks (those of a Jackal behind
+    zenoh-bridge-ros2dds), prefixed by the bridge namespace when there is one; the runtime's side
+    of them is :class:`policy_runtime.node.config.Topics`."""
 
     lidar: str
     camera: str
@@ -88,7 +90,7 @@ class Topics:
     cmd_vel: str
 
     @classmethod
-    def under(cls, namespace: str = "") -> Topics:
+    def under(cls, namespace: str = "") -> SimTopics:
         prefix = f"{namespace.strip('/')}/" if namespace.strip("/") else ""
         return cls(
             lidar=prefix + DATA_TOPICS["lidar"],
@@ -117,7 +119,7 @@ class SimNode:
             raise ValueError(f"realtime_factor: must be > 0, got {realtime_factor}")
         self.session = session
         self.keys = Keys(robot_id)
-        self.topics = Topics.under(namespace)
+        self.topics = SimTopics.under(namespace)
         self.sim = sim or Simulation()
         self.realtime_factor = realtime_factor
         self.malformed = {"cmd_vel": 0, "events": 0, "scenario": 0}

@@ -146,52 +146,14 @@ def step_people(
     params: SocialForceParams,
 ) -> None:
     """Advance every person by ``dt`` in place; forces use everyone's state at the step's start."""
-    robot_position = np.array([robot.x, robot.y])
-    robot_velocity = robot.v * np.array([math.cos(robot.yaw), math.sin(robot.yaw)])
-    accelerations = []
-    for i, person in enumerate(people):
-        target = _target(person, robot)
-        to_target = None if target is None else target - person.position
-        distance = 0.0 if to_target is None else float(np.hypot(*to_target))
-        if to_target is not None and distance > 1e-6:
-            heading = to_target / distance
-            desired = person.desired_speed * heading
-        else:
-            speed = float(np.hypot(*person.velocity))
-            heading = person.velocity / speed if speed > 1e-6 else np.array([-1.0, 0.0])
-            desired = np.zeros(2)
-        force = (desired - person.velocity) / params.relaxation_s
-        force += _repulsion(
-            person.position,
-            person.velocity,
-            heading,
-            robot_position,
-            robot_velocity,
-            person.radius + robot_radius,
-            params.robot_strength,
-            params.robot_range,
-            person.keep_side,
-            params,
-        )
-        for j, other in enumerate(people):
-            if j != i:
-                force += _repulsion(
-                    person.position,
-                    person.velocity,
-                    heading,
-                    other.position,
-                    other.velocity,
-                    person.radius + other.radius,
-                    params.person_strength,
-                    params.person_range,
-                    person.keep_side,
-                    params,
-                )
-        force += _wall_force(person, walkway, params)
-        norm = float(np.hypot(*force))
-        if norm > params.accel_max:
-            force *= params.accel_max / norm
-        accelerations.append(force)
+    robot_agent = _Agent(
+        np.array([robot.x, robot.y]),
+        robot.v * np.array([math.cos(robot.yaw), math.sin(robot.yaw)]),
+        robot_radius,
+    )
+    accelerations = [
+        _acceleration(person, people, robot, robot_agent, walkway, params) for person in people
+    ]
     for person, acceleration in zip(people, accelerations, strict=True):
         velocity = person.velocity + acceleration * dt
         speed = float(np.hypot(*velocity))
@@ -201,3 +163,68 @@ def step_people(
         person.velocity = velocity
         x, y = person.position + velocity * dt
         person.position = np.array(walkway.clamp_inside(x, y, person.radius))
+
+
+@dataclass(frozen=True)
+class _Agent:
+    """The robot as a source of repulsion: where it is, how it moves, how wide it is."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    radius: float
+
+
+def _heading(person: Person, robot: RobotState) -> tuple[np.ndarray, np.ndarray]:
+    """The person's walking direction and desired velocity towards their next target (standing
+    still, facing the way they last walked, once the route is done)."""
+    target = _target(person, robot)
+    to_target = None if target is None else target - person.position
+    distance = 0.0 if to_target is None else float(np.hypot(*to_target))
+    if to_target is not None and distance > 1e-6:
+        heading = to_target / distance
+        return heading, person.desired_speed * heading
+    speed = float(np.hypot(*person.velocity))
+    heading = person.velocity / speed if speed > 1e-6 else np.array([-1.0, 0.0])
+    return heading, np.zeros(2)
+
+
+def _acceleration(
+    person: Person,
+    people: Sequence[Person],
+    robot: RobotState,
+    robot_agent: _Agent,
+    walkway: Walkway,
+    params: SocialForceParams,
+) -> np.ndarray:
+    """The social force on ``person`` (capped at ``accel_max``): the pull to the target, the
+    pushes from the robot, the other people and the walls."""
+    heading, desired = _heading(person, robot)
+    force = (desired - person.velocity) / params.relaxation_s
+    sources = [(robot_agent, params.robot_strength, params.robot_range)]
+    sources += [
+        (
+            _Agent(other.position, other.velocity, other.radius),
+            params.person_strength,
+            params.person_range,
+        )
+        for other in people
+        if other is not person
+    ]
+    for source, strength, reach in sources:
+        force += _repulsion(
+            person.position,
+            person.velocity,
+            heading,
+            source.position,
+            source.velocity,
+            person.radius + source.radius,
+            strength,
+            reach,
+            person.keep_side,
+            params,
+        )
+    force += _wall_force(person, walkway, params)
+    norm = float(np.hypot(*force))
+    if norm > params.accel_max:
+        force *= params.accel_max / norm
+    return force

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from policy_runtime.protocol import APPROACHES
+from policy_runtime.protocol import SCENARIO_APPROACHES, SCENARIOS, Approach, Scenario
 from policy_runtime.sim.people import Person, Waypoint
 
 START_AHEAD_M = (8.0, 10.0)
@@ -29,13 +29,17 @@ SHIRTS = (
 )
 
 
-def check_approach(scenario: str, approach: str) -> None:
-    """Refuse a scenario/approach pair the study does not have, naming the field at fault."""
-    if scenario not in APPROACHES:
-        raise ValueError(f"scenario: must be one of {', '.join(APPROACHES)}, got {scenario!r}")
-    if approach not in APPROACHES[scenario]:
-        allowed = ", ".join(APPROACHES[scenario])
-        raise ValueError(f"approach: {scenario} allows only {allowed}, got {approach!r}")
+def check_approach(scenario: str, approach: str) -> tuple[Scenario, Approach]:
+    """The pair in the study's vocabulary, or ValueError naming the field at fault when the study
+    has no such scenario or the scenario no such approach."""
+    known = next((name for name in SCENARIOS if name == scenario), None)
+    if known is None:
+        raise ValueError(f"scenario: must be one of {', '.join(SCENARIOS)}, got {scenario!r}")
+    allowed = SCENARIO_APPROACHES[known]
+    fitting = next((name for name in allowed if name == approach), None)
+    if fitting is None:
+        raise ValueError(f"approach: {scenario} allows only {', '.join(allowed)}, got {approach!r}")
+    return known, fitting
 
 
 def _rng(seed: int, base_seed: int) -> np.random.Generator:

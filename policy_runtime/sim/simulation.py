@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from policy_runtime.protocol import Approach, Scenario
 from policy_runtime.sim.camera import CameraMount, PinholeCamera, encode_jpeg
 from policy_runtime.sim.lidar import Vlp16
 from policy_runtime.sim.metrics import TrialRecorder
@@ -46,7 +47,7 @@ class Simulation:
         self.steps = 0
         self.robot = RobotState()
         self.people: list[Person] = []
-        self.scenario: tuple[str, str, int] | None = None
+        self.scenario: tuple[Scenario, Approach, int] | None = None
         self.walking = False
 
     def load(self, scenario: str, approach: str, seed: int = 0, *, walking: bool = True) -> None:
@@ -55,8 +56,7 @@ class Simulation:
         With ``walking=False`` the people wait at their starts until :meth:`start_walking` (the
         node starts them when a trial starts, so that the approach begins with the trial).
         """
-        check_approach(scenario, approach)
-        self.scenario = (scenario, approach, seed)
+        self.scenario = (*check_approach(scenario, approach), seed)
         self.reset(walking=walking)
 
     def reset(self, *, walking: bool = True) -> None:

@@ -1,7 +1,7 @@
 """The static world: a straight walkway along +x, closed by four walls, on a flat floor.
 
 One axis-aligned box is all the human study needs (an outdoor walkway between two buildings) and
-keeps ray casting exact and vectorised: every ray from inside the box leaves it through exactly one
+keeps ray casting exact and vectorized: every ray from inside the box leaves it through exactly one
 wall, found with two divisions.
 """
 

@@ -1,6 +1,6 @@
 """Writing demonstrations as bags in SCAND's layout (ROS 1, or ROS 2 for tests of both readers).
 
-``navstudy sim record`` writes the simulator's episodes through this class, and the tests write
+``navstudy sim-record`` writes the simulator's episodes through this class, and the tests write
 their small bags through it, so that both go through exactly the reader real SCAND bags go through.
 The joystick is written with the inverse of SCAND's mapping, so labels come back through the same
 code as a human demonstrator's.

@@ -28,7 +28,7 @@ from policy_runtime.training.profiles import TopicProfile
 from policy_runtime.training.shards import Sample
 
 Progress = Callable[[int], None]
-# What deserialising or reading a damaged message raises; such a message is counted and skipped.
+# What deserializing or reading a damaged message raises; such a message is counted and skipped.
 _MALFORMED = (ValueError, AttributeError, IndexError, TypeError, KeyError, AssertionError)
 
 
@@ -41,7 +41,7 @@ class ExtractionSpec:
     """Everything besides the topics that decides which samples a bag yields, and their labels."""
 
     plan: PlanSpec = field(default_factory=PlanSpec)
-    max_dt: float = 0.05  # scan-to-frame pairing bound, seconds (the paper's synchroniser slop)
+    max_dt: float = 0.05  # scan-to-frame pairing bound, seconds (the paper's synchronizer slop)
     max_action_age: float = 1.0  # a command older than this is no longer in force, seconds
     time_source: str = "header"  # "header": message stamps (bag time where absent); "bag"
     extrinsics: tuple[tuple[float, ...], ...] | None = None  # LiDAR-to-base 4x4
@@ -186,7 +186,8 @@ def _plan_samples(
         tick(1)
         topic = connection.topic
         try:
-            msg = reader.deserialize(raw, connection.msgtype)
+            # rosbags builds the message classes at run time: their fields are not typed
+            msg: Any = reader.deserialize(raw, connection.msgtype)
             stamp = _stamp(msg, bag_ns, spec.time_source)
             if topic == profile.lidar_topic:
                 scans.append(stamp)
@@ -270,7 +271,7 @@ def _stream_samples(
     summary: BagSummary,
     tick: Progress,
 ) -> Iterator[Sample]:
-    """Second pass: voxelise the chosen scans and keep the chosen frames, yielding in scan order.
+    """Second pass: voxelize the chosen scans and keep the chosen frames, yielding in scan order.
 
     A scan and its frame may arrive in either order; the few that wait for their partner are
     buffered (the pairing bound keeps that to a handful).
@@ -287,7 +288,7 @@ def _stream_samples(
         index = counts[kind]
         counts[kind] += 1
         if kind == "scan" and index in by_scan:
-            pending.append((by_scan[index], _voxelise(reader, connection, raw, voxels)))
+            pending.append((by_scan[index], _voxelize(reader, connection, raw, voxels)))
         elif kind == "frame" and index in wanted_frames:
             images[index] = _image_bytes(reader, connection, raw)
         while pending and pending[0][0].frame in images:
@@ -330,7 +331,7 @@ def _sample(
     )
 
 
-def _voxelise(
+def _voxelize(
     reader: AnyReader, connection: Any, raw: bytes, voxels: Callable[[Any], np.ndarray]
 ) -> np.ndarray | None:
     try:
@@ -342,7 +343,8 @@ def _voxelise(
 def _image_bytes(reader: AnyReader, connection: Any, raw: bytes) -> bytes | None:
     """The frame's compressed bytes when they decode as an image (checked, not decoded fully)."""
     try:
-        data = bytes(reader.deserialize(raw, connection.msgtype).data)
+        message: Any = reader.deserialize(raw, connection.msgtype)  # built at run time
+        data = bytes(message.data)
         with PILImage.open(io.BytesIO(data)) as image:
             image.verify()
         return data

@@ -27,6 +27,8 @@ from policy_runtime.training.labels import PlanSpec
 from policy_runtime.training.shards import Dataset, unique_name
 
 CLASSICAL = "classical"
+"""The name the runtime's dynamic-window planner goes by here and in the simulator's trials, on
+the command line and in the results."""
 
 
 @dataclass(frozen=True)
@@ -111,13 +113,13 @@ def evaluate_checkpoints(
 def evaluate_classical(dataset: Dataset, bags: Sequence[str]) -> list[BagLoss]:
     """The runtime's dynamic-window planner, with its default parameters, on every sample."""
     from policy_runtime.node.clearance import clearance_field
-    from policy_runtime.node.config import ClassicalPlanner, SafetyConfig
+    from policy_runtime.node.config import ClassicalPlannerConfig, SafetyConfig
+    from policy_runtime.node.obstacles import obstacle_points
     from policy_runtime.node.planners.base import Observation
     from policy_runtime.node.planners.classical import DynamicWindowPlanner
-    from policy_runtime.node.obstacles import obstacle_points
 
     safety = SafetyConfig()
-    planner = DynamicWindowPlanner(ClassicalPlanner(kind="classical"), safety)
+    planner = DynamicWindowPlanner(ClassicalPlannerConfig(kind="classical"), safety)
     spec = VoxelSpec.from_dict(dataset.manifest["voxels"])
     plan_spec = PlanSpec(**dataset.manifest["plan"])
     results = []
@@ -128,8 +130,8 @@ def evaluate_classical(dataset: Dataset, bags: Sequence[str]) -> list[BagLoss]:
         for index in range(len(shard)):
             points = voxel_centres(shard.voxel_indices(index), spec)
             obstacles = obstacle_points(points, np.eye(4), safety)
-            goal = tuple(float(g) for g in shard.goal[index])
-            observation = Observation(0.0, goal, obstacles, clearance_field(obstacles), velocity)  # type: ignore[arg-type]
+            goal = (float(shard.goal[index][0]), float(shard.goal[index][1]))
+            observation = Observation(0.0, goal, obstacles, clearance_field(obstacles), velocity)
             plan = planner.plan(observation)
             actions.append((plan.v, plan.omega))
             waypoints.append(arc_plan(plan.v, plan.omega, goal, plan_spec))

@@ -1,10 +1,10 @@
 """Topic profiles of the supported bag layouts and SCAND's joystick-to-velocity mapping.
 
 SCAND's labels are joystick axes, not velocities; the mapping below is the one the paper's
-implementation used (``reference-implementation.md``): v from axis 4 and omega from axis 0, both
-sign-flipped, a 0.02 dead zone on the raw axis, then clipped to the range the demonstrators drove
-in. ``sim record`` writes joystick messages through :meth:`JoystickMapping.axes_for`, the exact
-inverse, so that simulated and real demonstrations go through one labelling path.
+reference implementation used: v from axis 4 and omega from axis 0, both sign-flipped, a 0.02
+dead zone on the raw axis, then clipped to the range the demonstrators drove in.
+``navstudy sim-record`` writes joystick messages through :meth:`JoystickMapping.axes_for`, the
+exact inverse, so that simulated and real demonstrations go through one labelling path.
 """
 
 from __future__ import annotations
@@ -84,15 +84,31 @@ class TopicProfile:
     def action_topic(self) -> str:
         return self.joy_topic if self.joy_topic is not None else str(self.cmd_vel_topic)
 
-    def with_overrides(self, **topics: str | None) -> TopicProfile:
+    def with_overrides(
+        self,
+        *,
+        lidar_topic: str | None = None,
+        image_topic: str | None = None,
+        odom_topic: str | None = None,
+        joy_topic: str | None = None,
+        cmd_vel_topic: str | None = None,
+    ) -> TopicProfile:
         """This profile with the given topics replaced (``None`` values are ignored); setting a
         cmd_vel topic switches the label source away from the joystick and back."""
-        changes = {key: value for key, value in topics.items() if value is not None}
-        if "cmd_vel_topic" in changes:
-            changes["joy_topic"] = None
-        elif "joy_topic" in changes:
-            changes["cmd_vel_topic"] = None
-        return replace(self, **changes) if changes else self
+        if cmd_vel_topic is not None:
+            joy, cmd_vel = None, cmd_vel_topic
+        elif joy_topic is not None:
+            joy, cmd_vel = joy_topic, None
+        else:
+            joy, cmd_vel = self.joy_topic, self.cmd_vel_topic
+        return replace(
+            self,
+            lidar_topic=self.lidar_topic if lidar_topic is None else lidar_topic,
+            image_topic=self.image_topic if image_topic is None else image_topic,
+            odom_topic=self.odom_topic if odom_topic is None else odom_topic,
+            joy_topic=joy,
+            cmd_vel_topic=cmd_vel,
+        )
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)

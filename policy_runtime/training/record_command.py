@@ -13,7 +13,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from policy_runtime.training.sim_record import SCENARIOS
+from policy_runtime.protocol import APPROACHES
+from policy_runtime.training.sim_record import DEFAULT_APPROACH
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -23,8 +24,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--approaches",
         nargs="+",
-        default=["frontal"],
-        choices=sorted(SCENARIOS),
+        default=[DEFAULT_APPROACH],
+        choices=sorted(APPROACHES),
         help="cycled over the episodes",
     )
     parser.add_argument("--goal-distance", type=float, default=10.0, help="metres ahead")

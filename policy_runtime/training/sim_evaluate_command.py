@@ -1,6 +1,6 @@
 """Drive seeded simulator trials with checkpoints and baselines (``navstudy sim-evaluate``).
 
-Each planner (a checkpoint path, ``untrained:PATH`` for that architecture freshly initialised,
+Each planner (a checkpoint path, ``untrained:PATH`` for that architecture freshly initialized,
 or ``classical``) drives ``--trials`` seeded trials of one approach through the runtime's planner,
 safety layer and LiDAR handling; reports goals reached, distances to people and collisions, and
 writes ``trials.csv`` and ``summary.csv``.
@@ -11,7 +11,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from policy_runtime.training.sim_record import SCENARIOS
+from policy_runtime.protocol import APPROACHES
+from policy_runtime.training.sim_record import DEFAULT_APPROACH
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -22,7 +23,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="CHECKPOINT, untrained:CHECKPOINT or classical",
     )
     parser.add_argument("--out", required=True, type=Path, help="folder for the CSV files")
-    parser.add_argument("--approach", choices=sorted(SCENARIOS), default="frontal")
+    parser.add_argument("--approach", choices=sorted(APPROACHES), default=DEFAULT_APPROACH)
     parser.add_argument("--trials", type=int, default=20)
     parser.add_argument("--seed", type=int, default=2, help="trial k uses seed*10000 + k")
     parser.add_argument("--goal-distance", type=float, default=10.0)
@@ -61,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     sim_trials.write_csv(args.out / "trials.csv", sim_trials.outcome_rows(outcomes))
-    summary = sim_trials.summarise(outcomes)
+    summary = sim_trials.summarize(outcomes)
     sim_trials.write_csv(args.out / "summary.csv", summary)
     for row in summary:
         print(

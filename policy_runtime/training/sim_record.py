@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from policy_runtime.protocol import APPROACH_SCENARIO, Approach
 from policy_runtime.sim.robot import RobotState
 from policy_runtime.sim.scenarios import check_approach
 from policy_runtime.sim.simulation import Simulation
@@ -31,12 +32,8 @@ from policy_runtime.training.expert import SocialExpert
 BAG_EPOCH_S = 1_700_000_000.0  # bag clock of t = 0, a plausible wall time like a real bag's
 CONTROL_EVERY = 5  # physics steps per expert command and LiDAR scan (10 Hz at dt 0.02)
 CAMERA_PHASE = 2  # physics steps from a scan to its camera frame
-SCENARIOS = {
-    "frontal": "one_person",
-    "direct": "two_person",
-    "diverge": "two_person",
-    "one_side": "two_person",
-}
+DEFAULT_APPROACH: Approach = "frontal"
+"""The approach recorded and driven when none is named: the one-person scenario's."""
 
 
 @dataclass(frozen=True)
@@ -44,7 +41,7 @@ class RecordSettings:
     out: Path
     episodes: int
     seed: int = 0
-    approaches: tuple[str, ...] = ("frontal",)
+    approaches: tuple[Approach, ...] = (DEFAULT_APPROACH,)
     goal_distance_m: float = 10.0
     overrun_m: float = 3.0  # the expert drives this far past the goal
     timeout_s: float = 30.0
@@ -73,7 +70,7 @@ def record(
 ) -> list[EpisodeSummary]:
     """Record every episode into ``settings.out`` and write ``episodes.json`` beside the bags."""
     for approach in settings.approaches:
-        check_approach(SCENARIOS.get(approach, "?"), approach)
+        check_approach(APPROACH_SCENARIO.get(approach, "?"), approach)
     settings.out.mkdir(parents=True, exist_ok=True)
     summaries = []
     for episode in range(settings.episodes):
@@ -100,8 +97,8 @@ def _plain(value: object) -> object:
     return str(value) if isinstance(value, Path) else value
 
 
-def record_episode(settings: RecordSettings, episode: int, approach: str) -> EpisodeSummary:
-    scenario = SCENARIOS[approach]
+def record_episode(settings: RecordSettings, episode: int, approach: Approach) -> EpisodeSummary:
+    scenario = APPROACH_SCENARIO[approach]
     seed = episode_seed(settings.seed, episode)
     rng = np.random.default_rng(seed)
     sim = Simulation(base_seed=settings.seed)

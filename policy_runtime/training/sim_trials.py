@@ -26,27 +26,28 @@ import torch
 
 from policy_runtime import rosmsg
 from policy_runtime.model import FusionPolicy, load_checkpoint
+from policy_runtime.model.config import check_modality
 from policy_runtime.node.clearance import clearance_field
-from policy_runtime.node.config import ClassicalPlanner, LidarMount, SafetyConfig
+from policy_runtime.node.config import ClassicalPlannerConfig, LidarMount, SafetyConfig
+from policy_runtime.node.obstacles import obstacle_points
 from policy_runtime.node.planners.base import FeatureEncoder, Observation, Planner
 from policy_runtime.node.planners.classical import DynamicWindowPlanner
 from policy_runtime.node.planners.learned import LearnedPolicyPlanner
 from policy_runtime.node.safety import SafetyLayer
-from policy_runtime.node.obstacles import obstacle_points
 from policy_runtime.node.trial import to_robot_frame
-from policy_runtime.protocol import Point2, TrialMetrics
+from policy_runtime.protocol import APPROACH_SCENARIO, Approach, Point2, TrialMetrics
 from policy_runtime.sim.metrics import TrialRecorder
 from policy_runtime.sim.simulation import Simulation
+from policy_runtime.training.evaluation import CLASSICAL
 from policy_runtime.training.labels import PlanSpec
-from policy_runtime.training.sim_record import CONTROL_EVERY, SCENARIOS, episode_seed
+from policy_runtime.training.sim_record import CONTROL_EVERY, DEFAULT_APPROACH, episode_seed
 
-CLASSICAL = "classical"
 UNTRAINED = "untrained:"
 
 
 @dataclass(frozen=True)
 class TrialSettings:
-    approach: str = "frontal"
+    approach: Approach = DEFAULT_APPROACH
     trials: int = 20
     seed: int = 2  # the recorded demonstrations of the shipped checkpoints used seed 1
     goal_distance_m: float = 10.0
@@ -57,7 +58,7 @@ class TrialSettings:
 class TrialOutcome:
     planner: str
     checkpoint_sha256: str
-    approach: str
+    approach: Approach
     seed: int
     goal_reached: bool
     time_to_goal_s: float | None
@@ -69,9 +70,9 @@ class TrialOutcome:
 
 def make_planner(spec: str, device: torch.device) -> tuple[str, str, Planner]:
     """(label, checkpoint sha256, planner) for ``classical``, a checkpoint path, or
-    ``untrained:PATH`` (the checkpoint's architecture, freshly initialised, seed 0)."""
+    ``untrained:PATH`` (the checkpoint's architecture, freshly initialized, seed 0)."""
     if spec == CLASSICAL:
-        planner = DynamicWindowPlanner(ClassicalPlanner(kind="classical"), SafetyConfig())
+        planner = DynamicWindowPlanner(ClassicalPlannerConfig(kind="classical"), SafetyConfig())
         return CLASSICAL, "", planner
     untrained = spec.startswith(UNTRAINED)
     path = Path(spec.removeprefix(UNTRAINED))
@@ -79,7 +80,10 @@ def make_planner(spec: str, device: torch.device) -> tuple[str, str, Planner]:
     if untrained:
         torch.manual_seed(0)
         policy = FusionPolicy(
-            info.modality, info.config, voxel_spec=info.voxel_spec, image_spec=info.image_spec
+            check_modality(info.modality),
+            info.config,
+            voxel_spec=info.voxel_spec,
+            image_spec=info.image_spec,
         ).to(device)
         policy.eval()
     learned = LearnedPolicyPlanner(
@@ -96,7 +100,7 @@ def make_planner(spec: str, device: torch.device) -> tuple[str, str, Planner]:
 
 def run_trial(planner: Planner, settings: TrialSettings, trial: int) -> TrialMetrics:
     """One seeded trial of ``planner``; the simulator's metrics of it."""
-    scenario = SCENARIOS[settings.approach]
+    scenario = APPROACH_SCENARIO[settings.approach]
     seed = episode_seed(settings.seed, trial)
     sim = Simulation(base_seed=settings.seed)
     sim.load(scenario, settings.approach, seed=seed)
@@ -171,7 +175,7 @@ def run_trials(
     return outcomes
 
 
-def summarise(outcomes: Sequence[TrialOutcome]) -> list[dict[str, Any]]:
+def summarize(outcomes: Sequence[TrialOutcome]) -> list[dict[str, Any]]:
     """Per planner: trials, goals reached, median and smallest distance to a person, collisions."""
     rows = []
     for planner in dict.fromkeys(o.planner for o in outcomes):

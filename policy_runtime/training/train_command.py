@@ -13,10 +13,12 @@ import argparse
 import sys
 from pathlib import Path
 
+from policy_runtime.protocol import MODALITIES
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("dataset", type=Path, help="folder made by `navstudy dataset build`")
-    parser.add_argument("--modality", choices=("multimodal", "lidar", "rgb"), required=True)
+    parser.add_argument("--modality", choices=MODALITIES, required=True)
     parser.add_argument("--out", required=True, type=Path, help="checkpoint folder")
     parser.add_argument("--epochs", type=int, default=20)
     parser.add_argument("--batch-size", type=int, default=16)

@@ -3,9 +3,9 @@
 Why it is built this way:
 
 - The split is by bag, never by frame: consecutive frames of one bag are nearly the same input,
-  so a frame split would measure memory, not generalisation. Training batches are shuffled across
+  so a frame split would measure memory, not generalization. Training batches are shuffled across
   all training bags.
-- Determinism: the model is initialised under ``seed``; each epoch reseeds torch's global RNG
+- Determinism: the model is initialized under ``seed``; each epoch reseeds torch's global RNG
   (dropout) and the shuffling generator from (seed, epoch) alone. So epoch k does the same thing
   whether the run got there uninterrupted or resumed from epoch k - 1's checkpoint.
 - Resuming: after every epoch ``last.pt`` (a normal policy checkpoint) and ``training_state.pt``
@@ -41,6 +41,7 @@ from policy_runtime.model import (
     select_device,
 )
 from policy_runtime.perception import ImageSpec
+from policy_runtime.protocol import Modality
 from policy_runtime.training.batches import Batch, DemonstrationSamples, loader
 from policy_runtime.training.shards import Dataset
 
@@ -72,7 +73,7 @@ class TrainSettings:
 
     dataset: Path
     out: Path
-    modality: str = "multimodal"
+    modality: Modality = "multimodal"
     epochs: int = 20
     batch_size: int = 16
     lr: float = 3e-4

@@ -11,17 +11,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from policy_runtime.node.config import (
-    ClassicalPlanner,
-    ExternalPlanner,
-    LearnedPlanner,
+    ClassicalPlannerConfig,
+    ExternalPlannerConfig,
+    LearnedPlannerConfig,
     RuntimeConfig,
 )
 from policy_runtime.node.planners.base import Planner
 from policy_runtime.node.planners.classical import DynamicWindowPlanner
-from policy_runtime.node.planners.external import ExternalPlanner as Relay
+from policy_runtime.node.planners.external import ExternalPlanner
 from policy_runtime.node.planners.idle import IdlePlanner
 from policy_runtime.node.sensors import SensorHub
-from policy_runtime.protocol import PlannerInfo
+from policy_runtime.protocol import PlannerInfo, PlannerKind
 
 
 @dataclass
@@ -29,7 +29,7 @@ class PlannerEntry:
     """A configured planner: its instance when usable, else why not; ``fault`` once it raised."""
 
     name: str
-    kind: str
+    kind: PlannerKind
     planner: Planner | None
     reason: str | None = None
     fault: str | None = None
@@ -47,7 +47,7 @@ class PlannerEntry:
         usable = self.planner is not None and self.fault is None
         return PlannerInfo(
             name=self.name,
-            kind=self.kind,  # type: ignore[arg-type]
+            kind=self.kind,
             available=usable,
             reason=None if usable else (f"faulted: {self.fault}" if self.fault else self.reason),
             checkpoint_sha256=getattr(self.planner, "checkpoint_sha256", None),
@@ -60,7 +60,7 @@ def build_planners(
     """One entry per configured planner, in the configuration's order."""
     entries: dict[str, PlannerEntry] = {}
     for name, spec in config.planners.items():
-        if isinstance(spec, LearnedPlanner):
+        if isinstance(spec, LearnedPlannerConfig):
             from policy_runtime.node.planners.learned import build_learned  # torch, only if used
 
             planner, reason = build_learned(
@@ -71,13 +71,13 @@ def build_planners(
                 device=device,
             )
             entries[name] = PlannerEntry(name, "learned", planner, reason)
-        elif isinstance(spec, ClassicalPlanner):
+        elif isinstance(spec, ClassicalPlannerConfig):
             entries[name] = PlannerEntry(
                 name, "classical", DynamicWindowPlanner(spec, config.safety)
             )
-        elif isinstance(spec, ExternalPlanner):
+        elif isinstance(spec, ExternalPlannerConfig):
             topic = spec.topic or config.topics.external_cmd
-            relay = Relay(hub.external[topic], config.safety.watchdog_s)
+            relay = ExternalPlanner(hub.external[topic], config.safety.watchdog_s)
             entries[name] = PlannerEntry(name, "external", relay)
         else:
             entries[name] = PlannerEntry(name, "idle", IdlePlanner())

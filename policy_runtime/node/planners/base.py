@@ -13,8 +13,11 @@ from typing import Literal, Protocol, runtime_checkable
 import numpy as np
 
 from policy_runtime.node.clearance import ClearanceField
+from policy_runtime.protocol import PlannerKind
 
-Modality = Literal["lidar", "image"]
+SensorKind = Literal["lidar", "image"]
+"""The sensor frames a planner can have encoded off the control process: LiDAR scans, camera
+images (not :data:`~policy_runtime.protocol.Modality`, the sensors a learned policy fuses)."""
 
 
 @dataclass(frozen=True)
@@ -48,7 +51,7 @@ STOP = Plan(0.0, 0.0)
 class Planner(Protocol):
     """One way of driving. ``needs_goal``: it drives only during a trial (it plans to a goal)."""
 
-    kind: str
+    kind: PlannerKind
     needs_goal: bool
     checkpoint_sha256: str | None
     untrained: bool
@@ -72,11 +75,11 @@ class FrameExtractor(Protocol):
 @runtime_checkable
 class FeatureEncoder(Protocol):
     """A planner whose sensor frames are encoded off the control process, as they arrive: the
-    encoder process runs ``extractor`` on each new frame of a modality the planner ``uses_``, and
+    encoder process runs ``extractor`` on each new frame of a sensor the planner ``uses_``, and
     the planner ``store``s the result for its next tick."""
 
     uses_lidar: bool
     uses_image: bool
     extractor: FrameExtractor
 
-    def store(self, modality: Modality, feature: np.ndarray) -> None: ...
+    def store(self, sensor: SensorKind, feature: np.ndarray) -> None: ...

@@ -5,8 +5,8 @@ rolls each out as a constant-velocity arc over ``horizon_s``, rejects the arcs t
 than the robot's half-width plus a margin to any obstacle point, and picks the best weighted sum
 of heading to the goal at the arc's end, clearance and speed. Rotating in place is always
 admissible, so a blocked robot turns instead of freezing. Clearance comes from the frame's
-precomputed distance field (:mod:`..clearance`), so a tick is one vectorised numpy pass with
-array lookups, well under a millisecond for ~120 arcs: it can run on the control tick.
+precomputed distance field (:mod:`..clearance`), so a tick is one vectorized numpy pass with
+array lookups: it can run on the control tick.
 
 It is the paper's move_base-like baseline when a study runs without ROS (in the simulator).
 """
@@ -18,9 +18,9 @@ import math
 import numpy as np
 
 from policy_runtime.node.clearance import CAP_M, ClearanceField
-from policy_runtime.node.config import ClassicalPlanner as ClassicalParams
-from policy_runtime.node.config import SafetyConfig
+from policy_runtime.node.config import ClassicalPlannerConfig, SafetyConfig
 from policy_runtime.node.planners.base import STOP, Observation, Plan
+from policy_runtime.protocol import PlannerKind
 
 _SIM_STEP_S = 0.1
 _PLAN_POINTS = 5
@@ -39,12 +39,12 @@ def rollout(v: np.ndarray, omega: np.ndarray, times: np.ndarray) -> np.ndarray:
 
 
 class DynamicWindowPlanner:
-    kind = "classical"
+    kind: PlannerKind = "classical"
     needs_goal = True
     checkpoint_sha256: str | None = None
     untrained = False
 
-    def __init__(self, params: ClassicalParams, safety: SafetyConfig) -> None:
+    def __init__(self, params: ClassicalPlannerConfig, safety: SafetyConfig) -> None:
         self.params = params
         self.safety = safety
         self.max_speed = min(params.max_speed_mps, safety.max_speed_mps)
@@ -84,7 +84,7 @@ class DynamicWindowPlanner:
         clearance = self._clearance(checked, observation.clearance)
         admissible = (clearance > self.radius) | in_place
         # Heading and progress are judged where each arc comes closest to the goal, so that an
-        # arc passing through the goal is not penalised for what it would do after reaching it.
+        # arc passing through the goal is not penalized for what it would do after reaching it.
         gaps = np.hypot(gx - poses[:, :, 0], gy - poses[:, :, 1])
         nearest = gaps.argmin(axis=1)
         closest = gaps[np.arange(gaps.shape[0]), nearest]

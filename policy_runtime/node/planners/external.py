@@ -9,10 +9,11 @@ from __future__ import annotations
 
 from policy_runtime.node.planners.base import STOP, Observation, Plan
 from policy_runtime.node.sensors import Latest
+from policy_runtime.protocol import PlannerKind
 
 
 class ExternalPlanner:
-    kind = "external"
+    kind: PlannerKind = "external"
     needs_goal = False
     checkpoint_sha256: str | None = None
     untrained = False

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from policy_runtime.node.planners.base import STOP, Observation, Plan
+from policy_runtime.protocol import PlannerKind
 
 
 class IdlePlanner:
-    kind = "idle"
+    kind: PlannerKind = "idle"
     needs_goal = False
     checkpoint_sha256: str | None = None
     untrained = False

@@ -1,10 +1,10 @@
 """The learned planners (multimodal, LiDAR-only, RGB-only fusion policies) on the control tick.
 
-The policy is split the way the model allows: a :class:`FeatureExtractor` voxelises /
+The policy is split the way the model allows: a :class:`FeatureExtractor` voxelizes /
 preprocesses every new LiDAR cloud and camera frame and encodes it to a feature vector (in the
 runtime's encoder process, :mod:`~policy_runtime.node.encoder_process`), the planner stores the
 features, and the tick runs only ``policy.decide`` over the last ``history`` features and the
-goal, a few milliseconds. Until a planner has a feature of every modality it uses, and whenever
+goal, the light part of the model. Until a planner has a feature of every modality it uses, and whenever
 its newest one is older than ``MAX_FEATURE_AGE_S`` (an encoder that fell far behind), it commands
 a stop.
 
@@ -28,10 +28,10 @@ import numpy as np
 import torch
 
 from policy_runtime.model import CheckpointError, FusionPolicy, load_checkpoint
-from policy_runtime.node.config import LearnedPlanner as LearnedParams
-from policy_runtime.node.config import RuntimeConfig
-from policy_runtime.node.planners.base import STOP, Modality, Observation, Plan
+from policy_runtime.node.config import LearnedPlannerConfig, RuntimeConfig
+from policy_runtime.node.planners.base import STOP, Observation, Plan, SensorKind
 from policy_runtime.perception import preprocess_image, voxelize
+from policy_runtime.protocol import PlannerKind
 
 MAX_FEATURE_AGE_S = 1.0
 _WARM_UP_CALLS = 3
@@ -95,8 +95,7 @@ def traced_head(policy: FusionPolicy, device: torch.device) -> torch.jit.ScriptM
 
     Why: called from Python, ``decide`` is about a hundred torch calls, and around each of them
     the control thread gives up the GIL and waits to get it back while the sensor threads run;
-    the traced graph runs as one call. In the runtime on this 2-core machine, with the multimodal
-    model encoding, the plan step went from 2.45 ms median / 7.06 ms p99 to 1.84 / 2.70 ms.
+    the traced graph runs as one call, which shortens the plan step and its tail.
     TorchScript is deprecated in favour of ``torch.compile`` and ``torch.export``, but neither
     serves here: an exported module runs op by op from Python again, and compiling needs a C
     compiler and tens of seconds at start-up. The policy is in eval mode, so the trace has no
@@ -117,13 +116,13 @@ def traced_head(policy: FusionPolicy, device: torch.device) -> torch.jit.ScriptM
         warnings.simplefilter("ignore", DeprecationWarning)
         head = torch.jit.trace(_Head(policy.eval()), tuple(examples), check_trace=False)
     with torch.inference_mode():
-        for _ in range(_WARM_UP_CALLS):  # TorchScript optimises the graph over its first calls
+        for _ in range(_WARM_UP_CALLS):  # TorchScript optimizes the graph over its first calls
             head(*examples)
     return head
 
 
 class LearnedPolicyPlanner:
-    kind = "learned"
+    kind: PlannerKind = "learned"
     needs_goal = True
 
     def __init__(
@@ -155,11 +154,11 @@ class LearnedPolicyPlanner:
             self._lidar = _Features(self.history)
             self._image = _Features(self.history)
 
-    def store(self, modality: Modality, feature: np.ndarray) -> None:
-        """Keep ``feature`` (from :attr:`extractor`) as the newest frame of ``modality``."""
+    def store(self, sensor: SensorKind, feature: np.ndarray) -> None:
+        """Keep ``feature`` (from :attr:`extractor`) as the newest frame of ``sensor``."""
         tensor = torch.from_numpy(feature).to(self.device)
         with self._lock:
-            features = self._lidar if modality == "lidar" else self._image
+            features = self._lidar if sensor == "lidar" else self._image
             features.frames.append(tensor)
             features.at = time.monotonic()
 
@@ -195,7 +194,7 @@ class LearnedPolicyPlanner:
 
 
 def build_learned(
-    params: LearnedParams,
+    params: LearnedPlannerConfig,
     config: RuntimeConfig,
     *,
     modality: str,

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from policy_runtime.node.clearance import EMPTY, clearance_field
-from policy_runtime.node.config import ClassicalPlanner, RuntimeConfig
+from policy_runtime.node.config import ClassicalPlannerConfig, RuntimeConfig
 from policy_runtime.node.planners.base import Observation
 from policy_runtime.node.planners.classical import DynamicWindowPlanner
 from policy_runtime.node.safety import SafetyLayer, corridor_blocked
@@ -20,7 +20,7 @@ PERIOD = 0.1
 
 def drive(world: np.ndarray, goal: tuple[float, float], ticks: int = 250) -> dict:
     """Run planner + safety layer at 10 Hz on a unicycle that follows its commands exactly."""
-    planner = DynamicWindowPlanner(ClassicalPlanner(kind="classical"), CONFIG.safety)
+    planner = DynamicWindowPlanner(ClassicalPlannerConfig(kind="classical"), CONFIG.safety)
     safety = SafetyLayer(CONFIG.safety, PERIOD)
     mount = CONFIG.lidar.matrix()
     x = y = yaw = 0.0
@@ -69,7 +69,7 @@ def test_goes_around_a_standing_person_in_a_6_m_walkway() -> None:
 
 
 def test_never_commands_into_a_blocked_corridor_and_turns_to_the_open_side() -> None:
-    planner = DynamicWindowPlanner(ClassicalPlanner(kind="classical"), CONFIG.safety)
+    planner = DynamicWindowPlanner(ClassicalPlannerConfig(kind="classical"), CONFIG.safety)
     ys = np.arange(-2.0, 0.4, 0.05)  # a wall ahead, open on the left
     wall = np.stack((np.full_like(ys, 0.9), ys), axis=1).astype(np.float32)
     command = (0.0, 0.0)
@@ -81,6 +81,6 @@ def test_never_commands_into_a_blocked_corridor_and_turns_to_the_open_side() -> 
 
 
 def test_no_goal_no_motion() -> None:
-    planner = DynamicWindowPlanner(ClassicalPlanner(kind="classical"), CONFIG.safety)
+    planner = DynamicWindowPlanner(ClassicalPlannerConfig(kind="classical"), CONFIG.safety)
     plan = planner.plan(Observation(0.0, None, np.empty((0, 2), np.float32), EMPTY, (0.0, 0.0)))
     assert (plan.v, plan.omega, plan.waypoints) == (0.0, 0.0, None)

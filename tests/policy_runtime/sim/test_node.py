@@ -33,12 +33,12 @@ from policy_runtime.protocol import (
     decode,
 )
 from policy_runtime.protocol.zenoh_config import loopback_config
-from policy_runtime.sim.node import SimNode, Topics
+from policy_runtime.sim.node import SimNode, SimTopics
 
 ROBOT = "simtest"
 NAMESPACE = "bot1"
 KEYS = Keys(ROBOT)
-TOPICS = Topics.under(NAMESPACE)
+TOPICS = SimTopics.under(NAMESPACE)
 
 
 def wait_for(condition: Callable[[], bool], timeout: float = 5.0, what: str = "condition") -> None:
@@ -115,8 +115,10 @@ def robot(zenoh_endpoint: str) -> Iterator[Robot]:
 
 
 def test_topics_follow_the_bridge_namespace():
-    assert Topics.under("") == Topics("velodyne_points", "image_raw/compressed", "odom", "cmd_vel")
-    assert Topics.under("/bot1/").odom == "bot1/odom"
+    assert SimTopics.under("") == SimTopics(
+        "velodyne_points", "image_raw/compressed", "odom", "cmd_vel"
+    )
+    assert SimTopics.under("/bot1/").odom == "bot1/odom"
 
 
 def test_sensors_arrive_as_ros_messages_at_their_rates(robot: Robot):
