@@ -20,17 +20,11 @@ from dataclasses import dataclass
 from typing import Any
 
 from sqlalchemy.exc import IntegrityError
-from sqlmodel import Session, select
+from sqlmodel import Session, col, select
 
-from questionnaires import InstrumentError, load_instrument
+from questionnaires import Instrument, InstrumentError, ScoredItem, load_instrument
 from service import audit
-from service.db.models import (
-    ItemResponse,
-    Participant,
-    QuestionnaireResponse,
-    Study,
-    Trial,
-)
+from service.db.models import ItemResponse, Participant, QuestionnaireResponse, Study, Trial
 from service.db.models import TrialState as S
 from service.errors import Conflict, FieldError
 from service.trials import get_trial, mark_responded
@@ -43,6 +37,17 @@ class StoredResponse:
     created: bool
 
 
+@dataclass(frozen=True)
+class _Sheet:
+    """Who submitted which answer sheet under which key: plain values, valid past a rollback."""
+
+    key: str
+    trial_id: int
+    respondent_id: int
+    respondent_code: str
+    digest: str
+
+
 def payload_digest(participant: str, instrument: str, answers: dict[str, Any]) -> str:
     body = json.dumps({"p": participant, "i": instrument, "a": answers}, sort_keys=True)
     return hashlib.sha256(body.encode()).hexdigest()
@@ -50,30 +55,22 @@ def payload_digest(participant: str, instrument: str, answers: dict[str, Any]) -
 
 def items_of(db: Session, response_id: int) -> list[ItemResponse]:
     query = select(ItemResponse).where(ItemResponse.response_id == response_id)
-    return list(db.exec(query.order_by(ItemResponse.position)))
+    return list(db.exec(query.order_by(col(ItemResponse.position))))
 
 
-def _replay(
-    db: Session, key: str, trial_id: int, respondent_id: int, digest: str
-) -> StoredResponse | None:
-    """The stored response a retry with ``key`` repeats, None when the key is new, or 409."""
-    stored = db.exec(
-        select(QuestionnaireResponse).where(QuestionnaireResponse.idempotency_key == key)
-    ).first()
-    if stored is None:
-        return None
-    if stored.trial_id != trial_id or stored.participant_id != respondent_id:
-        raise Conflict(
-            "idempotency_key is already used by another answer sheet: a key names one sheet, "
-            "so a new sheet needs a new key"
-        )
-    if stored.payload_sha256 != digest:
-        raise Conflict(
-            "idempotency_key was already used for a different response of this respondent to "
-            "this trial: a retry must repeat the stored answers",
-            response_id=stored.id,
-        )
-    return StoredResponse(stored, items_of(db, stored.id), created=False)
+def responses_to(db: Session, trial_id: int) -> list[StoredResponse]:
+    """The trial's responses in the order they were stored, each with its items in their
+    order: two queries, however many responses."""
+    query = select(QuestionnaireResponse).where(QuestionnaireResponse.trial_id == trial_id)
+    responses = list(db.exec(query.order_by(col(QuestionnaireResponse.id))))
+    ids = [r.id for r in responses]
+    query_items = select(ItemResponse).where(col(ItemResponse.response_id).in_(ids))
+    items: dict[int | None, list[ItemResponse]] = {}
+    for item in db.exec(
+        query_items.order_by(col(ItemResponse.response_id), col(ItemResponse.position))
+    ):
+        items.setdefault(item.response_id, []).append(item)
+    return [StoredResponse(r, items.get(r.id, []), created=False) for r in responses]
 
 
 def expected_respondents(trial: Trial) -> set[int]:
@@ -90,109 +87,180 @@ def record_response(
     answers: dict[str, Any],
     actor: str,
 ) -> StoredResponse:
-    """Validate, score and store one answer sheet; idempotent on ``idempotency_key``."""
+    """Validate, score and store one answer sheet; idempotent on ``idempotency_key``.
+
+    A sheet stored under its key is answered again (a replay); otherwise it is stored. A refusal
+    on the way (the trial no longer awaits a response, the respondent has answered it, the
+    database's unique key) may come from a twin of this request, with the same key, that
+    committed in between: :func:`_replay_or_refuse` checks for that once, whichever it was."""
     trial = get_trial(db, trial_id)
-    study = db.get(Study, trial.study_id)
     respondent = _respondent(db, trial, participant_code)
-    respondent_id, respondent_code = respondent.id, respondent.code  # as read, past a rollback
-    digest = payload_digest(respondent_code, instrument_id, answers)
-    replay = _replay(db, idempotency_key, trial_id, respondent_id, digest)
+    assert respondent.id is not None, "a stored participant has an id"
+    sheet = _Sheet(
+        key=idempotency_key,
+        trial_id=trial_id,
+        respondent_id=respondent.id,
+        respondent_code=respondent.code,
+        digest=payload_digest(respondent.code, instrument_id, answers),
+    )
+    replay = _replay(db, sheet)
     if replay is not None:
         return replay
+    try:
+        return _store(db, trial, sheet, instrument_id, answers, actor)
+    except (Conflict, IntegrityError) as refusal:
+        return _replay_or_refuse(db, sheet, refusal)
+
+
+def _replay(db: Session, sheet: _Sheet) -> StoredResponse | None:
+    """The stored response a retry of ``sheet`` repeats, None when its key is new, or 409."""
+    stored = db.exec(
+        select(QuestionnaireResponse).where(QuestionnaireResponse.idempotency_key == sheet.key)
+    ).first()
+    if stored is None:
+        return None
+    assert stored.id is not None, "a stored response has an id"
+    if stored.trial_id != sheet.trial_id or stored.participant_id != sheet.respondent_id:
+        raise Conflict(
+            "idempotency_key is already used by another answer sheet: a key names one sheet, "
+            "so a new sheet needs a new key"
+        )
+    if stored.payload_sha256 != sheet.digest:
+        raise Conflict(
+            "idempotency_key was already used for a different response of this respondent to "
+            "this trial: a retry must repeat the stored answers",
+            response_id=stored.id,
+        )
+    return StoredResponse(stored, items_of(db, stored.id), created=False)
+
+
+def _replay_or_refuse(
+    db: Session, sheet: _Sheet, refusal: Conflict | IntegrityError
+) -> StoredResponse:
+    """The stored response if a twin of this request (same key) won the race, else the
+    refusal; a unique-key clash becomes "already answered"."""
+    db.rollback()
+    replay = _replay(db, sheet)
+    if replay is not None:
+        return replay
+    if isinstance(refusal, IntegrityError):
+        raise Conflict(
+            f"participant {sheet.respondent_code} has already answered trial {sheet.trial_id}"
+        ) from None
+    raise refusal
+
+
+def _store(
+    db: Session,
+    trial: Trial,
+    sheet: _Sheet,
+    instrument_id: str,
+    answers: dict[str, Any],
+    actor: str,
+) -> StoredResponse:
+    """Check that the trial awaits this respondent's sheet, score it, and write the response,
+    its items and its audit event; the trial is responded once every respondent answered."""
     if trial.state != S.awaiting_response:
-        # A twin of this request (same key) may have committed since the replay check above.
-        replay = _replay(db, idempotency_key, trial_id, respondent_id, digest)
-        if replay is not None:
-            return replay
         raise Conflict(
             f"trial {trial.id} is {trial.state}, not awaiting a response",
             state=trial.state,
             trial_id=trial.id,
         )
+    instrument, scored = _scored(db, trial, instrument_id, answers)
+    _refuse_a_second_sheet(db, sheet)
+    response = QuestionnaireResponse(
+        trial_id=sheet.trial_id,
+        participant_id=sheet.respondent_id,
+        instrument_id=instrument.id,
+        instrument_version=instrument.version,
+        idempotency_key=sheet.key,
+        payload_sha256=sheet.digest,
+        submitted_by=actor,
+    )
+    db.add(response)
+    db.flush()
+    assert response.id is not None, "a flushed response has an id"
+    items = [
+        ItemResponse(
+            response_id=response.id,
+            position=position,
+            item=item.item,
+            raw=item.raw,
+            reversed=item.reversed,
+            coded=item.coded,
+        )
+        for position, item in enumerate(scored)
+    ]
+    db.add_all(items)
+    audit.record(
+        db,
+        actor,
+        "response.recorded",
+        "questionnaire_response",
+        response.id,
+        study_id=trial.study_id,
+        trial_id=sheet.trial_id,
+        participant=sheet.respondent_code,
+        raw={i.item: i.raw for i in scored},
+    )
+    _respond_when_all_answered(db, trial, actor)
+    db.commit()
+    return StoredResponse(response, items, created=True)
+
+
+def _scored(
+    db: Session, trial: Trial, instrument_id: str, answers: dict[str, Any]
+) -> tuple[Instrument, list[ScoredItem]]:
+    """The study's instrument and the answers scored by it; 422 naming the field otherwise."""
+    study = db.get(Study, trial.study_id)
+    assert study is not None, "a trial's study exists"
     if instrument_id != study.instrument_id:
         raise FieldError(["instrument"], f"must be this study's instrument {study.instrument_id!r}")
     instrument = load_instrument(study.instrument_id)
     try:
-        scored = instrument.score(answers)
+        return instrument, instrument.score(answers)
     except InstrumentError as exc:
         raise FieldError(["answers", exc.field], exc.rule) from exc
+
+
+def _refuse_a_second_sheet(db: Session, sheet: _Sheet) -> None:
+    """409 naming the stored response when the respondent has answered the trial already."""
     already = db.exec(
         select(QuestionnaireResponse).where(
-            QuestionnaireResponse.trial_id == trial.id,
-            QuestionnaireResponse.participant_id == respondent_id,
+            QuestionnaireResponse.trial_id == sheet.trial_id,
+            QuestionnaireResponse.participant_id == sheet.respondent_id,
         )
     ).first()
     if already is not None:
-        replay = _replay(db, idempotency_key, trial_id, respondent_id, digest)
-        if replay is not None:
-            return replay
         raise Conflict(
-            f"participant {respondent_code} has already answered trial {trial.id}",
+            f"participant {sheet.respondent_code} has already answered trial {sheet.trial_id}",
             response_id=already.id,
         )
-    response = QuestionnaireResponse(
-        trial_id=trial.id,
-        participant_id=respondent_id,
-        instrument_id=instrument.id,
-        instrument_version=instrument.version,
-        idempotency_key=idempotency_key,
-        payload_sha256=digest,
-        submitted_by=actor,
+
+
+def _respond_when_all_answered(db: Session, trial: Trial, actor: str) -> None:
+    """Move the trial to responded (under its row lock) once each respondent has answered."""
+    answered = set(
+        db.exec(
+            select(QuestionnaireResponse.participant_id).where(
+                QuestionnaireResponse.trial_id == trial.id
+            )
+        )
     )
-    try:
-        db.add(response)
-        db.flush()
-        items = [
-            ItemResponse(
-                response_id=response.id,
-                position=position,
-                item=item.item,
-                raw=item.raw,
-                reversed=item.reversed,
-                coded=item.coded,
-            )
-            for position, item in enumerate(scored)
-        ]
-        db.add_all(items)
-        audit.record(
-            db,
-            actor,
-            "response.recorded",
-            "questionnaire_response",
-            response.id,
-            study_id=trial.study_id,
-            trial_id=trial.id,
-            participant=respondent_code,
-            raw={i.item: i.raw for i in scored},
-        )
-        answered = set(
-            db.exec(
-                select(QuestionnaireResponse.participant_id).where(
-                    QuestionnaireResponse.trial_id == trial.id
-                )
-            )
-        )
-        if expected_respondents(trial) <= answered:
-            locked = get_trial(db, trial.id, lock=True)
-            mark_responded(db, locked, actor)
-        db.commit()
-    except IntegrityError:
-        # A concurrent request with the same key (or for the same respondent) won the race.
-        db.rollback()
-        replay = _replay(db, idempotency_key, trial_id, respondent_id, digest)
-        if replay is not None:
-            return replay
-        raise Conflict(
-            f"participant {respondent_code} has already answered trial {trial_id}"
-        ) from None
-    return StoredResponse(response, items, created=True)
+    if expected_respondents(trial) <= answered:
+        assert trial.id is not None, "a stored trial has an id"
+        mark_responded(db, get_trial(db, trial.id, lock=True), actor)
 
 
 def _respondent(db: Session, trial: Trial, code: str | None) -> Participant:
+    """The trial's owner, or the one of its respondents whose code is ``code``; 422 otherwise."""
+    query = select(Participant)
     if code is None:
-        return db.get(Participant, trial.participant_id)
-    for pid in expected_respondents(trial):
-        candidate = db.get(Participant, pid)
-        if candidate.code == code:
-            return candidate
-    raise FieldError(["participant"], f"{code!r} did not take part in trial {trial.id}")
+        query = query.where(Participant.id == trial.participant_id)
+    else:
+        ids = expected_respondents(trial)
+        query = query.where(col(Participant.id).in_(ids), Participant.code == code)
+    respondent = db.exec(query).first()
+    if respondent is None:
+        raise FieldError(["participant"], f"{code!r} did not take part in trial {trial.id}")
+    return respondent

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from pydantic import BaseModel, ConfigDict
-from sqlmodel import Session, select
+from sqlmodel import Session
 
 from service import trials
 from service.access import check_trial
@@ -16,9 +16,9 @@ from service.api.params import RowId
 from service.api.schemas import AbortRequest, ArmRequest, ResponseCreate, ResponseOut, TrialOut
 from service.api.views import response_out, trial_out
 from service.auth import Actor, require
-from service.db.models import QuestionnaireResponse
+from service.db.models import Trial
 from service.deps import get_db
-from service.responses import StoredResponse, items_of, record_response
+from service.responses import record_response, responses_to
 
 router = APIRouter(prefix="/api/trials", tags=["trials"])
 EXPERIMENTER = require("experimenter")
@@ -29,7 +29,7 @@ def robot_of(request: Request) -> trials.Robot | None:
     return getattr(request.app.state, "robot", None)
 
 
-def _done(db: Session, trial: trials.Trial) -> TrialOut:
+def _done(db: Session, trial: Trial) -> TrialOut:
     db.commit()
     db.refresh(trial)
     return trial_out(db, trial)
@@ -187,8 +187,4 @@ def list_responses(
     db: Session = Depends(get_db),
 ) -> list[ResponseOut]:
     check_trial(db, actor, trial_id)
-    query = select(QuestionnaireResponse).where(QuestionnaireResponse.trial_id == trial_id)
-    return [
-        response_out(db, StoredResponse(r, items_of(db, r.id), created=False))
-        for r in db.exec(query.order_by(QuestionnaireResponse.id))
-    ]
+    return [response_out(db, stored) for stored in responses_to(db, trial_id)]
