@@ -205,7 +205,11 @@ def list_trials(
     return trial_outs(db, db.exec(query).all())
 
 
-@router.get("/studies/{study_id}/export.csv")
+@router.get(
+    "/studies/{study_id}/export.csv",
+    response_class=Response,
+    responses={200: {"content": {"text/csv": {}}, "description": "the tidy export (CSV)"}},
+)
 def export_csv(
     study_id: RowId,
     include_withdrawn: bool = INCLUDE_WITHDRAWN,
