@@ -222,6 +222,10 @@ class RobotView:
         }
 
 
+def _close(session: zenoh.Session) -> None:
+    session.close()  # type: ignore[no-untyped-call]  # unannotated in zenoh's stub
+
+
 def robot_of_key(key: str) -> str:
     """``navstudy/<robot>/...`` -> ``<robot>``; ``""`` when the key names no valid robot id."""
     parts = str(key).split("/")
@@ -281,7 +285,7 @@ class RobotLink:
             return
         with self._lock:
             if self._stop.is_set():
-                session.close()
+                _close(session)
                 return
             self._declare(session)
             self._session = session
@@ -340,7 +344,7 @@ class RobotLink:
             self._opener.join(timeout=5)
         with self._lock:
             if self._session is not None:
-                self._session.close()
+                _close(self._session)
                 self._session = None
         for thread in self._threads:
             thread.join(timeout=2)
@@ -636,7 +640,8 @@ class RobotLink:
     def _reply(self, robot_id: str, leaf: str, replies: Any) -> dict[str, Any]:
         for reply in replies:
             if reply.ok is not None:
-                return p.decode(reply.ok.payload.to_bytes(), dict[str, Any])
+                answer: dict[str, Any] = p.decode(reply.ok.payload.to_bytes(), dict[str, Any])
+                return answer
             raise RobotUnavailable(robot_id, f"runtime error: {reply.err.payload.to_string()}")
         view = self._views.get(robot_id)
         reason = "no reply in time" if view is not None and view.alive else "no runtime answers"
@@ -669,7 +674,10 @@ class RobotLink:
         """Switch the planner and set up the simulated world (``None``: no simulator), with both
         queries in flight at once, so arming waits for the slower of the two, not their sum."""
         switching = self._ask(robot_id, "planner", p.PlannerRequest(planner=planner))
-        world = p.ScenarioLoad(scenario=scenario, approach=approach, seed=seed)
+        # validated here: the trial's scenario and approach come from the database as text
+        world = p.ScenarioLoad.model_validate(
+            {"scenario": scenario, "approach": approach, "seed": seed}
+        )
         loading = self._ask(robot_id, "sim/scenario", world)
         ack = self._accepted(robot_id, "planner", self._reply(robot_id, "planner", switching))
         return ack, self._world(loading)
@@ -727,7 +735,7 @@ class RobotLink:
         for reply in replies:
             if reply.ok is None:
                 return None
-            answer = p.decode(reply.ok.payload.to_bytes(), dict[str, Any])
+            answer: dict[str, Any] = p.decode(reply.ok.payload.to_bytes(), dict[str, Any])
             if not answer.get("ok"):
                 raise Conflict(f"the simulator refused the scenario: {answer.get('error')}")
             return answer

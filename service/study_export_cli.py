@@ -94,7 +94,7 @@ def _progress(items: Iterable[T], **options: Any) -> Iterator[T]:
 
 
 def _from_database(args: argparse.Namespace) -> tuple[str, int, str]:
-    from sqlmodel import Session, select
+    from sqlmodel import Session, col, select
 
     from service import audit
     from service.cli import settings_of
@@ -106,7 +106,7 @@ def _from_database(args: argparse.Namespace) -> tuple[str, int, str]:
     engine = make_engine(settings.resolved_database_url)
     try:
         with Session(engine) as db:
-            studies = db.exec(select(Study).order_by(Study.id)).all()
+            studies = db.exec(select(Study).order_by(col(Study.id))).all()
             study = _pick(studies, args.study, lambda s: (s.id, s.slug))
             rows = list(
                 _progress(
