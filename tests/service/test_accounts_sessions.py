@@ -20,8 +20,8 @@ from service import auth
 from service.db.models import ApiToken, AuditEvent, LoginSession
 from service.login_limits import Limits
 from testkit.api_client import PASSWORD, Api, basic
+from testkit.study_steps import csrf_of, enrolled_with_session, log_in
 from tests.service.conftest import Clients
-from tests.service.web.test_cookie_and_analysis_api import csrf_of, log_in
 
 
 class FakeClock:
@@ -119,8 +119,6 @@ def test_basic_usernames_with_nul_or_a_newline_are_unknown_users(clients: Client
 
 
 def _pairing_code(exp: Api) -> tuple[str, str]:
-    from tests.service.web.test_tablet_api import enrolled_with_session
-
     study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
     _, session = enrolled_with_session(exp, study["id"])
     path = f"/api/sessions/{session['id']}/pairing"

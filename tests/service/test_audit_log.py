@@ -18,8 +18,8 @@ from service import auth, login_limits
 from service.audit import Action
 from service.db.models import AuditEvent, LoginSession, User
 from testkit.api_client import PASSWORD, Api, basic
+from testkit.study_steps import csrf_of, log_in
 from tests.service.conftest import Clients
-from tests.service.web.test_cookie_and_analysis_api import csrf_of, log_in
 
 NEW_PASSWORD = "a-new-long-passphrase"
 

@@ -17,8 +17,8 @@ from service.cli import main
 from testkit.api_client import add_members, token_of
 from testkit.processes import Processes, free_port, wait_for_http
 from testkit.study_http import BENCH_PROTOCOL
+from testkit.study_steps import answered
 from tests.service.conftest import Clients
-from tests.service.test_privacy import answered
 
 
 def api_export(clients: Clients, study_id: int, query: str = "") -> str:

@@ -21,8 +21,8 @@ from service.limits import RequestDeadline
 from service.settings import Settings
 from testkit.api_client import Api, create_accounts, token_of
 from testkit.processes import wait_for
-from tests.service.test_load_and_limits import _estop_audits
-from tests.service.test_trials_and_responses import first_trial
+from testkit.study_steps import first_trial
+from tests.service.estop_probes import estop_audits
 
 SCOPE = {"type": "http", "method": "GET", "path": "/slow", "headers": []}
 
@@ -147,7 +147,7 @@ def test_an_estop_audit_pending_at_shutdown_is_written_before_the_service_stops(
         http.portal.call(gate._slots.release)  # the busy request ends during the shutdown
         stopping.join(30)
     assert not stopping.is_alive()
-    (event,) = _estop_audits(database_url)
+    (event,) = estop_audits(database_url)
     assert event.actor == "exp" and event.detail["engage"] is True
 
 
@@ -167,8 +167,8 @@ def test_an_estop_names_the_study_and_trial_on_the_robot(database_url: str, tmp_
             db.commit()
         exp.check("POST", "/api/robots/jackal1/estop", json={"engage": False})
         exp.check("POST", "/api/robots/other-robot/estop", json={"engage": True})
-        wait_for(lambda: len(_estop_audits(database_url)) == 3, 20, "three e-stop audit events")
-    before, during, elsewhere = sorted(_estop_audits(database_url), key=lambda e: e.id)
+        wait_for(lambda: len(estop_audits(database_url)) == 3, 20, "three e-stop audit events")
+    before, during, elsewhere = sorted(estop_audits(database_url), key=lambda e: e.id)
     assert before.study_id is None and before.detail["trial_id"] is None
     assert during.study_id == scheduled["study_id"] and during.detail["trial_id"] == trial_id
     assert elsewhere.study_id is None and elsewhere.detail["robot_id"] == "other-robot"

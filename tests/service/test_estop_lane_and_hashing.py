@@ -18,7 +18,7 @@ from service.db.models import AuditEvent, User
 from service.security import hash_password, needs_rehash
 from service.settings import Settings
 from testkit.api_client import PASSWORD, basic, create_accounts, token_of
-from tests.service.test_load_and_limits import FakeRobot
+from tests.service.estop_probes import FakeRobot
 
 T = TypeVar("T")
 

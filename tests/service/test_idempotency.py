@@ -10,10 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from testkit.api_client import Api
+from testkit.study_steps import ANSWERS, INSTRUMENT
 from tests.service.conftest import Clients
 
-INSTRUMENT = "pirk2022-social-navigation"
-ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1, "q5": 3}
 ENROL = {"consent_given": True, "consent_form_version": "1.0"}
 
 

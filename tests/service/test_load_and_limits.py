@@ -11,13 +11,11 @@ from __future__ import annotations
 import asyncio
 import json
 import socket
-import sqlite3
 import threading
 import time
 from collections.abc import Coroutine, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, TypeVar
 from urllib.parse import urlsplit
@@ -26,16 +24,15 @@ import httpx
 import pytest
 import sqlalchemy as sa
 from fastapi.testclient import TestClient
-from sqlmodel import Session, select
 
 from service.app import create_app
 from service.db.engine import make_engine
-from service.db.models import AuditEvent
 from service.security import token_digest
 from service.settings import Settings
 from service.timestamps import as_utc
 from testkit.api_client import create_accounts, token_of
 from testkit.processes import wait_for
+from tests.service.estop_probes import FakeRobot, estop_audits, write_lock_held
 from tests.service.web.live import serve
 
 STUDY = {"template": "frontal-approach"}
@@ -252,54 +249,6 @@ def test_deeply_nested_yaml_is_refused_naming_the_rule(client: TestClient) -> No
     assert reply.status_code == 422 and "aliases" in reply.text
 
 
-class FakeRobot:
-    """Records when the e-stop was asked for."""
-
-    def __init__(self) -> None:
-        self.asked: list[datetime] = []
-
-    def estop(self, robot_id: str, engage: bool) -> dict[str, Any]:
-        self.asked.append(datetime.now(UTC))
-        return {"robot_id": robot_id, "engage": engage, "confirmed": True}
-
-    def snapshot(self, robot_id: str) -> dict[str, Any]:
-        return {"robot_id": robot_id, "link": "up", "alive": True, "status": None}
-
-    def close(self) -> None:
-        pass
-
-
-@contextmanager
-def write_lock_held(database_url: str) -> Iterator[None]:
-    """Another connection holds the write lock (SQLite) / locks the audit table (PostgreSQL)."""
-    if database_url.startswith("sqlite"):
-        holder = sqlite3.connect(database_url.removeprefix("sqlite:///"), isolation_level=None)
-        holder.execute("BEGIN IMMEDIATE")
-        try:
-            yield
-        finally:
-            holder.execute("ROLLBACK")
-            holder.close()
-        return
-    engine = make_engine(database_url)
-    try:
-        with engine.connect() as holder:
-            holder.execute(sa.text("LOCK TABLE audit_event IN ACCESS EXCLUSIVE MODE"))
-            yield
-            holder.rollback()
-    finally:
-        engine.dispose()
-
-
-def _estop_audits(database_url: str) -> list[AuditEvent]:
-    engine = make_engine(database_url)
-    try:
-        with Session(engine) as db:
-            return list(db.exec(select(AuditEvent).where(AuditEvent.action == "robot.estop")))
-    finally:
-        engine.dispose()
-
-
 def test_the_estop_answers_while_the_database_is_locked(database_url: str, tmp_path: Path) -> None:
     create_accounts(database_url)
     settings = Settings(data_dir=tmp_path / "data", database_url=database_url)
@@ -317,9 +266,9 @@ def test_the_estop_answers_while_the_database_is_locked(database_url: str, tmp_p
             assert took < 2, f"the e-stop took {took:.2f} s behind the lock"
             assert len(robot.asked) == 1
             if database_url.startswith("sqlite"):  # readable beside the write lock
-                assert _estop_audits(database_url) == []
-        wait_for(lambda: _estop_audits(database_url), 20, "the e-stop's audit event")
-        (event,) = _estop_audits(database_url)
+                assert estop_audits(database_url) == []
+        wait_for(lambda: estop_audits(database_url), 20, "the e-stop's audit event")
+        (event,) = estop_audits(database_url)
         assert event.actor == "exp" and event.detail["confirmed"] is True
         assert as_utc(event.at) >= robot.asked[0]  # the runtime was asked first
 
@@ -429,7 +378,7 @@ def test_an_event_stream_hears_a_trial_change_from_memory(live: Live) -> None:
 
 
 def test_the_upload_form_is_bounded_too(client: TestClient) -> None:
-    from tests.service.web.test_cookie_and_analysis_api import log_in
+    from testkit.study_steps import log_in
 
     csrf = log_in(client, "exp")
     form = {"csrf_token": csrf, "source": "file"}

@@ -14,8 +14,8 @@ from fastapi.testclient import TestClient
 
 from service.db.engine import make_engine, upgrade
 from testkit.api_client import Api, add_members, create_accounts
+from testkit.study_steps import log_in
 from tests.service.conftest import Clients
-from tests.service.web.test_cookie_and_analysis_api import log_in
 
 PARAMS = ("study_id", "participant_id", "session_id", "trial_id")
 BODIES = {

@@ -9,27 +9,14 @@ import pytest
 from fastapi.testclient import TestClient
 
 from testkit.api_client import Api
+from testkit.study_steps import ANSWERS, CONSENT, INSTRUMENT, enrol, log_in, open_session, pair
 from tests.service.conftest import Clients
-from tests.service.web.test_cookie_and_analysis_api import log_in
-
-INSTRUMENT = "pirk2022-social-navigation"
-ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1, "q5": 3}
-CONSENT = {"consent_given": True, "consent_form_version": "1.0"}
-
-
-def enrol(exp: Api, study_id: int, **fields: object) -> dict:
-    return exp.check(
-        "POST", f"/api/studies/{study_id}/participants", 201, json={**CONSENT, **fields}
-    )
 
 
 def paired_session(exp: Api, http: TestClient, participant: dict) -> dict[str, str]:
     """A session for ``participant`` and the headers of a tablet paired with it."""
-    session = exp.check("POST", f"/api/participants/{participant['id']}/sessions", 201)
-    code = exp.check("POST", f"/api/sessions/{session['id']}/pairing", 201)["code"]
-    reply = http.post("/api/tablet/pair", json={"code": code})
-    assert reply.status_code == 200, reply.text
-    return {"X-Tablet-Token": reply.json()["token"]}
+    session = open_session(exp, participant)
+    return pair(http, exp.check("POST", f"/api/sessions/{session['id']}/pairing", 201)["code"])
 
 
 def answer(http: TestClient, tablet: dict[str, str], shown: dict) -> None:

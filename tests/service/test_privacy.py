@@ -16,28 +16,8 @@ from service.db.engine import make_engine
 from service.db.models import AuditEvent, ItemResponse, QuestionnaireResponse
 from service.studies import enrol, get_study
 from testkit.api_client import Api, add_members
+from testkit.study_steps import ANSWERS, answered
 from tests.service.conftest import Clients
-
-ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1, "q5": 3}
-INSTRUMENT = "pirk2022-social-navigation"
-
-
-def answered(exp: Api, study_id: int, key: str) -> tuple[dict, dict]:
-    """Enrol a participant and store their answers to the first trial: five export rows."""
-    participant = exp.check(
-        "POST",
-        f"/api/studies/{study_id}/participants",
-        201,
-        json={"consent_given": True, "consent_form_version": "1.0"},
-    )
-    exp.check("POST", f"/api/participants/{participant['id']}/sessions", 201)
-    schedule = exp.check("GET", f"/api/participants/{participant['id']}/schedule")
-    trial = next(t for t in schedule if t["scenario"] == "one_person")  # arms alone
-    for action in ("arm", "start", "complete"):
-        exp.check("POST", f"/api/trials/{trial['id']}/{action}")
-    body = {"idempotency_key": f"privacy-{key}", "instrument": INSTRUMENT, "answers": ANSWERS}
-    exp.check("POST", f"/api/trials/{trial['id']}/responses", 201, json=body)
-    return participant, trial
 
 
 def exported(api: Api, study_id: int, query: str = "") -> tuple[list[dict], str]:

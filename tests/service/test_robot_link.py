@@ -1,7 +1,7 @@
 """The service's trial flow against a real runtime over zenoh on loopback.
 
 A runtime (in-process, or a subprocess where it must be killed) hosts the planners; the scripted
-robot peer of ``tests/robot_peer.py`` publishes real CDR odometry and LiDAR and drives an ideal
+robot peer of ``testkit/robot_peer.py`` publishes real CDR odometry and LiDAR and drives an ideal
 base from the runtime's ``cmd_vel``; the service talks to the runtime through its robot link.
 """
 

@@ -6,32 +6,8 @@ import threading
 
 import pytest
 
-from testkit.api_client import Api
+from testkit.study_steps import ANSWERS, INSTRUMENT, awaiting_trial, first_trial
 from tests.service.conftest import Clients
-
-INSTRUMENT = "pirk2022-social-navigation"
-ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1, "q5": 3}
-
-
-def first_trial(exp: Api) -> tuple[dict, dict]:
-    study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
-    participant = exp.check(
-        "POST",
-        f"/api/studies/{study['id']}/participants",
-        201,
-        json={"consent_given": True, "consent_form_version": "1.0"},
-    )
-    schedule = exp.check("GET", f"/api/participants/{participant['id']}/schedule")
-    trial = next(t for t in schedule if t["scenario"] == "one_person")  # arms without a partner
-    return participant, trial
-
-
-def awaiting_trial(exp: Api) -> dict:
-    participant, trial = first_trial(exp)
-    exp.check("POST", f"/api/participants/{participant['id']}/sessions", 201)
-    for action in ("arm", "start", "complete"):
-        exp.check("POST", f"/api/trials/{trial['id']}/{action}")
-    return trial
 
 
 def test_illegal_moves_answer_409_with_current_state(clients: Clients) -> None:

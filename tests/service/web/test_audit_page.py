@@ -13,9 +13,9 @@ from playwright.sync_api import Browser, expect
 
 from service.settings import Settings
 from testkit.api_client import PASSWORD, basic
+from testkit.study_steps import log_in
 from tests.service.conftest import Clients
 from tests.service.web.live import serve
-from tests.service.web.test_cookie_and_analysis_api import log_in
 
 WAIT_MS = 10_000
 

@@ -2,28 +2,11 @@
 
 from __future__ import annotations
 
-import re
-
 import pytest
-from fastapi.testclient import TestClient
 
-from testkit.api_client import PASSWORD, Api, add_members
+from testkit.api_client import PASSWORD, add_members
+from testkit.study_steps import answered_study, csrf_of, log_in
 from tests.service.conftest import Clients
-
-INSTRUMENT = "pirk2022-social-navigation"
-
-
-def csrf_of(page: str) -> str:
-    return re.search(r'name="csrf-token" content="([^"]+)"', page).group(1)
-
-
-def log_in(http: TestClient, username: str) -> str:
-    """Log in through the form; returns the CSRF token of the logged-in session."""
-    token = csrf_of(http.get("/login").text)
-    form = {"csrf_token": token, "username": username, "password": PASSWORD, "next": "/studies"}
-    reply = http.post("/login", data=form, follow_redirects=False)
-    assert reply.status_code == 303 and reply.headers["location"] == "/studies"
-    return csrf_of(http.get("/studies").text)
 
 
 def test_cookie_sessions_need_the_csrf_token_for_every_change(clients: Clients) -> None:
@@ -55,35 +38,6 @@ def test_cookie_sessions_need_the_csrf_token_for_every_change(clients: Clients) 
         http.post("/logout", data={"csrf_token": csrf}, follow_redirects=False).status_code == 303
     )
     assert http.get("/api/me").status_code == 401
-
-
-def answered_study(exp: Api, participants: int) -> dict:
-    study = exp.check("POST", "/api/studies", 201, json={"template": "frontal-approach"})
-    for index in range(participants):
-        participant = exp.check(
-            "POST",
-            f"/api/studies/{study['id']}/participants",
-            201,
-            json={"consent_given": True, "consent_form_version": "1.0"},
-        )
-        exp.check("POST", f"/api/participants/{participant['id']}/sessions", 201)
-        schedule = exp.check("GET", f"/api/participants/{participant['id']}/schedule")
-        for trial in [t for t in schedule if t["scenario"] == "one_person"]:
-            for action in ("arm", "start", "complete"):
-                exp.check("POST", f"/api/trials/{trial['id']}/{action}")
-            rating = 2 + (trial["planner"] == "multimodal") + index % 2
-            answers = {f"q{i}": rating for i in range(1, 6)}
-            exp.check(
-                "POST",
-                f"/api/trials/{trial['id']}/responses",
-                201,
-                json={
-                    "idempotency_key": f"sheet-{trial['id']:04d}",
-                    "instrument": INSTRUMENT,
-                    "answers": answers,
-                },
-            )
-    return study
 
 
 def test_the_analysis_endpoint_summarises_the_live_data(clients: Clients) -> None:

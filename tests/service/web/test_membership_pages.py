@@ -11,9 +11,8 @@ import re
 
 from playwright.sync_api import Browser, Page, expect
 
-from tests.service.web.conftest import Lab, api_client
+from tests.service.web.lab import Lab, api_client, csv_rows, log_in_page, new_context
 from tests.service.web.seed import answered_participants
-from tests.service.web.test_pages import csv_rows, log_in, new_context
 
 
 def study_with_answers(lab: Lab) -> tuple[int, str, int]:
@@ -45,7 +44,7 @@ def test_admin_manages_members_on_the_study_page(browser: Browser, offline_lab: 
     admin_context, ana_context = new_context(browser, lab), new_context(browser, lab)
     try:
         admin = admin_context.new_page()
-        log_in(admin, "admin")
+        log_in_page(admin, "admin")
         admin.goto(f"/studies/{study_id}")
         section = admin.locator("#members")
         expect(section.get_by_role("heading", name="Members")).to_be_visible()
@@ -59,7 +58,7 @@ def test_admin_manages_members_on_the_study_page(browser: Browser, offline_lab: 
         assert members_shown(admin) == ["ana", "exp"]
 
         ana = ana_context.new_page()
-        log_in(ana, "ana")
+        log_in_page(ana, "ana")
         expect(ana.get_by_role("link", name=re.compile("Frontal approach"))).to_have_count(1)
         expect(ana.locator("#members")).to_have_count(0)  # analysts do not manage members
         ana.goto(f"/studies/{study_id}/analysis")
@@ -83,7 +82,7 @@ def test_withdraw_and_delete_answers_needs_the_code(browser: Browser, offline_la
     context = new_context(browser, lab)
     try:
         page = context.new_page()
-        log_in(page, "exp")
+        log_in_page(page, "exp")
         page.goto(f"/studies/{study_id}")
         row = page.locator(f'tr[data-code="{code}"]')
         row.get_by_text("Withdraw…").click()

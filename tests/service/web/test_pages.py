@@ -9,19 +9,13 @@ analyst page, and forged or anonymous requests refused.
 
 from __future__ import annotations
 
-import csv
-import io
 import re
-from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
-import pytest
 from playwright.sync_api import Browser, BrowserContext, Page, expect
 
-from policy_runtime.node.config import RuntimeConfig
-from testkit.api_client import PASSWORD
-from tests.service.web.conftest import Lab, api_client, robot_lab
+from tests.service.web.lab import Lab, api_client, csv_rows, log_in_page, new_context
 from tests.service.web.seed import answered_participants
 
 PROTOCOL = """\
@@ -48,31 +42,6 @@ scenarios:
 """
 PLANNER_NAMES = ("classical", "external")
 ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1}  # q5 is answered with the keyboard
-WAIT_MS = 10_000
-
-
-@pytest.fixture
-def lab(sqlite_url: str, tmp_path: Path, zenoh_endpoint: str) -> Iterator[Lab]:
-    """The default runtime, a robot peer that drives as told, and the service."""
-    with robot_lab(
-        RuntimeConfig(), sqlite_url, tmp_path, zenoh_endpoint, follow_commands=True
-    ) as lab:
-        yield lab
-
-
-def new_context(browser: Browser, lab: Lab, **options: object) -> BrowserContext:
-    context = browser.new_context(base_url=lab.url, **options)
-    context.set_default_timeout(WAIT_MS)
-    return context
-
-
-def log_in(page: Page, username: str) -> None:
-    page.goto("/studies")
-    expect(page).to_have_url(re.compile(r"/login\?next=/studies$"))
-    page.get_by_label("Username").fill(username)
-    page.get_by_label("Password").fill(PASSWORD)
-    page.get_by_role("button", name="Log in").click()
-    expect(page.get_by_role("heading", name="Studies")).to_be_visible()
 
 
 def create_study(page: Page, protocol_file: Path) -> int:
@@ -105,10 +74,6 @@ def pair_tablet(console: Page, tablet: Page) -> None:
     expect(console.locator("#tablet-status")).to_contain_text("Paired")
 
 
-def csv_rows(text: str) -> list[dict[str, str]]:
-    return list(csv.DictReader(io.StringIO(text)))
-
-
 def test_a_session_from_login_to_the_export(
     browser: Browser, lab: Lab, tmp_path: Path, screenshots: Path
 ) -> None:
@@ -119,7 +84,7 @@ def test_a_session_from_login_to_the_export(
     console, tablet = console_context.new_page(), tablet_context.new_page()
     experimenter = api_client(lab.url, "exp")
     try:
-        log_in(console, "exp")
+        log_in_page(console, "exp")
         study_id = create_study(console, protocol_file)
         code = enrol(console)
         console.screenshot(path=screenshots / "study.png")
@@ -259,7 +224,7 @@ def analyst_page(
     context = new_context(browser, lab, viewport={"width": 1280, "height": 1180})
     try:
         page = context.new_page()
-        log_in(page, "ana")
+        log_in_page(page, "ana")
         page.goto(f"/studies/{study_id}/analysis")
         expect(page.get_by_text("57 questionnaire responses in all")).to_be_visible()
         figure = page.locator("img.figure")
@@ -303,7 +268,7 @@ def test_forged_anonymous_and_wrong_role_requests_are_refused(
     exp_context, ana_context = new_context(browser, lab), new_context(browser, lab)
     try:
         page = exp_context.new_page()
-        log_in(page, "exp")
+        log_in_page(page, "exp")
         arm = f"/api/trials/{trial_id}/arm"
         no_token = page.request.post(arm, data={})
         assert no_token.status == 403 and "security token" in no_token.json()["detail"]
@@ -315,7 +280,7 @@ def test_forged_anonymous_and_wrong_role_requests_are_refused(
         assert anonymous.status_code == 401
 
         analyst = ana_context.new_page()
-        log_in(analyst, "ana")
+        log_in_page(analyst, "ana")
         csrf = analyst.locator('meta[name="csrf-token"]').get_attribute("content")
         refused = analyst.request.post(arm, data={}, headers={"X-CSRF-Token": csrf})
         assert refused.status == 403 and "analyst" in refused.json()["detail"]

@@ -19,12 +19,8 @@ import pytest
 from playwright.sync_api import Browser, Page, expect
 
 from policy_runtime.node.config import parse_config
-from tests.service.web import test_pages
-from tests.service.web.conftest import Lab, api_client, robot_lab
+from tests.service.web.lab import Lab, api_client, log_in_page, new_context, robot_lab
 from tests.service.web.seed import answered_participants
-from tests.service.web.test_pages import log_in, new_context
-
-classical_lab = test_pages.lab  # the classical runtime, a robot peer and the service
 
 HEADER = """\
 robot_id: jackal1
@@ -94,14 +90,13 @@ def csrf_of(page: Page) -> dict[str, str]:
 
 
 def test_a_latched_estop_shows_everywhere_until_released_and_its_trial_runs_again(
-    browser: Browser, classical_lab: Lab, screenshots: Path
+    browser: Browser, lab: Lab, screenshots: Path
 ) -> None:
-    lab = classical_lab
     study, (person,) = study_with(lab, ONE_PERSON, 1)
     context = new_context(browser, lab, viewport={"width": 1440, "height": 1000})
     page = context.new_page()
     try:
-        log_in(page, "exp")
+        log_in_page(page, "exp")
         page.goto(f"/participants/{person['id']}/run")
         expect(page.locator("#robot-alive")).to_have_text("Runtime alive")
         card, banner = page.locator("#trial-card"), page.locator("#safety")
@@ -225,7 +220,7 @@ def test_a_blinded_confirmation_reads_alike_for_every_condition_in_local_time(
     page = context.new_page()
     exp = api_client(lab.url, "exp")
     try:
-        log_in(page, "exp")
+        log_in_page(page, "exp")
         expect(page.locator("main")).to_contain_text("Blinded study blinded-web")
         assert "LiDAR" not in page.locator("main").inner_text()
         page.goto(f"/studies/{study['id']}")
@@ -266,7 +261,7 @@ def test_a_two_person_trial_arms_only_with_its_partner_who_is_never_carried_over
     context = new_context(browser, lab, viewport={"width": 1440, "height": 1000})
     page = context.new_page()
     try:
-        log_in(page, "exp")
+        log_in_page(page, "exp")
         page.goto(f"/participants/{person['id']}/run")
         card = page.locator("#trial-card")
         expect(card.locator("#trial-heading")).to_have_text("Trial 1 of 2")

@@ -11,20 +11,18 @@ import re
 
 from playwright.sync_api import Browser, expect
 
-from tests.service.web.conftest import Lab, api_client
-from tests.service.web.test_pages import log_in, new_context
-from tests.service.web.test_tablet_handover import study_with
+from tests.service.web.lab import Lab, api_client, labelled_study, log_in_page, new_context
 
 RESTORED = "window.dispatchEvent(new PageTransitionEvent('pageshow', {persisted: true}))"
 
 
 def test_a_page_restored_after_logout_goes_to_the_login(browser: Browser, offline_lab: Lab) -> None:
     with api_client(offline_lab.url, "exp") as exp:
-        _, (owner,), _ = study_with(exp, "Anna")
+        _, (owner,), _ = labelled_study(exp, "Anna")
     context = new_context(browser, offline_lab)
     try:
         runner, other = context.new_page(), context.new_page()
-        log_in(runner, "exp")
+        log_in_page(runner, "exp")
         runner.goto(f"/participants/{owner['id']}/run")
         expect(runner.locator("main")).to_contain_text(owner["code"])
         other.goto("/studies")

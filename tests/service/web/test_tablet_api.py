@@ -5,41 +5,19 @@ from __future__ import annotations
 import json
 from datetime import UTC, datetime, timedelta
 
-from fastapi.testclient import TestClient
 from sqlmodel import update
 
 from service.db.engine import make_engine
 from service.db.models import StudySession
-from testkit.api_client import Api
+from testkit.study_steps import (
+    ANSWERS,
+    INSTRUMENT,
+    enrolled_with_session,
+    one_person_trial,
+    pair,
+    run_trial,
+)
 from tests.service.conftest import Clients
-
-INSTRUMENT = "pirk2022-social-navigation"
-ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1, "q5": 3}
-
-
-def enrolled_with_session(exp: Api, study_id: int) -> tuple[dict, dict]:
-    participant = exp.check(
-        "POST",
-        f"/api/studies/{study_id}/participants",
-        201,
-        json={"consent_given": True, "consent_form_version": "1.0"},
-    )
-    session = exp.check("POST", f"/api/participants/{participant['id']}/sessions", 201)
-    return participant, session
-
-
-def pair(http: TestClient, code: str) -> dict[str, str]:
-    reply = http.post("/api/tablet/pair", json={"code": code})
-    assert reply.status_code == 200, reply.text
-    return {"X-Tablet-Token": reply.json()["token"]}
-
-
-def run_first_trial(exp: Api, participant: dict) -> dict:
-    schedule = exp.check("GET", f"/api/participants/{participant['id']}/schedule")
-    trial = next(t for t in schedule if t["scenario"] == "one_person")  # arms alone
-    for action in ("arm", "start", "complete"):
-        exp.check("POST", f"/api/trials/{trial['id']}/{action}")
-    return trial
 
 
 def test_a_pairing_code_is_spent_once_and_scopes_the_tablet_to_its_session(
@@ -62,7 +40,7 @@ def test_a_pairing_code_is_spent_once_and_scopes_the_tablet_to_its_session(
     assert http.get("/api/tablet/next", headers=tablet).json()["state"] == "waiting"
     assert http.get("/api/studies", headers=tablet).status_code == 403
 
-    trial = run_first_trial(exp, first)
+    trial = run_trial(exp, one_person_trial(exp, first))
     shown = http.get("/api/tablet/next", headers=tablet).json()
     assert shown["state"] == "questionnaire" and shown["trial_id"] == trial["id"]
     assert [i["id"] for i in shown["instrument"]["items"]] == list(ANSWERS)
@@ -80,7 +58,7 @@ def test_a_pairing_code_is_spent_once_and_scopes_the_tablet_to_its_session(
     assert stored.json()["id"] == again.json()["id"]
     assert http.get("/api/tablet/next", headers=tablet).json()["state"] == "waiting"
 
-    other = run_first_trial(exp, second)  # another participant's session
+    other = run_trial(exp, one_person_trial(exp, second))  # another participant's session
     foreign = http.post(
         f"/api/trials/{other['id']}/responses",
         json={**sheet, "idempotency_key": "tab-sheet-0002"},

@@ -16,12 +16,19 @@ import httpx
 import pytest
 from playwright.sync_api import Browser, BrowserContext, Page, expect
 
-from tests.service.web.conftest import Lab, api_client
-from tests.service.web.test_pages import WAIT_MS, log_in, new_context
+from testkit.study_http import ok
+from testkit.study_steps import ANSWERS
+from tests.service.web.lab import (
+    WAIT_MS,
+    Lab,
+    api_client,
+    labelled_study,
+    log_in_page,
+    new_context,
+)
 
 TABLET = {"viewport": {"width": 820, "height": 1180}, "has_touch": True, "is_mobile": True}
-CONSENT = {"consent_given": True, "consent_form_version": "1.0"}
-ANSWERS = {"q1": 4, "q2": 2, "q3": 5, "q4": 1, "q5": 3}
+
 ACTION_BODIES = {"abort": {"reason": "emergency stop pressed"}}
 
 
@@ -40,24 +47,8 @@ def tablet_context(browser: Browser, offline_lab: Lab) -> Iterator[BrowserContex
         context.close()
 
 
-def ok(reply: httpx.Response) -> dict:
-    assert reply.is_success, f"{reply.request.method} {reply.request.url}: {reply.text}"
-    return reply.json()
-
-
-def study_with(exp: httpx.Client, *labels: str | None) -> tuple[dict, list[dict], int]:
-    """A study, its participants (labelled as given), and a session of the first one."""
-    study = ok(exp.post("/api/studies", json={"template": "frontal-approach"}))
-    people = []
-    for label in labels:
-        fields = CONSENT if label is None else {**CONSENT, "label": label}
-        people.append(ok(exp.post(f"/api/studies/{study['id']}/participants", json=fields)))
-    session = ok(exp.post(f"/api/participants/{people[0]['id']}/sessions"))
-    return study, people, session["id"]
-
-
 def paired_tablet(context: BrowserContext, exp: httpx.Client, session_id: int) -> Page:
-    pairing = ok(exp.post(f"/api/sessions/{session_id}/pairing"))
+    pairing = ok(exp.post(f"/api/sessions/{session_id}/pairing"), 201)
     tablet = context.new_page()
     tablet.goto(pairing["url"])
     tablet.get_by_role("button", name="Connect").tap()
@@ -90,7 +81,7 @@ def font_px(page: Page, selector: str) -> float:
 def test_a_two_person_trial_hands_the_tablet_over_by_label(
     exp: httpx.Client, tablet_context: BrowserContext, screenshots: Path
 ) -> None:
-    _, (anna, blue), session_id = study_with(exp, "Anna", "Person in blue")
+    _, (anna, blue), session_id = labelled_study(exp, "Anna", "Person in blue")
     tablet = paired_tablet(tablet_context, exp, session_id)
     trial = trial_of(exp, anna, "one_side")
     run(exp, trial, blue, "start", "complete")
@@ -138,7 +129,7 @@ def test_a_two_person_trial_hands_the_tablet_over_by_label(
 def test_participants_without_labels_are_named_by_their_place_in_the_trial(
     exp: httpx.Client, tablet_context: BrowserContext
 ) -> None:
-    _, (owner, partner), session_id = study_with(exp, None, None)
+    _, (owner, partner), session_id = labelled_study(exp, None, None)
     tablet = paired_tablet(tablet_context, exp, session_id)
     run(exp, trial_of(exp, owner, "diverge"), partner, "start", "complete")
     expect(tablet.locator("#sheet-who")).to_have_text("This sheet is for Participant 1")
@@ -153,7 +144,7 @@ def test_participants_without_labels_are_named_by_their_place_in_the_trial(
 def test_a_late_rating_names_the_walk_it_rates(
     exp: httpx.Client, tablet_context: BrowserContext
 ) -> None:
-    study, (owner,), session_id = study_with(exp, None)
+    study, (owner,), session_id = labelled_study(exp, None)
     codes = {p["name"]: p["code"] for p in study["planners"]}
     tablet = paired_tablet(tablet_context, exp, session_id)
     trial = trial_of(exp, owner, "frontal")
@@ -170,7 +161,7 @@ def test_a_late_rating_names_the_walk_it_rates(
 def test_the_offline_message_is_in_view_where_submit_was_tapped(
     exp: httpx.Client, tablet_context: BrowserContext
 ) -> None:
-    _, (owner,), session_id = study_with(exp, None)
+    _, (owner,), session_id = labelled_study(exp, None)
     tablet = paired_tablet(tablet_context, exp, session_id)
     run(exp, trial_of(exp, owner, "frontal"), None, "start", "complete")
     for item, value in ANSWERS.items():
@@ -190,11 +181,11 @@ def test_the_offline_message_is_in_view_where_submit_was_tapped(
 def test_after_logout_back_shows_nothing_of_a_participant(
     browser: Browser, offline_lab: Lab, exp: httpx.Client
 ) -> None:
-    _, (owner,), _ = study_with(exp, "Anna")
+    _, (owner,), _ = labelled_study(exp, "Anna")
     context = new_context(browser, offline_lab)
     try:
         page = context.new_page()
-        log_in(page, "exp")
+        log_in_page(page, "exp")
         page.goto(f"/participants/{owner['id']}/run")
         expect(page.locator("main")).to_contain_text(owner["code"])
         page.get_by_role("button", name="Log out").click()
