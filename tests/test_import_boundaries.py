@@ -1,23 +1,59 @@
-"""The design's import rules: the service never loads torch, the analysis never fastapi."""
+"""The design's import rules (design.md, "Parts and the imports allowed between them").
+
+Two kinds of check. What an import loads at run time is measured in a fresh interpreter
+(``sys.modules`` after ``import X``): the service never loads torch, training never loads zenoh,
+the torch-free parts of the runtime stay torch-free. What the code says it imports is read from
+the source (``ast``, nothing executed): no module-level import cycles among our packages, and
+each part imports only the parts the design allows.
+"""
 
 from __future__ import annotations
 
+import ast
 import subprocess
 import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
 
 import pytest
 
+from policy_runtime.protocol.commands import COMMANDS, GROUPS
 
-@pytest.mark.parametrize(
-    ("module", "forbidden"),
-    [
-        ("service.app", ["torch", "policy_runtime.model", "policy_runtime.node"]),
-        ("service.cli", ["torch"]),
-        ("analysis", ["fastapi", "torch", "sqlmodel", "service"]),
-        ("questionnaires", ["service", "analysis", "policy_runtime", "torch"]),
-        ("policy_runtime.protocol", ["torch", "service"]),
-    ],
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("service", "policy_runtime", "analysis", "questionnaires")
+
+TRAINING_COMMANDS = sorted(
+    module
+    for module, _help in [
+        *COMMANDS.values(),
+        *(c for _, group in GROUPS.values() for c in group.values()),
+    ]
+    if module.startswith("policy_runtime.training.")
 )
+"""Every ``navstudy`` command module of training, read from the one command table."""
+
+RUNTIME_RULES: list[tuple[str, list[str]]] = [
+    ("service.app", ["torch", "policy_runtime.model", "policy_runtime.node"]),
+    ("service.cli", ["torch", "zenoh"]),
+    ("analysis", ["fastapi", "torch", "sqlmodel", "service"]),
+    ("questionnaires", ["service", "analysis", "policy_runtime", "torch"]),
+    ("policy_runtime.protocol", ["torch", "service"]),
+    ("policy_runtime.protocol.commands", ["torch", "zenoh"]),
+    ("policy_runtime.cli", ["torch", "zenoh"]),
+    ("policy_runtime.training", ["torch", "zenoh"]),
+    *((module, ["torch", "zenoh"]) for module in TRAINING_COMMANDS),
+    ("policy_runtime.perception", ["torch"]),
+    ("policy_runtime.perception.pointcloud", ["torch", "zenoh"]),
+    ("policy_runtime.rosmsg", ["torch", "zenoh"]),
+    ("policy_runtime.node.obstacles", ["torch", "zenoh"]),
+    ("policy_runtime.node.sensors", ["torch"]),
+    ("policy_runtime.node.encoders", ["torch"]),
+]
+"""``(module, what importing it must not load)``."""
+
+
+@pytest.mark.parametrize(("module", "forbidden"), RUNTIME_RULES)
 def test_import_does_not_pull_in(module: str, forbidden: list[str]) -> None:
     code = (
         f"import sys, {module}; "
@@ -28,3 +64,175 @@ def test_import_does_not_pull_in(module: str, forbidden: list[str]) -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60
     )
     assert result.stdout.strip() == "", f"import {module} loaded {result.stdout.strip()}"
+
+
+@dataclass(frozen=True)
+class Import:
+    """One import statement's target module, and whether it runs when its module is imported."""
+
+    target: str
+    module_level: bool
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+MODULES = {
+    _module_name(path): path for package in PACKAGES for path in (ROOT / package).rglob("*.py")
+}
+
+
+def _is_type_checking(test: ast.expr) -> bool:
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
+
+
+def _statements(
+    body: list[ast.stmt], module_level: bool
+) -> Iterator[tuple[ast.Import | ast.ImportFrom, bool]]:
+    """Every import statement under ``body``, with whether it is module level.
+
+    ``if TYPE_CHECKING:`` blocks count as module level: a cycle through annotations is still
+    two modules that each need the other. Function bodies do not (a lazy import is how the
+    runtime keeps torch out of ``--help``).
+    """
+    for node in body:
+        if isinstance(node, ast.Import | ast.ImportFrom):
+            yield node, module_level
+        elif isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            yield from _statements(node.body, False)
+        elif isinstance(node, ast.ClassDef | ast.With):
+            yield from _statements(node.body, module_level)
+        elif isinstance(node, ast.If):
+            yield from _statements(node.body, module_level)
+            yield from _statements(node.orelse, module_level)
+        elif isinstance(node, ast.Try):
+            for block in (node.body, node.orelse, node.finalbody, *(h.body for h in node.handlers)):
+                yield from _statements(block, module_level)
+
+
+def _targets(node: ast.Import | ast.ImportFrom, module: str, is_package: bool) -> list[str]:
+    """The modules of ours one import statement loads (``from a import b``: ``a.b`` when that
+    is a module, else ``a``)."""
+    if isinstance(node, ast.Import):
+        names = [alias.name for alias in node.names]
+    else:
+        base = node.module or ""
+        if node.level:
+            package = module if is_package else module.rpartition(".")[0]
+            anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+            base = ".".join([*anchor, base] if base else anchor)
+        names = [
+            f"{base}.{alias.name}" if f"{base}.{alias.name}" in MODULES else base
+            for alias in node.names
+        ]
+    return [name for name in names if name.split(".")[0] in PACKAGES]
+
+
+def imports_of(module: str) -> list[Import]:
+    path = MODULES[module]
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    found = []
+    for node, module_level in _statements(tree.body, True):
+        for target in _targets(node, module, path.name == "__init__.py"):
+            found.append(Import(target, module_level))
+    return found
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    cycles: list[list[str]] = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        on_stack.add(node)
+        for successor in sorted(graph[node]):
+            if successor not in index:
+                visit(successor)
+                low[node] = min(low[node], low[successor])
+            elif successor in on_stack:
+                low[node] = min(low[node], index[successor])
+        if low[node] == index[node]:
+            component = []
+            while True:
+                member = stack.pop()
+                on_stack.discard(member)
+                component.append(member)
+                if member == node:
+                    break
+            if len(component) > 1:
+                cycles.append(sorted(component))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return cycles
+
+
+KNOWN_CYCLES = [["analysis.pipeline", "analysis.report"]]
+"""Cycles already reported and left to their part's owners: analysis.report imports
+``AnalysisResult`` from analysis.pipeline for its annotations, and pipeline imports report.
+Remove the entry once ``AnalysisResult`` lives in a module of its own."""
+
+
+def test_no_import_cycles_among_our_modules() -> None:
+    graph = {
+        module: {i.target for i in imports_of(module) if i.module_level and i.target != module}
+        for module in MODULES
+    }
+    assert {m for edges in graph.values() for m in edges} <= set(graph)
+    new = [cycle for cycle in import_cycles(graph) if cycle not in KNOWN_CYCLES]
+    assert new == [], f"module-level import cycles: {new}"
+
+
+def test_the_cycle_check_finds_a_cycle() -> None:
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
+    assert import_cycles(graph) == [["a", "b", "c"]]
+
+
+ALLOWED = {
+    "questionnaires": ("questionnaires",),
+    "analysis": ("analysis", "questionnaires"),
+    "policy_runtime": ("policy_runtime",),
+    "service": ("service", "questionnaires", "analysis", "policy_runtime.protocol"),
+}
+"""design.md's "may import" column: each part's own modules and the parts it may use."""
+
+
+def _allowed(target: str, prefixes: tuple[str, ...]) -> bool:
+    # ``from policy_runtime import protocol`` reaches policy_runtime/__init__ on the way.
+    parents = {".".join(p.split(".")[:i]) for p in prefixes for i in range(1, p.count(".") + 1)}
+    return target in parents or any(target == p or target.startswith(f"{p}.") for p in prefixes)
+
+
+@pytest.mark.parametrize("part", sorted(ALLOWED))
+def test_each_part_imports_only_what_the_design_allows(part: str) -> None:
+    """Every import counts here, also those inside functions: a lazy import is still a
+    dependency."""
+    wrong = sorted(
+        f"{module} imports {i.target}"
+        for module in MODULES
+        if module.split(".")[0] == part
+        for i in imports_of(module)
+        if not _allowed(i.target, ALLOWED[part])
+    )
+    assert wrong == []
+
+
+def test_the_rules_refuse_what_the_design_forbids() -> None:
+    assert _allowed("policy_runtime.protocol.commands", ALLOWED["service"])
+    assert _allowed("policy_runtime", ALLOWED["service"])
+    assert not _allowed("policy_runtime.model", ALLOWED["service"])
+    assert not _allowed("policy_runtime.protocolx", ALLOWED["service"])
+    assert not _allowed("service", ALLOWED["analysis"])
+    assert not _allowed("questionnaires", ALLOWED["policy_runtime"])

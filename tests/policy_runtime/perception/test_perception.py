@@ -329,4 +329,5 @@ def test_bad_images_are_refused() -> None:
     with pytest.raises(ValueError, match=r"uint8 of shape \(H, W, 3\)"):
         preprocess_image(np.zeros((10, 10, 3), dtype=np.float32))
     with pytest.raises(ValueError, match="encoding"):
-        preprocess_image(np.zeros((10, 10, 3), dtype=np.uint8), encoding="rgba")  # type: ignore[arg-type]
+        rgba = np.zeros((10, 10, 3), dtype=np.uint8)
+        preprocess_image(rgba, encoding="rgba")  # type: ignore[arg-type]  # a wrong one on purpose
