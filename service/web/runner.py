@@ -14,13 +14,13 @@ from typing import Any
 import anyio
 from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import JSONResponse, StreamingResponse
+from pydantic import BaseModel, Field, JsonValue
 from sqlmodel import Session, col, select
 
 from service.access import visible_participant, visible_study
 from service.api.params import RowId
 from service.auth import Actor, require
-from service.db.models import Participant, Scenario, Study, Trial
-from service.db.models import TrialState as S
+from service.db.models import Participant, Scenario, Study, Trial, TrialState
 from service.db.rows import stored_id
 from service.deps import get_db, release_db
 from service.labels import APPROACH_LABELS, END_REASON_LABELS, SCENARIO_LABELS
@@ -37,13 +37,58 @@ from service.web.pages import condition_label
 router = APIRouter(prefix="/web", include_in_schema=False)
 EXPERIMENTER = require("experimenter")
 READER = require("experimenter", "analyst")
-FINISHED = frozenset({S.responded, S.aborted})
+FINISHED = frozenset({TrialState.responded, TrialState.aborted})
 TICK_S = 1.0  # the longest an SSE stream goes without checking for trial changes
 KEEPALIVE_S = 10.0
 TELEMETRY_SHOWN = ("duration_s", "path_length_m", "nearest_obstacle_m", "safety_stops")
 
 
-def _ack_view(trial: Trial, labels: dict[str, str], blinded: bool) -> dict[str, Any] | None:
+class AckView(BaseModel):
+    """The runtime's acknowledgement of a planner switch, as the runner shows it."""
+
+    ok: bool
+    active: str = Field(description="the active planner's condition label")
+    checkpoint: str | None = Field(description="the checkpoint hash's start; None if blinded")
+    switched_at: JsonValue = Field(description="epoch seconds, as the runtime sent it")
+
+
+class TrialView(BaseModel):
+    """A trial of the runner's schedule: labels instead of names, the planner as its condition."""
+
+    id: int
+    position: int
+    scenario: str
+    persons: int
+    approach: str
+    instruction: str
+    condition: str
+    repetition: int
+    state: TrialState
+    state_label: str
+    armed: bool
+    partner: str | None
+    ack: AckView | None
+    abort_reason: str | None
+    end_reason: str | None
+    replaces: int | None
+    replaced_by: int | None
+    may_rerun: bool
+    telemetry: dict[str, JsonValue] | None
+
+
+class RunnerView(BaseModel):
+    """What ``static/runner.js`` shows: the schedule, the current trial, progress, pairing."""
+
+    session_id: int | None
+    tablet_paired: bool
+    trials: list[TrialView]
+    current: int | None
+    done: int
+    total: int
+    aborted: int
+
+
+def _ack_view(trial: Trial, labels: dict[str, str], blinded: bool) -> AckView | None:
     """The runtime's acknowledgement with the planner name replaced by its label.
 
     Only a learned planner has a checkpoint, so its hash would tell a blinded experimenter
@@ -52,12 +97,12 @@ def _ack_view(trial: Trial, labels: dict[str, str], blinded: bool) -> dict[str, 
     if trial.ack is None:
         return None
     sha = trial.ack.get("checkpoint_sha256")
-    return {
-        "ok": bool(trial.ack.get("ok")),
-        "active": labels.get(trial.ack.get("active", ""), "another planner"),
-        "checkpoint": sha[:12] if sha and not blinded else None,
-        "switched_at": trial.ack.get("switched_at"),  # epoch seconds, as the runtime sent it
-    }
+    return AckView(
+        ok=bool(trial.ack.get("ok")),
+        active=labels.get(trial.ack.get("active", ""), "another planner"),
+        checkpoint=sha[:12] if sha and not blinded else None,
+        switched_at=trial.ack.get("switched_at"),
+    )
 
 
 def trial_view(
@@ -69,30 +114,30 @@ def trial_view(
     blinded: bool,
     partner: str | None,
     replaced_by: int | None,
-) -> dict[str, Any]:
+) -> TrialView:
     """A trial as the runner shows it: labels instead of names, the planner as its condition."""
     telemetry = trial.telemetry or {}
-    return {
-        "id": trial.id,
-        "position": trial.position,
-        "scenario": label_of(SCENARIO_LABELS, scenario.name),
-        "persons": scenario.persons,
-        "approach": label_of(APPROACH_LABELS, trial.approach),
-        "instruction": scenario.instructions.get(trial.approach, ""),
-        "condition": label,
-        "repetition": trial.repetition,
-        "state": trial.state,
-        "state_label": STATE_LABELS[trial.state],
-        "armed": trial.armed_at is not None,
-        "partner": partner,
-        "ack": _ack_view(trial, labels, blinded),
-        "abort_reason": trial.abort_reason,
-        "end_reason": label_of(END_REASON_LABELS, trial.end_reason) if trial.end_reason else None,
-        "replaces": trial.replaces_trial_id,
-        "replaced_by": replaced_by,
-        "may_rerun": trial.abort_reason is not None and replaced_by is None,
-        "telemetry": {k: telemetry[k] for k in TELEMETRY_SHOWN if k in telemetry} or None,
-    }
+    return TrialView(
+        id=trial.id,
+        position=trial.position,
+        scenario=label_of(SCENARIO_LABELS, scenario.name),
+        persons=scenario.persons,
+        approach=label_of(APPROACH_LABELS, trial.approach),
+        instruction=scenario.instructions.get(trial.approach, ""),
+        condition=label,
+        repetition=trial.repetition,
+        state=trial.state,
+        state_label=STATE_LABELS[trial.state],
+        armed=trial.armed_at is not None,
+        partner=partner,
+        ack=_ack_view(trial, labels, blinded),
+        abort_reason=trial.abort_reason,
+        end_reason=label_of(END_REASON_LABELS, trial.end_reason) if trial.end_reason else None,
+        replaces=trial.replaces_trial_id,
+        replaced_by=replaced_by,
+        may_rerun=trial.abort_reason is not None and replaced_by is None,
+        telemetry={k: telemetry[k] for k in TELEMETRY_SHOWN if k in telemetry} or None,
+    )
 
 
 def runtime_labels(db: Session, study: Study) -> dict[str, str]:
@@ -101,10 +146,10 @@ def runtime_labels(db: Session, study: Study) -> dict[str, str]:
     return {p.runtime_planner: condition_label(p, study.blinded) for p in planners}
 
 
-@router.get("/participants/{participant_id}/runner")
+@router.get("/participants/{participant_id}/runner", response_model=RunnerView)
 def runner_state(
     participant_id: RowId, actor: Actor = Depends(EXPERIMENTER), db: Session = Depends(get_db)
-) -> dict[str, Any]:
+) -> RunnerView:
     """The participant's schedule (blinded), which trial is the current one, and progress:
     trials run out of those that count (a trial run again counts once, as its replacement)."""
     participant = visible_participant(db, actor, participant_id)
@@ -136,18 +181,18 @@ def runner_state(
         )
         for t in rows
     ]
-    current = next((t["id"] for t in trials if t["state"] not in FINISHED), None)
+    current = next((t.id for t in trials if t.state not in FINISHED), None)
     session = open_session_of(db, participant_id)
     counts = progress(rows)
-    return {
-        "session_id": session.id if session else None,
-        "tablet_paired": bool(session and session.tablet_token_hash),
-        "trials": trials,
-        "current": current,
-        "done": counts.done,
-        "total": counts.total,
-        "aborted": counts.aborted,
-    }
+    return RunnerView(
+        session_id=session.id if session else None,
+        tablet_paired=bool(session and session.tablet_token_hash),
+        trials=trials,
+        current=current,
+        done=counts.done,
+        total=counts.total,
+        aborted=counts.aborted,
+    )
 
 
 def _event_text(event: dict[str, Any]) -> str | None:
