@@ -31,7 +31,7 @@ def williams_rows(n: int) -> list[list[int]]:
 def seeded_order(items: list[str], seed: int, *salt: object) -> list[str]:
     """A permutation of ``items`` fixed by the study seed and ``salt`` (reproducible anywhere).
 
-    String seeds make :class:`random.Random` independent of Python's hash randomisation.
+    String seeds make :class:`random.Random` independent of Python's hash randomization.
     """
     shuffled = list(items)
     random.Random(":".join(str(part) for part in (seed, *salt))).shuffle(shuffled)

@@ -1,4 +1,4 @@
-"""What one client, or a busy lab, can take from the service (issue #13), bounded by construction.
+"""What one client, or a busy lab, can take from the service, bounded by construction.
 
 - **The database** is used by at most ``db_concurrency`` requests at once. A request waits for
   its slot on the event loop (an async semaphore), before it takes a worker thread, so the

@@ -76,7 +76,7 @@ class Settings(BaseSettings):
         "(directly or from a trusted proxy); 'always': Secure even over plain HTTP",
     )
 
-    # --- limits (issue #13): what one client, or a busy lab, can take from the service -------
+    # --- limits: what one client, or a busy lab, can take from the service -----------------------
     max_body_bytes: int = Field(
         default=64 * 1024, gt=0, description="largest request body, refused with 413 before parsing"
     )

@@ -12,6 +12,7 @@ from sqlmodel import Session
 
 from service.db.engine import make_engine, upgrade
 from service.db.models import ApiToken, User
+from service.db.rows import stored_id
 from service.security import hash_password, token_digest
 
 PASSWORD = "correct-horse-battery"
@@ -38,7 +39,11 @@ def create_accounts(database_url: str, accounts: tuple[tuple[str, str], ...] = A
             user = User(username=name, password_hash=_password_hash(), role=role)
             db.add(user)
             db.flush()
-            db.add(ApiToken(user_id=user.id, name="tests", token_hash=token_digest(token_of(name))))
+            db.add(
+                ApiToken(
+                    user_id=stored_id(user), name="tests", token_hash=token_digest(token_of(name))
+                )
+            )
         db.commit()
     engine.dispose()
 

@@ -346,7 +346,7 @@ class RobotPeer:
         with self._lock:
             return list(self._statuses)
 
-    def wait_until(self, condition: Callable[[], T], timeout: float, what: str) -> T:
+    def wait_until(self, condition: Callable[[], T | None], timeout: float, what: str) -> T:
         """Wait until ``condition()`` is truthy; it is re-checked on every received sample."""
         deadline = time.monotonic() + timeout
         with self._changed:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import httpx
 
 BENCH_PROTOCOL = {
@@ -19,13 +21,14 @@ BENCH_PROTOCOL = {
 """One classical planner, one scenario, a far goal: trials that the benchmarks run for long."""
 
 
-def ok(reply: httpx.Response, status: int = 200) -> dict:
-    """The JSON of ``reply``, which must have ``status``; the failure names the request."""
+def ok(reply: httpx.Response, status: int = 200) -> Any:
+    """The JSON of ``reply`` (an object or a list), which must have ``status``; the failure
+    names the request."""
     assert reply.status_code == status, f"{reply.request.url}: {reply.status_code} {reply.text}"
     return reply.json()
 
 
-def new_participant_schedule(http: httpx.Client, study_id: int) -> list[dict]:
+def new_participant_schedule(http: httpx.Client, study_id: int) -> list[dict[str, Any]]:
     """Enrol a consenting participant in ``study_id``, open their session, and return the
     trials of their schedule in order."""
     participant = ok(
