@@ -103,9 +103,9 @@ def wilcoxon_row(scenario: str, item: str, a_name: str, b_name: str, wide: pd.Da
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         result = stats.wilcoxon(a, b)
-    row.update(statistic=float(result.statistic), p=float(result.pvalue))
-    row["effect_size"] = rank_biserial(a, b)
-    if np.isnan(row["p"]):
+    p = float(result.pvalue)
+    row.update(statistic=float(result.statistic), p=p, effect_size=rank_biserial(a, b))
+    if np.isnan(p):
         row["note"] = "scipy.stats.wilcoxon returned no p-value"
     return row
 

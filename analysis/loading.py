@@ -122,7 +122,7 @@ def _read_csv(path: Path) -> pd.DataFrame:
             path,
             usecols=list(COLUMNS),
             dtype={**dtypes, **dict.fromkeys(INTEGER_COLUMNS, "int64")},
-            low_memory=False,  # one pass: no per-chunk categories to merge (twice as fast)
+            low_memory=False,  # one pass: no per-chunk categories to merge
         )
     except (ValueError, OverflowError):
         # A blank or non-integer value: read those columns as text so that _coerce can say where.
@@ -149,7 +149,7 @@ def _coerce(frame: pd.DataFrame, row_name: RowName) -> pd.DataFrame:
     """Give every column its analysis dtype, refusing blanks and values of the wrong kind.
 
     Columns are replaced in place on a shallow copy: building a new frame would stack the integer
-    columns into a fresh block, a copy that costs more than all the checks here.
+    columns into a fresh block, a copy of every value that the checks do not need.
     """
     out = frame.loc[:, list(COLUMNS)].copy(deep=False)
     for column in ID_COLUMNS:
@@ -222,7 +222,7 @@ def _single_value(frame: pd.DataFrame, column: str, row_name: RowName) -> str:
         position = _first(other)
         raise TidyDataError(
             f"names {column} {values.iloc[position]!r} but earlier rows name {first!r}: "
-            f"analyse one {column} at a time",
+            f"analyze one {column} at a time",
             row=row_name(position),
             column=column,
         )

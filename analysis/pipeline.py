@@ -56,7 +56,7 @@ def run_analysis(
     planners: Sequence[str] | None = None,
     progress: bool = True,
 ) -> AnalysisResult:
-    """Read, validate and analyse ``source``; write tables, figures, report and exports.
+    """Read, validate and analyze ``source``; write tables, figures, report and exports.
 
     Files: summary.csv, tests.csv, reliability.csv, per_question.{png,svg,pdf},
     composite.{png,svg,pdf}, report.md, codebook.json, dataset_description.json and, when

@@ -21,7 +21,7 @@ import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -58,21 +58,26 @@ _METADATA = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"Creation
 INK = "#111111"
 MAX_Y_TICKS = 11
 """A scale with more points than this gets a tick every few points, so labels never overlap."""
+Style = dict[str, Any]
+"""Keyword arguments of a matplotlib call, shared by every call that draws the same mark."""
 # Marks that sit on the scale's ends are drawn whole (clip_on=False): the axis ends there.
-MEAN_MARKER = {"linestyle": "none", "marker": "o", "markersize": 4.2, "color": INK,
-               "markeredgecolor": "white", "markeredgewidth": 0.6, "zorder": 5,
-               "clip_on": False}  # fmt: skip
-CAP = {"linestyle": "none", "marker": "_", "markersize": 5, "markeredgewidth": 0.9,
-       "color": INK, "zorder": 4}  # fmt: skip
-CLIPPED = {"linestyle": "none", "markersize": 4.5, "color": INK, "zorder": 5, "clip_on": False}
-NO_DATA = {"rotation": 90, "ha": "center", "va": "bottom", "fontsize": 6.5, "color": "#555555"}
+MEAN_MARKER: Style = {"linestyle": "none", "marker": "o", "markersize": 4.2, "color": INK,
+                      "markeredgecolor": "white", "markeredgewidth": 0.6, "zorder": 5,
+                      "clip_on": False}  # fmt: skip
+CAP: Style = {"linestyle": "none", "marker": "_", "markersize": 5, "markeredgewidth": 0.9,
+              "color": INK, "zorder": 4}  # fmt: skip
+CLIPPED: Style = {"linestyle": "none", "markersize": 4.5, "color": INK, "zorder": 5,
+                  "clip_on": False}  # fmt: skip
+NO_DATA: Style = {"rotation": 90, "ha": "center", "va": "bottom", "fontsize": 6.5,
+                  "color": "#555555"}  # fmt: skip
 
 
 def planner_colours(planners: Sequence[str]) -> dict[str, str]:
     """A fixed colour per planner, by position in the planner order."""
     from matplotlib import style
 
-    cycle = style.library.get("petroff10", {}).get("axes.prop_cycle")
+    petroff = style.library.get("petroff10")
+    cycle = petroff.get("axes.prop_cycle") if petroff is not None else None
     colours = cycle.by_key()["color"] if cycle is not None else OKABE_ITO
     return {p: colours[i % len(colours)] for i, p in enumerate(planners)}
 
@@ -101,7 +106,7 @@ def plot_input(
     instrument: Instrument | None = None,
     summary: pd.DataFrame | None = None,
 ) -> PlotInput:
-    """Normalise the accepted sources; a bare summary table has no participant points."""
+    """Normalize the accepted sources; a bare summary table has no participant points."""
     if isinstance(source, TidyData):
         table = summarize(source) if summary is None else summary
         means, instrument = source.means, source.instrument
@@ -155,58 +160,91 @@ def _draw_group(
     Every mean also gets a point on top of its bar (a mean at the scale's minimum has a bar of
     height zero), a slot without data says so, and intervals are drawn within the scale.
     """
-    table = inp.summary.assign(scenario=inp.summary["scenario"].astype(str))
-    table = table.assign(item=table["item"].astype(str), planner=table["planner"].astype(str))
-    table = table.set_index(["scenario", "item", "planner"])
+    table = inp.summary.assign(
+        scenario=inp.summary["scenario"].astype(str),
+        item=inp.summary["item"].astype(str),
+        planner=inp.summary["planner"].astype(str),
+    ).set_index(["scenario", "item", "planner"])
     slots = [(s, i) for s in scenarios for i in items]
     width = 0.8 / len(inp.planners)
     rng = np.random.default_rng(0)
-    values = {}
-    if points and inp.means is not None:
-        chosen = inp.means[inp.means["scenario"].isin(scenarios) & inp.means["item"].isin(items)]
-        groups = chosen.groupby(["scenario", "planner", "item"], observed=True)["value"]
-        values = {tuple(map(str, key)): group.to_numpy() for key, group in groups}
+    values = _participant_values(inp.means, scenarios, items) if points else {}
     bottom = inp.scale[0] if inp.scale else 0
     ns: dict[str, list[int]] = {}
     for j, planner in enumerate(inp.planners):
-        keys = [(s, i, planner) for s, i in slots]
-        rows = table.reindex(keys)
+        rows = table.reindex([(s, i, planner) for s, i in slots])
         x = np.arange(len(slots)) + (j - (len(inp.planners) - 1) / 2) * width
         mean = rows["mean"].to_numpy(dtype=float)
-        bars = ax.bar(
-            x,
-            mean - bottom,
-            bottom=bottom,
-            width=width * 0.92,
-            color=colours[planner],
-            edgecolor="#333333",
-            linewidth=0.5,
-            label=planner,
-            zorder=2,
-        )
-        for patch, (scenario, item) in zip(bars.patches, slots, strict=True):
-            patch.set_gid(_gid("bar", scenario, planner, item))
+        _draw_bars(ax, x, mean, bottom, width * 0.92, colours[planner], planner, slots)
         _draw_intervals(ax, x, *interval(rows, error_bar), inp.scale, planner)
         ax.plot(x, mean, **MEAN_MARKER, gid=_gid("mean", planner))
         for position in x[np.isnan(mean)]:
             ax.text(position, bottom, " no data", **NO_DATA, gid=_gid("no-data", planner))
-        for position, (scenario, item) in zip(x, slots, strict=True):
-            dots = values.get((scenario, planner, item))
-            if dots is None:
-                continue
-            jitter = rng.uniform(-0.28, 0.28, len(dots)) * width
-            ax.scatter(
-                position + jitter,
-                dots,
-                s=7,
-                color="#222222",
-                alpha=0.55,
-                linewidths=0,
-                zorder=3,
-                clip_on=False,  # a participant at the scale's end stays a whole dot
-            )
+        dots = [values.get((scenario, planner, item)) for scenario, item in slots]
+        _draw_points(ax, x, dots, width, rng)
         ns[planner] = [int(n) for n in rows["n"].fillna(0)]
     return ns
+
+
+def _participant_values(
+    means: pd.DataFrame | None, scenarios: list[str], items: list[str]
+) -> dict[tuple[str, ...], np.ndarray]:
+    """(scenario, planner, item) -> the participant means drawn as dots; none without means."""
+    if means is None:
+        return {}
+    chosen = means[means["scenario"].isin(scenarios) & means["item"].isin(items)]
+    groups = chosen.groupby(["scenario", "planner", "item"], observed=True)["value"]
+    return {tuple(map(str, key)): group.to_numpy() for key, group in groups}
+
+
+def _draw_bars(
+    ax: Axes,
+    x: np.ndarray,
+    mean: np.ndarray,
+    bottom: float,
+    width: float,
+    colour: str,
+    planner: str,
+    slots: list[tuple[str, str]],
+) -> None:
+    """One planner's bars, rising from the scale's minimum; each bar's id names its slot."""
+    bars = ax.bar(
+        x,
+        mean - bottom,
+        bottom=bottom,
+        width=width,
+        color=colour,
+        edgecolor="#333333",
+        linewidth=0.5,
+        label=planner,
+        zorder=2,
+    )
+    for patch, (scenario, item) in zip(bars.patches, slots, strict=True):
+        patch.set_gid(_gid("bar", scenario, planner, item))
+
+
+def _draw_points(
+    ax: Axes,
+    x: np.ndarray,
+    dots: list[np.ndarray | None],
+    width: float,
+    rng: np.random.Generator,
+) -> None:
+    """Participant means as jittered dots over their bars (``None``: none in that slot)."""
+    for position, values in zip(x, dots, strict=True):
+        if values is None:
+            continue
+        jitter = rng.uniform(-0.28, 0.28, len(values)) * width
+        ax.scatter(
+            position + jitter,
+            values,
+            s=7,
+            color="#222222",
+            alpha=0.55,
+            linewidths=0,
+            zorder=3,
+            clip_on=False,  # a participant at the scale's end stays a whole dot
+        )
 
 
 def _draw_intervals(
@@ -445,6 +483,6 @@ def plot(
             drawn.savefig(path, format=fmt, dpi=DPI, metadata=_METADATA[fmt])
             written.append(path)
             # The constrained layout is fixed by the first save; recomputing it for every
-            # further format would double their cost for the same positions.
+            # further format would repeat that work for the same positions.
             drawn.set_layout_engine("none")
     return written

@@ -72,11 +72,20 @@ def write_report(
     own warnings are repeated under it, as in its caption: a reader of the report alone must
     learn that an interval was drawn cut at the scale.
     """
-    out = Path(out_dir)
-    data, summary = result.data, result.summary
-    names = {path.name for path in figures}
-    caption_warnings = [f"Warning: {w}" for w in result.figure_warnings]
     lines = [
+        *_overview(result.data),
+        *_warnings_section(result),
+        *_figures_section(result, error_bar, {path.name for path in figures}),
+        *_tables_section(result),
+    ]
+    path = Path(out_dir) / "report.md"
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
+
+
+def _overview(data: TidyData) -> list[str]:
+    """The title, where the data come from, and how values and items are to be read."""
+    return [
         "# Study analysis",
         "",
         f"Source: `{data.source}`; study `{data.frame['study'].iloc[0]}`; "
@@ -90,32 +99,44 @@ def write_report(
         "",
         *_items_section(data),
         "",
-        "## Data warnings",
-        "",
     ]
+
+
+def _warnings_section(result: AnalysisResult) -> list[str]:
+    lines = ["## Data warnings", ""]
     lines += [f"- {w}" for w in result.warnings] or [
         "None: every participant has every cell, and every interval lies within the scale."
     ]
-    lines += ["", "## Figures", ""]
+    return [*lines, ""]
+
+
+def _figures_section(result: AnalysisResult, error_bar: str, names: set[str]) -> list[str]:
+    """The figures that were written, each with its error bars, then their captions' warnings."""
+    label = ERROR_BARS[error_bar]
+    lines = ["## Figures", ""]
     if "per_question.png" in names:
         lines += [
-            f"![Per-question ratings, error bars {ERROR_BARS[error_bar]}](per_question.png)",
+            f"![Per-question ratings, error bars {label}](per_question.png)",
             "",
-            f"Error bars: {ERROR_BARS[error_bar]}. Vector versions: per_question.svg, "
-            "per_question.pdf.",
+            f"Error bars: {label}. Vector versions: per_question.svg, per_question.pdf.",
             "",
         ]
     if "composite.png" in names:
-        lines += [f"![Composite score, error bars {ERROR_BARS[error_bar]}](composite.png)", ""]
-    if names and caption_warnings:
-        lines += [f"- {w}" for w in caption_warnings] + [""]
-    lines += [
+        lines += [f"![Composite score, error bars {label}](composite.png)", ""]
+    if names and result.figure_warnings:
+        lines += [f"- Warning: {w}" for w in result.figure_warnings] + [""]
+    return lines
+
+
+def _tables_section(result: AnalysisResult) -> list[str]:
+    """summary.csv, tests.csv and reliability.csv as pipe tables, each with its method."""
+    return [
         "## Summary (summary.csv)",
         "",
         "sd with ddof 1; ci95: t interval; within_ci95: Cousineau-Morey interval over the "
         "within_n participants who have every planner in that scenario and item.",
         "",
-        markdown_table(summary),
+        markdown_table(result.summary),
         "",
         "## Tests (tests.csv)",
         "",
@@ -133,6 +154,3 @@ def write_report(
         markdown_table(result.reliability),
         "",
     ]
-    path = out / "report.md"
-    path.write_text("\n".join(lines), encoding="utf-8")
-    return path

@@ -28,7 +28,7 @@ SUMMARY_COLUMNS = [
     "within_ci95_high",
     "within_n",
 ]
-"""The issue's summary.csv columns, then ``within_n``: the participants the within interval uses."""
+"""The columns of summary.csv; ``within_n`` counts the participants the within interval uses."""
 
 CELL = ["scenario", "planner", "item"]
 
@@ -45,7 +45,7 @@ def within_subject_intervals(means: pd.DataFrame) -> pd.DataFrame:
 
     Within each (scenario, item), only participants with a value for every one of the C planners
     seen there take part: each is centred on their own mean across planners and moved to the
-    grand mean of those participants; the spread of the normalised values is scaled by
+    grand mean of those participants; the spread of the normalized values is scaled by
     sqrt(C / (C - 1)) (Morey's correction) and turned into a t interval with n - 1 degrees of
     freedom around the planner's mean over the same participants.
     """
@@ -57,10 +57,10 @@ def within_subject_intervals(means: pd.DataFrame) -> pd.DataFrame:
     c = planners_here[taken == planners_here].astype(float)
     own = complete.groupby(person, observed=True)["value"].transform("mean")
     grand = complete.groupby(family, observed=True)["value"].transform("mean")
-    complete["normalised"] = complete["value"] - own + grand
+    complete["normalized"] = complete["value"] - own + grand
     complete["c"] = c
     grouped = complete.groupby(CELL, observed=True)
-    cells = grouped["normalised"].agg(within_n="count", centre="mean", spread="std")
+    cells = grouped["normalized"].agg(within_n="count", centre="mean", spread="std")
     c_cell = grouped["c"].first()
     spread = (cells["spread"] * np.sqrt(c_cell / (c_cell - 1))).where(c_cell >= 2)
     half = t_half_width(spread, cells["within_n"])

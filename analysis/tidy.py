@@ -45,7 +45,7 @@ COLUMN_DESCRIPTIONS: dict[str, str] = {
     "item": "Questionnaire item id.",
     "raw": "The value the participant chose on the instrument's scale.",
     "reversed": "Whether the item is negatively worded and reverse-coded.",
-    "coded": "The analysed value: raw, or min + max - raw for reversed items.",
+    "coded": "The analyzed value: raw, or min + max - raw for reversed items.",
     "submitted_at": "When the response was stored (ISO 8601, UTC).",
 }
 

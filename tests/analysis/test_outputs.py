@@ -1,7 +1,7 @@
 """The files an analysis writes: figures that look like the paper's, report, codebook, the CLI.
 
-One full run of the pipeline (module fixture) and one CLI subprocess carry most checks, so the
-file keeps to a few seconds despite rendering PNG, SVG and PDF.
+One full run of the pipeline (module fixture) and one CLI subprocess carry most checks, so PNG,
+SVG and PDF are rendered once for all of them.
 """
 
 from __future__ import annotations

@@ -107,7 +107,7 @@ def test_the_axis_is_the_scale_and_cut_intervals_are_marked(data, name, error_ba
         spans = spans.replace("n = 2", "within_n = 2")
     assert (spans in caption) == bool(cut_anywhere)
     if error_bar in ("ci95", "within_ci95"):
-        assert cut_anywhere  # the case of the issue: a 95 % interval of two people
+        assert cut_anywhere  # the case that matters: a 95 % interval of two people
 
 
 def test_report_and_summary_say_what_the_figure_cuts(tmp_path):

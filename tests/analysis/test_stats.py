@@ -166,9 +166,9 @@ def test_within_subject_interval_is_cousineau_morey(data, records):
                  for p in complete]
             )  # fmt: skip
             n, c = y.shape
-            normalised = y - y.mean(axis=1, keepdims=True) + y.mean()
+            normalized = y - y.mean(axis=1, keepdims=True) + y.mean()
             for j, planner in enumerate(PLANNERS):
-                sd = normalised[:, j].std(ddof=1) * np.sqrt(c / (c - 1))
+                sd = normalized[:, j].std(ddof=1) * np.sqrt(c / (c - 1))
                 half = stats.t.ppf(0.975, n - 1) * sd / np.sqrt(n)
                 centre = y[:, j].mean()
                 row = summary.loc[(scenario, planner, item)]
