@@ -12,7 +12,7 @@ from datetime import UTC, datetime
 
 import yaml
 from sqlalchemy import delete, update
-from sqlmodel import Session, func, select
+from sqlmodel import Session, col, func, select
 
 from questionnaires import load_instrument
 from service import audit
@@ -27,8 +27,9 @@ from service.db.models import (
     Study,
     Trial,
 )
+from service.db.rows import rows_changed, stored_id
 from service.errors import Conflict, FieldError, NotFound
-from service.schedule import schedule_for
+from service.schedule import ScheduledTrial, schedule_for
 from service.study_protocol import StudyProtocol
 
 CODE_ALPHABET = "".join(c for c in string.ascii_uppercase + string.digits if c not in "01IO")
@@ -57,10 +58,11 @@ def create_study(db: Session, protocol: StudyProtocol, actor: str) -> Study:
     )
     db.add(study)
     db.flush()
+    study_id = stored_id(study)
     for position, planner in enumerate(protocol.planners):
         db.add(
             PlannerCondition(
-                study_id=study.id,
+                study_id=study_id,
                 position=position,
                 name=planner.name,
                 kind=planner.kind,
@@ -72,7 +74,7 @@ def create_study(db: Session, protocol: StudyProtocol, actor: str) -> Study:
     for position, scenario in enumerate(protocol.scenarios):
         db.add(
             Scenario(
-                study_id=study.id,
+                study_id=study_id,
                 position=position,
                 name=scenario.name,
                 persons=scenario.persons,
@@ -94,22 +96,24 @@ def get_study(db: Session, study_id: int) -> Study:
 
 def planners_of(db: Session, study_id: int) -> list[PlannerCondition]:
     query = select(PlannerCondition).where(PlannerCondition.study_id == study_id)
-    return list(db.exec(query.order_by(PlannerCondition.position)))
+    return list(db.exec(query.order_by(col(PlannerCondition.position))))
 
 
 def scenarios_of(db: Session, study_id: int) -> list[Scenario]:
     query = select(Scenario).where(Scenario.study_id == study_id)
-    return list(db.exec(query.order_by(Scenario.position)))
+    return list(db.exec(query.order_by(col(Scenario.position))))
 
 
 def _new_code(db: Session, study_id: int) -> str:
     while True:
         code = "P-" + "".join(secrets.choice(CODE_ALPHABET) for _ in range(5))
-        clash = select(Participant).where(
-            Participant.study_id == study_id, Participant.code == code
-        )
-        if db.exec(clash).first() is None:
+        if not _code_taken(db, study_id, code):
             return code
+
+
+def _code_taken(db: Session, study_id: int, code: str) -> bool:
+    clash = select(Participant.id).where(Participant.study_id == study_id, Participant.code == code)
+    return db.exec(clash).first() is not None
 
 
 def enrol(
@@ -128,24 +132,20 @@ def enrol(
     records only that one was given, since a label may be a first name.
 
     The next enrolment index is the number enrolled so far, so two enrolments must not count at
-    once: a no-op update of the study row first takes its row lock on PostgreSQL and the
-    database's write lock on SQLite, and concurrent enrolments into one study queue there, each
-    counting the ones committed before it (distinct indices, no unique-index clash). The update
-    leaves the key alone, so the lock does not hold up rows that merely refer to the study."""
+    once: :func:`_queue_on_study` first takes the study row's lock, and concurrent enrolments
+    into one study queue there, each counting the ones committed before it (distinct indices,
+    no unique-index clash)."""
     if not consent_given:
         raise FieldError(["consent_given"], "must be true: no enrolment without consent")
-    db.execute(update(Study).where(Study.id == study.id).values(seed=Study.seed))
-    if code is not None:
-        clash = select(Participant).where(
-            Participant.study_id == study.id, Participant.code == code
-        )
-        if db.exec(clash).first() is not None:
-            raise FieldError(["code"], f"participant code {code!r} is already used in this study")
-    count_query = select(func.count()).select_from(Participant)
-    index = db.exec(count_query.where(Participant.study_id == study.id)).one()
-    planners = planners_of(db, study.id)
-    scenarios = scenarios_of(db, study.id)
-    assignment, trials = schedule_for(
+    study_id = stored_id(study)
+    _queue_on_study(db, study_id)
+    if code is not None and _code_taken(db, study_id, code):
+        raise FieldError(["code"], f"participant code {code!r} is already used in this study")
+    index = db.exec(
+        select(func.count()).select_from(Participant).where(Participant.study_id == study_id)
+    ).one()
+    planners, scenarios = planners_of(db, study_id), scenarios_of(db, study_id)
+    assignment, schedule = schedule_for(
         index,
         planners,
         scenarios,
@@ -154,8 +154,8 @@ def enrol(
         repetitions=study.repetitions,
     )
     participant = Participant(
-        study_id=study.id,
-        code=code or _new_code(db, study.id),
+        study_id=study_id,
+        code=code or _new_code(db, study_id),
         label=label,
         enrolment_index=index,
         order_row=assignment.order_row,
@@ -166,27 +166,14 @@ def enrol(
     )
     db.add(participant)
     db.flush()
-    planner_ids = {p.name: p.id for p in planners}
-    scenario_ids = {s.name: s.id for s in scenarios}
-    for item in trials:
-        db.add(
-            Trial(
-                study_id=study.id,
-                participant_id=participant.id,
-                position=item.position,
-                scenario_id=scenario_ids[item.scenario],
-                approach=item.approach,
-                planner_id=planner_ids[item.planner],
-                repetition=item.repetition,
-            )
-        )
+    _add_trials(db, participant, schedule, planners, scenarios)
     audit.record(
         db,
         actor,
         "participant.enrolled",
         "participant",
         participant.id,
-        study_id=study.id,
+        study_id=study_id,
         code=participant.code,
         labelled=label is not None,
         consent_form_version=consent_form_version,
@@ -195,6 +182,37 @@ def enrol(
         scenario_order=assignment.scenario_order,
     )
     return participant
+
+
+def _queue_on_study(db: Session, study_id: int) -> None:
+    """Take the study row's lock with a no-op update: its row lock on PostgreSQL, the
+    database's write lock on SQLite. The update leaves the key alone, so the lock does not hold
+    up rows that merely refer to the study."""
+    db.execute(update(Study).where(col(Study.id) == study_id).values(seed=Study.seed))
+
+
+def _add_trials(
+    db: Session,
+    participant: Participant,
+    schedule: list[ScheduledTrial],
+    planners: list[PlannerCondition],
+    scenarios: list[Scenario],
+) -> None:
+    """Add the participant's scheduled trials, naming their conditions by row id."""
+    planner_ids = {p.name: stored_id(p) for p in planners}
+    scenario_ids = {s.name: stored_id(s) for s in scenarios}
+    db.add_all(
+        Trial(
+            study_id=participant.study_id,
+            participant_id=stored_id(participant),
+            position=item.position,
+            scenario_id=scenario_ids[item.scenario],
+            approach=item.approach,
+            planner_id=planner_ids[item.planner],
+            repetition=item.repetition,
+        )
+        for item in schedule
+    )
 
 
 def get_participant(db: Session, participant_id: int) -> Participant:
@@ -248,29 +266,12 @@ def delete_participant_data(db: Session, participant: Participant, actor: str) -
         )
     response_ids = list(
         db.exec(
-            select(QuestionnaireResponse.id).where(
+            select(col(QuestionnaireResponse.id)).where(
                 QuestionnaireResponse.participant_id == participant.id
             )
         )
     )
-    items = 0
-    audits = 0
-    if response_ids:
-        items = db.execute(
-            delete(ItemResponse).where(ItemResponse.response_id.in_(response_ids))
-        ).rowcount
-        db.execute(delete(QuestionnaireResponse).where(QuestionnaireResponse.id.in_(response_ids)))
-        recorded = db.exec(
-            select(AuditEvent).where(
-                AuditEvent.action == "response.recorded",
-                AuditEvent.entity == "questionnaire_response",
-                AuditEvent.entity_id.in_(response_ids),
-            )
-        )
-        for event in recorded:
-            event.detail = {"trial_id": event.detail.get("trial_id"), "data_deleted": True}
-            db.add(event)
-            audits += 1
+    items, audits = _delete_responses(db, response_ids) if response_ids else (0, 0)
     labelled = participant.label is not None
     participant.label = None  # the name they gave for the tablet is their data too
     db.add(participant)
@@ -287,3 +288,25 @@ def delete_participant_data(db: Session, participant: Participant, actor: str) -
         **counts,
     )
     return counts
+
+
+def _delete_responses(db: Session, response_ids: list[int | None]) -> tuple[int, int]:
+    """Delete the responses with their items, and strip the raw answers from their
+    ``response.recorded`` events; how many items and events."""
+    items = rows_changed(
+        db, delete(ItemResponse).where(col(ItemResponse.response_id).in_(response_ids))
+    )
+    db.execute(delete(QuestionnaireResponse).where(col(QuestionnaireResponse.id).in_(response_ids)))
+    recorded = list(
+        db.exec(
+            select(AuditEvent).where(
+                AuditEvent.action == "response.recorded",
+                AuditEvent.entity == "questionnaire_response",
+                col(AuditEvent.entity_id).in_(response_ids),
+            )
+        )
+    )
+    for event in recorded:
+        event.detail = {"trial_id": event.detail.get("trial_id"), "data_deleted": True}
+        db.add(event)
+    return items, len(recorded)
