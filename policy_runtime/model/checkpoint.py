@@ -24,7 +24,7 @@ from typing import Any
 
 import torch
 
-from policy_runtime.model.config import MODALITIES, PolicyConfig, check_modality
+from policy_runtime.model.config import MODALITIES, Modality, PolicyConfig, check_modality
 from policy_runtime.model.policy import FusionPolicy
 from policy_runtime.perception.images import ImageSpec
 from policy_runtime.perception.voxels import VoxelSpec
@@ -175,45 +175,12 @@ def load_checkpoint(
         check_modality(expect_modality)
     path = Path(path)
     content, sha256 = _read(path)
-    version = content.get("format_version")
-    if not isinstance(version, int) or version > FORMAT_VERSION:
-        raise CheckpointError(
-            "version", f"{path}: format version {version!r}; this code reads up to {FORMAT_VERSION}"
-        )
-    modality = content.get("modality")
-    if modality not in MODALITIES:
-        raise CheckpointError("config", f"{path}: unknown modality {modality!r}")
-    if expect_modality is not None and modality != expect_modality:
-        raise CheckpointError(
-            "modality", f"{path} is a {modality!r} policy, expected {expect_modality!r}"
-        )
-    try:
-        config = PolicyConfig.from_dict(content["config"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CheckpointError("config", f"{path}: architecture config unreadable ({exc})") from exc
-    try:
-        voxel_spec = VoxelSpec.from_dict(content["voxel_spec"])
-        image_spec = ImageSpec.from_dict(content["image_spec"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CheckpointError("spec", f"{path}: voxel or image spec unreadable ({exc})") from exc
-    for name, stored, expected in (
-        ("voxel", voxel_spec, expect_voxel_spec),
-        ("image", image_spec, expect_image_spec),
-    ):
-        if expected is not None and stored != expected:
-            raise CheckpointError(
-                "spec", f"{path}: {name} spec {stored} differs from the expected {expected}"
-            )
+    version = _format_version(content, path)
+    modality = _modality(content, path, expect_modality)
+    config = _config(content, path)
+    voxel_spec, image_spec = _specs(content, path, expect_voxel_spec, expect_image_spec)
     policy = FusionPolicy(modality, config, voxel_spec=voxel_spec, image_spec=image_spec)
-    state = content.get("state_dict")
-    if not isinstance(state, dict):
-        raise CheckpointError("config", f"{path}: no weights (state_dict) in the file")
-    try:
-        policy.load_state_dict(state, strict=True)
-    except RuntimeError as exc:
-        raise CheckpointError(
-            "config", f"{path}: weights do not match the stored architecture config ({exc})"
-        ) from exc
+    _load_weights(policy, content, path)
     if map_location is not None:
         policy.to(map_location)
     policy.eval()
@@ -229,3 +196,64 @@ def load_checkpoint(
         metadata=dict(metadata) if isinstance(metadata, dict) else {},
     )
     return policy, info
+
+
+def _format_version(content: dict[str, Any], path: Path) -> int:
+    version = content.get("format_version")
+    if not isinstance(version, int) or version > FORMAT_VERSION:
+        raise CheckpointError(
+            "version", f"{path}: format version {version!r}; this code reads up to {FORMAT_VERSION}"
+        )
+    return version
+
+
+def _modality(content: dict[str, Any], path: Path, expected: str | None) -> Modality:
+    stored = content.get("modality")
+    if stored not in MODALITIES:
+        raise CheckpointError("config", f"{path}: unknown modality {stored!r}")
+    if expected is not None and stored != expected:
+        raise CheckpointError("modality", f"{path} is a {stored!r} policy, expected {expected!r}")
+    return check_modality(stored)
+
+
+def _config(content: dict[str, Any], path: Path) -> PolicyConfig:
+    try:
+        return PolicyConfig.from_dict(content["config"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError("config", f"{path}: architecture config unreadable ({exc})") from exc
+
+
+def _specs(
+    content: dict[str, Any],
+    path: Path,
+    expect_voxel_spec: VoxelSpec | None,
+    expect_image_spec: ImageSpec | None,
+) -> tuple[VoxelSpec, ImageSpec]:
+    """The stored voxel and image specs, each equal to the expected one where one is given."""
+    try:
+        voxel_spec = VoxelSpec.from_dict(content["voxel_spec"])
+        image_spec = ImageSpec.from_dict(content["image_spec"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError("spec", f"{path}: voxel or image spec unreadable ({exc})") from exc
+    for name, stored, expected in (
+        ("voxel", voxel_spec, expect_voxel_spec),
+        ("image", image_spec, expect_image_spec),
+    ):
+        if expected is not None and stored != expected:
+            raise CheckpointError(
+                "spec", f"{path}: {name} spec {stored} differs from the expected {expected}"
+            )
+    return voxel_spec, image_spec
+
+
+def _load_weights(policy: FusionPolicy, content: dict[str, Any], path: Path) -> None:
+    """The stored weights into ``policy``, strictly: every key, every shape."""
+    state = content.get("state_dict")
+    if not isinstance(state, dict):
+        raise CheckpointError("config", f"{path}: no weights (state_dict) in the file")
+    try:
+        policy.load_state_dict(state, strict=True)
+    except RuntimeError as exc:
+        raise CheckpointError(
+            "config", f"{path}: weights do not match the stored architecture config ({exc})"
+        ) from exc

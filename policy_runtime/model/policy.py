@@ -65,19 +65,23 @@ class FusionPolicy(nn.Module):
         super().__init__()
         self.modality: str = check_modality(modality)
         self.config = config = config or PolicyConfig()
-        self.voxel_spec = voxel_spec = voxel_spec or VoxelSpec()
+        self.voxel_spec = voxel_spec or VoxelSpec()
         self.image_spec = image_spec or ImageSpec()
         self.uses_lidar = modality in ("multimodal", "lidar")
         self.uses_image = modality in ("multimodal", "rgb")
-        c = config
-        self.goal_mlp = _mlp(2, c.goal_features, c.goal_features)
+        self.goal_mlp = _mlp(2, config.goal_features, config.goal_features)
+        self._build_branches(config)
+        self._build_fusion(config, int(self.uses_lidar) + int(self.uses_image))
+
+    def _build_branches(self, c: PolicyConfig) -> None:
+        """Per modality used: the per-frame encoder and the GRU over frames and goal."""
         self.lidar_encoder: VoxelEncoder | None = None
         self.lidar_rnn: nn.GRU | None = None
         self.image_encoder: ResNet18 | None = None
         self.image_rnn: nn.GRU | None = None
         if self.uses_lidar:
             self.lidar_encoder = VoxelEncoder(
-                voxel_spec.shape, c.lidar_channels, c.lidar_reduced_channels, c.lidar_features
+                self.voxel_spec.shape, c.lidar_channels, c.lidar_reduced_channels, c.lidar_features
             )
             self.lidar_rnn = nn.GRU(
                 c.lidar_features + c.goal_features, c.rnn_hidden, batch_first=True
@@ -87,7 +91,10 @@ class FusionPolicy(nn.Module):
             self.image_rnn = nn.GRU(
                 c.image_features + c.goal_features, c.rnn_hidden, batch_first=True
             )
-        branches = int(self.uses_lidar) + int(self.uses_image)
+
+    def _build_fusion(self, c: PolicyConfig, branches: int) -> None:
+        """The two fusion places: the plan MLP over the branches' memories, and the transformer
+        over the plan token and one token per branch, to the action."""
         self.plan_mlp = _mlp(
             branches * c.rnn_hidden,
             c.fusion_hidden,
