@@ -10,6 +10,7 @@ with two people); the numbers themselves mean nothing.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -18,13 +19,41 @@ import pandas as pd
 from analysis.tidy import COLUMNS
 from questionnaires import Instrument, load_instrument
 
-APPROACHES = {"one_person": ("frontal",), "two_person": ("direct", "diverge", "one_side")}
+PAPER_STUDY: dict[str, tuple[str, ...]] = {
+    "one_person": ("frontal",),
+    "two_person": ("direct", "diverge", "one_side"),
+}
+"""The scenarios of the paper's study and their approaches, which the synthetic study reproduces.
+
+The analysis imports nothing of the runtime (its data are plain text), so the ids are written
+here; a test checks them against the control plane's vocabulary
+(``policy_runtime.protocol.SCENARIO_APPROACHES``)."""
 PLANNER_EFFECTS = {
     "multimodal": {"one_person": 0.9, "two_person": 0.9},
     "lidar": {"one_person": 0.7, "two_person": 0.6},
     "move_base": {"one_person": 0.1, "two_person": -0.5},
 }
 PLANNER_NOISE = {"multimodal": 0.55, "lidar": 0.7, "move_base": 0.95}
+
+Cell = tuple[str, str, str, int]
+"""One condition a participant rates: scenario, approach, planner, repetition."""
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Which participant, cell and item each row of the export is (row-major in that order)."""
+
+    person: np.ndarray
+    cell: np.ndarray
+    item: np.ndarray
+
+    @classmethod
+    def of(cls, participants: int, cells: int, items: int) -> _Layout:
+        return cls(
+            person=np.repeat(np.arange(participants), cells * items),
+            cell=np.tile(np.repeat(np.arange(cells), items), participants),
+            item=np.tile(np.arange(items), participants * cells),
+        )
 
 
 def synthetic_export(
@@ -40,47 +69,64 @@ def synthetic_export(
     """
     if isinstance(instrument, str):
         instrument = load_instrument(instrument)
-    rng = np.random.default_rng(seed)
-    items = instrument.items
     cells = [
         (scenario, approach, planner, repetition)
-        for scenario, approaches in APPROACHES.items()
+        for scenario, approaches in PAPER_STUDY.items()
         for approach in approaches
         for planner in planners
         for repetition in range(1, repetitions + 1)
     ]
-    n_cells, n_items = len(cells), len(items)
-    per_person = n_cells * n_items
-    total = participants * per_person
-    person = np.repeat(np.arange(participants), per_person)
-    cell = np.tile(np.repeat(np.arange(n_cells), n_items), participants)
-    item = np.tile(np.arange(n_items), participants * n_cells)
-    scenario = np.array([c[0] for c in cells])[cell]
-    planner = np.array([c[2] for c in cells])[cell]
-    effect = np.array([PLANNER_EFFECTS.get(c[2], {}).get(c[0], 0.0) for c in cells])[cell]
-    noise = np.array([PLANNER_NOISE.get(c[2], 0.75) for c in cells])[cell]
-    offset = rng.normal(0.0, 0.45, participants)[person]
-    item_shift = rng.normal(0.0, 0.25, n_items)[item]
+    layout = _Layout.of(participants, len(cells), len(instrument.items))
+    coded = _coded_ratings(np.random.default_rng(seed), instrument, cells, layout, participants)
+    return _export_frame(instrument, cells, layout, coded, participants)
+
+
+def _coded_ratings(
+    rng: np.random.Generator,
+    instrument: Instrument,
+    cells: Sequence[Cell],
+    layout: _Layout,
+    participants: int,
+) -> np.ndarray:
+    """Each row's coded rating: the scale's middle plus the planner's effect in the scenario, a
+    participant offset, an item shift and the planner's noise, rounded onto the scale."""
+    effect = np.array([PLANNER_EFFECTS.get(c[2], {}).get(c[0], 0.0) for c in cells])[layout.cell]
+    noise = np.array([PLANNER_NOISE.get(c[2], 0.75) for c in cells])[layout.cell]
+    offset = rng.normal(0.0, 0.45, participants)[layout.person]
+    item_shift = rng.normal(0.0, 0.25, len(instrument.items))[layout.item]
     middle = (instrument.scale.min + instrument.scale.max) / 2
+    total = len(layout.item)
     latent = middle + effect + offset + item_shift + rng.normal(0.0, 1.0, total) * noise
-    coded = np.clip(np.rint(latent), instrument.scale.min, instrument.scale.max).astype(np.int64)
+    return np.clip(np.rint(latent), instrument.scale.min, instrument.scale.max).astype(np.int64)
+
+
+def _export_frame(
+    instrument: Instrument,
+    cells: Sequence[Cell],
+    layout: _Layout,
+    coded: np.ndarray,
+    participants: int,
+) -> pd.DataFrame:
+    """The tidy rows of the coded ratings: raw values reverse-coded back, one trial per cell."""
+    items = instrument.items
+    cell, item = layout.cell, layout.item
     reversed_ = np.array([i.reversed for i in items])[item]
     raw = np.where(reversed_, instrument.scale.min + instrument.scale.max - coded, coded)
-    trial = (person * n_cells + cell).astype(np.int64)
+    trial = (layout.person * len(cells) + cell).astype(np.int64)
     codes = np.array([f"P{p + 1:0{len(str(participants))}d}" for p in range(participants)])
     start = pd.Timestamp("2026-05-04T09:00:00Z")
-    stamps = (start + pd.to_timedelta(np.arange(participants * n_cells) * 90, unit="s")).strftime(
-        "%Y-%m-%dT%H:%M:%SZ"
-    )
+    stamps = (
+        start + pd.to_timedelta(np.arange(participants * len(cells)) * 90, unit="s")
+    ).strftime("%Y-%m-%dT%H:%M:%SZ")
     frame = pd.DataFrame(
         {
             "study": "synthetic-frontal-approach",
-            "participant": codes[person],
-            "session": np.char.add("S-", codes)[person],
+            "participant": codes[layout.person],
+            "session": np.char.add("S-", codes)[layout.person],
             "trial": trial + 1,
-            "scenario": scenario,
+            "scenario": np.array([c[0] for c in cells])[cell],
             "approach": np.array([c[1] for c in cells])[cell],
-            "planner": planner,
+            "planner": np.array([c[2] for c in cells])[cell],
             "repetition": np.array([c[3] for c in cells])[cell],
             "instrument": instrument.id,
             "item": np.array([i.id for i in items])[item],

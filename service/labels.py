@@ -3,7 +3,9 @@
 One vocabulary for every screen (console, runner, analyst page, tablet), so that a participant,
 an experimenter and an analyst read the same words for the same thing and no page shows a raw id
 such as ``one_side`` or ``goal_reached``. An id missing here (a newer runtime's end reason) is
-shown as it is by :func:`label`, never as an error.
+shown as it is by :func:`label`, never as an error. Each table is keyed by its vocabulary's
+``Literal`` (:mod:`policy_runtime.protocol`, :mod:`service.trial_end_reasons`), and a test checks
+that every word of each has a label.
 
 The approach labels are phrases that read on their own ("Walking towards one side") and after a
 scenario ("two people walking towards one side"), which is how the tablet names a walk that is
@@ -12,16 +14,26 @@ rated later (:func:`walk_phrase`).
 
 from __future__ import annotations
 
-SCENARIO_LABELS: dict[str, str] = {"one_person": "One person", "two_person": "Two people"}
+from collections.abc import Mapping
+from typing import Any
 
-APPROACH_LABELS: dict[str, str] = {
+from analysis.tidy import SCENARIO_NAMES
+from policy_runtime.protocol import SCENARIOS, Approach, Scenario
+from service.trial_end_reasons import EndReason
+
+SCENARIO_LABELS: dict[Scenario, str] = {
+    scenario: SCENARIO_NAMES[scenario] for scenario in SCENARIOS
+}
+"""The analysis' names (its figures' panel titles), so that a page and a figure say the same."""
+
+APPROACH_LABELS: dict[Approach, str] = {
     "frontal": "Walking straight towards the robot",
     "direct": "Walking straight at the robot together",
     "diverge": "Walking forward, then apart",
     "one_side": "Walking towards one side",
 }
 
-END_REASON_LABELS: dict[str, str] = {
+END_REASON_LABELS: dict[EndReason, str] = {
     "goal_reached": "Reached the goal",
     "completed_by_experimenter": "Completed by the experimenter",
     "stopped": "Stopped by the experimenter",
@@ -30,11 +42,13 @@ END_REASON_LABELS: dict[str, str] = {
     "fault": "Robot fault",
     "runtime_lost": "Lost contact with the robot",
     "service_lost": "The robot lost contact with the study service",
+    "planner_mismatch": "Driven by another planner or checkpoint than the one armed",
 }
 
 
-def label(vocabulary: dict[str, str], value: str) -> str:
-    """The readable label of ``value``, or ``value`` itself when the vocabulary lacks it."""
+def label(vocabulary: Mapping[Any, str], value: str) -> str:
+    """The readable label of ``value``, or ``value`` itself when the vocabulary lacks it (the
+    values come from the database and the runtime as plain text)."""
     return vocabulary.get(value, value)
 
 

@@ -27,19 +27,19 @@ from collections.abc import Callable
 from typing import Any
 
 from sqlalchemy import Engine
-from sqlmodel import Session, select
+from sqlmodel import Session, col, select
 
 from policy_runtime import protocol as p
 from service import audit, trials
 from service.db.models import Study, Trial
 from service.db.models import TrialState as S
+from service.db.rows import stored_id
 from service.errors import Conflict, DomainError
 from service.robot_link import PlannerMismatch, WarningThrottle, short
+from service.trial_end_reasons import COMPLETING, REQUESTED
 from service.trial_states import ACTIVE_STATES
 
 log = logging.getLogger(__name__)
-COMPLETING = {"goal_reached", "timeout"}
-REQUESTED = "stopped"
 MAX_TRIAL_ID = 2**31 - 1
 REASON_CHARS = 500  # Trial.abort_reason
 
@@ -63,7 +63,7 @@ def _mismatch(trial: Trial, telemetry: p.Telemetry) -> PlannerMismatch | None:
     if telemetry.planner == planner and sha == armed_sha:
         return None
     return PlannerMismatch(
-        trial_id=trial.id,
+        trial_id=stored_id(trial),
         source="trial_ended event",
         armed_planner=planner,
         armed_checkpoint_sha256=armed_sha,
@@ -101,7 +101,8 @@ class DatabaseSink:
         if trial is None:
             self._refuse(robot_id, leaf, f"{what} for trial %s, which does not exist", trial_id)
             return None
-        owner = db.get(Study, trial.study_id).robot_id
+        study = db.get(Study, trial.study_id)
+        owner = study.robot_id if study is not None else None
         if owner != robot_id:
             why = f"{what} for trial %s, a trial of robot %s"
             self._refuse(robot_id, leaf, why, trial_id, owner)
@@ -134,12 +135,12 @@ class DatabaseSink:
                     return
                 if event.reason in COMPLETING:
                     trials.complete(
-                        db, trial.id, actor, end_reason=event.reason, telemetry=telemetry
+                        db, stored_id(trial), actor, end_reason=event.reason, telemetry=telemetry
                     )
                 else:
                     detail = f": {event.detail}" if event.detail else ""
                     reason = f"{event.reason}{detail}"[:REASON_CHARS]
-                    aborted = trials.abort(db, trial.id, actor, reason)
+                    aborted = trials.abort(db, stored_id(trial), actor, reason)
                     aborted.telemetry = telemetry
                     aborted.end_reason = event.reason
                 db.commit()
@@ -182,7 +183,7 @@ class DatabaseSink:
                 return
             try:
                 trials.store_metrics(
-                    db, trial.id, metrics.model_dump(mode="json"), f"simulator:{robot_id}"
+                    db, stored_id(trial), metrics.model_dump(mode="json"), f"simulator:{robot_id}"
                 )
                 db.commit()
             except Conflict as exc:
@@ -194,18 +195,19 @@ class DatabaseSink:
         with Session(self.engine, expire_on_commit=False) as db:
             running = db.exec(
                 select(Trial.id)
-                .join(Study, Study.id == Trial.study_id)
+                .join(Study, col(Study.id) == col(Trial.study_id))
                 .where(Study.robot_id == robot_id, Trial.state == S.running)
             ).all()
             for trial_id in running:
-                trials.abort(
+                if trial_id is None:  # a stored row always has its id
+                    continue
+                aborted = trials.abort(
                     db,
                     trial_id,
                     f"runtime:{robot_id}",
                     f"runtime_lost: the runtime of {robot_id!r} disappeared mid-trial",
                 )
-                trial = db.get(Trial, trial_id)
-                trial.end_reason = "runtime_lost"
+                aborted.end_reason = "runtime_lost"
             db.commit()
 
     # --- the planner check ---------------------------------------------------------------
@@ -238,7 +240,7 @@ class DatabaseSink:
     ) -> None:
         actor = f"robot-link:{robot_id}"
         reason = f"planner_mismatch: {mismatch.describe()}"[:REASON_CHARS]
-        aborted = trials.abort(db, trial.id, actor, reason)
+        aborted = trials.abort(db, stored_id(trial), actor, reason)
         aborted.end_reason = "planner_mismatch"
         audit.record(
             db,
@@ -268,11 +270,14 @@ class DatabaseSink:
             with Session(self.engine) as db:
                 active = db.exec(
                     select(Trial, Study.robot_id)
-                    .join(Study, Study.id == Trial.study_id)
-                    .where(Trial.state.in_([s.value for s in ACTIVE_STATES]))
+                    .join(Study, col(Study.id) == col(Trial.study_id))
+                    .where(col(Trial.state).in_([s.value for s in ACTIVE_STATES]))
                 ).all()
                 for trial, robot_id in active:
-                    update(trials.TrialChange(robot_id, trial.id, str(trial.state), trial.ack))
+                    change = trials.TrialChange(
+                        robot_id, stored_id(trial), str(trial.state), trial.ack
+                    )
+                    update(change)
         except Exception:  # the link must come up; the watch fills as trials move
             log.exception("could not read the armed and running trials for the planner check")
         return unfollow

@@ -6,10 +6,12 @@ reproducible, the robot and the trial's goal. It is validated in full before any
 and an error names the field (``planners[2].kind``) and the rule, so a typo never becomes a
 half-created study.
 
-Every string in it is a :data:`~service.text_rules.Line` (one line, no control characters) or has
-a pattern that admits none, except the scenarios' instructions to participants, which are
-:data:`~service.text_rules.Text` and may run over lines. The instrument is named by its id in the
-questionnaires' registry, never by a path: a protocol cannot make the service read a file.
+Every string in it is a :data:`~service.text_rules.Line` (one line, no control characters), has
+a pattern that admits none or is a word of the control plane's vocabulary (the scenarios,
+approaches and modalities of :mod:`policy_runtime.protocol`), except the scenarios' instructions
+to participants, which are :data:`~service.text_rules.Text` and may run over lines. The
+instrument is named by its id in the questionnaires' registry, never by a path: a protocol
+cannot make the service read a file.
 """
 
 from __future__ import annotations
@@ -20,12 +22,17 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from policy_runtime.protocol import ROBOT_ID_PATTERN
+from policy_runtime.protocol import (
+    ROBOT_ID_PATTERN,
+    SCENARIO_APPROACHES,
+    Approach,
+    Modality,
+    Scenario,
+)
 from questionnaires import InstrumentError, load_instrument
 from service.text_rules import Line, Text
 
-APPROACHES = {"one_person": ("frontal",), "two_person": ("direct", "diverge", "one_side")}
-DEFAULT_INSTRUCTIONS = {
+DEFAULT_INSTRUCTIONS: dict[Approach, str] = {
     "frontal": "Walk towards the robot along a natural path, at your usual pace.",
     "direct": "Both of you: walk directly towards the robot.",
     "diverge": "Both of you: walk forward, then move apart from each other as you near the robot.",
@@ -53,7 +60,7 @@ class _Strict(BaseModel):
 class PlannerSpec(_Strict):
     name: str = Field(pattern=NAME_PATTERN)
     kind: Literal["learned", "classical", "external"]
-    modality: Literal["multimodal", "lidar", "rgb"] | None = None
+    modality: Modality | None = None
     checkpoint: Line | None = Field(default=None, min_length=1, max_length=500)
     runtime_planner: Line | None = Field(
         default=None,
@@ -76,15 +83,15 @@ class PlannerSpec(_Strict):
 
 
 class ScenarioSpec(_Strict):
-    name: Literal["one_person", "two_person"]
-    approaches: list[Line] = Field(min_length=1)
-    instructions: dict[Line, Annotated[Text, Field(min_length=1, max_length=2000)]] = Field(
+    name: Scenario
+    approaches: list[Approach] = Field(min_length=1)
+    instructions: dict[Approach, Annotated[Text, Field(min_length=1, max_length=2000)]] = Field(
         default_factory=dict
     )
 
     @model_validator(mode="after")
     def _approaches_fit(self) -> ScenarioSpec:
-        allowed = APPROACHES[self.name]
+        allowed = SCENARIO_APPROACHES[self.name]
         for approach in self.approaches:
             if approach not in allowed:
                 raise ValueError(
@@ -101,7 +108,7 @@ class ScenarioSpec(_Strict):
     def persons(self) -> int:
         return 1 if self.name == "one_person" else 2
 
-    def instruction(self, approach: str) -> str:
+    def instruction(self, approach: Approach) -> str:
         return self.instructions.get(approach, DEFAULT_INSTRUCTIONS[approach])
 
 
