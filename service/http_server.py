@@ -40,7 +40,9 @@ class HeadDeadlineProtocol(H11Protocol):
         if not self.transport.is_closing():
             self.transport.close()
 
-    def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
+    def connection_made(  # type: ignore[override]  # uvicorn's own narrows it to a Transport
+        self, transport: asyncio.Transport
+    ) -> None:
         super().connection_made(transport)
         self._arm()
 
