@@ -16,7 +16,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
-from typing import Any, Literal, NamedTuple, Protocol
+from typing import Any, Literal, NamedTuple, Protocol, TypeVar
 
 from sqlalchemy import Engine, func, update
 from sqlalchemy.exc import IntegrityError
@@ -33,10 +33,13 @@ from service.db.models import (
     Trial,
 )
 from service.db.models import TrialState as S
+from service.db.rows import stored_id
 from service.errors import Conflict, FieldError, NotFound, RobotUnavailable
+from service.study_sessions import open_session_of
 from service.trial_states import ACTIVE_STATES, IllegalTransition, next_state
 
 log = logging.getLogger(__name__)
+Row = TypeVar("Row", Participant, PlannerCondition, Scenario, Study)
 
 
 class TrialChange(NamedTuple):
@@ -60,7 +63,8 @@ def follow_commits(engine: Engine, follower: Callable[[TrialChange], None]) -> C
 def _announce(db: Session, trial: Trial, previous: str) -> None:
     if trial.state not in ACTIVE_STATES and previous not in ACTIVE_STATES:
         return
-    TRIAL_CHANGES.note(db, TrialChange(_robot_id(db, trial), trial.id, str(trial.state), trial.ack))
+    change = TrialChange(_robot_id(db, trial), stored_id(trial), str(trial.state), trial.ack)
+    TRIAL_CHANGES.note(db, change)
 
 
 class Robot(Protocol):
@@ -78,7 +82,15 @@ class Robot(Protocol):
 
 
 def _robot_id(db: Session, trial: Trial) -> str:
-    return db.get(Study, trial.study_id).robot_id
+    return _referenced(db, Study, trial.study_id).robot_id
+
+
+def _referenced(db: Session, table: type[Row], row_id: int) -> Row:
+    """The row a trial's foreign key names: the key guarantees it exists."""
+    row = db.get(table, row_id)
+    if row is None:
+        raise LookupError(f"{table.__name__} {row_id}, which a trial names, does not exist")
+    return row
 
 
 def get_trial(db: Session, trial_id: int, *, lock: bool = False) -> Trial:
@@ -130,10 +142,7 @@ def _open_session(db: Session, participant_id: int, session_id: int | None) -> S
         if session is None or session.participant_id != participant_id:
             raise FieldError(["session_id"], "must be an open session of the trial's participant")
     else:
-        query = select(StudySession).where(
-            StudySession.participant_id == participant_id, StudySession.ended_at.is_(None)
-        )
-        session = db.exec(query.order_by(StudySession.id.desc())).first()
+        session = open_session_of(db, participant_id)
         if session is None:
             raise Conflict("open a session for this participant before arming a trial")
     if session.ended_at is not None:
@@ -152,14 +161,14 @@ def arm(
 ) -> Trial:
     trial = get_trial(db, trial_id)
     _check(trial, "arm")
-    participant = db.get(Participant, trial.participant_id)
+    participant = _referenced(db, Participant, trial.participant_id)
     if participant.withdrawn_at is not None:
         raise Conflict(f"participant {participant.code} has withdrawn; their trials cannot run")
     session = _open_session(db, trial.participant_id, session_id)
     busy = db.exec(
         select(Trial).where(
             Trial.study_id == trial.study_id,
-            Trial.state.in_([s.value for s in ACTIVE_STATES]),
+            col(Trial.state).in_([s.value for s in ACTIVE_STATES]),
             Trial.id != trial.id,
         )
     ).first()
@@ -168,17 +177,15 @@ def arm(
             f"trial {busy.id} is {busy.state}; finish or abort it first", active_trial=busy.id
         )
     partner_id = _partner_id(db, trial, participant, partner)
-    planner = db.get(PlannerCondition, trial.planner_id)
     ack = world = None
     if robot is not None:
-        study = db.get(Study, trial.study_id)
-        scenario = db.get(Scenario, trial.scenario_id)
+        study = _referenced(db, Study, trial.study_id)
         ack, world = robot.prepare_trial(
             study.robot_id,
-            planner.runtime_planner,
-            scenario.name,
+            _referenced(db, PlannerCondition, trial.planner_id).runtime_planner,
+            _referenced(db, Scenario, trial.scenario_id).name,
             trial.approach,
-            seed=study.seed * 1000 + trial.id,
+            seed=study.seed * 1000 + trial_id,
         )
     trial = get_trial(db, trial_id, lock=True)
     trial.session_id = session.id
@@ -193,7 +200,7 @@ def _partner_id(
 ) -> int | None:
     """The second participant of a two-person trial, who must be named at every arming: a
     partner is never carried over from an earlier trial, so the record says who walked."""
-    scenario = db.get(Scenario, trial.scenario_id)
+    scenario = _referenced(db, Scenario, trial.scenario_id)
     if partner is None:
         if scenario.persons >= 2:
             raise FieldError(
@@ -227,9 +234,9 @@ def start(db: Session, trial_id: int, actor: str, robot: Robot | None) -> Trial:
     _check(trial, "start")
     reply = None
     if robot is not None:
-        study = db.get(Study, trial.study_id)
+        study = _referenced(db, Study, trial.study_id)
         reply = robot.start_trial(
-            study.robot_id, trial.id, study.goal_distance_m, study.trial_timeout_s
+            study.robot_id, trial_id, study.goal_distance_m, study.trial_timeout_s
         )
     trial = get_trial(db, trial_id, lock=True)
     trial.started_at = datetime.now(UTC)
@@ -243,7 +250,7 @@ def stop_robot(db: Session, trial_id: int, actor: str, robot: Robot | None) -> T
         raise Conflict(f"cannot stop a trial that is {trial.state}", state=trial.state)
     reply = None
     if robot is not None:
-        reply = robot.stop_trial(_robot_id(db, trial), trial.id, "stopped by experimenter")
+        reply = robot.stop_trial(_robot_id(db, trial), trial_id, "stopped by experimenter")
     audit.record(
         db, actor, "trial.stop", "trial", trial.id, study_id=trial.study_id, robot_reply=reply
     )
@@ -259,7 +266,7 @@ def _halt(db: Session, trial: Trial, robot: Robot | None, reason: str) -> str | 
     if trial.state != S.running or robot is None:
         return None
     try:
-        robot.stop_trial(_robot_id(db, trial), trial.id, reason)
+        robot.stop_trial(_robot_id(db, trial), stored_id(trial), reason)
     except (RobotUnavailable, Conflict) as exc:
         return str(exc)
     return None
@@ -432,4 +439,4 @@ def progress(trials: Sequence[Trial]) -> Progress:
 
 def replaced_ids(trials: Sequence[Trial]) -> dict[int, int]:
     """Aborted trial id -> the id of the trial that runs it again."""
-    return {t.replaces_trial_id: t.id for t in trials if t.replaces_trial_id is not None}
+    return {t.replaces_trial_id: stored_id(t) for t in trials if t.replaces_trial_id is not None}
