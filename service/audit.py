@@ -15,7 +15,6 @@ from typing import Any
 from sqlmodel import Session, col, select
 
 from service.db.models import AuditEvent
-from service.timestamps import utc_iso
 
 SYSTEM = "system"
 """The actor of what the service does by itself (pruning old login sessions)."""
@@ -95,32 +94,19 @@ def search(
         if action.endswith("."):
             query = query.where(col(AuditEvent.action).startswith(action, autoescape=True))
         else:
-            query = query.where(AuditEvent.action == action)
+            query = query.where(col(AuditEvent.action) == action)
     if actor is not None:
-        query = query.where(AuditEvent.actor == actor)
+        query = query.where(col(AuditEvent.actor) == actor)
     if entity is not None:
-        query = query.where(AuditEvent.entity == entity)
+        query = query.where(col(AuditEvent.entity) == entity)
     if study_id is not None:
-        query = query.where(AuditEvent.study_id == study_id)
+        query = query.where(col(AuditEvent.study_id) == study_id)
     if since is not None:
-        query = query.where(AuditEvent.at >= since)
+        query = query.where(col(AuditEvent.at) >= since)
     if until is not None:
-        query = query.where(AuditEvent.at < until)
+        query = query.where(col(AuditEvent.at) < until)
     if before_id is not None:
         query = query.where(col(AuditEvent.id) < before_id)
     rows = list(db.exec(query.order_by(col(AuditEvent.id).desc()).limit(limit + 1)))
     events = rows[:limit]
     return AuditPage(events, events[-1].id if len(rows) > limit else None)
-
-
-def as_dict(event: AuditEvent) -> dict[str, Any]:
-    return {
-        "id": event.id,
-        "at": utc_iso(event.at),
-        "actor": event.actor,
-        "action": event.action,
-        "entity": event.entity,
-        "entity_id": event.entity_id,
-        "study_id": event.study_id,
-        "detail": event.detail,
-    }

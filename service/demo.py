@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import IO, cast
 
 import yaml
-from sqlmodel import Session, select
+from sqlmodel import Session, col, select
 
 from policy_runtime.protocol.zenoh_access import Robot, write_demo_configs
 from service.db.engine import make_engine, upgrade
@@ -59,7 +59,7 @@ def prepare_database(database_url: str) -> str:
             if db.exec(select(User)).first() is None:
                 create_user(db, DEMO_USER, DEMO_PASSWORD, "admin", actor="demo")
             protocol = load_protocol(PROTOCOLS_DIR / "frontal-approach.yaml")
-            if db.exec(select(Study).where(Study.slug == protocol.slug)).first() is None:
+            if db.exec(select(Study).where(col(Study.slug) == protocol.slug)).first() is None:
                 create_study(db, protocol, actor="demo")
             db.commit()
     finally:

@@ -18,8 +18,11 @@ from sqlmodel import Session
 from service import audit
 from service.api.params import MAX_ROW_ID
 from service.auth import Admin
+from service.db.models import AuditEvent
+from service.db.rows import stored_id
 from service.deps import get_db
 from service.text_rules import Line
+from service.timestamps import utc_iso
 
 router = APIRouter(prefix="/api", tags=["audit"])
 MAX_PAGE = 1000
@@ -92,6 +95,19 @@ class AuditEventOut(BaseModel):
     study_id: int | None
     detail: dict[str, Any]
 
+    @classmethod
+    def of(cls, event: AuditEvent) -> AuditEventOut:
+        return cls(
+            id=stored_id(event),
+            at=utc_iso(event.at),
+            actor=event.actor,
+            action=event.action,
+            entity=event.entity,
+            entity_id=event.entity_id,
+            study_id=event.study_id,
+            detail=event.detail,
+        )
+
 
 class AuditPageOut(BaseModel):
     events: list[AuditEventOut] = Field(description="newest first")
@@ -103,7 +119,9 @@ def list_events(
     _: Admin,
     db: Annotated[Session, Depends(get_db)],
     filters: Annotated[AuditFilter, Query()],
-) -> dict[str, Any]:
+) -> AuditPageOut:
     """Audit events that match every filter given, at most ``limit`` of them."""
     page = audit.search(db, **filters.model_dump())
-    return {"events": [audit.as_dict(e) for e in page.events], "next_before_id": page.older}
+    return AuditPageOut(
+        events=[AuditEventOut.of(e) for e in page.events], next_before_id=page.older
+    )

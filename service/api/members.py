@@ -14,6 +14,7 @@ from service.access import add_member, members_of, remove_member, visible_study
 from service.api.params import RowId
 from service.auth import Admin
 from service.db.models import StudyMember, User
+from service.db.rows import stored_id
 from service.deps import get_db
 from service.timestamps import utc_iso
 
@@ -35,7 +36,7 @@ class MemberOut(BaseModel):
 
 def member_out(member: StudyMember, user: User) -> MemberOut:
     return MemberOut(
-        user_id=user.id,
+        user_id=stored_id(user),
         username=user.username,
         role=user.role,
         added_by=member.added_by,
