@@ -24,6 +24,9 @@ from policy_runtime.protocol.commands import ROBOT_COMMANDS
 from service.settings import Settings
 
 if TYPE_CHECKING:  # imported where used: each command loads only what it needs
+    import socket
+
+    from fastapi import FastAPI
     from sqlalchemy import Engine
     from sqlmodel import Session
 
@@ -70,7 +73,7 @@ class StoppingServer(uvicorn.Server):
     never exit. What was committed stays committed; a request cut off was never answered, so
     its client retries (the tablet's answers carry idempotency keys)."""
 
-    def __init__(self, config: uvicorn.Config, app: Any) -> None:
+    def __init__(self, config: uvicorn.Config, app: FastAPI) -> None:
         super().__init__(config)
         self.app = app
 
@@ -80,14 +83,14 @@ class StoppingServer(uvicorn.Server):
             os._exit(FORCED_EXIT)
         super().handle_exit(sig, frame)
 
-    async def shutdown(self, sockets: list[Any] | None = None) -> None:
+    async def shutdown(self, sockets: list[socket.socket] | None = None) -> None:
         notifier = getattr(self.app.state, "notifier", None)  # set by the app's lifespan
         if notifier is not None:
             notifier.close()
         await super().shutdown(sockets)
 
 
-def serve_config(app: Any, args: argparse.Namespace, settings: Settings) -> uvicorn.Config:
+def serve_config(app: FastAPI, args: argparse.Namespace, settings: Settings) -> uvicorn.Config:
     """uvicorn's config for the service: h11 (its header bound applies) with a deadline for each
     request's head. No limit_concurrency: uvicorn would answer 503 to an e-stop too once the
     limit is reached (the service bounds its own work instead)."""
