@@ -10,10 +10,9 @@ YAML by hand needs to know exactly what to fix.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from types import MappingProxyType
 from typing import Annotated, Any
 
 import yaml
@@ -101,6 +100,31 @@ ItemText = Annotated[
 Version = Annotated[StrictStr, BeforeValidator(_version_text), Field(min_length=1, max_length=32)]
 
 
+class Labels(Mapping[int, str]):
+    """A scale's point labels, read-only and in point order.
+
+    A plain mapping class rather than ``types.MappingProxyType``, so that an instrument can be
+    pickled and deep-copied like any other value.
+    """
+
+    __slots__ = ("_labels",)
+
+    def __init__(self, labels: Mapping[int, str] | None = None) -> None:
+        self._labels = dict(sorted((labels or {}).items()))
+
+    def __getitem__(self, point: int) -> str:
+        return self._labels[point]
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self._labels)
+
+    def __len__(self) -> int:
+        return len(self._labels)
+
+    def __repr__(self) -> str:
+        return f"Labels({self._labels!r})"
+
+
 class _Frozen(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -117,7 +141,7 @@ class Scale(_Frozen):
         Mapping[StrictInt, Label],
         BeforeValidator(lambda value: {} if value is None else value),
         Field(max_length=MAX_SCALE_POINTS),
-    ] = MappingProxyType({})
+    ] = Labels()
 
     @field_validator("max")
     @classmethod
@@ -142,7 +166,7 @@ class Scale(_Frozen):
             for point in labels:
                 if not low <= point <= high:
                     raise _Rule((point,), f"must be a point of {low}..{high}")
-        return MappingProxyType(dict(sorted(labels.items())))
+        return Labels(labels)
 
     @field_serializer("labels")
     def _plain_labels(self, labels: Mapping[int, str]) -> dict[int, str]:

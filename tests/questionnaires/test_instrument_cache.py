@@ -3,6 +3,8 @@ response get the same frozen object, and a failing load is not remembered."""
 
 from __future__ import annotations
 
+import copy
+import pickle
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -58,6 +60,15 @@ def test_the_cached_instrument_cannot_be_changed_by_a_caller() -> None:
     with pytest.raises(AttributeError):
         instrument.items.append(instrument.items[0])  # type: ignore[attr-defined]  # a tuple
     assert load_instrument(PIRK).scale.labels[1] == "Strongly disagree"
+
+
+def test_the_frozen_instrument_is_still_a_plain_value() -> None:
+    """Pickled (another process) and deep-copied (a caller's copy), it stays equal."""
+    instrument = load_instrument(PIRK)
+    assert pickle.loads(pickle.dumps(instrument)) == instrument
+    copied = copy.deepcopy(instrument)
+    assert copied == instrument and copied is not instrument
+    assert dict(copied.scale.labels) == dict(instrument.scale.labels)
 
 
 def test_a_failing_load_is_not_cached() -> None:

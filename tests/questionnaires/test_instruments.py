@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
@@ -12,7 +13,7 @@ import questionnaires
 from questionnaires import InstrumentError, available_instruments, load_instrument
 from questionnaires.instrument import MAX_FILE_BYTES, load_instrument_file, parse_instrument
 
-GOOD = {
+GOOD: dict[str, Any] = {
     "id": "mini",
     "version": "1",
     "scale": {"min": 1, "max": 7, "labels": {1: "no", 7: "yes"}},
