@@ -16,8 +16,9 @@ import io
 from collections.abc import Iterable, Iterator
 from typing import Any
 
+import sqlalchemy as sa
 from sqlalchemy.orm import aliased
-from sqlmodel import Session, func, select
+from sqlmodel import Session, col, func, select
 
 from analysis.tidy import COLUMNS
 from service.db.models import (
@@ -41,34 +42,39 @@ def tidy_rows(
     respondent's rows only with ``include_withdrawn``."""
     respondent = aliased(Participant)
     query = (
-        select(
-            Study.slug,
-            respondent.code,
-            Trial.session_id,
-            Trial.id,
-            Scenario.name,
-            Trial.approach,
-            PlannerCondition.name,
-            Trial.repetition,
-            QuestionnaireResponse.instrument_id,
-            ItemResponse.item,
-            ItemResponse.raw,
-            ItemResponse.reversed,
-            ItemResponse.coded,
-            QuestionnaireResponse.submitted_at,
+        sa.select(  # sqlmodel's select types at most four columns: an export row has fourteen
+            col(Study.slug),
+            col(respondent.code),
+            col(Trial.session_id),
+            col(Trial.id),
+            col(Scenario.name),
+            col(Trial.approach),
+            col(PlannerCondition.name),
+            col(Trial.repetition),
+            col(QuestionnaireResponse.instrument_id),
+            col(ItemResponse.item),
+            col(ItemResponse.raw),
+            col(ItemResponse.reversed),
+            col(ItemResponse.coded),
+            col(QuestionnaireResponse.submitted_at),
         )
-        .join(QuestionnaireResponse, QuestionnaireResponse.id == ItemResponse.response_id)
-        .join(Trial, Trial.id == QuestionnaireResponse.trial_id)
-        .join(Study, Study.id == Trial.study_id)
-        .join(respondent, respondent.id == QuestionnaireResponse.participant_id)
-        .join(Scenario, Scenario.id == Trial.scenario_id)
-        .join(PlannerCondition, PlannerCondition.id == Trial.planner_id)
-        .where(Trial.study_id == study_id)
-        .order_by(Trial.participant_id, Trial.position, respondent.code, ItemResponse.position)
+        .join(QuestionnaireResponse, col(QuestionnaireResponse.id) == ItemResponse.response_id)
+        .join(Trial, col(Trial.id) == QuestionnaireResponse.trial_id)
+        .join(Study, col(Study.id) == Trial.study_id)
+        .join(respondent, col(respondent.id) == QuestionnaireResponse.participant_id)
+        .join(Scenario, col(Scenario.id) == Trial.scenario_id)
+        .join(PlannerCondition, col(PlannerCondition.id) == Trial.planner_id)
+        .where(col(Trial.study_id) == study_id)
+        .order_by(
+            col(Trial.participant_id),
+            col(Trial.position),
+            col(respondent.code),
+            col(ItemResponse.position),
+        )
     )
     if not include_withdrawn:
-        query = query.where(respondent.withdrawn_at.is_(None))
-    for row in db.exec(query):
+        query = query.where(col(respondent.withdrawn_at).is_(None))
+    for row in db.execute(query):
         values = dict(zip(TIDY_COLUMNS, row, strict=True))
         values["reversed"] = "true" if values["reversed"] else "false"
         values["submitted_at"] = utc_iso(values["submitted_at"])
@@ -81,8 +87,8 @@ def withdrawn_left_out(db: Session, study_id: int, include_withdrawn: bool) -> i
         return 0
     query = (
         select(func.count(func.distinct(Participant.id)))
-        .join(QuestionnaireResponse, QuestionnaireResponse.participant_id == Participant.id)
-        .where(Participant.study_id == study_id, Participant.withdrawn_at.is_not(None))
+        .join(QuestionnaireResponse, col(QuestionnaireResponse.participant_id) == Participant.id)
+        .where(Participant.study_id == study_id, col(Participant.withdrawn_at).is_not(None))
     )
     return db.exec(query).one()
 
