@@ -288,7 +288,7 @@ def _check_items(frame: pd.DataFrame, instrument: Instrument, row_name: RowName)
             column="reversed",
         )
     raw = frame["raw"].to_numpy()
-    expected = np.where(expected_reversed, low + high - raw, raw)
+    expected = np.where(expected_reversed, instrument.scale.reverse(raw), raw)
     miscoded = expected != frame["coded"].to_numpy()
     if miscoded.any():
         position = _first(miscoded)

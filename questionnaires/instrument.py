@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any, TypeVar
 
 import yaml
 from pydantic import (
@@ -34,6 +34,9 @@ from pydantic import (
 )
 from pydantic_core import ErrorDetails
 
+if TYPE_CHECKING:
+    import numpy as np
+
 MAX_FILE_BYTES = 64 * 1024
 """An instrument file larger than this is refused before YAML parsing."""
 MAX_SCALE_POINTS = 101
@@ -44,6 +47,7 @@ MAX_ITEMS = 100
 RESERVED_ITEM_ID = "composite"
 """The analysis' item id of the mean score (``analysis.tidy.COMPOSITE``), so no item may use it."""
 _ID_CHARS = frozenset("abcdefghijklmnopqrstuvwxyz0123456789-_.")
+Points = TypeVar("Points", int, "np.ndarray")
 
 
 class InstrumentError(ValueError):
@@ -172,6 +176,10 @@ class Scale(_Frozen):
     def _plain_labels(self, labels: Mapping[int, str]) -> dict[int, str]:
         return dict(labels)
 
+    def reverse(self, points: Points) -> Points:
+        """``min + max - points``: the one formula of reverse-coding, for a point or an array."""
+        return self.min + self.max - points
+
     def contains(self, value: int) -> bool:
         return self.min <= value <= self.max
 
@@ -247,7 +255,7 @@ class Instrument(_Frozen):
     def code(self, item_id: str, raw: int) -> int:
         """Reverse-code ``raw`` when the item is negatively worded (``min + max - raw``)."""
         item = self.item(item_id)
-        return self.scale.min + self.scale.max - raw if item.reversed else raw
+        return self.scale.reverse(raw) if item.reversed else raw
 
     def score(self, answers: Mapping[str, Any]) -> list[ScoredItem]:
         """Validate a complete set of answers and return them scored, in the instrument's order.

@@ -6,6 +6,7 @@ import copy
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import yaml
 
@@ -38,6 +39,7 @@ def test_scoring_reverse_codes_on_the_scale() -> None:
         ("b", 2, 6, True),
     ]
     assert [instrument.code("b", raw) for raw in range(1, 8)] == [7, 6, 5, 4, 3, 2, 1]
+    assert list(instrument.scale.reverse(np.arange(1, 8))) == [7, 6, 5, 4, 3, 2, 1]  # a column
 
 
 @pytest.mark.parametrize(
