@@ -86,7 +86,7 @@ class DemonstrationSamples(torch.utils.data.Dataset):
         if self.lidar:
             entry["voxels"] = torch.stack(
                 [
-                    dense_from_indices(shard.voxel_indices(i), self.voxel_spec, as_torch=True)
+                    torch.as_tensor(dense_from_indices(shard.voxel_indices(i), self.voxel_spec))
                     for i in frames
                 ]
             )

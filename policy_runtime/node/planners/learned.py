@@ -4,9 +4,9 @@ The policy is split the way the model allows: a :class:`FeatureExtractor` voxeli
 preprocesses every new LiDAR cloud and camera frame and encodes it to a feature vector (in the
 runtime's encoder process, :mod:`~policy_runtime.node.encoder_process`), the planner stores the
 features, and the tick runs only ``policy.decide`` over the last ``history`` features and the
-goal, the light part of the model. Until a planner has a feature of every modality it uses, and whenever
-its newest one is older than ``MAX_FEATURE_AGE_S`` (an encoder that fell far behind), it commands
-a stop.
+goal, the light part of the model. Until a planner has a feature of every modality it uses, and
+whenever its newest one is older than ``MAX_FEATURE_AGE_S`` (an encoder that fell far behind), it
+commands a stop.
 
 The model sees the goal the way it was trained: the paper's local goal, the trial goal's
 direction at most ``local_goal_m`` (2.5 m) away, not a goal 10 m off that it never saw in
@@ -49,7 +49,7 @@ class FeatureExtractor:
 
     def lidar(self, points: np.ndarray) -> np.ndarray:
         """The LiDAR feature of one cloud (``(N, 3+)`` points in the LiDAR frame)."""
-        grid = voxelize(points, self.policy.voxel_spec, self.lidar_to_base, as_torch=True)
+        grid = torch.as_tensor(voxelize(points, self.policy.voxel_spec, self.lidar_to_base))
         with torch.inference_mode():
             feature = self.policy.encode_lidar(grid.unsqueeze(0).to(self.device))[0]
         return feature.cpu().numpy()
