@@ -167,21 +167,26 @@ def enrol(
     db.add(participant)
     db.flush()
     _add_trials(db, participant, schedule, planners, scenarios)
+    _audit_enrolment(db, participant, actor)
+    return participant
+
+
+def _audit_enrolment(db: Session, participant: Participant, actor: str) -> None:
+    """The ``participant.enrolled`` event: whether a label was given, never the label."""
     audit.record(
         db,
         actor,
         "participant.enrolled",
         "participant",
         participant.id,
-        study_id=study_id,
+        study_id=participant.study_id,
         code=participant.code,
-        labelled=label is not None,
-        consent_form_version=consent_form_version,
-        order_row=assignment.order_row,
-        planner_order=assignment.planner_order,
-        scenario_order=assignment.scenario_order,
+        labelled=participant.label is not None,
+        consent_form_version=participant.consent_form_version,
+        order_row=participant.order_row,
+        planner_order=participant.planner_order,
+        scenario_order=participant.scenario_order,
     )
-    return participant
 
 
 def _queue_on_study(db: Session, study_id: int) -> None:
