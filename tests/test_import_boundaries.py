@@ -23,6 +23,19 @@ from policy_runtime.protocol.commands import COMMANDS, GROUPS
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("service", "policy_runtime", "analysis", "questionnaires")
 
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+MODULES = {
+    _module_name(path): path for package in PACKAGES for path in (ROOT / package).rglob("*.py")
+}
+
+
 TRAINING_COMMANDS = sorted(
     module
     for module, _help in [
@@ -53,17 +66,49 @@ RUNTIME_RULES: list[tuple[str, list[str]]] = [
 """``(module, what importing it must not load)``."""
 
 
-@pytest.mark.parametrize(("module", "forbidden"), RUNTIME_RULES)
-def test_import_does_not_pull_in(module: str, forbidden: list[str]) -> None:
+def first_to_load(modules: list[str], forbidden: list[str]) -> str:
+    """Import ``modules`` in order in a fresh interpreter: ``""``, or which of them first loaded
+    which of ``forbidden``."""
     code = (
-        f"import sys, {module}; "
-        f"bad = [m for m in {forbidden!r} if m in sys.modules]; "
-        "print(','.join(bad))"
+        "import importlib, sys\n"
+        f"for module in {modules!r}:\n"
+        "    importlib.import_module(module)\n"
+        f"    bad = [m for m in {forbidden!r} if m in sys.modules]\n"
+        "    if bad:\n"
+        "        print(module, 'loaded', ', '.join(bad))\n"
+        "        break\n"
     )
     result = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60
     )
-    assert result.stdout.strip() == "", f"import {module} loaded {result.stdout.strip()}"
+    return result.stdout.strip()
+
+
+@pytest.mark.parametrize(("module", "forbidden"), RUNTIME_RULES)
+def test_import_does_not_pull_in(module: str, forbidden: list[str]) -> None:
+    assert first_to_load([module], forbidden) == ""
+
+
+TRAINING = sorted(m for m in MODULES if m.startswith("policy_runtime.training."))
+ZENOH_VIA_PLANNERS = "policy_runtime.training.sim_trials"
+"""Runs the runtime's planners in closed loop; ``node/planners/__init__.py`` imports the zenoh
+``SensorHub`` (for an annotation), so importing any planner loads zenoh."""
+
+
+def test_no_training_module_loads_zenoh() -> None:
+    """All of them in one interpreter (one import each would cost a second each): none loads
+    zenoh, so that training runs where zenoh is not installed."""
+    modules = [m for m in TRAINING if m != ZENOH_VIA_PLANNERS]
+    assert first_to_load(modules, ["zenoh"]) == ""
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="node/planners/__init__.py imports SensorHub (zenoh) for an annotation; "
+    "once that import is under TYPE_CHECKING, drop this mark",
+)
+def test_the_simulator_trials_do_not_load_zenoh() -> None:
+    assert first_to_load([ZENOH_VIA_PLANNERS], ["zenoh"]) == ""
 
 
 @dataclass(frozen=True)
@@ -72,18 +117,6 @@ class Import:
 
     target: str
     module_level: bool
-
-
-def _module_name(path: Path) -> str:
-    parts = list(path.relative_to(ROOT).with_suffix("").parts)
-    if parts[-1] == "__init__":
-        parts.pop()
-    return ".".join(parts)
-
-
-MODULES = {
-    _module_name(path): path for package in PACKAGES for path in (ROOT / package).rglob("*.py")
-}
 
 
 def _is_type_checking(test: ast.expr) -> bool:

@@ -23,7 +23,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, Literal, TypeVar, get_args
 
 import numpy as np
 import zenoh
@@ -40,7 +40,10 @@ log = logging.getLogger(__name__)
 
 T = TypeVar("T")
 
-LIDAR, IMAGE, ODOM, EXTERNAL = "lidar", "image", "odom", "external_cmd"
+SensorRole = Literal["lidar", "image", "odom", "external_cmd"]
+"""What a subscription carries (the :data:`~policy_runtime.protocol.zenoh_access.DATA_TOPICS`
+the runtime subscribes to): the keys of the malformed counts and of the sensor ages."""
+LIDAR, IMAGE, ODOM, EXTERNAL = get_args(SensorRole)
 MAX_IMAGE_SIDE = 8192
 """Widest or tallest camera frame accepted, in pixels."""
 _IMAGE_FORMATS = {b"\xff\xd8\xff": "JPEG", b"\x89PNG\r\n\x1a\n": "PNG"}
@@ -126,7 +129,7 @@ class SensorHub:
         self.odom: Latest[rosmsg.Odom] = Latest()
         self.external: dict[str, Latest[tuple[float, float]]] = {}
         self._malformed_lock = threading.Lock()
-        self.malformed: dict[str, int] = {LIDAR: 0, IMAGE: 0, ODOM: 0, EXTERNAL: 0}
+        self.malformed: dict[SensorRole, int] = dict.fromkeys(get_args(SensorRole), 0)
         self._subscribers: list[zenoh.Subscriber] = []
         self._threads: list[threading.Thread] = []
         topics = config.topics
@@ -153,7 +156,7 @@ class SensorHub:
         self,
         session: zenoh.Session,
         topic: str,
-        role: str,
+        role: SensorRole,
         typename: str,
         decode: Callable[[bytes], T],
         slot: Latest[T],
@@ -169,7 +172,7 @@ class SensorHub:
     def _read(
         self,
         handler: zenoh.Handler,
-        role: str,
+        role: SensorRole,
         typename: str,
         decode: Callable[[bytes], T],
         slot: Latest[T],
@@ -187,7 +190,7 @@ class SensorHub:
                 continue
             slot.put(value, time.monotonic())
 
-    def count_malformed(self, role: str, why: Exception) -> None:
+    def count_malformed(self, role: SensorRole, why: Exception) -> None:
         """Count a dropped sample of ``role`` (found bad here or, for frames, by an encoder)."""
         with self._malformed_lock:
             self.malformed[role] += 1
@@ -195,7 +198,7 @@ class SensorHub:
 
     def malformed_counts(self) -> dict[str, int]:
         with self._malformed_lock:
-            return dict(self.malformed)
+            return {role: count for role, count in self.malformed.items()}
 
     def ages(self, now: float) -> dict[str, float | None]:
         """Seconds since the newest sample of each sensor (None: never received)."""
