@@ -114,7 +114,7 @@ def flat_cell_indices(
     if extrinsics is not None:
         columns = _transformed(columns, _as_extrinsics(extrinsics))
     # One boolean pass per axis, then gather the survivors per axis: 1-D numpy passes over the
-    # strided columns are several times faster than masking an (N, 3) block or a BLAS matmul.
+    # strided columns, with no (N, 3) mask or BLAS matmul (bench/bench_policy.py times it).
     bounds = list(zip(columns, spec.lower, spec.upper, strict=True))
     keep = _inside(*bounds[0])
     for column, lo, hi in bounds[1:]:
