@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import datetime
 from pathlib import Path
+from typing import Any
 
 import pytest
 import torch
@@ -11,6 +12,7 @@ import torch
 from policy_runtime.model import (
     CheckpointError,
     FusionPolicy,
+    Modality,
     PolicyConfig,
     ResNet18,
     bc_loss,
@@ -59,7 +61,7 @@ def multimodal() -> FusionPolicy:
 
 
 @pytest.mark.parametrize("modality", ["multimodal", "lidar", "rgb"])
-def test_shapes_and_flags_of_each_modality(modality: str) -> None:
+def test_shapes_and_flags_of_each_modality(modality: Modality) -> None:
     policy = FusionPolicy(modality).eval()
     voxels, image, goal = inputs(2)
     with torch.inference_mode():
@@ -174,6 +176,7 @@ def test_imagenet_weights_load_into_the_trunk(tmp_path: Path) -> None:
     state = {k: v for k, v in state.items() if not k.endswith("num_batches_tracked")}
     torch.save(state, tmp_path / "resnet18.pth")
     policy = FusionPolicy("rgb", TINY)
+    assert policy.image_encoder is not None
     fc_before = policy.image_encoder.fc.weight.clone()
     policy.load_imagenet_weights(tmp_path / "resnet18.pth")
     trunk = policy.image_encoder.state_dict()
@@ -263,7 +266,7 @@ def test_checkpoint_refuses_config_and_spec_mismatches(
     saved: tuple[Path, FusionPolicy, str], tmp_path: Path
 ) -> None:
     path = saved[0]
-    cases = [
+    cases: list[tuple[dict[str, Any], str, str]] = [
         ({"config.rnn_hidden": 48}, "config", "weights do not match"),
         ({"config.attention": 3}, "config", "unknown keys"),
         ({"modality": "sonar"}, "config", "unknown modality"),

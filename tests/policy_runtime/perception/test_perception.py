@@ -24,8 +24,8 @@ from policy_runtime.perception import (
 SPEC = VoxelSpec()
 
 
-def cells_of(points: np.ndarray, **kwargs: object) -> set[tuple[int, int, int]]:
-    return {tuple(int(v) for v in row) for row in voxel_indices(points, SPEC, **kwargs)}
+def cells_of(points: np.ndarray, extrinsics: np.ndarray | None = None) -> set[tuple[int, int, int]]:
+    return {(int(x), int(y), int(z)) for x, y, z in voxel_indices(points, SPEC, extrinsics)}
 
 
 def below(value: float, dtype: type) -> float:
