@@ -29,7 +29,7 @@ import weakref
 from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
-from datetime import UTC, datetime, timedelta
+from datetime import datetime, timedelta
 from typing import Annotated
 
 import anyio
@@ -48,7 +48,7 @@ from service.deps import get_db, on_priority_lane
 from service.login_limits import Limits
 from service.security import needs_rehash, new_token, rehash, token_digest, verify_or_dummy
 from service.settings import env_int
-from service.timestamps import as_utc
+from service.timestamps import as_utc, utcnow
 
 GRANTS: dict[str, frozenset[str]] = {
     Role.admin: frozenset({"admin", "experimenter", "analyst"}),
@@ -65,10 +65,6 @@ TOKEN_MAX_DAYS = env_int("NAVSTUDY_TOKEN_MAX_DAYS", 365)
 SESSION_RETENTION = timedelta(days=env_int("NAVSTUDY_SESSION_RETENTION_DAYS", 30))
 PRUNE_BATCH = 100
 TOUCH_EVERY = timedelta(seconds=60)
-
-
-def utcnow() -> datetime:
-    return datetime.now(UTC)
 
 
 @dataclass(frozen=True)

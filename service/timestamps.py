@@ -1,9 +1,14 @@
-"""One spelling of time stamps in every output (ISO 8601, UTC, with a ``Z``), and one way to
-read a stored one back as an aware UTC datetime, whichever database stored it."""
+"""The service's clock (:func:`utcnow`: aware UTC, as every time is stored), one spelling of time
+stamps in every output (ISO 8601, UTC, with a ``Z``), and one way to read a stored one back as
+an aware UTC datetime, whichever database stored it."""
 
 from __future__ import annotations
 
 from datetime import UTC, datetime
+
+
+def utcnow() -> datetime:
+    return datetime.now(UTC)
 
 
 def as_utc(value: datetime) -> datetime:

@@ -8,17 +8,14 @@ the schema, so that they hold under concurrent requests on SQLite and PostgreSQL
 
 from __future__ import annotations
 
-from datetime import UTC, datetime, timedelta
+from datetime import datetime, timedelta
 from enum import StrEnum
 from typing import Any
 
 from sqlalchemy import JSON, Column, DateTime, Index, Text, UniqueConstraint
 from sqlmodel import Field, SQLModel
 
-
-def utcnow() -> datetime:
-    return datetime.now(UTC)
-
+from service.timestamps import utcnow
 
 TOKEN_LIFETIME = timedelta(days=90)
 

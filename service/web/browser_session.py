@@ -33,10 +33,11 @@ from sqlmodel import Session, select
 
 from service import audit
 from service.audit import Action
-from service.auth import prune_login_sessions, utcnow
+from service.auth import prune_login_sessions
 from service.db.models import LoginSession, User
 from service.db.rows import stored_id
 from service.security import token_digest
+from service.timestamps import utcnow
 
 COOKIE = "navstudy_session"
 CSRF_HEADER = "x-csrf-token"
