@@ -19,7 +19,6 @@ import contextlib
 import os
 import selectors
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -32,6 +31,7 @@ from sqlmodel import Session, col, select
 from policy_runtime.protocol.zenoh_access import Robot, write_demo_configs
 from service.db.engine import make_engine, upgrade
 from service.db.models import Study, User
+from service.ports import free_port
 from service.studies import create_study
 from service.study_protocol import load_protocol
 from service.templates_catalog import PROTOCOLS_DIR
@@ -41,13 +41,6 @@ DEMO_USER = "demo"
 DEMO_PASSWORD = "navstudy-demo"
 ROBOT_ID = "jackal1"
 CHECKPOINTS = PROTOCOLS_DIR.parent / "checkpoints"
-
-
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port: int = probe.getsockname()[1]
-        return port
 
 
 def prepare_database(database_url: str) -> str:

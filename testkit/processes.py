@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import json
 import os
-import random
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -27,25 +25,7 @@ from policy_runtime.protocol.zenoh_access import (
     write_demo_configs,
 )
 from policy_runtime.protocol.zenoh_config import loopback_config
-
-_LISTEN_PORTS = range(20000, 32768)  # below Linux's ephemeral range (32768-60999)
-
-
-def free_port() -> int:
-    """A port nothing listens on, for a child process to listen on.
-
-    Not one the kernel hands out (port 0): until the child binds it, any outgoing connection, a
-    zenoh client's say, can take that port as its own source port. Outgoing connections take
-    ports from the ephemeral range only, so a port below it stays free for the child.
-    """
-    for port in random.sample(_LISTEN_PORTS, 50):
-        with socket.socket() as probe:
-            try:
-                probe.bind(("127.0.0.1", port))
-            except OSError:
-                continue
-            return port
-    raise OSError("no free port found below the ephemeral range")
+from service.ports import free_port
 
 
 def wait_for(condition: Callable[[], Any], timeout: float, what: str) -> Any:
