@@ -90,25 +90,13 @@ def test_import_does_not_pull_in(module: str, forbidden: list[str]) -> None:
 
 
 TRAINING = sorted(m for m in MODULES if m.startswith("policy_runtime.training."))
-ZENOH_VIA_PLANNERS = "policy_runtime.training.sim_trials"
-"""Runs the runtime's planners in closed loop; ``node/planners/__init__.py`` imports the zenoh
-``SensorHub`` (for an annotation), so importing any planner loads zenoh."""
 
 
 def test_no_training_module_loads_zenoh() -> None:
     """All of them in one interpreter (one import each would cost a second each): none loads
-    zenoh, so that training runs where zenoh is not installed."""
-    modules = [m for m in TRAINING if m != ZENOH_VIA_PLANNERS]
-    assert first_to_load(modules, ["zenoh"]) == ""
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="node/planners/__init__.py imports SensorHub (zenoh) for an annotation; "
-    "once that import is under TYPE_CHECKING, drop this mark",
-)
-def test_the_simulator_trials_do_not_load_zenoh() -> None:
-    assert first_to_load([ZENOH_VIA_PLANNERS], ["zenoh"]) == ""
+    zenoh, so that training runs where zenoh is not installed; the simulator trials run the
+    runtime's planners, whose package imports zenoh's ``SensorHub`` for annotations only."""
+    assert first_to_load(TRAINING, ["zenoh"]) == ""
 
 
 @dataclass(frozen=True)

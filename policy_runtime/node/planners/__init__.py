@@ -9,6 +9,7 @@ a model that failed once in front of a participant is not silently given another
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from policy_runtime.node.config import (
     ClassicalPlannerConfig,
@@ -20,8 +21,10 @@ from policy_runtime.node.planners.base import Planner
 from policy_runtime.node.planners.classical import DynamicWindowPlanner
 from policy_runtime.node.planners.external import ExternalPlanner
 from policy_runtime.node.planners.idle import IdlePlanner
-from policy_runtime.node.sensors import SensorHub
 from policy_runtime.protocol import PlannerInfo, PlannerKind
+
+if TYPE_CHECKING:  # zenoh: the planners themselves run without it (training, the simulator)
+    from policy_runtime.node.sensors import SensorHub
 
 
 @dataclass

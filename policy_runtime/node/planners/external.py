@@ -7,9 +7,13 @@ relayed: a move_base that stopped talking must not leave the robot driving on it
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from policy_runtime.node.planners.base import STOP, Observation, Plan
-from policy_runtime.node.sensors import Latest
 from policy_runtime.protocol import PlannerKind
+
+if TYPE_CHECKING:  # zenoh: the planners themselves run without it (training, the simulator)
+    from policy_runtime.node.sensors import Latest
 
 
 class ExternalPlanner:
