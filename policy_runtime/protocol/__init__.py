@@ -19,6 +19,10 @@ Keys live under ``navstudy/<robot_id>/`` (requests -> replies; errors are :class
 and one key outside any robot, ``navstudy/service``: the study service's liveliness token, which
 runtimes follow so that a trial whose service has gone away stops the robot.
 
+The words both sides use (scenarios, approaches, trial end reasons, modalities, planner kinds,
+runtime states, safety rules) are defined here once, each a ``Literal`` with its values as a
+tuple (``typing.get_args``), and imported by the runtime, the simulator, training and the service.
+
 Every payload is bounded before it is parsed (:data:`MAX_PAYLOAD_BYTES`, :data:`MAX_DEPTH`), so a
 peer that sends a huge or deeply nested body gets an error reply, never a dead serving thread.
 """
