@@ -50,6 +50,8 @@ MISMATCH_RETRY_S = 1.0
 """How soon a planner mismatch whose trial could not be aborted is handled again."""
 _ROBOT_ID = re.compile(p.ROBOT_ID_PATTERN)
 _UNKNOWN = "(not reported)"
+Samples = zenoh.Subscriber[zenoh.Handler[zenoh.Sample]]
+"""A subscriber whose samples the link's own threads read (a ring channel's handler)."""
 
 
 class WarningThrottle:
@@ -294,7 +296,7 @@ class RobotLink:
     def _declare(self, session: zenoh.Session) -> None:
         # Ring channels throughout: a flood drops the oldest samples instead of blocking
         # zenoh's own threads (which also carry the e-stop's reply).
-        channels: list[tuple[str, Any, Callable[[Any], None]]] = [
+        channels: list[tuple[str, Samples, Callable[[zenoh.Sample], None]]] = [
             (
                 "liveliness",
                 session.liveliness().declare_subscriber(
@@ -362,7 +364,7 @@ class RobotLink:
     def connected(self) -> bool:
         return self._session is not None
 
-    def _pump(self, name: str, subscriber: Any, handle: Callable[[Any], None]) -> None:
+    def _pump(self, name: str, subscriber: Samples, handle: Callable[[zenoh.Sample], None]) -> None:
         for sample in subscriber:
             try:
                 handle(sample)
@@ -424,7 +426,7 @@ class RobotLink:
         del self._views[oldest.robot_id]
         return True
 
-    def _robot(self, sample: Any, what: str) -> tuple[str, str, RobotView | None]:
+    def _robot(self, sample: zenoh.Sample, what: str) -> tuple[str, str, RobotView | None]:
         """The robot of a sample's key and its view; ``("", key, None)`` when refused."""
         key = str(sample.key_expr)
         robot_id = robot_of_key(key)
@@ -455,7 +457,7 @@ class RobotLink:
         thread, so it must be quick (the service hands it to the event loop)."""
         self._listeners.append(listener)
 
-    def _on_liveliness(self, sample: Any) -> None:
+    def _on_liveliness(self, sample: zenoh.Sample) -> None:
         robot_id, _, view = self._robot(sample, "liveliness token")
         if view is None:
             return
@@ -468,7 +470,7 @@ class RobotLink:
         if was_alive and not alive:
             self.sink.runtime_lost(robot_id)
 
-    def _on_status(self, sample: Any) -> None:
+    def _on_status(self, sample: zenoh.Sample) -> None:
         robot_id, key, view = self._robot(sample, "status")
         if view is None:
             return
@@ -488,7 +490,7 @@ class RobotLink:
         view.status_at = time.monotonic()
         self._bump()
 
-    def _on_event(self, sample: Any) -> None:
+    def _on_event(self, sample: zenoh.Sample) -> None:
         robot_id, _, view = self._robot(sample, "event")
         if view is None:
             return
@@ -510,7 +512,7 @@ class RobotLink:
             )
         self._bump()
 
-    def _on_metrics(self, sample: Any) -> None:
+    def _on_metrics(self, sample: zenoh.Sample) -> None:
         robot_id, _, view = self._robot(sample, "metrics")
         if view is None:
             return
@@ -630,19 +632,22 @@ class RobotLink:
         """Send a control-plane request and return the runtime's JSON reply (ok or error)."""
         return self._reply(robot_id, leaf, self._ask(robot_id, leaf, message))
 
-    def _ask(self, robot_id: str, leaf: str, message: p.Message) -> Any:
+    def _ask(self, robot_id: str, leaf: str, message: p.Message) -> zenoh.Handler[zenoh.Reply]:
         """Send a query and return its reply channel at once (iterating it waits)."""
         session = self._session
         if session is None:
             raise RobotUnavailable(robot_id, "the service is not connected to the zenoh network")
         return session.get(p.key(robot_id, leaf), payload=message.to_bytes(), timeout=self.timeout)
 
-    def _reply(self, robot_id: str, leaf: str, replies: Any) -> dict[str, Any]:
+    def _reply(
+        self, robot_id: str, leaf: str, replies: zenoh.Handler[zenoh.Reply]
+    ) -> dict[str, Any]:
         for reply in replies:
             if reply.ok is not None:
                 answer: dict[str, Any] = p.decode(reply.ok.payload.to_bytes(), dict[str, Any])
                 return answer
-            raise RobotUnavailable(robot_id, f"runtime error: {reply.err.payload.to_string()}")
+            error = "no reason given" if reply.err is None else reply.err.payload.to_string()
+            raise RobotUnavailable(robot_id, f"runtime error: {error}")
         view = self._views.get(robot_id)
         reason = "no reply in time" if view is not None and view.alive else "no runtime answers"
         key = p.key(robot_id, leaf)
@@ -726,7 +731,7 @@ class RobotLink:
         return self._checked(robot_id, "trial", p.TrialStop(trial_id=str(trial_id), reason=reason))
 
     @staticmethod
-    def _world(replies: Any) -> dict[str, Any] | None:
+    def _world(replies: zenoh.Handler[zenoh.Reply]) -> dict[str, Any] | None:
         """The simulator's answer to a scenario load; ``None`` when no simulator answers.
 
         A real robot has no ``sim/scenario`` queryable, and a query nobody serves comes back
