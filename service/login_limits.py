@@ -30,13 +30,14 @@ from collections import OrderedDict
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
-from typing import Any, TypeVar
+from typing import Any, TypeVar, TypeVarTuple
 
 from fastapi import HTTPException, status
 
 from service.settings import env_int
 
 T = TypeVar("T")
+Args = TypeVarTuple("Args")
 Clock = Callable[[], float]
 
 
@@ -127,7 +128,7 @@ class HashPool:
         self._lock = threading.Lock()
         self.saturated = threading.Event()  # set while every hashing thread is busy
 
-    def _submit(self, fn: Callable[..., T], *args: Any) -> Future[T]:
+    def _submit(self, fn: Callable[[*Args], T], *args: *Args) -> Future[T]:
         with self._lock:
             if self._pending >= self._capacity:
                 raise TooManyAttempts(
@@ -146,11 +147,11 @@ class HashPool:
             if self._pending < self._threads:
                 self.saturated.clear()
 
-    async def run(self, fn: Callable[..., T], *args: Any) -> T:
+    async def run(self, fn: Callable[[*Args], T], *args: *Args) -> T:
         """From async code: waits without holding any thread of the shared pool."""
         return await asyncio.wrap_future(self._submit(fn, *args))
 
-    def run_sync(self, fn: Callable[..., T], *args: Any) -> T:
+    def run_sync(self, fn: Callable[[*Args], T], *args: *Args) -> T:
         """From a worker thread (a sync route): bounded, but the caller's thread waits."""
         return self._submit(fn, *args).result()
 
