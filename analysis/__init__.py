@@ -15,9 +15,10 @@ Typical use::
 from analysis.comparisons import compare, holm, kendalls_w, rank_biserial
 from analysis.exports import codebook, codebook_dict, dataset_description, write_parquet
 from analysis.loading import TidyDataError, load
-from analysis.pipeline import AnalysisResult, run_analysis
+from analysis.pipeline import run_analysis
 from analysis.plotting import ERROR_BARS, FIGURES, FORMATS, plot, render_figure
 from analysis.reliability import cronbach_alpha, reliability
+from analysis.result import AnalysisResult
 from analysis.summary import summarize
 from analysis.synthetic import export_from_ratings, synthetic_export
 from analysis.tidy import COLUMNS, COMPOSITE, TidyData

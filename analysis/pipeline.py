@@ -7,7 +7,6 @@ service's download for a study produce the same files from the same code.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
@@ -19,32 +18,12 @@ from analysis.loading import load
 from analysis.plotting import ERROR_BARS, figure_warnings, plot
 from analysis.reliability import reliability
 from analysis.report import write_report
+from analysis.result import AnalysisResult
 from analysis.summary import summarize
 from analysis.tidy import TidyData
 from questionnaires import Instrument
 
 STAGES = ("read", "summary", "tests", "reliability", "plots", "report", "exports")
-
-
-@dataclass
-class AnalysisResult:
-    """The tables in memory and every file written, in the order they were written.
-
-    ``files`` is the one list of what a run produces: the CLI prints it and the service offers
-    exactly these files for download.
-    """
-
-    data: TidyData
-    summary: pd.DataFrame
-    tests: pd.DataFrame
-    reliability: pd.DataFrame
-    files: list[Path] = field(default_factory=list)
-    figure_warnings: list[str] = field(default_factory=list)
-
-    @property
-    def warnings(self) -> list[str]:
-        """The data's problems, then what the figures cannot show (their captions' warnings)."""
-        return [*self.data.warnings, *self.figure_warnings]
 
 
 def run_analysis(

@@ -9,16 +9,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import pandas as pd
 
 from analysis.plotting import ERROR_BARS
 from analysis.reliability import UNIT
+from analysis.result import AnalysisResult
 from analysis.tidy import COMPOSITE, TidyData, scenario_display_name
-
-if TYPE_CHECKING:
-    from analysis.pipeline import AnalysisResult
 
 
 def _cell(value: object, digits: int) -> str:

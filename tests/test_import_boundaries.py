@@ -200,20 +200,14 @@ def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return cycles
 
 
-KNOWN_CYCLES = [["analysis.pipeline", "analysis.report"]]
-"""Cycles already reported and left to their part's owners: analysis.report imports
-``AnalysisResult`` from analysis.pipeline for its annotations, and pipeline imports report.
-Remove the entry once ``AnalysisResult`` lives in a module of its own."""
-
-
 def test_no_import_cycles_among_our_modules() -> None:
     graph = {
         module: {i.target for i in imports_of(module) if i.module_level and i.target != module}
         for module in MODULES
     }
     assert {m for edges in graph.values() for m in edges} <= set(graph)
-    new = [cycle for cycle in import_cycles(graph) if cycle not in KNOWN_CYCLES]
-    assert new == [], f"module-level import cycles: {new}"
+    cycles = import_cycles(graph)
+    assert cycles == [], f"module-level import cycles: {cycles}"
 
 
 def test_the_cycle_check_finds_a_cycle() -> None:
