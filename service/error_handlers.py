@@ -39,5 +39,7 @@ async def invalid_request(_: Request, exc: RequestValidationError) -> JSONRespon
 
 
 def install_error_handlers(app: FastAPI) -> None:
+    """Answer domain errors and invalid requests as above (:func:`service.web.install_web` then
+    puts the pages' handlers in front)."""
     app.exception_handler(DomainError)(domain_error)
     app.exception_handler(RequestValidationError)(invalid_request)
