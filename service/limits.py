@@ -27,8 +27,8 @@ import logging
 import re
 import threading
 import uuid
-from collections.abc import AsyncIterator, Iterator
-from contextlib import asynccontextmanager, contextmanager
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
 from typing import Any
 
 import anyio
@@ -74,28 +74,20 @@ class DatabaseGate:
     """Slots for database work; acquired on the event loop, never in a worker thread."""
 
     def __init__(self, settings: Settings) -> None:
-        self.size = settings.db_concurrency
         self.wait_s = settings.db_wait_s
         self._slots = anyio.Semaphore(settings.db_concurrency)
         self._priority = anyio.Semaphore(PRIORITY_SLOTS)
         # the e-stop lane's worker threads: its work never waits for the shared pool's
         self.priority_threads = anyio.CapacityLimiter(PRIORITY_SLOTS + 2)
-        self.waiting = 0
-        self.refused = 0
 
     @asynccontextmanager
     async def slot(self, priority: bool = False) -> AsyncIterator[Lease]:
         """Wait (on the loop, ``db_wait_s`` at most, else 503) for a slot; released on exit
         or earlier by :meth:`Lease.release`."""
         semaphore = self._priority if priority else self._slots
-        self.waiting += 1
-        try:
-            with anyio.move_on_after(self.wait_s) as scope:
-                await semaphore.acquire()
-        finally:
-            self.waiting -= 1
+        with anyio.move_on_after(self.wait_s) as scope:
+            await semaphore.acquire()
         if scope.cancelled_caught:
-            self.refused += 1
             raise HTTPException(
                 status.HTTP_503_SERVICE_UNAVAILABLE,
                 f"the service is busy: no database slot within {self.wait_s:g} s; try again",
@@ -119,9 +111,6 @@ class DatabaseGate:
                 yield db, lease
             finally:
                 await lease.close()
-
-    def stats(self) -> dict[str, int]:
-        return {"slots": self.size, "waiting": self.waiting, "refused": self.refused}
 
 
 # --- bodies -------------------------------------------------------------------------------------
@@ -429,18 +418,6 @@ class StreamSlots:
         self.total = total
         self._open: dict[str, int] = {}
         self._lock = threading.Lock()
-
-    @property
-    def open(self) -> int:
-        return sum(self._open.values())
-
-    @contextmanager
-    def claim(self, user: str) -> Iterator[None]:
-        self.take(user)
-        try:
-            yield
-        finally:
-            self.give(user)
 
     def take(self, user: str) -> None:
         with self._lock:
