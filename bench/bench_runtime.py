@@ -52,9 +52,9 @@ from PIL import Image
 
 from policy_runtime.node.clearance import clearance_field
 from policy_runtime.node.config import ClassicalPlannerConfig, RuntimeConfig
+from policy_runtime.node.obstacles import obstacle_points
 from policy_runtime.node.planners.base import Observation
 from policy_runtime.node.planners.classical import DynamicWindowPlanner
-from policy_runtime.node.obstacles import obstacle_points
 from testkit.processes import Network, spawn_runtime
 from testkit.robot_peer import LIDAR_HEIGHT_M, RobotPeer, person_points
 

@@ -13,10 +13,8 @@ import pandas as pd
 from analysis import run_analysis
 from service.study_analysis import MEDIA_TYPES
 from testkit.api_client import add_members
+from testkit.study_steps import INSTRUMENT, answered_study, log_in
 from tests.service.conftest import Clients
-from tests.service.web.test_cookie_and_analysis_api import answered_study, log_in
-
-INSTRUMENT = "pirk2022-social-navigation"
 
 
 def test_page_and_api_offer_every_file_the_pipeline_writes(
