@@ -235,9 +235,6 @@ class RobotPeer:
         data = jpeg if jpeg is not None else tiny_jpeg()
         self.publish_raw("image", rosmsg.encode_compressed_image(data, time.time()))
 
-    def publish_move_base(self, v: float, omega: float) -> None:
-        self.publish_raw("external_cmd", rosmsg.encode_twist(v, omega))
-
     def stream_lidar(
         self,
         rate_hz: float = 10.0,
