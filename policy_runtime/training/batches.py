@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -102,18 +103,20 @@ class DemonstrationSamples(torch.utils.data.Dataset):
             yield shard.name, [i for i, (b, _s) in enumerate(self.index) if b == bag]
 
 
-def collate(entries: list[dict[str, object]]) -> Batch:
-    def stack(key: str) -> torch.Tensor | None:
-        if key not in entries[0]:
-            return None
-        return torch.stack([entry[key] for entry in entries])  # type: ignore[misc]
+def collate(entries: list[dict[str, Any]]) -> Batch:
+    def stack(key: str) -> torch.Tensor:
+        return torch.stack([entry[key] for entry in entries])
+
+    def stack_if_present(key: str) -> torch.Tensor | None:
+        """A modality's tensors, or None for a dataset of the other modality only."""
+        return stack(key) if key in entries[0] else None
 
     return Batch(
-        voxels=stack("voxels"),
-        image=stack("image"),
-        goal=stack("goal"),  # type: ignore[arg-type]
-        waypoints=stack("waypoints"),  # type: ignore[arg-type]
-        action=stack("action"),  # type: ignore[arg-type]
+        voxels=stack_if_present("voxels"),
+        image=stack_if_present("image"),
+        goal=stack("goal"),
+        waypoints=stack("waypoints"),
+        action=stack("action"),
         bags=tuple(str(entry["bag"]) for entry in entries),
     )
 

@@ -31,7 +31,7 @@ from policy_runtime.model import CheckpointError, FusionPolicy, load_checkpoint
 from policy_runtime.node.config import LearnedPlannerConfig, RuntimeConfig
 from policy_runtime.node.planners.base import STOP, Observation, Plan, SensorKind
 from policy_runtime.perception import preprocess_image, voxelize
-from policy_runtime.protocol import PlannerKind
+from policy_runtime.protocol import Modality, PlannerKind
 
 MAX_FEATURE_AGE_S = 1.0
 _WARM_UP_CALLS = 3
@@ -197,7 +197,7 @@ def build_learned(
     params: LearnedPlannerConfig,
     config: RuntimeConfig,
     *,
-    modality: str,
+    modality: Modality,
     allow_untrained: bool,
     device: str | torch.device,
 ) -> tuple[LearnedPolicyPlanner | None, str | None]:
@@ -207,7 +207,7 @@ def build_learned(
         if not allow_untrained:
             return None, "no checkpoint configured"
         torch.manual_seed(params.seed)
-        policy = FusionPolicy(modality).to(torch_device).eval()  # type: ignore[arg-type]
+        policy = FusionPolicy(modality).to(torch_device).eval()
         sha, untrained = None, True
     else:
         try:
