@@ -8,10 +8,10 @@ import numpy as np
 
 from policy_runtime.node.clearance import EMPTY, clearance_field
 from policy_runtime.node.config import ClassicalPlannerConfig, RuntimeConfig
+from policy_runtime.node.obstacles import obstacle_points
 from policy_runtime.node.planners.base import Observation
 from policy_runtime.node.planners.classical import DynamicWindowPlanner
 from policy_runtime.node.safety import SafetyLayer, corridor_blocked
-from policy_runtime.node.obstacles import obstacle_points
 from testkit.robot_peer import LIDAR_HEIGHT_M, person_points, wall_points
 
 CONFIG = RuntimeConfig()
