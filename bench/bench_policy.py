@@ -1,12 +1,12 @@
 """Cost of the fusion policy's perception and inference, batch 1, as the runtime runs them.
 
-Prints median and p99 (ms) of: voxelising a 28,800-point VLP-16-like cloud and a 131,072-point
+Prints median and p99 (ms) of: voxelizing a 28,800-point VLP-16-like cloud and a 131,072-point
 64-beam cloud (with the LiDAR-to-base extrinsics, as the runtime does); decoding a 1280x720 JPEG
-to the normalised 3x224x224 tensor; each encoder and the decision head; and whole control steps
+to the normalized 3x224x224 tensor; each encoder and the decision head; and whole control steps
 from the raw CDR messages (PointCloud2 and CompressedImage bytes) to (waypoints, v, omega) for
 the multimodal, LiDAR-only and RGB-only policies; plus each model's parameter count.
 
-Targets on a 2-core CPU: voxelise 28,800 points < 2 ms and 131,072 < 6 ms (median);
+Targets on a 2-core CPU: voxelize 28,800 points < 2 ms and 131,072 < 6 ms (median);
 multimodal step < 60 ms median and < 100 ms p99; LiDAR-only step < 35 ms median;
 multimodal model < 20 M parameters.
 
@@ -136,7 +136,7 @@ def main() -> None:
 
     vlp16 = spinning_lidar(16, 1800, (-15.0, 15.0), seed=1)
     os64 = spinning_lidar(64, 2048, (-22.5, 22.5), seed=2)
-    for cloud, label in ((vlp16, "voxelise VLP-16"), (os64, "voxelise 64-beam")):
+    for cloud, label in ((vlp16, "voxelize VLP-16"), (os64, "voxelize 64-beam")):
         occupied = int(voxelize(cloud, extrinsics=LIDAR_TO_BASE).sum())
         target = "(< 2 ms)" if len(cloud) < 100_000 else "(< 6 ms)"
         report(

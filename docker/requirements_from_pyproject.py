@@ -21,7 +21,7 @@ _NAME = re.compile(r"^\s*([A-Za-z0-9][A-Za-z0-9._-]*)")
 
 
 def requirement_name(requirement: str) -> str:
-    """The normalised distribution name of a requirement line (PEP 503: lower case, ``-``)."""
+    """The normalized distribution name of a requirement line (PEP 503: lower case, ``-``)."""
     match = _NAME.match(requirement)
     if match is None:
         raise ValueError(f"{requirement!r} is not a requirement: it must start with a name")

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
 from typing import Any
 
 import sqlalchemy as sa
@@ -21,6 +22,7 @@ from sqlalchemy.orm import aliased
 from sqlmodel import Session, col, func, select
 
 from analysis.tidy import COLUMNS
+from service import audit
 from service.db.models import (
     ItemResponse,
     Participant,
@@ -30,6 +32,7 @@ from service.db.models import (
     Study,
     Trial,
 )
+from service.db.rows import stored_id
 from service.timestamps import utc_iso
 
 TIDY_COLUMNS = COLUMNS  # re-exported for the service's own modules
@@ -100,3 +103,41 @@ def tidy_csv(rows: Iterable[dict[str, Any]]) -> str:
     writer.writeheader()
     writer.writerows(rows)
     return buffer.getvalue()
+
+
+@dataclass(frozen=True)
+class AuditedExport:
+    """The rows an export handed out, and how many withdrawn participants it left out."""
+
+    rows: list[dict[str, Any]]
+    withdrawn_left_out: int
+
+
+def audited_export(
+    db: Session,
+    study: Study,
+    actor: str,
+    action: str,
+    *,
+    include_withdrawn: bool,
+    progress: Callable[[Iterator[dict[str, Any]]], Iterable[dict[str, Any]]] = iter,
+) -> AuditedExport:
+    """A study's export rows, with the audit event ``action`` that records who took them,
+    committed together: the API's download and the CLI's file are audited the same way.
+    ``progress`` wraps the rows as they are read (the CLI's progress bar)."""
+    study_id = stored_id(study)
+    rows = list(progress(tidy_rows(db, study_id, include_withdrawn=include_withdrawn)))
+    left_out = withdrawn_left_out(db, study_id, include_withdrawn)
+    audit.record(
+        db,
+        actor,
+        action,
+        "study",
+        study_id,
+        study_id=study_id,
+        rows=len(rows),
+        include_withdrawn=include_withdrawn,
+        withdrawn_left_out=left_out,
+    )
+    db.commit()
+    return AuditedExport(rows, left_out)

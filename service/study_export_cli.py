@@ -96,11 +96,10 @@ def _progress(items: Iterable[T], **options: Any) -> Iterator[T]:
 def _from_database(args: argparse.Namespace) -> tuple[str, int, str]:
     from sqlmodel import Session, col, select
 
-    from service import audit
     from service.cli import settings_of
     from service.db.engine import make_engine
     from service.db.models import Study
-    from service.export import tidy_csv, tidy_rows, withdrawn_left_out
+    from service.export import audited_export, tidy_csv
 
     settings = settings_of(args)
     engine = make_engine(settings.resolved_database_url)
@@ -108,27 +107,15 @@ def _from_database(args: argparse.Namespace) -> tuple[str, int, str]:
         with Session(engine) as db:
             studies = db.exec(select(Study).order_by(col(Study.id))).all()
             study = _pick(studies, args.study, lambda s: (s.id, s.slug))
-            rows = list(
-                _progress(
-                    tidy_rows(db, study.id, include_withdrawn=args.include_withdrawn),
-                    desc="export",
-                    unit="row",
-                )
-            )
-            left_out = withdrawn_left_out(db, study.id, args.include_withdrawn)
-            audit.record(
+            export = audited_export(
                 db,
+                study,
                 "cli",
                 f"export.{args.format}",
-                "study",
-                study.id,
-                study_id=study.id,
-                rows=len(rows),
                 include_withdrawn=args.include_withdrawn,
-                withdrawn_left_out=left_out,
+                progress=lambda rows: _progress(rows, desc="export", unit="row"),
             )
-            db.commit()
-            return tidy_csv(rows), left_out, study.slug
+            return tidy_csv(export.rows), export.withdrawn_left_out, study.slug
     finally:
         engine.dispose()
 

@@ -653,7 +653,7 @@ def requirements_script() -> ModuleType:
     return module
 
 
-def test_requirements_script_selects_and_drops_by_normalised_name() -> None:
+def test_requirements_script_selects_and_drops_by_normalized_name() -> None:
     script = requirements_script()
     deps = ["torch==2.13.0", "psycopg[binary]>=3.2", "Eclipse_Zenoh>=1.4,<2"]
     assert script.select_requirements(deps, only=["torch"]) == ["torch==2.13.0"]

@@ -4,10 +4,12 @@ Threads and who owns what:
 
 - :mod:`.sensors` -- one worker thread per subscribed robot topic reads a zenoh
   ``RingChannel(1)`` (newest sample only), decodes the CDR sample and stores the latest frame;
-  malformed samples are counted and dropped.
+  malformed samples are counted and dropped. :mod:`.obstacles` -- the cloud's points that can
+  block the robot, pure geometry that training shares without zenoh.
 - :mod:`.encoders` and :mod:`.encoder_process` -- two threads hand each new LiDAR and camera
   frame to a child process that encodes it for the active learned planner (its own GIL, lower
-  priority), so slow encoding never touches a tick.
+  priority), so slow encoding never touches a tick; :mod:`.encoder_errors` -- what both sides
+  raise.
 - :mod:`.loop` -- the control loop thread: the only owner of the active planner, the trial and
   the e-stop latch, and the only publisher of ``cmd_vel``, the plan, ``status`` and ``events``.
   It ticks on monotonic deadlines; control-plane requests are handed to it through a mailbox and

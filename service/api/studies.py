@@ -10,7 +10,6 @@ from fastapi import APIRouter, Depends
 from fastapi.responses import PlainTextResponse, Response
 from sqlmodel import Session, col, select
 
-from service import audit
 from service.access import (
     visible_participant,
     visible_session,
@@ -34,7 +33,7 @@ from service.api.views import INCLUDE_WITHDRAWN, LEFT_OUT_HEADER, study_out, stu
 from service.auth import Actor, require
 from service.db.models import AuditEvent, Participant, StudySession, Trial, TrialState
 from service.deps import get_db
-from service.export import tidy_csv, tidy_rows, withdrawn_left_out
+from service.export import audited_export, tidy_csv
 from service.studies import delete_participant_data, enrol, withdraw
 from service.study_creation import create_study_from_request
 from service.study_sessions import close_session, open_session
@@ -220,26 +219,15 @@ def export_csv(
     participants are left out unless ``include_withdrawn``; the ``X-Withdrawn-Left-Out`` header
     says how many were. The download is audited (``export.csv``)."""
     study = visible_study(db, actor, study_id)
-    rows = list(tidy_rows(db, study_id, include_withdrawn=include_withdrawn))
-    left_out = withdrawn_left_out(db, study_id, include_withdrawn)
-    audit.record(
-        db,
-        actor.name,
-        "export.csv",
-        "study",
-        study.id,
-        study_id=study.id,
-        rows=len(rows),
-        include_withdrawn=include_withdrawn,
-        withdrawn_left_out=left_out,
+    export = audited_export(
+        db, study, actor.name, "export.csv", include_withdrawn=include_withdrawn
     )
-    db.commit()
     return Response(
-        tidy_csv(rows),
+        tidy_csv(export.rows),
         media_type="text/csv; charset=utf-8",
         headers={
             "Content-Disposition": f'attachment; filename="{study.slug}-tidy.csv"',
-            LEFT_OUT_HEADER: str(left_out),
+            LEFT_OUT_HEADER: str(export.withdrawn_left_out),
         },
     )
 

@@ -14,7 +14,7 @@ from service import trials
 from service.access import check_trial
 from service.api.params import RowId
 from service.api.schemas import AbortRequest, ArmRequest, ResponseCreate, ResponseOut, TrialOut
-from service.api.views import response_out, trial_out
+from service.api.views import response_out, response_outs, trial_out
 from service.auth import Actor, require
 from service.db.models import Trial
 from service.deps import get_db
@@ -187,4 +187,4 @@ def list_responses(
     db: Session = Depends(get_db),
 ) -> list[ResponseOut]:
     check_trial(db, actor, trial_id)
-    return [response_out(db, stored) for stored in responses_to(db, trial_id)]
+    return response_outs(db, responses_to(db, trial_id))

@@ -110,19 +110,28 @@ def trial_out(db: Session, trial: Trial) -> TrialOut:
     return out
 
 
+def response_outs(db: Session, responses: Sequence[StoredResponse]) -> list[ResponseOut]:
+    """The responses with their respondents' codes (one query for all the codes)."""
+    people = _by_id(db, Participant, (stored.response.participant_id for stored in responses))
+    return [
+        ResponseOut(
+            id=stored.response.id,
+            trial_id=stored.response.trial_id,
+            participant=people[stored.response.participant_id].code,
+            instrument=stored.response.instrument_id,
+            instrument_version=stored.response.instrument_version,
+            idempotency_key=stored.response.idempotency_key,
+            submitted_at=stored.response.submitted_at,
+            items=[ItemOut(**item.model_dump()) for item in stored.items],
+            created=stored.created,
+        )
+        for stored in responses
+    ]
+
+
 def response_out(db: Session, stored: StoredResponse) -> ResponseOut:
-    response = stored.response
-    return ResponseOut(
-        id=response.id,
-        trial_id=response.trial_id,
-        participant=get_participant(db, response.participant_id).code,
-        instrument=response.instrument_id,
-        instrument_version=response.instrument_version,
-        idempotency_key=response.idempotency_key,
-        submitted_at=response.submitted_at,
-        items=[ItemOut(**item.model_dump()) for item in stored.items],
-        created=stored.created,
-    )
+    (out,) = response_outs(db, [stored])
+    return out
 
 
 def pairing_out(db: Session, session: StudySession) -> PairingOut:

@@ -40,7 +40,7 @@ def test_cookie_sessions_need_the_csrf_token_for_every_change(clients: Clients) 
     assert http.get("/api/me").status_code == 401
 
 
-def test_the_analysis_endpoint_summarises_the_live_data(clients: Clients) -> None:
+def test_the_analysis_endpoint_summarizes_the_live_data(clients: Clients) -> None:
     exp, ana = clients.experimenter, clients.analyst
     empty = exp.check(
         "POST",
