@@ -22,12 +22,13 @@ import urllib.parse
 import urllib.request
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, Literal, TypeVar, get_args
 
 from tqdm import tqdm
 
 TOKEN_ENV = "NAVSTUDY_TOKEN"
-FORMATS = ("csv", "parquet")
+ExportFormat = Literal["csv", "parquet"]
+FORMATS: tuple[ExportFormat, ...] = get_args(ExportFormat)
 LEFT_OUT_HEADER = "X-Withdrawn-Left-Out"
 PROG = "navstudy study export"
 CHUNK_BYTES = 64 * 1024
@@ -78,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_format(form: str) -> None:
+def _check_format(form: ExportFormat) -> None:
     from analysis.exports import parquet_available
 
     if form == "parquet" and not parquet_available():
@@ -172,7 +173,7 @@ def _get(base: str, path: str, token: str) -> Any:
 # --- the file -----------------------------------------------------------------------------------
 
 
-def _write(text: str, out: Path, form: str) -> int:
+def _write(text: str, out: Path, form: ExportFormat) -> int:
     """Write the export's CSV ``text`` as ``form`` into ``out``; the number of rows."""
     if not out.parent.is_dir():
         raise Refused("--out", f"no folder {out.parent}")
