@@ -30,7 +30,7 @@ from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from datetime import datetime, timedelta
-from typing import Annotated
+from typing import Annotated, Literal
 
 import anyio
 from fastapi import Depends, HTTPException, Request, status
@@ -67,6 +67,10 @@ PRUNE_BATCH = 100
 TOUCH_EVERY = timedelta(seconds=60)
 
 
+Via = Literal["token", "cookie", "tablet"]
+"""How a caller authenticated: an API token, the browser's session cookie, a paired tablet."""
+
+
 @dataclass(frozen=True)
 class Actor:
     """An authenticated caller: a user (by token or cookie) or a paired tablet."""
@@ -74,7 +78,7 @@ class Actor:
     name: str
     role: str
     user_id: int | None = None
-    via: str = "token"
+    via: Via = "token"
     session_id: int | None = None
     token_id: int | None = None
     login_session_id: int | None = None
@@ -136,7 +140,9 @@ def tablet_actor(request: Request, db: Session) -> Actor | None:
     )
 
 
-def session_expired(login: LoginSession, now: datetime) -> str | None:
+def session_expired(
+    login: LoginSession, now: datetime
+) -> Literal["ended", "expired", "idle"] | None:
     """Why a login session no longer counts (``ended``, ``idle``, ``expired``), or None."""
     if login.ended_at is not None:
         return "ended"
