@@ -1,4 +1,4 @@
-"""The service under load and abuse, on loopback (#13): does the e-stop still answer, does every
+"""The service under load and abuse, on loopback: does the e-stop still answer, does every
 response get stored?
 
 The service runs as its own process (``python -m service.cli serve``, no robot link: an e-stop

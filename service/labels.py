@@ -1,4 +1,5 @@
-"""Readable words for the ids a study uses: scenarios, approaches and the reasons a trial ended.
+"""Readable words for the ids a study uses: scenarios, approaches, the reasons a trial ended, and
+what the robot's runtime reports (its state, its events, the safety rule that stopped it).
 
 One vocabulary for every screen (console, runner, analyst page, tablet), so that a participant,
 an experimenter and an analyst read the same words for the same thing and no page shows a raw id
@@ -18,7 +19,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from analysis.tidy import SCENARIO_NAMES
-from policy_runtime.protocol import SCENARIOS, Approach, Scenario
+from policy_runtime.protocol import SCENARIOS, Approach, RuntimeState, SafetyRule, Scenario
 from service.trial_end_reasons import EndReason
 
 SCENARIO_LABELS: dict[Scenario, str] = {
@@ -44,6 +45,28 @@ END_REASON_LABELS: dict[EndReason, str] = {
     "service_lost": "The robot lost contact with the study service",
     "planner_mismatch": "Driven by another planner or checkpoint than the one armed",
 }
+
+RUNTIME_STATE_LABELS: dict[RuntimeState, str] = {
+    "idle": "Idle",
+    "driving": "Moving",
+    "estopped": "E-stop latched",
+    "faulted": "Fault",
+}
+
+SAFETY_RULE_LABELS: dict[SafetyRule, str] = {
+    "obstacle": "Obstacle too close",
+    "watchdog": "Sensor data stopped",
+    "estop": "Emergency stop",
+    "fault": "Robot fault",
+}
+
+EVENT_LABELS: dict[str, str] = {
+    "trial_started": "Trial started",
+    "trial_ended": "Trial ended",
+    "safety_stop": "Safety stop",
+    "planner_switched": "Planner switched",
+}
+"""Keyed by the ``event`` field of :data:`policy_runtime.protocol.Event`'s messages."""
 
 
 def label(vocabulary: Mapping[Any, str], value: str) -> str:

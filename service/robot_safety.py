@@ -17,21 +17,6 @@ STALE_S = 1.0
 
 SafetyState = Literal["no_link", "lost", "estop", "fault", "moving", "idle"]
 
-ROBOT_STATE_LABELS: dict[str, str] = {
-    "idle": "Idle",
-    "driving": "Moving",
-    "estopped": "E-stop latched",
-    "faulted": "Fault",
-}
-
-
-EVENT_LABELS: dict[str, str] = {
-    "trial_started": "Trial started",
-    "trial_ended": "Trial ended",
-    "safety_stop": "Safety stop",
-    "planner_switched": "Planner switched",
-}
-
 
 class Safety(TypedDict):
     state: SafetyState

@@ -104,6 +104,18 @@ def scenarios_of(db: Session, study_id: int) -> list[Scenario]:
     return list(db.exec(query.order_by(col(Scenario.position))))
 
 
+def participants_of(db: Session, study_id: int) -> list[Participant]:
+    """The study's participants in the order they enrolled."""
+    query = select(Participant).where(Participant.study_id == study_id)
+    return list(db.exec(query.order_by(col(Participant.enrolment_index))))
+
+
+def schedule_of(db: Session, participant_id: int) -> list[Trial]:
+    """The participant's trials in the order their schedule runs them."""
+    query = select(Trial).where(Trial.participant_id == participant_id)
+    return list(db.exec(query.order_by(col(Trial.position))))
+
+
 def _new_code(db: Session, study_id: int) -> str:
     while True:
         code = "P-" + "".join(secrets.choice(CODE_ALPHABET) for _ in range(5))

@@ -36,6 +36,7 @@ from service.db.models import TrialState as S
 from service.db.rows import stored_id
 from service.errors import Conflict, FieldError, NotFound, RobotUnavailable
 from service.study_sessions import open_session_of
+from service.trial_end_reasons import EndReason
 from service.trial_states import ACTIVE_STATES, IllegalTransition, next_state
 
 log = logging.getLogger(__name__)
@@ -278,7 +279,7 @@ def complete(
     actor: str,
     robot: Robot | None = None,
     *,
-    end_reason: str = "completed_by_experimenter",
+    end_reason: EndReason = "completed_by_experimenter",
     telemetry: dict[str, Any] | None = None,
 ) -> Trial:
     """Complete a running trial (stopping the robot) and open its questionnaire."""

@@ -34,7 +34,7 @@ from service.auth import Actor, require
 from service.db.models import AuditEvent, Participant, StudySession, Trial, TrialState
 from service.deps import get_db
 from service.export import audited_export, tidy_csv
-from service.studies import delete_participant_data, enrol, withdraw
+from service.studies import delete_participant_data, enrol, participants_of, schedule_of, withdraw
 from service.study_creation import create_study_from_request
 from service.study_sessions import close_session, open_session
 from service.templates_catalog import template_names
@@ -108,8 +108,7 @@ def list_participants(
     study_id: RowId, actor: Actor = Depends(READER), db: Session = Depends(get_db)
 ) -> list[Participant]:
     visible_study(db, actor, study_id)
-    query = select(Participant).where(Participant.study_id == study_id)
-    return list(db.exec(query.order_by(col(Participant.enrolment_index))))
+    return participants_of(db, study_id)
 
 
 @router.get("/participants/{participant_id}", response_model=ParticipantOut)
@@ -156,8 +155,7 @@ def read_schedule(
     participant_id: RowId, actor: Actor = Depends(READER), db: Session = Depends(get_db)
 ) -> list[TrialOut]:
     visible_participant(db, actor, participant_id)
-    query = select(Trial).where(Trial.participant_id == participant_id)
-    return trial_outs(db, db.exec(query.order_by(col(Trial.position))).all())
+    return trial_outs(db, schedule_of(db, participant_id))
 
 
 @router.post("/participants/{participant_id}/sessions", response_model=SessionOut, status_code=201)

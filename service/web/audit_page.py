@@ -1,7 +1,7 @@
 """The audit log page of the console (admins): the filters of ``GET /api/audit`` as a GET form,
 the events newest first, and an "older" link to the next page.
 
-The filters are :class:`service.api.audit_log.AuditFilter`'s, so the page and the API refuse the
+The filters are :class:`service.api.schemas.AuditFilter`'s, so the page and the API refuse the
 same input; a refused filter is shown again with the reason (422), never a server error.
 """
 
@@ -15,7 +15,7 @@ from pydantic import ValidationError
 from sqlmodel import Session
 
 from service import audit
-from service.api.audit_log import AuditFilter
+from service.api.schemas import AuditFilter
 from service.auth import Actor
 from service.deps import get_db
 from service.web.console import describe

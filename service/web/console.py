@@ -37,7 +37,14 @@ from service.db.models import Participant, QuestionnaireResponse, Study, StudySe
 from service.db.rows import stored_id
 from service.deps import get_db
 from service.errors import Conflict, DomainError, FieldError
-from service.studies import enrol, get_study, planners_of, scenarios_of, withdraw
+from service.studies import (
+    enrol,
+    get_study,
+    participants_of,
+    planners_of,
+    scenarios_of,
+    withdraw,
+)
 from service.study_creation import create_study_from_request
 from service.study_sessions import open_session, open_session_of, open_sessions_of
 from service.templates_catalog import template_names
@@ -247,8 +254,7 @@ class ParticipantRow:
 def _participant_rows(db: Session, study_id: int) -> list[ParticipantRow]:
     """The study's participants in enrolment order with their progress and open session
     (three queries, however many participants)."""
-    query = select(Participant).where(Participant.study_id == study_id)
-    participants = db.exec(query.order_by(col(Participant.enrolment_index))).all()
+    participants = participants_of(db, study_id)
     ids = [stored_id(p) for p in participants]
     schedules: defaultdict[int, list[Trial]] = defaultdict(list)
     for trial in db.exec(select(Trial).where(col(Trial.participant_id).in_(ids))):

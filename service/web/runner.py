@@ -15,7 +15,7 @@ import anyio
 from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import JSONResponse, StreamingResponse
 from pydantic import BaseModel, Field, JsonValue
-from sqlmodel import Session, col, select
+from sqlmodel import Session, select
 
 from service.access import visible_participant, visible_study
 from service.api.params import RowId
@@ -23,12 +23,19 @@ from service.auth import Actor, require
 from service.db.models import Participant, Scenario, Study, Trial, TrialState
 from service.db.rows import stored_id
 from service.deps import get_db, release_db
-from service.labels import APPROACH_LABELS, END_REASON_LABELS, SCENARIO_LABELS
+from service.labels import (
+    APPROACH_LABELS,
+    END_REASON_LABELS,
+    EVENT_LABELS,
+    RUNTIME_STATE_LABELS,
+    SAFETY_RULE_LABELS,
+    SCENARIO_LABELS,
+)
 from service.labels import label as label_of
 from service.limits import StreamSlots
-from service.robot_safety import EVENT_LABELS, ROBOT_STATE_LABELS, safety_of
+from service.robot_safety import safety_of
 from service.robots import disabled_snapshot
-from service.studies import get_study, planners_of, scenarios_of
+from service.studies import get_study, planners_of, scenarios_of, schedule_of
 from service.study_sessions import open_session_of
 from service.trial_states import STATE_LABELS
 from service.trials import progress, replaced_ids
@@ -165,9 +172,7 @@ def runner_state(
             )
         ).all()
     )
-    rows = db.exec(
-        select(Trial).where(Trial.participant_id == participant_id).order_by(col(Trial.position))
-    ).all()
+    rows = schedule_of(db, participant_id)
     replaced = replaced_ids(rows)
     trials = [
         trial_view(
@@ -200,8 +205,11 @@ def _event_text(event: dict[str, Any]) -> str | None:
     if not event:
         return None
     kind = label_of(EVENT_LABELS, str(event.get("event", "")))
-    why = event.get("reason") or event.get("rule")
-    return f"{kind}: {label_of(END_REASON_LABELS, str(why))}" if why else kind
+    if event.get("rule"):
+        return f"{kind}: {label_of(SAFETY_RULE_LABELS, str(event['rule']))}"
+    if event.get("reason"):
+        return f"{kind}: {label_of(END_REASON_LABELS, str(event['reason']))}"
+    return kind
 
 
 def status_view(snapshot: dict[str, Any], labels: dict[str, str]) -> dict[str, Any]:
@@ -215,7 +223,7 @@ def status_view(snapshot: dict[str, Any], labels: dict[str, str]) -> dict[str, A
         "link": snapshot.get("link"),
         "alive": bool(snapshot.get("alive")),
         "state": state,
-        "state_label": label_of(ROBOT_STATE_LABELS, state) if state else None,
+        "state_label": label_of(RUNTIME_STATE_LABELS, state) if state else None,
         "safety": safety_of(snapshot),
         "active": labels.get(active, active) if isinstance(active, str) else active,
         "nearest_obstacle_m": status.get("nearest_obstacle_m"),

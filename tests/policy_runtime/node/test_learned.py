@@ -17,7 +17,7 @@ import zenoh
 from PIL import Image
 
 from policy_runtime import rosmsg
-from policy_runtime.model import FusionPolicy, PolicyConfig, save_checkpoint
+from policy_runtime.model import FusionPolicy, save_checkpoint
 from policy_runtime.node.clearance import EMPTY
 from policy_runtime.node.config import parse_config
 from policy_runtime.node.node import RuntimeNode
@@ -26,21 +26,7 @@ from policy_runtime.node.planners.learned import LearnedPolicyPlanner
 from policy_runtime.node.sensors import decode_camera_frame
 from policy_runtime.protocol.zenoh_config import loopback_config
 from testkit.robot_peer import RobotPeer, person_points
-
-TINY = PolicyConfig(
-    lidar_channels=(2, 4, 4),
-    lidar_reduced_channels=2,
-    lidar_features=8,
-    image_features=8,
-    goal_features=4,
-    rnn_hidden=8,
-    fusion_hidden=8,
-    plan_features=8,
-    transformer_width=8,
-    transformer_heads=2,
-    transformer_layers=1,
-    action_hidden=4,
-)
+from tests.policy_runtime.tiny_policy import TINY
 
 
 @pytest.fixture(autouse=True)

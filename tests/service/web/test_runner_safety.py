@@ -182,7 +182,7 @@ def learned_lab(sqlite_url: str, tmp_path: Path, zenoh_endpoint: str) -> Iterato
     import torch
 
     from policy_runtime.model import FusionPolicy, save_checkpoint
-    from tests.policy_runtime.node.test_learned import TINY
+    from tests.policy_runtime.tiny_policy import TINY
 
     torch.manual_seed(0)
     checkpoint = tmp_path / "lidar.pt"
