@@ -23,8 +23,9 @@ test: $(STAMP)
 	./scripts/ensure-chromium
 	$(PY) -m pytest $(PYTEST_ARGS)
 
-# The edit-and-check loop (under a minute on 2 cores): the domain logic and the service's API
-# on SQLite; no browser, no zenoh network of processes, no fuzzers. `make test` runs everything.
+# The edit-and-check loop (under a minute on 2 cores, on two pytest-xdist workers): the domain
+# logic and the service's API on SQLite; no browser, no PostgreSQL, no zenoh network of
+# processes, no fuzzers. `make test` runs everything, in one process.
 FAST_TESTS := tests/test_import_boundaries.py tests/test_code_shape.py tests/questionnaires tests/policy_runtime/perception \
 	tests/analysis/test_loading.py tests/analysis/test_stats.py \
 	tests/policy_runtime/protocol/test_bounds.py tests/policy_runtime/protocol/test_zenoh_log.py \
@@ -40,7 +41,7 @@ FAST_TESTS := tests/test_import_boundaries.py tests/test_code_shape.py tests/que
 	tests/service/test_study_flow.py tests/service/test_privacy.py \
 	tests/service/test_membership.py tests/service/test_audit_log.py
 test-fast: $(STAMP)
-	$(PY) -m pytest -q -m "not slow and not browser and not postgres" $(FAST_TESTS) $(PYTEST_ARGS)
+	$(PY) -m pytest -q -n 2 -m "not slow and not browser and not postgres" $(FAST_TESTS) $(PYTEST_ARGS)
 
 # `make demo PORT=8080` serves the demo on another port.
 PORT ?= 8000
