@@ -1,8 +1,12 @@
 """Topic profiles of the supported bag layouts and SCAND's joystick-to-velocity mapping.
 
-SCAND's labels are joystick axes, not velocities; the mapping below is the one the paper's
-reference implementation used: v from axis 4 and omega from axis 0, both sign-flipped, a 0.02
-dead zone on the raw axis, then clipped to the range the demonstrators drove in.
+SCAND's labels are joystick axes, not velocities. The mapping below takes the reference
+implementation's axes, scales and ranges (v from axis 4 and omega from axis 0, both sign-flipped,
+then clipped to the range the demonstrators drove in), with its 0.02 dead zone applied the way
+ROS's ``joy_node`` applies its own: rescaled, so that the stick's travel past the dead zone maps
+onto the whole range. A hard cut there (the reference's) turns every |omega| below 0.031 rad/s
+into 0 and takes up to 2 % off every v; rescaled, a stick at the edge of the dead zone reads 0 and
+one at full travel the full scale, with nothing lost in between.
 ``navstudy sim-record`` writes joystick messages through :meth:`JoystickMapping.axes_for`, the
 exact inverse, so that simulated and real demonstrations go through one labelling path.
 """
@@ -16,7 +20,9 @@ from typing import Any
 
 @dataclass(frozen=True)
 class JoystickMapping:
-    """Joystick axes to (v, omega): ``value = scale * axis`` after the dead zone, then clipped."""
+    """Joystick axes to (v, omega): ``value = scale * dead(axis)``, then clipped, where
+    ``dead(a) = sign(a) * (|a| - deadzone) / (1 - deadzone)`` outside the dead zone and 0
+    inside it."""
 
     linear_axis: int = 4
     linear_scale: float = -1.6
@@ -25,6 +31,10 @@ class JoystickMapping:
     deadzone: float = 0.02
     v_range: tuple[float, float] = (0.0, 1.6)
     omega_range: tuple[float, float] = (-0.55, 0.55)
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.deadzone < 1.0:
+            raise ValueError(f"joystick deadzone: must lie in [0, 1), got {self.deadzone}")
 
     @property
     def axis_count(self) -> int:
@@ -45,13 +55,22 @@ class JoystickMapping:
     def axes_for(self, v: float, omega: float, count: int = 8) -> list[float]:
         """Axes that :meth:`velocity` maps back to (v, omega), after clipping to the ranges."""
         axes = [0.0] * max(count, self.axis_count)
-        axes[self.linear_axis] = _clip(v, self.v_range) / self.linear_scale
-        axes[self.angular_axis] = _clip(omega, self.omega_range) / self.angular_scale
+        axes[self.linear_axis] = self._live(_clip(v, self.v_range) / self.linear_scale)
+        axes[self.angular_axis] = self._live(_clip(omega, self.omega_range) / self.angular_scale)
         return axes
 
     def _dead(self, value: float) -> float:
+        """The axis with the dead zone taken out and the rest of its travel rescaled to [-1, 1]."""
         value = float(value)
-        return 0.0 if abs(value) < self.deadzone or not math.isfinite(value) else value
+        if not math.isfinite(value) or abs(value) <= self.deadzone:
+            return 0.0
+        return math.copysign((abs(value) - self.deadzone) / (1.0 - self.deadzone), value)
+
+    def _live(self, value: float) -> float:
+        """The inverse of :meth:`_dead`: where the stick stands for a rescaled ``value``."""
+        if value == 0.0:
+            return 0.0
+        return math.copysign(abs(value) * (1.0 - self.deadzone) + self.deadzone, value)
 
 
 def _clip(value: float, bounds: tuple[float, float]) -> float:

@@ -204,14 +204,22 @@ def test_joystick_mapping_signs_deadzone_and_clips() -> None:
     mapping = JoystickMapping()
     axes = [0.0] * 8
     axes[4], axes[0] = -0.5, -0.2  # stick forward and to the right, in SCAND's convention
-    assert mapping.velocity(axes) == pytest.approx((0.8, 0.2 * math.pi / 2))
+    # Past the 0.02 dead zone, the travel left (0.98) is rescaled onto the whole range.
+    assert mapping.velocity(axes) == pytest.approx((1.6 * 0.48 / 0.98, math.pi / 2 * 0.18 / 0.98))
     axes[4], axes[0] = 0.5, -1.0  # backwards is clipped to 0; a full turn to 0.55 rad/s
     assert mapping.velocity(axes) == pytest.approx((0.0, 0.55))
-    axes[4], axes[0] = -0.019, 0.019  # inside the dead zone
+    axes[4], axes[0] = -1.0, 0.0  # full travel forwards is the full scale
+    assert mapping.velocity(axes) == pytest.approx((1.6, 0.0))
+    axes[4], axes[0] = -0.02, 0.019  # the edge of the dead zone, and inside it
     assert mapping.velocity(axes) == (0.0, 0.0)
-    assert mapping.velocity(mapping.axes_for(1.2, -0.3)) == pytest.approx((1.2, -0.3))
+    axes[4], axes[0] = -0.0298, 0.0298  # just past it: small, not cut to 0 (the reference's)
+    assert mapping.velocity(axes) == pytest.approx((0.016, -0.005 * math.pi))
+    for v, omega in [(1.2, -0.3), (0.01, 0.02), (0.0, -0.001), (1.6, 0.55)]:
+        assert mapping.velocity(mapping.axes_for(v, omega)) == pytest.approx((v, omega))
     with pytest.raises(ValueError, match="axis 4"):
         mapping.velocity([0.0, 0.0])
+    with pytest.raises(ValueError, match="deadzone"):
+        JoystickMapping(deadzone=1.0)
 
 
 def test_trajectory_that_stands_still_has_no_plan() -> None:

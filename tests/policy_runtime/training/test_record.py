@@ -61,11 +61,11 @@ def test_joystick_and_cmd_vel_labels_agree(episode: Path, tmp_path: Path) -> Non
     joy = next(iter(Dataset(tmp_path / "joy").shards.values()))
     cmd = next(iter(Dataset(tmp_path / "cmd").shards.values()))
     assert len(joy) == len(cmd) > 10
-    # The joystick path loses only what SCAND's dead zone drops (|axis| < 0.02: |omega| < 0.031).
+    # The joystick path loses nothing: its dead zone is rescaled, not cut.
     mapping = JoystickMapping()
     through_stick = [mapping.velocity(mapping.axes_for(v, omega)) for v, omega in cmd.action]
     np.testing.assert_allclose(joy.action, through_stick, atol=1e-6)
-    np.testing.assert_allclose(joy.action, cmd.action, atol=0.032)
+    np.testing.assert_allclose(joy.action, cmd.action, atol=1e-5)
     assert joy.action[:, 0].max() > 0.5 and np.all(np.abs(joy.action[:, 1]) <= 0.55)
     # Waypoints lie 0.5 m apart along the path: chords of at most 0.5 m, nearly straight ahead.
     steps = np.linalg.norm(np.diff(joy.waypoints, axis=1, prepend=0.0), axis=2)
