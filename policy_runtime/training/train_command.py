@@ -39,6 +39,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--history", type=int, default=1, help="frames per sample (N)")
     parser.add_argument("--image-size", type=int, default=224, help="square input size, pixels")
+    parser.add_argument(
+        "--image-weights",
+        type=Path,
+        metavar="FILE",
+        help="torchvision's ResNet-18 ImageNet state dict (resnet18-*.pth): the image encoder "
+        "starts from it instead of from random weights",
+    )
     parser.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda[:K]")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -66,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
         resume=args.resume,
         progress=not args.no_progress,
         command_line=tuple(sys.argv),
+        image_weights=args.image_weights,
     )
     try:
         trainer = Trainer(settings)

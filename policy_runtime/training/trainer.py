@@ -18,6 +18,7 @@ Why it is built this way:
 from __future__ import annotations
 
 import csv
+import hashlib
 import math
 import sys
 from collections.abc import Callable, Sequence
@@ -89,6 +90,8 @@ class TrainSettings:
     resume: bool = False
     progress: bool = True
     command_line: tuple[str, ...] = ()
+    image_weights: Path | None = None
+    """torchvision's ResNet-18 ImageNet file, to start the image encoder's trunk from."""
 
     def checks(self) -> None:
         if self.epochs < 1 or self.batch_size < 1:
@@ -99,6 +102,8 @@ class TrainSettings:
             raise ValueError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
         if self.architecture not in ARCHITECTURES:
             raise ValueError(f"architecture must be one of {', '.join(ARCHITECTURES)}")
+        if self.image_weights is not None and self.modality == "lidar":
+            raise ValueError("--image-weights: the lidar modality has no image encoder to load")
 
 
 @dataclass(frozen=True)
@@ -203,7 +208,9 @@ class Trainer:
         config = PolicyConfig.from_dict({**config.to_dict(), "history": settings.history})
         self.policy = FusionPolicy(
             settings.modality, config, image_spec=ImageSpec(size=settings.image_size)
-        ).to(self.device)
+        )
+        self.image_weights_sha256 = self._start_from_imagenet(settings)
+        self.policy.to(self.device)
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=settings.lr)
         self.curve: list[EpochLosses] = []
         self.start_epoch = 1
@@ -215,6 +222,21 @@ class Trainer:
         settings.out.mkdir(parents=True, exist_ok=True)
         if settings.resume:
             self._resume()
+
+    def _start_from_imagenet(self, settings: TrainSettings) -> str | None:
+        """Load the ImageNet trunk into a fresh policy; the file's sha256, for the checkpoints.
+        A resumed run takes its weights from its own checkpoint (and the hash from its state),
+        so there the file is only compared."""
+        if settings.image_weights is None:
+            return None
+        if not settings.image_weights.is_file():
+            raise TrainingError(f"--image-weights: {settings.image_weights} is not a file")
+        with settings.image_weights.open("rb") as file:
+            sha256 = hashlib.file_digest(file, "sha256").hexdigest()
+        if not settings.resume:
+            self.policy.load_imagenet_weights(settings.image_weights)
+            self.log(f"image encoder starts from {settings.image_weights} (sha256 {sha256[:12]})")
+        return sha256
 
     def _samples(self, bags: Sequence[str]) -> DemonstrationSamples:
         return DemonstrationSamples(
@@ -299,6 +321,7 @@ class Trainer:
             "lr": s.lr,
             "lam": s.lam,
             "architecture": s.architecture,
+            "image_weights_sha256": self.image_weights_sha256,
             "device": str(self.device),
             "torch": str(torch.__version__),  # a TorchVersion would not load weights_only
             "train_loss": losses.train,
@@ -321,6 +344,7 @@ class Trainer:
             "history": [asdict(h) for h in self.curve],
             "settings": _settings_key(self.settings),
             "dataset_manifest_sha256": self.dataset.sha256,
+            "image_weights_sha256": self.image_weights_sha256,
         }
         atomic_torch_save(state, out / STATE)
         _write_history(out / HISTORY, self.curve)
@@ -338,6 +362,10 @@ class Trainer:
             raise TrainingError(
                 f"--resume: settings differ from the interrupted run's {state['settings']}"
             )
+        started_from = state.get("image_weights_sha256")
+        if self.image_weights_sha256 not in (None, started_from):
+            raise TrainingError("--resume: --image-weights names another file than the run's")
+        self.image_weights_sha256 = started_from
         trained, _info = load_checkpoint(out / LAST, expect_modality=self.settings.modality)
         self.policy.load_state_dict(trained.state_dict())
         self.optimizer.load_state_dict(state["optimizer"])

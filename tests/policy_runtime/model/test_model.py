@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime
+import math
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,7 @@ from policy_runtime.model import (
     select_device,
 )
 from policy_runtime.perception import ImageSpec, VoxelSpec
+from tests.policy_runtime.torchvision_resnet18 import PARAMETERS, SHAPES, torchvision_resnet18_state
 
 torch.set_num_threads(1)  # no OpenMP spin-waiting on a shared 2-core CPU
 
@@ -168,11 +170,12 @@ def test_the_model_overfits_a_tiny_batch() -> None:
 
 
 def test_imagenet_weights_load_into_the_trunk(tmp_path: Path) -> None:
-    torchvision_like = ResNet18(1000)  # same keys and shapes as torchvision.models.resnet18()
-    assert sum(p.numel() for p in torchvision_like.parameters()) == 11_689_512
-    state = torchvision_like.state_dict()
-    assert {"conv1.weight", "bn1.running_var", "layer4.1.bn2.bias", "fc.weight"} <= set(state)
-    assert "layer2.0.downsample.0.weight" in state and "layer1.0.downsample.0.weight" not in state
+    buffers = ("running_mean", "running_var", "num_batches_tracked")
+    weights = [s for k, s in SHAPES.items() if k.rsplit(".", 1)[1] not in buffers]
+    assert sum(math.prod(shape) for shape in weights) == PARAMETERS  # the layout is torchvision's
+    state = torchvision_resnet18_state()
+    own = ResNet18(1000).state_dict()
+    assert {k: tuple(v.shape) for k, v in own.items()} == SHAPES  # and ours matches it
     state = {k: v for k, v in state.items() if not k.endswith("num_batches_tracked")}
     torch.save(state, tmp_path / "resnet18.pth")
     policy = FusionPolicy("rgb", TINY)

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -18,6 +20,7 @@ from policy_runtime.model import load_checkpoint
 from policy_runtime.training import evaluate_command, export_command, train_command
 from policy_runtime.training.shards import Dataset
 from policy_runtime.training.trainer import Trainer, TrainingError, TrainSettings
+from tests.policy_runtime.torchvision_resnet18 import torchvision_resnet18_state
 from tests.policy_runtime.training.test_dataset import build, write_drive_bag
 
 torch.set_num_threads(2)
@@ -168,3 +171,51 @@ def test_export_half_loads_as_float32_with_the_same_outputs(dataset: Path, tmp_p
     with torch.no_grad():
         for a, b in zip(original(voxels, None, goal), shipped(voxels, None, goal), strict=True):
             torch.testing.assert_close(a, b, atol=5e-3, rtol=1e-2)
+
+
+def test_image_weights_start_the_image_encoder_and_are_recorded(
+    dataset: Path, tmp_path: Path
+) -> None:
+    imagenet = torchvision_resnet18_state(seed=5)
+    torch.save(imagenet, tmp_path / "resnet18.pth")
+    with open(tmp_path / "resnet18.pth", "rb") as file:
+        sha256 = hashlib.file_digest(file, "sha256").hexdigest()
+    rgb = settings(
+        dataset, tmp_path / "rgb", modality="rgb", epochs=1, image_size=64,
+        image_weights=tmp_path / "resnet18.pth",
+    )  # fmt: skip
+    trainer = Trainer(rgb, log=lambda _m: None)
+    assert trainer.policy.image_encoder is not None
+    started = trainer.policy.image_encoder.state_dict()
+    assert torch.equal(started["layer4.1.conv2.weight"], imagenet["layer4.1.conv2.weight"])
+    trainer.run()
+    _, info = load_checkpoint(tmp_path / "rgb" / "last.pt")
+    assert info.metadata["image_weights_sha256"] == sha256
+
+    torch.save(torchvision_resnet18_state(seed=6), tmp_path / "other.pth")
+    other = replace(rgb, epochs=2, resume=True, image_weights=tmp_path / "other.pth")
+    with pytest.raises(TrainingError, match="another file"):
+        Trainer(other, log=lambda _m: None)
+    with pytest.raises(ValueError, match="no image encoder"):
+        Trainer(replace(rgb, modality="lidar"), log=lambda _m: None)
+    with pytest.raises(TrainingError, match="is not a file"):
+        Trainer(replace(rgb, image_weights=tmp_path / "missing.pth"), log=lambda _m: None)
+    del imagenet["layer3.0.downsample.0.weight"]
+    torch.save(imagenet, tmp_path / "partial.pth")
+    fresh = replace(rgb, out=tmp_path / "partial", image_weights=tmp_path / "partial.pth")
+    with pytest.raises(ValueError, match="missing keys"):
+        Trainer(fresh, log=lambda _m: None)
+
+
+def test_train_command_passes_the_image_weights(
+    dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    torch.save(torchvision_resnet18_state(), tmp_path / "resnet18.pth")
+    common = [str(dataset), "--out", str(tmp_path / "out"), "--epochs", "1", "--no-progress"]
+    weights = ["--image-weights", str(tmp_path / "resnet18.pth"), "--val-bags", "right"]
+    assert run_command(train_command, [*common, "--modality", "lidar", *weights]) == 2
+    assert "the lidar modality has no image encoder" in capsys.readouterr().err
+    rgb = ["--modality", "rgb", "--image-size", "64", *weights]
+    assert run_command(train_command, [*common, *rgb]) == 0
+    _, info = load_checkpoint(tmp_path / "out" / "last.pt")
+    assert info.metadata["image_weights_sha256"] is not None
