@@ -18,7 +18,7 @@ from rosbags.highlevel import AnyReader
 from policy_runtime.training import record_command
 from policy_runtime.training.profiles import JoystickMapping
 from policy_runtime.training.shards import Dataset
-from tests.policy_runtime.training.test_dataset import build
+from tests.policy_runtime.training.drive_bags import build
 
 
 def record(out: Path, *options: str) -> int:

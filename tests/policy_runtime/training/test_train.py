@@ -21,7 +21,7 @@ from policy_runtime.training import evaluate_command, export_command, train_comm
 from policy_runtime.training.shards import Dataset
 from policy_runtime.training.trainer import Trainer, TrainingError, TrainSettings
 from tests.policy_runtime.torchvision_resnet18 import torchvision_resnet18_state
-from tests.policy_runtime.training.test_dataset import build, write_drive_bag
+from tests.policy_runtime.training.drive_bags import build, write_drive_bag
 
 torch.set_num_threads(2)
 
