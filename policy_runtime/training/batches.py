@@ -10,7 +10,7 @@ the first N - 1 samples of a bag have no full history and are not targets.
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -33,6 +33,21 @@ class Batch:
 
     def __len__(self) -> int:
         return len(self.bags)
+
+    def pin_memory(self) -> Batch:
+        """The batch in page-locked memory (what the loader's ``pin_memory`` calls)."""
+
+        def pin(tensor: torch.Tensor | None) -> torch.Tensor | None:
+            return None if tensor is None else tensor.pin_memory()
+
+        return replace(
+            self,
+            voxels=pin(self.voxels),
+            image=pin(self.image),
+            goal=self.goal.pin_memory(),
+            waypoints=self.waypoints.pin_memory(),
+            action=self.action.pin_memory(),
+        )
 
     def to(self, device: torch.device) -> Batch:
         def move(tensor: torch.Tensor | None) -> torch.Tensor | None:
@@ -127,10 +142,14 @@ def loader(
     *,
     shuffle_seed: int | None = None,
     items: Sequence[int] | None = None,
+    workers: int = 0,
+    pin_memory: bool = False,
 ) -> torch.utils.data.DataLoader:
     """Batches in a fixed order, or shuffled across all bags by a generator seeded with
     ``shuffle_seed`` (the same seed, the same order: that is what makes a resumed run equal an
-    uninterrupted one). ``items`` restricts to a subset (one bag's samples)."""
+    uninterrupted one). ``items`` restricts to a subset (one bag's samples). ``workers``
+    processes decode the samples (their order stays the sampler's); ``pin_memory`` pins each
+    batch so that its copy to a GPU is asynchronous."""
     subset = samples if items is None else torch.utils.data.Subset(samples, list(items))
     generator = None
     if shuffle_seed is not None:
@@ -141,5 +160,6 @@ def loader(
         shuffle=shuffle_seed is not None,
         generator=generator,
         collate_fn=collate,
-        num_workers=0,  # the CPUs are shared; decoding is cheap next to the model
+        num_workers=workers,
+        pin_memory=pin_memory,
     )

@@ -48,7 +48,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="LiDAR origin in the robot base frame, metres (no rotation); default: identity",
     )
     build.add_argument(
-        "--every", type=int, default=1, help="keep every k-th labelled scan (2: about 5 Hz)"
+        "--every",
+        type=int,
+        default=None,
+        help="keep every k-th labelled scan (default: every second, about 5 Hz from a 10 Hz "
+        "LiDAR, as the paper did; 1 keeps all)",
     )
     build.add_argument("--no-progress", action="store_true", help="no progress bars")
 
@@ -57,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     from policy_runtime.training.dataset_build import build_dataset
     from policy_runtime.training.demonstrations import ExtractionSpec
 
-    if args.max_dt < 0 or args.max_action_age < 0 or args.every < 1:
+    every = ExtractionSpec.every if args.every is None else args.every
+    if args.max_dt < 0 or args.max_action_age < 0 or every < 1:
         print("--max-dt and --max-action-age must be >= 0, --every >= 1", file=sys.stderr)
         return 2
     profile = PROFILES[args.profile].with_overrides(
@@ -72,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
         max_action_age=args.max_action_age,
         time_source=args.time_source,
         extrinsics=None if args.lidar_offset is None else translation(args.lidar_offset),
-        every=args.every,
+        every=every,
     )
     try:
         manifest = build_dataset(

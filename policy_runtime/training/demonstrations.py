@@ -36,6 +36,11 @@ class BagError(RuntimeError):
     """A bag that cannot be used at all: unreadable, truncated, or missing a needed topic."""
 
 
+PAPER_EVERY = 2
+"""The paper kept every second synchronized scan: samples at about 5 Hz from a 10 Hz LiDAR.
+Neighbouring 10 Hz scans are nearly the same input, so the default follows the paper."""
+
+
 @dataclass(frozen=True)
 class ExtractionSpec:
     """Everything besides the topics that decides which samples a bag yields, and their labels."""
@@ -45,7 +50,7 @@ class ExtractionSpec:
     max_action_age: float = 1.0  # a command older than this is no longer in force, seconds
     time_source: str = "header"  # "header": message stamps (bag time where absent); "bag"
     extrinsics: tuple[tuple[float, ...], ...] | None = None  # LiDAR-to-base 4x4
-    every: int = 1  # keep every k-th labelled scan (the paper kept every second: about 5 Hz)
+    every: int = PAPER_EVERY  # keep every k-th labelled scan
 
 
 @dataclass

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from policy_runtime.protocol import MODALITIES
+from policy_runtime.training.step_choices import PRECISIONS, SCHEDULES
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -47,6 +48,25 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "starts from it instead of from random weights",
     )
     parser.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda[:K]")
+    fast = parser.add_argument_group(
+        "speed and optimization (all off by default: off is the run of before, bit for bit)"
+    )
+    fast.add_argument("--workers", type=int, default=0, help="loader processes (0: in this one)")
+    fast.add_argument("--precision", choices=PRECISIONS, default="fp32", help="fp16: CUDA only")
+    fast.add_argument(
+        "--compile",
+        nargs="?",
+        const="inductor",
+        default=None,
+        metavar="BACKEND",
+        help="torch.compile the training forward pass (default backend: inductor)",
+    )
+    fast.add_argument("--schedule", choices=SCHEDULES, default="constant", help="of the lr")
+    fast.add_argument("--weight-decay", type=float, default=0.0, help="> 0: AdamW")
+    fast.add_argument("--clip-grad-norm", type=float, default=None, metavar="NORM")
+    fast.add_argument(
+        "--patience", type=int, default=None, help="stop after N epochs without a lower loss"
+    )
     parser.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
@@ -74,6 +94,13 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         command_line=tuple(sys.argv),
         image_weights=args.image_weights,
+        workers=args.workers,
+        weight_decay=args.weight_decay,
+        clip_grad_norm=args.clip_grad_norm,
+        schedule=args.schedule,
+        precision=args.precision,
+        patience=args.patience,
+        compile_backend=args.compile,
     )
     try:
         trainer = Trainer(settings)

@@ -44,7 +44,9 @@ from policy_runtime.model import (
 from policy_runtime.perception import ImageSpec
 from policy_runtime.protocol import Modality
 from policy_runtime.training.batches import Batch, DemonstrationSamples, loader
+from policy_runtime.training.optimization import StepOptions, Stepper, should_stop
 from policy_runtime.training.shards import Dataset
+from policy_runtime.training.step_choices import Precision, Schedule
 
 LAST, BEST, STATE, HISTORY = "last.pt", "best.pt", "training_state.pt", "history.csv"
 
@@ -92,6 +94,20 @@ class TrainSettings:
     command_line: tuple[str, ...] = ()
     image_weights: Path | None = None
     """torchvision's ResNet-18 ImageNet file, to start the image encoder's trunk from."""
+    workers: int = 0
+    """Loader processes; 0 decodes in the training process (the samples do not change)."""
+    weight_decay: float = 0.0
+    clip_grad_norm: float | None = None
+    schedule: Schedule = "constant"
+    precision: Precision = "fp32"
+    patience: int | None = None
+    """Stop after this many epochs without a new lowest validation loss (None: never)."""
+    compile_backend: str | None = None
+    """``torch.compile`` the training forward pass with this backend (None: not compiled)."""
+
+    @property
+    def step_options(self) -> StepOptions:
+        return StepOptions(self.weight_decay, self.clip_grad_norm, self.schedule, self.precision)
 
     def checks(self) -> None:
         if self.epochs < 1 or self.batch_size < 1:
@@ -102,6 +118,8 @@ class TrainSettings:
             raise ValueError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
         if self.architecture not in ARCHITECTURES:
             raise ValueError(f"architecture must be one of {', '.join(ARCHITECTURES)}")
+        if self.workers < 0 or (self.patience is not None and self.patience < 1):
+            raise ValueError("workers must be >= 0 and patience >= 1")
         if self.image_weights is not None and self.modality == "lidar":
             raise ValueError("--image-weights: the lidar modality has no image encoder to load")
 
@@ -158,7 +176,7 @@ def _mean(totals: dict[str, float], count: int) -> dict[str, float]:
     return {key: value / max(count, 1) for key, value in totals.items()}
 
 
-def _step_losses(policy: FusionPolicy, batch: Batch, lam: float) -> Any:
+def _step_losses(policy: Callable[..., Any], batch: Batch, lam: float) -> Any:
     pred = policy(batch.voxels, batch.image, batch.goal)
     return bc_loss(pred, (batch.waypoints, batch.action), lam)
 
@@ -211,7 +229,18 @@ class Trainer:
         )
         self.image_weights_sha256 = self._start_from_imagenet(settings)
         self.policy.to(self.device)
-        self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=settings.lr)
+        self.stepper = Stepper(
+            self.policy.parameters(),
+            settings.lr,
+            settings.epochs,
+            settings.step_options,
+            self.device,
+        )
+        if self.device.type == "cuda":
+            torch.backends.cudnn.benchmark = True  # fixed input sizes: pick the fastest kernels
+        self.forward: Callable[..., Any] = self.policy  # the training forward pass
+        if settings.compile_backend is not None:
+            self.forward = torch.compile(self.policy, backend=settings.compile_backend)
         self.curve: list[EpochLosses] = []
         self.start_epoch = 1
         self.best = math.inf
@@ -252,6 +281,7 @@ class Trainer:
         s = self.settings
         for epoch in range(self.start_epoch, s.epochs + 1):
             losses = self._train_epoch(epoch)
+            self.stepper.end_epoch()
             self.curve.append(losses)
             self._save(epoch, losses)
             val = losses.val
@@ -265,6 +295,9 @@ class Trainer:
                     f"action {val['action']:.4f})"
                 )
             )
+            if should_stop([(c.val or c.train)["total"] for c in self.curve], s.patience):
+                self.log(f"stopping early: {s.patience} epoch(s) without a lower loss")
+                break
         return self.curve
 
     def _train_epoch(self, epoch: int) -> EpochLosses:
@@ -274,7 +307,13 @@ class Trainer:
         self.policy.train()
         totals = {"total": 0.0, "plan": 0.0, "action": 0.0}
         count = 0
-        batches = loader(self.train_samples, s.batch_size, shuffle_seed=seed)
+        batches = loader(
+            self.train_samples,
+            s.batch_size,
+            shuffle_seed=seed,
+            workers=s.workers,
+            pin_memory=self.device.type == "cuda",
+        )
         with tqdm(
             batches,
             desc=f"epoch {epoch}/{s.epochs}",
@@ -284,10 +323,9 @@ class Trainer:
             leave=False,
         ) as bar:
             for batch in bar:
-                losses = _step_losses(self.policy, batch.to(self.device), s.lam)
-                self.optimizer.zero_grad(set_to_none=True)
-                losses.total.backward()
-                self.optimizer.step()
+                with self.stepper.autocast():
+                    losses = _step_losses(self.forward, batch.to(self.device), s.lam)
+                self.stepper.step(losses.total)
                 for key in totals:
                     totals[key] += getattr(losses, key).item() * len(batch)
                 count += len(batch)
@@ -322,6 +360,10 @@ class Trainer:
             "lam": s.lam,
             "architecture": s.architecture,
             "image_weights_sha256": self.image_weights_sha256,
+            "weight_decay": s.weight_decay,
+            "clip_grad_norm": s.clip_grad_norm,
+            "schedule": s.schedule,
+            "precision": s.precision,
             "device": str(self.device),
             "torch": str(torch.__version__),  # a TorchVersion would not load weights_only
             "train_loss": losses.train,
@@ -340,11 +382,12 @@ class Trainer:
             "last_sha256": sha256,
             "epoch": epoch,
             "best": self.best,
-            "optimizer": self.optimizer.state_dict(),
+            **self.stepper.state_dict(),
             "history": [asdict(h) for h in self.curve],
             "settings": _settings_key(self.settings),
             "dataset_manifest_sha256": self.dataset.sha256,
             "image_weights_sha256": self.image_weights_sha256,
+            "planned_epochs": self.settings.epochs,
         }
         atomic_torch_save(state, out / STATE)
         _write_history(out / HISTORY, self.curve)
@@ -362,13 +405,19 @@ class Trainer:
             raise TrainingError(
                 f"--resume: settings differ from the interrupted run's {state['settings']}"
             )
+        planned = state.get("planned_epochs")
+        if self.settings.schedule == "cosine" and planned != self.settings.epochs:
+            raise TrainingError(
+                f"--resume: the cosine schedule spans the run's {planned} epochs; "
+                f"resume with --epochs {planned}"
+            )
         started_from = state.get("image_weights_sha256")
         if self.image_weights_sha256 not in (None, started_from):
             raise TrainingError("--resume: --image-weights names another file than the run's")
         self.image_weights_sha256 = started_from
         trained, _info = load_checkpoint(out / LAST, expect_modality=self.settings.modality)
         self.policy.load_state_dict(trained.state_dict())
-        self.optimizer.load_state_dict(state["optimizer"])
+        self.stepper.load_state_dict(state)
         self.curve = [EpochLosses(**h) for h in state["history"]]
         self.best = float(state["best"])
         self.start_epoch = int(state["epoch"]) + 1
@@ -389,6 +438,10 @@ def _settings_key(settings: TrainSettings) -> dict[str, Any]:
         "architecture",
         "history",
         "image_size",
+        "weight_decay",
+        "clip_grad_norm",
+        "schedule",
+        "precision",
     )
     return {key: list(v) if isinstance(v := getattr(settings, key), tuple) else v for key in keep}
 

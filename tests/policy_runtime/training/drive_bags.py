@@ -79,10 +79,11 @@ def circle_pose(t: float, v: float, omega: float, yaw0: float) -> tuple[float, f
 
 
 def build(bags: list[Path], out: Path, *options: str) -> int:
-    """``navstudy dataset build BAGS --out OUT OPTIONS``; its exit status."""
+    """``navstudy dataset build BAGS --out OUT --every 1 OPTIONS`` (every scan, so that the tests
+    count the closed forms' samples; an ``--every`` in ``options`` wins); its exit status."""
     parser = argparse.ArgumentParser()
     dataset_command.configure(parser)
     args = parser.parse_args(
-        ["build", *map(str, bags), "--out", str(out), "--no-progress", *options]
+        ["build", *map(str, bags), "--out", str(out), "--no-progress", "--every", "1", *options]
     )
     return dataset_command.run(args)

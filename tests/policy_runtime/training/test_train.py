@@ -10,14 +10,17 @@ from __future__ import annotations
 import argparse
 import csv
 import hashlib
+import math
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
 import torch
 
-from policy_runtime.model import load_checkpoint
+from policy_runtime.model import bc_loss, load_checkpoint
 from policy_runtime.training import evaluate_command, export_command, train_command
+from policy_runtime.training.batches import loader
+from policy_runtime.training.optimization import epochs_without_improvement, should_stop
 from policy_runtime.training.shards import Dataset
 from policy_runtime.training.trainer import Trainer, TrainingError, TrainSettings
 from tests.policy_runtime.torchvision_resnet18 import torchvision_resnet18_state
@@ -219,3 +222,88 @@ def test_train_command_passes_the_image_weights(
     assert run_command(train_command, [*common, *rgb]) == 0
     _, info = load_checkpoint(tmp_path / "out" / "last.pt")
     assert info.metadata["image_weights_sha256"] is not None
+
+
+def _weights(path: Path) -> dict[str, torch.Tensor]:
+    policy, _ = load_checkpoint(path)
+    return policy.state_dict()
+
+
+def _same_weights(a: Path, b: Path) -> bool:
+    first, second = _weights(a), _weights(b)
+    return all(torch.equal(first[key], second[key]) for key in first)
+
+
+def test_loader_workers_and_compiling_leave_the_run_unchanged(
+    dataset: Path, tmp_path: Path
+) -> None:
+    quiet = {"log": lambda _m: None}
+    Trainer(settings(dataset, tmp_path / "plain", epochs=1), **quiet).run()
+    Trainer(settings(dataset, tmp_path / "workers", epochs=1, workers=2), **quiet).run()
+    compiled = settings(dataset, tmp_path / "compiled", epochs=1, compile_backend="eager")
+    Trainer(compiled, **quiet).run()
+    assert _same_weights(tmp_path / "plain" / "last.pt", tmp_path / "workers" / "last.pt")
+    assert _same_weights(tmp_path / "plain" / "last.pt", tmp_path / "compiled" / "last.pt")
+
+
+def test_schedule_decay_and_precision_change_the_run_and_resume_exactly(
+    dataset: Path, tmp_path: Path
+) -> None:
+    quiet = {"log": lambda _m: None}
+    cosine = settings(dataset, tmp_path / "cosine", schedule="cosine", weight_decay=0.01)
+    whole = Trainer(cosine, **quiet)
+    assert isinstance(whole.stepper.optimizer, torch.optim.AdamW)
+    assert whole.stepper.lr == pytest.approx(1e-3)
+    whole.run()
+    assert whole.stepper.lr == pytest.approx(0.0, abs=1e-12)  # cosine to 0 over the 2 epochs
+
+    def interrupt(message: str) -> None:  # the run is killed once epoch 1 is saved
+        if message.startswith("epoch 1/"):
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        Trainer(replace(cosine, out=tmp_path / "halves"), log=interrupt).run()
+    with pytest.raises(TrainingError, match="resume with --epochs 2"):
+        Trainer(replace(cosine, out=tmp_path / "halves", epochs=3, resume=True), **quiet)
+    resumed = Trainer(replace(cosine, out=tmp_path / "halves", resume=True), **quiet)
+    assert resumed.stepper.lr == pytest.approx(5e-4)  # the schedule continues where it was
+    resumed.run()
+    assert _same_weights(tmp_path / "cosine" / "last.pt", tmp_path / "halves" / "last.pt")
+    _, info = load_checkpoint(tmp_path / "cosine" / "last.pt")
+    assert (info.metadata["schedule"], info.metadata["weight_decay"]) == ("cosine", 0.01)
+
+    Trainer(settings(dataset, tmp_path / "adam"), **quiet).run()
+    assert not _same_weights(tmp_path / "cosine" / "last.pt", tmp_path / "adam" / "last.pt")
+    bf16 = Trainer(settings(dataset, tmp_path / "bf16", epochs=1, precision="bf16"), **quiet)
+    (epoch,) = bf16.run()
+    assert math.isfinite(epoch.train["total"])
+    with pytest.raises(ValueError, match="fp16 needs a CUDA device"):
+        Trainer(settings(dataset, tmp_path / "fp16", precision="fp16", device="cpu"), **quiet)
+
+
+def test_clipping_bounds_the_gradient_norm_of_every_step(dataset: Path, tmp_path: Path) -> None:
+    trainer = Trainer(
+        settings(dataset, tmp_path / "clip", clip_grad_norm=1e-3), log=lambda _m: None
+    )
+    batch = next(iter(loader(trainer.train_samples, 8)))
+    with trainer.stepper.autocast():
+        loss = bc_loss(
+            trainer.policy(batch.voxels, batch.image, batch.goal), (batch.waypoints, batch.action)
+        )
+    trainer.stepper.step(loss.total)
+    grads = [p.grad for p in trainer.policy.parameters() if p.grad is not None]
+    assert torch.linalg.vector_norm(torch.stack([g.norm() for g in grads])) <= 1e-3 * 1.0001
+
+
+def test_early_stopping_waits_patience_epochs_for_a_lower_loss(
+    dataset: Path, tmp_path: Path
+) -> None:
+    assert epochs_without_improvement([3.0, 2.0, 2.5, 2.0]) == 2  # a tie is no improvement
+    assert not should_stop([3.0, 2.0, 2.5], None)
+    assert should_stop([3.0, 2.0, 2.5, 2.4], 2) and not should_stop([3.0, 2.0, 1.0], 1)
+    # A learning rate too small to move float32 losses: every epoch ties the first one.
+    frozen = settings(dataset, tmp_path / "frozen", epochs=5, lr=1e-12, patience=2)
+    logged: list[str] = []
+    curve = Trainer(frozen, log=logged.append).run()
+    assert [c.epoch for c in curve] == [1, 2, 3]
+    assert "stopping early: 2 epoch(s) without a lower loss" in logged
