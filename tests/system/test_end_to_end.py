@@ -107,8 +107,12 @@ def test_small_study_through_the_http_api(stack: httpx.Client) -> None:
             assert armed["ack"]["active"] == trial["planner"]
             assert armed["ack"]["untrained"] is (trial["planner"] == "lidar")
             ok(http.post(f"{path}/start"))
+            # The runtime's trial_ended and the simulator's metrics are two publishers' messages:
+            # either may be stored first, so wait for both.
             ended = wait_for(
-                lambda p=path: (t := ok(http.get(p)))["metrics"] is not None and t,
+                lambda p=path: (
+                    (t := ok(http.get(p)))["metrics"] is not None and t["state"] != "running" and t
+                ),
                 40,
                 f"trial {trial['id']} to end with simulator metrics",
             )
