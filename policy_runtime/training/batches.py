@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from policy_runtime.perception import ImageSpec, VoxelSpec, dense_from_indices, preprocess_image
+from policy_runtime.training.augment import Augmentation, augmented
 from policy_runtime.training.shards import Shard
 
 
@@ -75,8 +76,16 @@ class DemonstrationSamples(torch.utils.data.Dataset):
         history: int,
         voxel_spec: VoxelSpec,
         image_spec: ImageSpec,
+        augmentation: Augmentation | None = None,
     ) -> None:
-        """The specs are the policy's own (a checkpoint's), never assumed defaults."""
+        """The specs are the policy's own (a checkpoint's), never assumed defaults;
+        ``augmentation`` applies to every sample read (the training samples only)."""
+        if augmentation is not None:
+            augmentation.checks(voxel_spec)
+        self.augmentation = (
+            augmentation if augmentation is not None and augmentation.active else None
+        )
+        self.epoch = 0
         self.shards = list(shards)
         self.lidar, self.image, self.history = lidar, image, history
         self.voxel_spec, self.image_spec = voxel_spec, image_spec
@@ -88,6 +97,10 @@ class DemonstrationSamples(torch.utils.data.Dataset):
 
     def __len__(self) -> int:
         return len(self.index)
+
+    def set_epoch(self, epoch: int) -> None:
+        """The epoch the augmentation draws for (set before each epoch's loader starts)."""
+        self.epoch = epoch
 
     def __getitem__(self, item: int) -> dict[str, object]:
         bag, sample = self.index[item]
@@ -110,6 +123,9 @@ class DemonstrationSamples(torch.utils.data.Dataset):
             entry["image"] = torch.stack(
                 [preprocess_image(shard.image(i), spec=self.image_spec) for i in frames]
             )
+        if self.augmentation is not None:
+            generator = self.augmentation.generator(self.epoch, item)
+            return augmented(entry, self.augmentation, generator)
         return entry
 
     def bag_subsets(self) -> Iterator[tuple[str, list[int]]]:

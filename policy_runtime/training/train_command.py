@@ -48,6 +48,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "starts from it instead of from random weights",
     )
     parser.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda[:K]")
+    parser.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    _speed_options(parser)
+    _augmentation_options(parser)
+
+
+def _speed_options(parser: argparse.ArgumentParser) -> None:
     fast = parser.add_argument_group(
         "speed and optimization (all off by default: off is the run of before, bit for bit)"
     )
@@ -67,8 +74,19 @@ def configure(parser: argparse.ArgumentParser) -> None:
     fast.add_argument(
         "--patience", type=int, default=None, help="stop after N epochs without a lower loss"
     )
-    parser.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def _augmentation_options(parser: argparse.ArgumentParser) -> None:
+    augment = parser.add_argument_group("augmentation of the training samples (seeded; off: 0)")
+    augment.add_argument(
+        "--mirror", type=float, default=0.0, metavar="P", help="left-right mirror, probability"
+    )
+    augment.add_argument(
+        "--color-jitter", type=float, default=0.0, metavar="J", help="contrast/brightness, +-J"
+    )
+    augment.add_argument(
+        "--point-dropout", type=float, default=0.0, metavar="P", help="share of voxels dropped"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -101,6 +119,9 @@ def run(args: argparse.Namespace) -> int:
         precision=args.precision,
         patience=args.patience,
         compile_backend=args.compile,
+        mirror=args.mirror,
+        color_jitter=args.color_jitter,
+        point_dropout=args.point_dropout,
     )
     try:
         trainer = Trainer(settings)

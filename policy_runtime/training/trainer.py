@@ -43,6 +43,7 @@ from policy_runtime.model import (
 )
 from policy_runtime.perception import ImageSpec
 from policy_runtime.protocol import Modality
+from policy_runtime.training.augment import Augmentation
 from policy_runtime.training.batches import Batch, DemonstrationSamples, loader
 from policy_runtime.training.optimization import StepOptions, Stepper, should_stop
 from policy_runtime.training.shards import Dataset
@@ -104,6 +105,14 @@ class TrainSettings:
     """Stop after this many epochs without a new lowest validation loss (None: never)."""
     compile_backend: str | None = None
     """``torch.compile`` the training forward pass with this backend (None: not compiled)."""
+    mirror: float = 0.0
+    color_jitter: float = 0.0
+    point_dropout: float = 0.0
+
+    @property
+    def augmentation(self) -> Augmentation:
+        """The training samples' augmentation, seeded by the run's seed."""
+        return Augmentation(self.mirror, self.color_jitter, self.point_dropout, seed=self.seed)
 
     @property
     def step_options(self) -> StepOptions:
@@ -244,7 +253,7 @@ class Trainer:
         self.curve: list[EpochLosses] = []
         self.start_epoch = 1
         self.best = math.inf
-        self.train_samples = self._samples(self.split.train)
+        self.train_samples = self._samples(self.split.train, settings.augmentation)
         self.val_samples = self._samples(self.split.val) if self.split.val else None
         if len(self.train_samples) == 0:
             raise TrainingError(f"the training bags {self.split.train} hold no sample")
@@ -267,7 +276,9 @@ class Trainer:
             self.log(f"image encoder starts from {settings.image_weights} (sha256 {sha256[:12]})")
         return sha256
 
-    def _samples(self, bags: Sequence[str]) -> DemonstrationSamples:
+    def _samples(
+        self, bags: Sequence[str], augmentation: Augmentation | None = None
+    ) -> DemonstrationSamples:
         return DemonstrationSamples(
             [self.dataset.shards[name] for name in bags],
             lidar=self.policy.uses_lidar,
@@ -275,6 +286,7 @@ class Trainer:
             history=self.policy.history,
             voxel_spec=self.policy.voxel_spec,
             image_spec=self.policy.image_spec,
+            augmentation=augmentation,
         )
 
     def run(self) -> list[EpochLosses]:
@@ -307,6 +319,7 @@ class Trainer:
         self.policy.train()
         totals = {"total": 0.0, "plan": 0.0, "action": 0.0}
         count = 0
+        self.train_samples.set_epoch(epoch)
         batches = loader(
             self.train_samples,
             s.batch_size,
@@ -364,6 +377,7 @@ class Trainer:
             "clip_grad_norm": s.clip_grad_norm,
             "schedule": s.schedule,
             "precision": s.precision,
+            "augmentation": asdict(s.augmentation),
             "device": str(self.device),
             "torch": str(torch.__version__),  # a TorchVersion would not load weights_only
             "train_loss": losses.train,
@@ -442,6 +456,9 @@ def _settings_key(settings: TrainSettings) -> dict[str, Any]:
         "clip_grad_norm",
         "schedule",
         "precision",
+        "mirror",
+        "color_jitter",
+        "point_dropout",
     )
     return {key: list(v) if isinstance(v := getattr(settings, key), tuple) else v for key in keep}
 

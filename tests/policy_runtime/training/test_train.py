@@ -17,12 +17,14 @@ from pathlib import Path
 import pytest
 import torch
 
-from policy_runtime.model import bc_loss, load_checkpoint
+from policy_runtime.model import FusionPolicy, bc_loss, load_checkpoint
+from policy_runtime.perception import ImageSpec, VoxelSpec
 from policy_runtime.training import evaluate_command, export_command, train_command
-from policy_runtime.training.batches import loader
+from policy_runtime.training.augment import Augmentation, augmented, mirrored
+from policy_runtime.training.batches import DemonstrationSamples, loader
 from policy_runtime.training.optimization import epochs_without_improvement, should_stop
 from policy_runtime.training.shards import Dataset
-from policy_runtime.training.trainer import Trainer, TrainingError, TrainSettings
+from policy_runtime.training.trainer import ARCHITECTURES, Trainer, TrainingError, TrainSettings
 from tests.policy_runtime.torchvision_resnet18 import torchvision_resnet18_state
 from tests.policy_runtime.training.drive_bags import build, write_drive_bag
 
@@ -307,3 +309,62 @@ def test_early_stopping_waits_patience_epochs_for_a_lower_loss(
     curve = Trainer(frozen, log=logged.append).run()
     assert [c.epoch for c in curve] == [1, 2, 3]
     assert "stopping early: 2 epoch(s) without a lower loss" in logged
+
+
+def _samples(dataset: Path, augmentation: Augmentation | None = None) -> DemonstrationSamples:
+    policy = FusionPolicy("multimodal", ARCHITECTURES["compact"], image_spec=ImageSpec(size=32))
+    return DemonstrationSamples(
+        list(Dataset(dataset).shards.values()),
+        lidar=True,
+        image=True,
+        history=1,
+        voxel_spec=policy.voxel_spec,
+        image_spec=policy.image_spec,
+        augmentation=augmentation,
+    )
+
+
+def test_a_mirrored_sample_has_mirrored_labels_and_mirroring_twice_is_the_identity(
+    dataset: Path,
+) -> None:
+    plain = _samples(dataset)[0]
+    flipped = mirrored(plain)
+    assert torch.equal(flipped["goal"], plain["goal"] * torch.tensor([1.0, -1.0]))
+    assert torch.equal(flipped["waypoints"][:, 0], plain["waypoints"][:, 0])
+    assert torch.equal(flipped["waypoints"][:, 1], -plain["waypoints"][:, 1])
+    (v, omega), (v_m, omega_m) = plain["action"].tolist(), flipped["action"].tolist()
+    assert (v_m, omega_m) == (v, -omega) and omega != 0.0  # the bag turns: the sign is seen
+    cells = plain["voxels"][0].nonzero()
+    y_cells = plain["voxels"].shape[2]
+    for x, y, z in cells[:50].tolist():
+        assert flipped["voxels"][0, x, y_cells - 1 - y, z]
+    assert torch.equal(flipped["image"][0, :, :, 0], plain["image"][0, :, :, -1])
+    twice = mirrored(flipped)
+    assert all(torch.equal(twice[key], plain[key]) for key in plain if key != "bag")
+
+
+def test_augmentation_is_seeded_per_sample_and_bounded(dataset: Path, tmp_path: Path) -> None:
+    strong = Augmentation(mirror=1.0, color_jitter=0.3, point_dropout=0.5, seed=4)
+    samples = _samples(dataset, strong)
+    samples.set_epoch(2)
+    first, again = samples[3], samples[3]
+    assert all(torch.equal(first[key], again[key]) for key in first if key != "bag")
+    plain = _samples(dataset)[3]
+    assert torch.equal(first["goal"], mirrored(plain)["goal"])  # mirror probability 1
+    assert not (first["voxels"] & ~mirrored(plain)["voxels"]).any()  # dropout only removes
+    full = {**plain, "voxels": torch.ones((1, 20, 20, 10), dtype=torch.bool)}
+    dropped = augmented(full, Augmentation(point_dropout=0.5), torch.Generator().manual_seed(0))
+    assert 0.45 < dropped["voxels"].float().mean() < 0.55
+    samples.set_epoch(3)
+    assert not torch.equal(samples[3]["voxels"], first["voxels"])  # another epoch, other draws
+    with pytest.raises(ValueError, match="must lie in"):
+        Augmentation(mirror=1.5)
+    with pytest.raises(ValueError, match="symmetric in y"):
+        Augmentation(mirror=0.5).checks(VoxelSpec(lower=(0.0, -2.0, 0.0), upper=(8.0, 3.0, 2.5)))
+    # With augmentation on, the run still does not depend on the loader's workers.
+    augmenting = {"mirror": 0.5, "point_dropout": 0.2, "epochs": 1}
+    Trainer(settings(dataset, tmp_path / "w0", **augmenting), log=lambda _m: None).run()
+    Trainer(settings(dataset, tmp_path / "w2", workers=2, **augmenting), log=lambda _m: None).run()
+    assert _same_weights(tmp_path / "w0" / "last.pt", tmp_path / "w2" / "last.pt")
+    _, info = load_checkpoint(tmp_path / "w0" / "last.pt")
+    assert info.metadata["augmentation"]["mirror"] == 0.5
