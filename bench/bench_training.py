@@ -63,11 +63,10 @@ def make_dataset(folder: Path, bags: int, seconds: float) -> Dataset:
     return Dataset(folder / "dataset")
 
 
-def loading_rate(dataset: Dataset, modality: str, workers: int, batch_size: int) -> float:
-    """Samples a second through the loader alone, over every sample once (after one warm-up
-    batch, which also starts the workers)."""
+def training_samples(dataset: Dataset, modality: str) -> DemonstrationSamples:
+    """Every sample of the dataset as the modality's policy reads it (its own specs)."""
     policy = FusionPolicy(modality)
-    samples = DemonstrationSamples(
+    return DemonstrationSamples(
         list(dataset.shards.values()),
         lidar=policy.uses_lidar,
         image=policy.uses_image,
@@ -75,13 +74,19 @@ def loading_rate(dataset: Dataset, modality: str, workers: int, batch_size: int)
         voxel_spec=policy.voxel_spec,
         image_spec=policy.image_spec,
     )
+
+
+def loading_rate(samples: DemonstrationSamples, workers: int, batch_size: int) -> float:
+    """Samples a second through the loader alone, over every sample once after one warm-up
+    batch (which also starts the workers)."""
     batches = iter(loader(samples, batch_size, shuffle_seed=0, workers=workers))
-    first = next(batches)
+    next(batches)
     start, count = time.perf_counter(), 0
     for batch in batches:
         count += len(batch)
-    elapsed = time.perf_counter() - start
-    return count / elapsed if count else len(first) / max(elapsed, 1e-9)
+    if count == 0:
+        raise SystemExit("too few samples for a rate: give --seconds or --bags more")
+    return count / (time.perf_counter() - start)
 
 
 def training_rate(
@@ -129,8 +134,9 @@ def main() -> None:
             f"{'modality':<11} {'workers':>7} {'loading samples/s':>18} {'training samples/s':>19}"
         )
         for modality in MODALITIES:
+            samples = training_samples(dataset, modality)
             for workers in (0, 2):
-                load = loading_rate(dataset, modality, workers, args.batch_size)
+                load = loading_rate(samples, workers, args.batch_size)
                 train = training_rate(dataset, folder, modality, workers, args)
                 print(f"{modality:<11} {workers:>7} {load:>18.1f} {train:>19.1f}")
 

@@ -26,6 +26,7 @@ from questionnaires import Instrument, InstrumentError, ScoredItem, load_instrum
 from service import audit
 from service.db.models import ItemResponse, Participant, QuestionnaireResponse, Study, Trial
 from service.db.models import TrialState as S
+from service.db.rows import stored_id
 from service.errors import Conflict, FieldError
 from service.trials import get_trial, mark_responded
 
@@ -95,11 +96,10 @@ def record_response(
     committed in between: :func:`_replay_or_refuse` checks for that once, whichever it was."""
     trial = get_trial(db, trial_id)
     respondent = _respondent(db, trial, participant_code)
-    assert respondent.id is not None, "a stored participant has an id"
     sheet = _Sheet(
         key=idempotency_key,
         trial_id=trial_id,
-        respondent_id=respondent.id,
+        respondent_id=stored_id(respondent),
         respondent_code=respondent.code,
         digest=payload_digest(respondent.code, instrument_id, answers),
     )
@@ -119,7 +119,6 @@ def _replay(db: Session, sheet: _Sheet) -> StoredResponse | None:
     ).first()
     if stored is None:
         return None
-    assert stored.id is not None, "a stored response has an id"
     if stored.trial_id != sheet.trial_id or stored.participant_id != sheet.respondent_id:
         raise Conflict(
             "idempotency_key is already used by another answer sheet: a key names one sheet, "
@@ -131,7 +130,7 @@ def _replay(db: Session, sheet: _Sheet) -> StoredResponse | None:
             "this trial: a retry must repeat the stored answers",
             response_id=stored.id,
         )
-    return StoredResponse(stored, items_of(db, stored.id), created=False)
+    return StoredResponse(stored, items_of(db, stored_id(stored)), created=False)
 
 
 def _replay_or_refuse(
@@ -179,10 +178,9 @@ def _store(
     )
     db.add(response)
     db.flush()
-    assert response.id is not None, "a flushed response has an id"
     items = [
         ItemResponse(
-            response_id=response.id,
+            response_id=stored_id(response),
             position=position,
             item=item.item,
             raw=item.raw,
@@ -248,8 +246,7 @@ def _respond_when_all_answered(db: Session, trial: Trial, actor: str) -> None:
         )
     )
     if expected_respondents(trial) <= answered:
-        assert trial.id is not None, "a stored trial has an id"
-        mark_responded(db, get_trial(db, trial.id, lock=True), actor)
+        mark_responded(db, get_trial(db, stored_id(trial), lock=True), actor)
 
 
 def _respondent(db: Session, trial: Trial, code: str | None) -> Participant:

@@ -32,6 +32,7 @@ from analysis import ERROR_BARS, TidyDataError, run_analysis
 from service import audit
 from service.auth import Actor
 from service.db.models import Study
+from service.db.rows import stored_id
 from service.errors import Conflict, FieldError, NotFound
 from service.export import TIDY_COLUMNS, tidy_rows, withdrawn_left_out
 from service.settings import Settings
@@ -128,9 +129,9 @@ def read_analysis(
     ``analysis.read`` and committed before the caller answers."""
     error_bar = checked_error_bar(error_bar)
     frame = export_frame(db, study, include_withdrawn)
-    planners = [p.name for p in planners_of(db, _id(study))]
-    scenarios = [s.name for s in scenarios_of(db, _id(study))]
-    left_out = withdrawn_left_out(db, _id(study), include_withdrawn)
+    planners = [p.name for p in planners_of(db, stored_id(study))]
+    scenarios = [s.name for s in scenarios_of(db, stored_id(study))]
+    left_out = withdrawn_left_out(db, stored_id(study), include_withdrawn)
     result, problem = None, None
     if not frame.empty:
         try:
@@ -178,11 +179,11 @@ def read_analysis_file(
     frame = export_frame(db, study, include_withdrawn)
     if frame.empty:
         raise Conflict("no responses yet: the analysis runs once a questionnaire is stored")
-    planners = [p.name for p in planners_of(db, _id(study))]
+    planners = [p.name for p in planners_of(db, stored_id(study))]
     result = analyze(settings, study, frame, checked_error_bar(error_bar), planners)
     if name not in result.files:
         raise NotFound(f"no analysis file {name!r}; known: {', '.join(result.files)}")
-    left_out = withdrawn_left_out(db, _id(study), include_withdrawn)
+    left_out = withdrawn_left_out(db, stored_id(study), include_withdrawn)
     _audit_read(
         db,
         actor,
@@ -200,7 +201,7 @@ def read_analysis_file(
 
 def export_frame(db: Session, study: Study, include_withdrawn: bool) -> pd.DataFrame:
     """The study's tidy export as a frame (the columns even when there is no row)."""
-    rows = tidy_rows(db, _id(study), include_withdrawn=include_withdrawn)
+    rows = tidy_rows(db, stored_id(study), include_withdrawn=include_withdrawn)
     return pd.DataFrame(list(rows), columns=list(TIDY_COLUMNS))
 
 
@@ -322,8 +323,3 @@ def _audit_read(
         **detail,
     )
     db.commit()
-
-
-def _id(study: Study) -> int:
-    assert study.id is not None, "a stored study has an id"
-    return study.id

@@ -28,6 +28,7 @@ from service.api.schemas import (
 )
 from service.auth import Admin, Caller, Staff
 from service.db.models import ApiToken, User
+from service.db.rows import stored_id
 from service.deps import get_db
 from service.errors import FieldError, NotFound
 from service.timestamps import utc_iso
@@ -61,9 +62,8 @@ class RoleChange(BaseModel):
 
 
 def _token_listed(row: ApiToken, username: str) -> TokenListed:
-    assert row.id is not None, "a stored token has an id"
     return TokenListed(
-        id=row.id,
+        id=stored_id(row),
         name=row.name,
         username=username,
         created_at=row.created_at,
