@@ -22,9 +22,10 @@ import torch
 
 from policy_runtime.model import bc_loss, load_checkpoint
 from policy_runtime.perception import VoxelSpec
-from policy_runtime.training.batches import DemonstrationSamples, loader
+from policy_runtime.training.batches import DemonstrationSamples
 from policy_runtime.training.labels import PlanSpec
 from policy_runtime.training.shards import Dataset, unique_name
+from policy_runtime.training.trainer import evaluate_losses
 
 CLASSICAL = "classical"
 """The name the runtime's dynamic-window planner goes by here and in the simulator's trials, on
@@ -86,27 +87,18 @@ def evaluate_checkpoints(
             voxel_spec=policy.voxel_spec,
             image_spec=policy.image_spec,
         )
-        with torch.no_grad():
-            for name, items in samples.bag_subsets():
-                plan = action = 0.0
-                for batch in loader(samples, batch_size, items=items):
-                    batch = batch.to(device)
-                    pred = policy(batch.voxels, batch.image, batch.goal)
-                    losses = bc_loss(pred, (batch.waypoints, batch.action))
-                    plan += float(losses.plan) * len(batch)
-                    action += float(losses.action) * len(batch)
-                count = max(len(items), 1)
-                results.append(
-                    BagLoss(
-                        label,
-                        str(path),
-                        info.sha256,
-                        name,
-                        len(items),
-                        plan / count,
-                        action / count,
-                    )
+        for name, losses in evaluate_losses(policy, samples, batch_size, 1.0, device).items():
+            results.append(
+                BagLoss(
+                    label,
+                    str(path),
+                    info.sha256,
+                    name,
+                    int(losses["samples"]),
+                    losses["plan"],
+                    losses["action"],
                 )
+            )
     return results
 
 
