@@ -14,7 +14,8 @@ Public API::
         policy.modality, policy.history (N), policy.uses_lidar, policy.uses_image,
         policy.voxel_spec, policy.image_spec, policy.config, policy.parameter_count(),
         policy.load_imagenet_weights(path)                    # torchvision resnet18 file
-    bc_loss(pred, target, lam=1.0) -> BCLoss(total, plan, action)   # MSE(waypoints) + lam*L1(v, w)
+    bc_loss(pred, target, lam=1.0, predicted=None)   # MSE(predicted waypoints) + lam*L1(v, w)
+        -> BCLoss(total, plan, action)
     save_checkpoint(path, policy, metadata=None) -> sha256 hex
     load_checkpoint(path, map_location=None, expect_modality=None, *,
                     expect_voxel_spec=None, expect_image_spec=None)

@@ -24,6 +24,10 @@ def check_modality(modality: str) -> Modality:
     raise ValueError(f"modality must be one of {', '.join(MODALITIES)}; got {modality!r}")
 
 
+_ADDED_LATER: dict[str, Any] = {"goal_waypoints": 0}
+"""Fields newer than the first checkpoints, with the value that reproduces those checkpoints."""
+
+
 @dataclass(frozen=True)
 class PolicyConfig:
     """Sizes of every stage; see :class:`~policy_runtime.model.policy.FusionPolicy`.
@@ -31,6 +35,12 @@ class PolicyConfig:
     ``goal_scale`` and ``plan_scale`` (metres) and ``action_scale`` (m/s, rad/s) map physical
     inputs and outputs to and from unit-sized network values, so the interface stays in physical
     units while the layers see well-conditioned numbers.
+
+    ``goal_waypoints`` trailing waypoints of the ``waypoints`` are the goal by construction (the
+    paper's fifth waypoint lies 2.5 m along the path, where the goal is): the network predicts
+    the others and appends the goal input there, as the reference implementation does, so that
+    nothing is spent on learning to copy an input. Checkpoints written before the field existed
+    predicted every waypoint and load with 0.
     """
 
     history: int = 1
@@ -42,6 +52,7 @@ class PolicyConfig:
     rnn_hidden: int = 256
     fusion_hidden: int = 512
     waypoints: int = 5
+    goal_waypoints: int = 1
     plan_features: int = 128
     transformer_width: int = 128
     transformer_heads: int = 4
@@ -64,6 +75,16 @@ class PolicyConfig:
             raise ValueError("PolicyConfig.lidar_channels must be three positive widths")
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"PolicyConfig.dropout must be in [0, 1), got {self.dropout}")
+        if not 0 <= self.goal_waypoints < self.waypoints:
+            raise ValueError(
+                f"PolicyConfig.goal_waypoints must lie in [0, waypoints={self.waypoints}), "
+                f"got {self.goal_waypoints}"
+            )
+
+    @property
+    def predicted_waypoints(self) -> int:
+        """Waypoints the network predicts; the rest are the goal."""
+        return self.waypoints - self.goal_waypoints
 
     def to_dict(self) -> dict[str, Any]:
         data = asdict(self)
@@ -73,6 +94,7 @@ class PolicyConfig:
     def from_dict(cls, data: dict[str, Any]) -> PolicyConfig:
         """Rebuild from :meth:`to_dict`; unknown or missing keys are an error, not a guess."""
         names = {f.name for f in fields(cls)}
+        data = {**_ADDED_LATER, **data}
         unknown, missing = set(data) - names, names - set(data)
         if unknown or missing:
             raise ValueError(

@@ -5,7 +5,8 @@ ResNet-18 for images), its embedding concatenated with the goal embedding, and a
 N frames of history (a real time axis: one sample's frames only, never the batch). Then
 
 * global plan: the RNN outputs of all branches, concatenated (fusion place 1), through an MLP
-  to ``waypoints`` (B, 5, 2) in metres, base frame;
+  to ``waypoints`` (B, 5, 2) in metres, base frame (the last one the goal itself, appended; see
+  :class:`~policy_runtime.model.config.PolicyConfig`);
 * local plan: the waypoints through another MLP to one token, each branch's RNN output to one
   token (fusion place 2), a small transformer over these 2 or 3 tokens of the same sample, and
   a final MLP to ``action`` (B, 2) = (v in m/s, omega in rad/s).
@@ -99,7 +100,7 @@ class FusionPolicy(nn.Module):
             branches * c.rnn_hidden,
             c.fusion_hidden,
             c.fusion_hidden,
-            2 * c.waypoints,
+            2 * c.predicted_waypoints,
             dropout=c.dropout,
         )
         self.plan_encoder = _mlp(2 * c.waypoints, c.plan_features, c.transformer_width)
@@ -196,9 +197,12 @@ class FusionPolicy(nn.Module):
         for _name, features, rnn in branches:
             outputs, _ = rnn(torch.cat((features, goal_sequence), dim=2))
             memories.append(outputs[:, -1])
-        plan = self.plan_mlp(torch.cat(memories, dim=1))
-        waypoints = plan.view(batch, c.waypoints, 2) * c.plan_scale
-        tokens = [self.plan_encoder(plan)]
+        predicted = self.plan_mlp(torch.cat(memories, dim=1)).view(batch, -1, 2)
+        # The goal waypoints are the goal input exactly; the plan token sees them unit-sized.
+        at_goal = goal.unsqueeze(1).expand(-1, c.goal_waypoints, -1)
+        waypoints = torch.cat((predicted * c.plan_scale, at_goal), dim=1)
+        plan = torch.cat((predicted, at_goal / c.plan_scale), dim=1)
+        tokens = [self.plan_encoder(plan.flatten(1))]
         tokens += [
             project(memory) for project, memory in zip(self.branch_tokens, memories, strict=True)
         ]

@@ -1,8 +1,9 @@
 """Test loss per bag of checkpoints and the classical planner (``navstudy evaluate``).
 
-For each checkpoint, and for the runtime's dynamic-window planner on the same inputs, the
-global-plan loss (waypoint MSE) and local-plan loss ((v, omega) L1) on each test bag; written as
-``test_loss.csv`` and the paper's plots (``test_loss_per_bag.png``, ``average_test_loss.png``, and
+For each checkpoint, and for the runtime's dynamic-window planner on the same inputs, every
+metric of the global plan (waypoint L1 and MSE, ADE, FDE, per-waypoint error, in metres) and of
+the local plan ((v, omega) L1, v and omega MAE) on each test bag; written as ``test_loss.csv``
+and the paper's plots (``test_loss_per_bag.png``, ``average_test_loss.png``, and
 ``learning_curves.png`` from the ``history.csv`` beside checkpoints that ``navstudy train`` wrote).
 Test bags default to those no given checkpoint trained on.
 """
@@ -10,6 +11,7 @@ Test bags default to those no given checkpoint trained on.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -50,11 +52,13 @@ def run(args: argparse.Namespace) -> int:
     }
     curves = evaluation.plot_learning_curves(histories, args.out)
     figures += [curves] if curves is not None else []
-    print(f"{'planner':<14}{'bag':<24}{'samples':>8}{'global':>10}{'local':>10}")
+    shown = ("plan_l1", "ade", "fde", "v_mae", "omega_mae")
+    print(f"{'planner':<14}{'bag':<24}{'samples':>8}" + "".join(f"{n:>10}" for n in shown))
     for row in results:
+        m = row.metrics
         print(
-            f"{row.planner:<14}{row.bag:<24}{row.samples:>8}"
-            f"{row.global_plan_loss:>10.4f}{row.local_plan_loss:>10.4f}"
+            f"{row.planner:<14}{row.bag:<24}{int(m['samples']):>8}"
+            + "".join(f"{m.get(n, math.nan):>10.4f}" for n in shown)
         )
     print(f"wrote {args.out / 'test_loss.csv'}, " + ", ".join(str(f) for f in figures))
     return 0

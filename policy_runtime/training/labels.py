@@ -2,9 +2,15 @@
 
 The paper's global plan is five waypoints 0.5 m apart on the future robot odometry and its goal
 the point 2.5 m ahead on it. "Apart" is taken along the driven path (arc length), so a robot that
-stands still or turns on the spot does not produce a plan of coincident points, and a sample whose
-remaining path is shorter than the goal distance has no full plan and is dropped. Everything is
+stands still or turns on the spot does not produce a plan of coincident points. Everything is
 expressed in the robot frame at the scan time (x forward, y left), as the model sees it.
+
+Near the end of a bag less than 2.5 m of path is left. Those samples are kept, with the goal at
+the path's end and every waypoint past it padded at the goal, because at run time the goal
+shrinks the same way as the robot nears it: a model that never saw a goal closer than 2.5 m
+would meet such inputs only when it matters most. A sample with less than ``min_goal_distance``
+of path left is dropped: there the runtime has already ended the trial (its goal tolerance is
+0.3 m), and the demonstrator is standing still at the end of the recording.
 """
 
 from __future__ import annotations
@@ -21,15 +27,18 @@ class PlanSpec:
     waypoint_count: int = 5
     waypoint_spacing: float = 0.5
     goal_distance: float = 2.5
+    min_goal_distance: float = 0.3
 
     @property
     def waypoint_distances(self) -> np.ndarray:
         return self.waypoint_spacing * np.arange(1, self.waypoint_count + 1, dtype=np.float64)
 
     @property
-    def horizon(self) -> float:
-        """Path length a sample needs ahead of it to have both a full plan and a goal."""
-        return max(float(self.waypoint_distances[-1]), self.goal_distance)
+    def scored_waypoints(self) -> int:
+        """How many leading waypoints lie before the goal distance; the rest are the goal itself
+        on a full plan (the paper's fifth waypoint, 2.5 m along, is its goal), so the model
+        appends the goal there and neither the loss nor the metrics spend anything on them."""
+        return int(np.count_nonzero(self.waypoint_distances < self.goal_distance - 1e-9))
 
     def to_json(self) -> dict[str, float]:
         return asdict(self)
@@ -68,17 +77,20 @@ class Trajectory:
         )
 
     def plan_at(self, stamp: float, spec: PlanSpec) -> tuple[np.ndarray, np.ndarray] | None:
-        """(waypoints (K, 2), goal (2,)) in the robot frame at ``stamp``; None without a full plan.
+        """(waypoints (K, 2), goal (2,)) in the robot frame at ``stamp``; None when less than
+        ``spec.min_goal_distance`` of path is left.
 
         The points are interpolated on the odometry polyline at the spec's arc lengths past the
-        robot's position at ``stamp``.
+        robot's position at ``stamp``, each capped at the path's end (the padding at the goal).
         """
         if not self.covers(stamp):
             return None
         origin, yaw, arc_now = self.pose_at(stamp)
-        if self.arc[-1] - arc_now < spec.horizon:
+        left = self.arc[-1] - arc_now
+        if left < spec.min_goal_distance:
             return None
-        distances = arc_now + np.append(spec.waypoint_distances, spec.goal_distance)
+        ahead = np.append(spec.waypoint_distances, spec.goal_distance)
+        distances = arc_now + np.minimum(ahead, min(left, spec.goal_distance))
         # Where the robot stood still, arc length repeats; np.interp takes the first such point,
         # which is the same position, so the result is well defined.
         points = np.stack(

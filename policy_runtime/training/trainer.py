@@ -13,6 +13,11 @@ Why it is built this way:
   atomically. ``best.pt`` is the epoch with the lowest validation loss: the file to ship.
 - Every checkpoint's metadata holds the dataset manifest's sha256, the split and the command line,
   so a checkpoint says what it was trained on and how.
+- The test bags (``test_bags``) are scored every epoch with every metric of
+  :mod:`~policy_runtime.training.metrics`, as the paper's test-loss-per-epoch figures need; they
+  never choose ``best.pt`` or stop a run (validation does), so they stay unseen by training.
+- The network's plan length and its voxel grid come from the dataset's manifest (its plan and
+  voxel specs), so that a model predicts the labels and sees the voxels the dataset holds.
 """
 
 from __future__ import annotations
@@ -41,10 +46,19 @@ from policy_runtime.model import (
     save_checkpoint,
     select_device,
 )
-from policy_runtime.perception import ImageSpec
+from policy_runtime.perception import ImageSpec, VoxelSpec
 from policy_runtime.protocol import Modality
 from policy_runtime.training.augment import Augmentation
 from policy_runtime.training.batches import Batch, DemonstrationSamples, loader
+from policy_runtime.training.labels import PlanSpec
+from policy_runtime.training.metrics import (
+    LOSS_NAMES,
+    METRIC_NAMES,
+    MetricTotals,
+    pooled,
+    sample_metrics,
+    waypoint_names,
+)
 from policy_runtime.training.optimization import StepOptions, Stepper, should_stop
 from policy_runtime.training.shards import Dataset
 from policy_runtime.training.step_choices import Precision, Schedule
@@ -108,6 +122,8 @@ class TrainSettings:
     mirror: float = 0.0
     color_jitter: float = 0.0
     point_dropout: float = 0.0
+    extrinsic_noise_m: float = 0.0
+    extrinsic_noise_rad: float = 0.0
 
     @property
     def augmentation(self) -> Augmentation:
@@ -144,10 +160,15 @@ class Split:
 
 @dataclass
 class EpochLosses:
+    """One epoch's training losses, and every metric on the validation and the test bags (per
+    bag, and pooled over them)."""
+
     epoch: int
     train: dict[str, float]
     val: dict[str, float] | None
     val_per_bag: dict[str, dict[str, float]] = field(default_factory=dict)
+    test: dict[str, float] | None = None
+    test_per_bag: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
 class TrainingError(ValueError):
@@ -185,40 +206,32 @@ def _mean(totals: dict[str, float], count: int) -> dict[str, float]:
     return {key: value / max(count, 1) for key, value in totals.items()}
 
 
-def _step_losses(policy: Callable[..., Any], batch: Batch, lam: float) -> Any:
+def _step_losses(policy: Callable[..., Any], batch: Batch, lam: float, predicted: int) -> Any:
     pred = policy(batch.voxels, batch.image, batch.goal)
-    return bc_loss(pred, (batch.waypoints, batch.action), lam)
+    return bc_loss(pred, (batch.waypoints, batch.action), lam, predicted)
 
 
-def evaluate_losses(
+def evaluate_per_bag(
     policy: FusionPolicy,
     samples: DemonstrationSamples,
     batch_size: int,
     lam: float,
     device: torch.device,
+    scored: int,
 ) -> dict[str, dict[str, float]]:
-    """Mean plan (waypoint MSE), action (v, omega L1) and total loss per bag, eval mode."""
+    """Every metric of :func:`~policy_runtime.training.metrics.sample_metrics` per bag, over its
+    ``scored`` leading waypoints, in eval mode."""
     policy.eval()
     results = {}
     with torch.no_grad():
         for name, items in samples.bag_subsets():
-            totals = {"total": 0.0, "plan": 0.0, "action": 0.0}
+            totals = MetricTotals()
             for batch in loader(samples, batch_size, items=items):
-                losses = _step_losses(policy, batch.to(device), lam)
-                for key in totals:
-                    totals[key] += getattr(losses, key).item() * len(batch)
-            results[name] = _mean(totals, len(items))
-            results[name]["samples"] = float(len(items))
+                batch = batch.to(device)
+                pred = policy(batch.voxels, batch.image, batch.goal)
+                totals.add(sample_metrics(pred, (batch.waypoints, batch.action), scored, lam))
+            results[name] = totals.means()
     return results
-
-
-def _pooled(per_bag: dict[str, dict[str, float]]) -> dict[str, float]:
-    """Sample-weighted mean over bags."""
-    count = sum(r["samples"] for r in per_bag.values())
-    return {
-        key: sum(r[key] * r["samples"] for r in per_bag.values()) / max(count, 1.0)
-        for key in ("total", "plan", "action")
-    }
 
 
 class Trainer:
@@ -231,10 +244,21 @@ class Trainer:
         self.split = split_bags(list(self.dataset.shards), settings)
         self.device = select_device(settings.device)
         torch.manual_seed(settings.seed)
-        config = ARCHITECTURES[settings.architecture]
-        config = PolicyConfig.from_dict({**config.to_dict(), "history": settings.history})
+        self.plan_spec = PlanSpec(**self.dataset.manifest["plan"])
+        self.scored = self.plan_spec.scored_waypoints
+        config = PolicyConfig.from_dict(
+            {
+                **ARCHITECTURES[settings.architecture].to_dict(),
+                "history": settings.history,
+                "waypoints": self.plan_spec.waypoint_count,
+                "goal_waypoints": self.plan_spec.waypoint_count - self.scored,
+            }
+        )
         self.policy = FusionPolicy(
-            settings.modality, config, image_spec=ImageSpec(size=settings.image_size)
+            settings.modality,
+            config,
+            voxel_spec=VoxelSpec.from_dict(self.dataset.manifest["voxels"]),
+            image_spec=ImageSpec(size=settings.image_size),
         )
         self.image_weights_sha256 = self._start_from_imagenet(settings)
         self.policy.to(self.device)
@@ -255,6 +279,7 @@ class Trainer:
         self.best = math.inf
         self.train_samples = self._samples(self.split.train, settings.augmentation)
         self.val_samples = self._samples(self.split.val) if self.split.val else None
+        self.test_samples = self._samples(self.split.test) if self.split.test else None
         if len(self.train_samples) == 0:
             raise TrainingError(f"the training bags {self.split.train} hold no sample")
         settings.out.mkdir(parents=True, exist_ok=True)
@@ -317,7 +342,7 @@ class Trainer:
         seed = _epoch_seed(s.seed, epoch)
         torch.manual_seed(seed)  # dropout and any other draw of this epoch
         self.policy.train()
-        totals = {"total": 0.0, "plan": 0.0, "action": 0.0}
+        totals = dict.fromkeys(LOSS_NAMES, 0.0)
         count = 0
         self.train_samples.set_epoch(epoch)
         batches = loader(
@@ -337,7 +362,7 @@ class Trainer:
         ) as bar:
             for batch in bar:
                 with self.stepper.autocast():
-                    losses = _step_losses(self.forward, batch.to(self.device), s.lam)
+                    losses = _step_losses(self.forward, batch.to(self.device), s.lam, self.scored)
                 self.stepper.step(losses.total)
                 for key in totals:
                     totals[key] += getattr(losses, key).item() * len(batch)
@@ -349,11 +374,16 @@ class Trainer:
                 )
         result = EpochLosses(epoch, _mean(totals, count), None)
         if self.val_samples is not None and len(self.val_samples):
-            per_bag = evaluate_losses(
-                self.policy, self.val_samples, s.batch_size, s.lam, self.device
-            )
-            result.val, result.val_per_bag = _pooled(per_bag), per_bag
+            result.val_per_bag = self._evaluate(self.val_samples)
+            result.val = pooled(result.val_per_bag, METRIC_NAMES)
+        if self.test_samples is not None and len(self.test_samples):
+            result.test_per_bag = self._evaluate(self.test_samples)
+            result.test = pooled(result.test_per_bag, METRIC_NAMES)
         return result
+
+    def _evaluate(self, samples: DemonstrationSamples) -> dict[str, dict[str, float]]:
+        s = self.settings
+        return evaluate_per_bag(self.policy, samples, s.batch_size, s.lam, self.device, self.scored)
 
     def _metadata(self, epoch: int, losses: EpochLosses) -> dict[str, Any]:
         s = self.settings
@@ -378,10 +408,13 @@ class Trainer:
             "schedule": s.schedule,
             "precision": s.precision,
             "augmentation": asdict(s.augmentation),
+            "plan": self.plan_spec.to_json(),
+            "scored_waypoints": self.scored,
             "device": str(self.device),
             "torch": str(torch.__version__),  # a TorchVersion would not load weights_only
             "train_loss": losses.train,
             "val_loss": losses.val,
+            "test_loss": losses.test,
         }
 
     def _save(self, epoch: int, losses: EpochLosses) -> None:
@@ -404,7 +437,7 @@ class Trainer:
             "planned_epochs": self.settings.epochs,
         }
         atomic_torch_save(state, out / STATE)
-        _write_history(out / HISTORY, self.curve)
+        _write_history(out / HISTORY, self.curve, self.plan_spec.waypoint_count)
 
     def _resume(self) -> None:
         out = self.settings.out
@@ -459,20 +492,21 @@ def _settings_key(settings: TrainSettings) -> dict[str, Any]:
         "mirror",
         "color_jitter",
         "point_dropout",
+        "extrinsic_noise_m",
+        "extrinsic_noise_rad",
     )
     return {key: list(v) if isinstance(v := getattr(settings, key), tuple) else v for key in keep}
 
 
-def _write_history(path: Path, history: list[EpochLosses]) -> None:
-    """Learning curves, one row per epoch, split and bag (the paper plots them per test bag)."""
+def _write_history(path: Path, history: list[EpochLosses], waypoints: int) -> None:
+    """Learning curves, one row per epoch, split and bag (the paper plots them per test bag):
+    the training losses, and every metric on the validation and the test bags."""
+    columns = [*METRIC_NAMES, *waypoint_names(waypoints), "samples"]
     with open(path, "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(["epoch", "split", "bag", "total", "plan", "action"])
+        writer = csv.DictWriter(handle, ["epoch", "split", "bag", *columns], restval="")
+        writer.writeheader()
         for h in history:
-            writer.writerow(
-                [h.epoch, "train", "", h.train["total"], h.train["plan"], h.train["action"]]
-            )
-            for bag, losses in h.val_per_bag.items():
-                writer.writerow(
-                    [h.epoch, "val", bag, losses["total"], losses["plan"], losses["action"]]
-                )
+            writer.writerow({"epoch": h.epoch, "split": "train", "bag": "", **h.train})
+            for split, per_bag in (("val", h.val_per_bag), ("test", h.test_per_bag)):
+                for bag, metrics in per_bag.items():
+                    writer.writerow({"epoch": h.epoch, "split": split, "bag": bag, **metrics})

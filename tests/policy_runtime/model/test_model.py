@@ -151,13 +151,36 @@ def test_bc_loss_by_hand() -> None:
     assert loss.total.item() == pytest.approx(0.5 + 2.0 * 0.45)
     with pytest.raises(ValueError, match="differ from target shapes"):
         bc_loss((waypoints, action), (target_waypoints[:, :4], target_action))
+    # Leaving the last waypoint out of the plan term leaves out its error and its share of the mean
+    assert bc_loss((waypoints, action), (target_waypoints, target_action), predicted=4).plan == 0
+
+
+def test_the_goal_waypoint_is_the_goal_input_exactly() -> None:
+    policy = FusionPolicy("lidar", TINY).eval()
+    voxels, _image, goal = inputs(3, seed=5)
+    with torch.no_grad():
+        waypoints, _action = policy(voxels, None, goal)
+    assert TINY.goal_waypoints == 1 and waypoints.shape == (3, 5, 2)
+    assert torch.equal(waypoints[:, 4], goal)  # appended, not predicted: no copy task to learn
+    assert policy.plan_mlp[-1].out_features == 2 * 4
+
+
+def test_configs_from_before_the_goal_waypoint_predict_every_waypoint() -> None:
+    older = {k: v for k, v in TINY.to_dict().items() if k != "goal_waypoints"}
+    config = PolicyConfig.from_dict(older)
+    assert config.goal_waypoints == 0 and config.predicted_waypoints == 5
+    assert FusionPolicy("lidar", config).plan_mlp[-1].out_features == 2 * 5
+    with pytest.raises(ValueError, match="goal_waypoints must lie in"):
+        PolicyConfig(goal_waypoints=5)
 
 
 def test_the_model_overfits_a_tiny_batch() -> None:
     torch.manual_seed(0)
     policy = FusionPolicy("multimodal", TINY, image_spec=TINY_IMAGE).train()
     voxels, image, goal = inputs(4, size=32, seed=4)
-    target = (torch.cumsum(torch.rand(4, 5, 2) * 0.5, dim=1), torch.rand(4, 2))
+    plan = torch.cumsum(torch.rand(4, 5, 2) * 0.5, dim=1)
+    plan[:, 4] = goal  # the plan's last waypoint is its goal, as in every dataset
+    target = (plan, torch.rand(4, 2))
     optimizer = torch.optim.Adam(policy.parameters(), lr=3e-3)
     losses = []
     for _ in range(25):

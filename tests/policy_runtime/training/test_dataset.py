@@ -53,25 +53,48 @@ def test_unusable_bags_are_reported_and_skipped(built: Dataset) -> None:
         "bags": 4,
         "bags_used": 2,
         "bags_skipped": 2,
-        "samples": 15 + 16,
+        "samples": 37 + 38,
     }
+
+
+def ahead(shard_stamps: np.ndarray, duration: float = 4.04) -> tuple[np.ndarray, np.ndarray]:
+    """Arc lengths (samples, 5) of the waypoints and (samples,) of the goal past each sample's
+    position, for a robot driving 1 m/s for ``duration``: 0.5 m apart and the goal 2.5 m along,
+    each capped at the end of the path."""
+    left = duration - (shard_stamps - START)
+    goal = np.minimum(2.5, left)
+    return np.minimum(np.arange(1, 6) * 0.5, goal[:, None]), goal
 
 
 def test_straight_line_waypoints_goal_and_drop_counts(built: Dataset) -> None:
     shard = built.shards["line"]
     summary = built.manifest["bags"][0]["summary"]
-    # 41 scans over 4.04 s of 1 m/s; 2.5 m of path ahead only up to t = 1.54 s (16 scans); the
-    # scan at 1.1 s has no frame within 50 ms (the gap).
+    # 41 scans over 4.04 s of 1 m/s; the last three (t = 3.8, 3.9, 4.0 s) have less than 0.3 m of
+    # path left; the scan at 1.1 s has no frame within 50 ms (the gap).
     assert summary["scans"] == 41
     assert summary["dropped"] == {
         "no camera frame within max_dt": 1,
-        "no full plan ahead (end of bag)": 25,
+        "less than 0.3 m of path left (end of bag)": 3,
     }
-    assert len(shard) == 15
-    expected = np.stack([np.arange(1, 6) * 0.5, np.zeros(5)], axis=1)  # straight ahead
-    np.testing.assert_allclose(shard.waypoints, np.broadcast_to(expected, (15, 5, 2)), atol=1e-5)
-    np.testing.assert_allclose(shard.goal, np.broadcast_to([2.5, 0.0], (15, 2)), atol=1e-5)
-    np.testing.assert_allclose(shard.action, np.broadcast_to([1.0, 0.0], (15, 2)), atol=1e-6)
+    assert len(shard) == 37
+    arcs, goal = ahead(shard.arrays["stamp"])
+    np.testing.assert_allclose(shard.waypoints[:, :, 0], arcs, atol=1e-5)  # straight ahead
+    np.testing.assert_allclose(shard.waypoints[:, :, 1], 0.0, atol=1e-5)
+    np.testing.assert_allclose(shard.goal, np.stack([goal, 0 * goal], 1), atol=1e-5)
+    np.testing.assert_allclose(shard.action, np.broadcast_to([1.0, 0.0], (37, 2)), atol=1e-6)
+
+
+def test_goals_near_the_end_of_a_bag_are_kept_with_the_plan_padded_at_the_goal(
+    built: Dataset,
+) -> None:
+    shard = built.shards["line"]
+    near = shard.goal[:, 0] < 2.5 - 1e-6
+    # scans from t = 1.6 s on have less than 2.5 m ahead: 22 of them, down to 0.34 m
+    assert near.sum() == 22 and shard.goal[near, 0].min() == pytest.approx(0.34, abs=1e-4)
+    # every waypoint at or past the goal is the goal; the fifth always is (2.5 m along)
+    at_goal = np.linalg.norm(shard.waypoints - shard.goal[:, None], axis=2) < 1e-9
+    assert at_goal[:, 4].all()
+    np.testing.assert_array_equal(at_goal[:, :4], np.arange(1, 5) * 0.5 >= shard.goal[:, :1])
 
 
 def test_scans_pair_with_the_nearest_frame(built: Dataset) -> None:
@@ -87,15 +110,12 @@ def test_scans_pair_with_the_nearest_frame(built: Dataset) -> None:
 def test_circle_waypoints_in_robot_frame(built: Dataset) -> None:
     shard = built.shards["circle"]
     radius = 2.0  # v / omega
-    arc = np.arange(1, 6) * 0.5
-    expected = np.stack([radius * np.sin(arc / radius), radius * (1 - np.cos(arc / radius))], 1)
-    assert len(shard) == 16  # the scans up to t = 1.5 s have 2.5 m of arc ahead
-    np.testing.assert_allclose(
-        shard.waypoints, np.broadcast_to(expected, shard.waypoints.shape), atol=2e-4
-    )
-    np.testing.assert_allclose(
-        shard.goal, np.broadcast_to(expected[-1], shard.goal.shape), atol=2e-4
-    )
+    arc, goal_arc = ahead(shard.arrays["stamp"])
+    expected = np.stack([radius * np.sin(arc / radius), radius * (1 - np.cos(arc / radius))], 2)
+    assert len(shard) == 38  # all but the 3 scans with less than 0.3 m of arc ahead
+    np.testing.assert_allclose(shard.waypoints, expected, atol=2e-4)
+    goal = np.stack([radius * np.sin(goal_arc / radius), radius * (1 - np.cos(goal_arc / radius))])
+    np.testing.assert_allclose(shard.goal, goal.T, atol=2e-4)
     # The joystick went through SCAND's mapping and back: (1.0 m/s, 0.5 rad/s).
     np.testing.assert_allclose(
         shard.action, np.broadcast_to([1.0, 0.5], shard.action.shape), atol=1e-6

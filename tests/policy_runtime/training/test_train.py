@@ -35,8 +35,9 @@ torch.set_num_threads(2)
 def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("train")
     for name, v, omega in (("left", 1.0, 0.3), ("right", 0.8, -0.3), ("straight", 1.2, 0.0)):
-        # 2.5 m of path ahead for the scans at t <= 0.34 s: 4 samples per bag
-        write_drive_bag(root / f"{name}.bag", v=v, omega=omega, duration=2.5 / v + 0.34)
+        # the 0.3 m of path ahead a sample needs is left for the scans at t <= 0.34 s: 4 samples
+        # per bag (goals nearer than 2.5 m, plans padded at the goal)
+        write_drive_bag(root / f"{name}.bag", v=v, omega=omega, duration=0.3 / v + 0.34)
     out = root / "dataset"
     assert build([root / f"{n}.bag" for n in ("left", "right", "straight")], out) == 0
     return out
@@ -92,6 +93,28 @@ def test_resumed_run_equals_uninterrupted_run(dataset: Path, tmp_path: Path) -> 
         ("2", "train", ""),
         ("2", "val", "right"),
     ]
+
+
+def test_test_bags_are_scored_every_epoch_and_never_pick_the_checkpoint(
+    dataset: Path, tmp_path: Path
+) -> None:
+    run = settings(dataset, tmp_path / "run", test_bags=("straight",), val_bags=("right",))
+    curve = Trainer(run, log=lambda _m: None).run()
+    assert [sorted(c.test_per_bag) for c in curve] == [["straight"], ["straight"]]
+    metrics = curve[-1].test_per_bag["straight"]
+    assert metrics["samples"] == 4 and metrics["fde"] >= 0 and metrics["wp5"] < 1e-6
+    assert curve[-1].test == {k: v for k, v in metrics.items() if k != "samples"}
+    _policy, info = load_checkpoint(tmp_path / "run" / "last.pt")
+    assert info.metadata["split"]["test"] == ["straight"]
+    assert info.metadata["test_loss"]["ade"] == metrics["ade"]
+    assert info.metadata["scored_waypoints"] == 4 and info.config.goal_waypoints == 1
+    with open(tmp_path / "run" / "history.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [(r["epoch"], r["split"], r["bag"]) for r in rows if r["split"] == "test"] == [
+        ("1", "test", "straight"),
+        ("2", "test", "straight"),
+    ]
+    assert all(float(r["ade"]) >= 0 for r in rows if r["split"] != "train")
 
 
 def test_training_reduces_the_loss_and_resume_checks_settings(
@@ -151,7 +174,10 @@ def test_train_and_evaluate_commands(dataset: Path, tmp_path: Path) -> None:
         ("lidar", "right", "4"),
         ("classical", "right", "4"),
     ]
-    assert all(float(r["global_plan_loss"]) >= 0 and float(r["local_plan_loss"]) >= 0 for r in rows)
+    for name in ("plan", "plan_l1", "ade", "fde", "wp1", "wp5", "action", "v_mae", "omega_mae"):
+        assert all(math.isfinite(float(r[name])) and float(r[name]) >= 0 for r in rows), name
+    # the appended goal waypoint of a trained model is exact; the classical planner's is not
+    assert [float(r["wp5"]) < 1e-6 for r in rows] == [True, True, False]
     for figure in ("test_loss_per_bag.png", "average_test_loss.png", "learning_curves.png"):
         assert (out / figure).read_bytes().startswith(b"\x89PNG")
     assert (
