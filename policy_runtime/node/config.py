@@ -36,6 +36,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from policy_runtime.protocol import MODALITIES, Modality
 from policy_runtime.protocol.zenoh_access import DATA_TOPICS
+from policy_runtime.transforms import pose_matrix
 
 MAX_CONTROL_RATE_HZ = 20.0
 
@@ -108,23 +109,7 @@ class LidarMount(_Section):
 
     def matrix(self) -> np.ndarray:
         """The 4x4 LiDAR-to-base transform (rotation R = Rz(yaw) Ry(pitch) Rx(roll))."""
-        roll, pitch, yaw = self.rpy_rad
-        cr, sr, cp, sp, cy, sy = (
-            math.cos(roll),
-            math.sin(roll),
-            math.cos(pitch),
-            math.sin(pitch),
-            math.cos(yaw),
-            math.sin(yaw),
-        )
-        matrix = np.eye(4)
-        matrix[:3, :3] = [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-        matrix[:3, 3] = self.translation_m
-        return matrix
+        return pose_matrix(self.translation_m, self.rpy_rad)
 
 
 class LearnedPlannerConfig(_Section):
@@ -133,6 +118,13 @@ class LearnedPlannerConfig(_Section):
     modality: Modality | None = None
     seed: int = 0
     local_goal_m: float = Field(2.5, gt=0.0, le=20.0)
+    extrinsics_tolerance_m: float = Field(0.02, ge=0.0, le=1.0)
+    """How far ``lidar.translation_m`` may lie from the checkpoint's training mount."""
+    extrinsics_tolerance_rad: float = Field(0.01, ge=0.0, le=math.pi)
+    """How far ``lidar.rpy_rad`` may turn from it (0.01 rad moves a point 8 cm at 8 m)."""
+    allow_extrinsics_mismatch: bool = False
+    """Load a checkpoint trained with another LiDAR mount anyway (its grid then sees the world
+    shifted or tilted against what it learned on)."""
 
 
 class ClassicalPlannerConfig(_Section):

@@ -4,6 +4,12 @@ The grid is indexed ``[x, y, z]`` in the robot's base frame. A cell index is
 ``floor((p - lower) / cell)`` and a point is kept when ``lower <= p < upper`` on every axis
 (half-open, so a point at exactly 8 m ahead, 3 m to the left or 2.5 m up is outside).
 
+Ground removal (``VoxelSpec.ground_height``, off by default): a point whose base-frame z is below
+the threshold is dropped before the crop, so that the floor (in a typical scan some 70 % of the
+occupied cells, all in the layer z = 0) no longer fills the grid. It only raises the z test's lower
+bound, ``max(lower_z, ground_height) <= z``, with the same exact comparison as the crop; the cell
+indices are still counted from ``lower``, so the grid's shape and every kept cell are unchanged.
+
 Why float64 arithmetic: the rule is meant exactly. For float32 input (what a LiDAR sends) the
 computation ``(p - lower) * (1 / cell)`` in float64 is exact whenever ``lower`` is a multiple of
 ``cell`` and ``1 / cell`` is a small integer (5 cm -> 20), so a point on a cell edge lands in the
@@ -35,8 +41,17 @@ class VoxelSpec:
     lower: tuple[float, float, float] = (0.0, -3.0, 0.0)
     upper: tuple[float, float, float] = (8.0, 3.0, 2.5)
     cell: float = 0.05
+    ground_height: float | None = None
+    """Base-frame z (m) below which points are dropped as ground; None keeps them (the paper)."""
 
     def __post_init__(self) -> None:
+        if self.ground_height is not None and not (
+            math.isfinite(self.ground_height) and self.ground_height < self.upper[2]
+        ):
+            raise ValueError(
+                f"VoxelSpec.ground_height must be a finite height below the crop's top "
+                f"{self.upper[2]} m, got {self.ground_height}"
+            )
         if len(self.lower) != 3 or len(self.upper) != 3:
             raise ValueError("VoxelSpec: lower and upper must have three values (x, y, z)")
         if not (math.isfinite(self.cell) and self.cell > 0):
@@ -64,15 +79,32 @@ class VoxelSpec:
         inverse = 1.0 / self.cell
         return float(round(inverse)) if abs(inverse - round(inverse)) < 1e-9 else inverse
 
+    @property
+    def z_floor(self) -> float:
+        """The z test's lower bound: the crop's, raised to ``ground_height`` when that is set."""
+        lower = self.lower[2]
+        return lower if self.ground_height is None else max(lower, self.ground_height)
+
     def to_dict(self) -> dict[str, Any]:
-        return {"lower": list(self.lower), "upper": list(self.upper), "cell": self.cell}
+        """The spec as JSON; ``ground_height`` only when set, so that a spec without it writes
+        exactly what checkpoints and manifests from before the option hold."""
+        data: dict[str, Any] = {
+            "lower": list(self.lower),
+            "upper": list(self.upper),
+            "cell": self.cell,
+        }
+        if self.ground_height is not None:
+            data["ground_height"] = self.ground_height
+        return data
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> VoxelSpec:
+        ground = data.get("ground_height")
         return cls(
             lower=float_triple(data["lower"], "VoxelSpec.lower"),
             upper=float_triple(data["upper"], "VoxelSpec.upper"),
             cell=float(data["cell"]),
+            ground_height=None if ground is None else float(ground),
         )
 
 
@@ -115,7 +147,8 @@ def flat_cell_indices(
         columns = _transformed(columns, _as_extrinsics(extrinsics))
     # One boolean pass per axis, then gather the survivors per axis: 1-D numpy passes over the
     # strided columns, with no (N, 3) mask or BLAS matmul (bench/bench_policy.py times it).
-    bounds = list(zip(columns, spec.lower, spec.upper, strict=True))
+    floors = (spec.lower[0], spec.lower[1], spec.z_floor)
+    bounds = list(zip(columns, floors, spec.upper, strict=True))
     keep = _inside(*bounds[0])
     for column, lo, hi in bounds[1:]:
         keep &= _inside(column, lo, hi)
@@ -184,6 +217,14 @@ def voxel_indices(
     """
     flat = np.unique(flat_cell_indices(points, spec, extrinsics))
     return np.stack(np.unravel_index(flat, spec.shape), axis=1).astype(np.int16)
+
+
+def voxel_centres(indices: np.ndarray, spec: VoxelSpec = VoxelSpec()) -> np.ndarray:
+    """``(M, 3)`` float32 centres (base frame, metres) of ``(M, 3)`` integer cell indices: points
+    that :func:`flat_cell_indices` puts back into exactly those cells (mid-cell, far from any
+    edge), so that moving them and voxelising again changes only the cells the motion moved."""
+    lower = np.asarray(spec.lower, dtype=np.float32)
+    return ((np.asarray(indices).astype(np.float32) + 0.5) * spec.cell + lower).astype(np.float32)
 
 
 def dense_from_indices(

@@ -3,30 +3,37 @@
 ``navstudy sim-record`` writes the simulator's episodes through this class, and the tests write
 their small bags through it, so that both go through exactly the reader real SCAND bags go through.
 The joystick is written with the inverse of SCAND's mapping, so labels come back through the same
-code as a human demonstrator's.
+code as a human demonstrator's. ``/tf_static`` (stream ``"tf_static"``) carries the sensor mounts,
+so that ``navstudy dataset build`` finds the extrinsics in the bag as it does in a real one.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal
 
 import numpy as np
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from policy_runtime.training.extrinsics import DEFAULT_BASE_FRAME, TF_STATIC_TOPIC
 from policy_runtime.training.profiles import SCAND_SPOT, TopicProfile
+from policy_runtime.transforms import matrix_quaternion
 
 Storage = Literal["ros1", "ros2"]
-Stream = Literal["lidar", "image", "odom", "joy", "cmd_vel"]
+Stream = Literal["lidar", "image", "odom", "joy", "cmd_vel", "tf_static"]
 _TYPES: dict[Stream, str] = {
     "lidar": "sensor_msgs/msg/PointCloud2",
     "image": "sensor_msgs/msg/CompressedImage",
     "odom": "nav_msgs/msg/Odometry",
     "joy": "sensor_msgs/msg/Joy",
     "cmd_vel": "geometry_msgs/msg/Twist",
+    "tf_static": "tf2_msgs/msg/TFMessage",
 }
 _FLOAT32 = 7
+# rosbags' ROS 1 store lacks tf2_msgs: its definition (md5 94810edda583a504dfda3829e70d7eec).
+_TF_MESSAGE_DEFINITION = "geometry_msgs/TransformStamped[] transforms"
 
 
 class DemonstrationBagWriter:
@@ -46,6 +53,7 @@ class DemonstrationBagWriter:
             from rosbags.rosbag1 import Writer
 
             self._store = get_typestore(Stores.ROS1_NOETIC)
+            self._store.register(get_types_from_msg(_TF_MESSAGE_DEFINITION, _TYPES["tf_static"]))
             self._writer: Any = Writer(path)
             self._serialize = self._store.serialize_ros1
         else:
@@ -62,6 +70,7 @@ class DemonstrationBagWriter:
             "odom": profile.odom_topic,
             "joy": profile.joy_topic,
             "cmd_vel": cmd_vel_topic,
+            "tf_static": TF_STATIC_TOPIC,
         }
         self._topics = {stream: topics[stream] for stream in streams}
         self._connections: dict[Stream, Any] = {}
@@ -72,8 +81,9 @@ class DemonstrationBagWriter:
         for stream, topic in self._topics.items():
             if topic is None:
                 raise ValueError(f"profile {self.profile.name!r} has no topic for {stream}")
+            latched = {"latching": 1} if stream == "tf_static" and self.storage == "ros1" else {}
             self._connections[stream] = self._writer.add_connection(
-                topic, _TYPES[stream], typestore=self._store
+                topic, _TYPES[stream], typestore=self._store, **latched
             )
         return self
 
@@ -153,6 +163,31 @@ class DemonstrationBagWriter:
             linear=vector(x=float(v), y=0.0, z=0.0), angular=vector(x=0.0, y=0.0, z=float(omega))
         )
         self._write("cmd_vel", stamp, msg)
+
+    def write_static_transforms(
+        self,
+        stamp: float,
+        mounts: Mapping[str, np.ndarray],
+        parent: str = DEFAULT_BASE_FRAME,
+    ) -> None:
+        """One ``/tf_static`` message: each frame's 4x4 frame-to-``parent`` transform, as
+        robot_state_publisher sends a URDF's fixed joints."""
+        t = self._type
+        transforms = []
+        for child, matrix in mounts.items():
+            x, y, z = (float(v) for v in np.asarray(matrix)[:3, 3])
+            qx, qy, qz, qw = matrix_quaternion(np.asarray(matrix)[:3, :3])
+            transforms.append(
+                t("geometry_msgs/msg/TransformStamped")(
+                    header=self._header(stamp, parent),
+                    child_frame_id=child,
+                    transform=t("geometry_msgs/msg/Transform")(
+                        translation=t("geometry_msgs/msg/Vector3")(x=x, y=y, z=z),
+                        rotation=t("geometry_msgs/msg/Quaternion")(x=qx, y=qy, z=qz, w=qw),
+                    ),
+                )
+            )
+        self._write("tf_static", stamp, t(_TYPES["tf_static"])(transforms=transforms))
 
     def _type(self, name: str) -> Any:
         return self._store.types[name]

@@ -125,7 +125,7 @@ class DemonstrationSamples(torch.utils.data.Dataset):
             )
         if self.augmentation is not None:
             generator = self.augmentation.generator(self.epoch, item)
-            return augmented(entry, self.augmentation, generator)
+            return augmented(entry, self.augmentation, generator, voxel_spec=self.voxel_spec)
         return entry
 
     def bag_subsets(self) -> Iterator[tuple[str, list[int]]]:

@@ -1,7 +1,9 @@
 """Many bags to one dataset folder: a shard per usable bag and a manifest describing all of them.
 
-A bag that cannot be used (unreadable, truncated, missing a topic) is reported in the manifest with
-the reason and skipped; the build goes on with the next bag and never leaves a half-written shard.
+A bag that cannot be used (unreadable, truncated, missing a topic, no LiDAR-to-base extrinsics) is
+reported in the manifest with the reason and skipped; the build goes on with the next bag and never
+leaves a half-written shard. Each bag's entry records the extrinsics it was built with (see
+:mod:`policy_runtime.training.extrinsics`).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from policy_runtime.training.demonstrations import (
     ExtractionSpec,
     message_count,
     read_demonstrations,
+    voxel_spec,
 )
 from policy_runtime.training.profiles import TopicProfile
 from policy_runtime.training.shards import (
@@ -44,9 +47,9 @@ def build_dataset(
     """Extract every bag into ``out`` and write ``manifest.json``; return the manifest.
 
     ``out`` must not already hold a dataset: rebuilding into it would mix two builds' shards.
+    Raises ValueError for an extraction spec whose voxel grid is invalid.
     """
-    from policy_runtime.perception import VoxelSpec  # torch; kept out of --help
-
+    voxels = voxel_spec(spec).to_dict()  # refuses a bad --ground-height before any bag is read
     if (out / MANIFEST).exists():
         raise FileExistsError(f"{out} already holds a dataset ({MANIFEST}); choose another --out")
     (out / "shards").mkdir(parents=True, exist_ok=True)
@@ -62,7 +65,7 @@ def build_dataset(
         "command_line": list(command_line),
         "profile": profile.to_json(),
         "plan": spec.plan.to_json(),
-        "voxels": VoxelSpec().to_dict(),
+        "voxels": voxels,
         "extraction": {k: v for k, v in asdict(spec).items() if k != "plan"},
         "images": "compressed bytes as recorded (preprocessed at training time)",
         "bags": entries,
@@ -102,8 +105,31 @@ def _build_one(
                 bar.set_postfix(kept=summary.kept, refresh=False)
         except BagError as exc:
             writer.abort()
-            entry.update(status="skipped", error=str(exc), summary=summary.to_json())
+            entry.update(
+                status="skipped",
+                error=str(exc),
+                summary=summary.to_json(),
+                extrinsics=summary.extrinsics,
+            )
             tqdm.write(f"skipped {bag}: {exc}", file=sys.stderr)
             return entry
-    entry.update(status="ok", summary=summary.to_json(), sha256=writer.commit())
+    entry.update(
+        status="ok",
+        summary=summary.to_json(),
+        sha256=writer.commit(),
+        extrinsics=summary.extrinsics,
+    )
+    _warn_if_overridden(bag, summary.extrinsics)
     return entry
+
+
+def _warn_if_overridden(bag: Path, extrinsics: dict[str, Any] | None) -> None:
+    """Say so when an option replaced a different ``/tf_static`` transform: the options win, but
+    one of the two is wrong, and only the person building the dataset knows which."""
+    for sensor in ("lidar", "camera"):
+        if extrinsics is not None and extrinsics[sensor]["differs_from_tf_static"]:
+            tqdm.write(
+                f"{bag}: the {sensor} extrinsics given by option differ from the bag's /tf_static; "
+                "the option's are used (the manifest records both)",
+                file=sys.stderr,
+            )

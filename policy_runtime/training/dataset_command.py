@@ -5,6 +5,11 @@ scand-spot``, or ``scand-jackal``); any topic can be given by option. Each LiDAR
 the nearest camera frame within ``--max-dt``; the labels are 5 waypoints 0.5 m apart along the
 driven path and the local goal 2.5 m ahead (robot frame), and (v, omega) from the joystick
 (SCAND's mapping) or from a cmd_vel topic. Bags that cannot be read are reported and skipped.
+
+The voxels are in the robot's base frame: each bag's LiDAR-to-base transform is
+``--lidar-extrinsics`` (or the translation-only ``--lidar-offset``) when given, else the bag's
+``/tf_static`` chained from ``--base-frame`` to the scans' frame; a bag with neither is skipped.
+The options win over ``/tf_static``, and the manifest records both and whether they differ.
 """
 
 from __future__ import annotations
@@ -13,7 +18,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from policy_runtime.training.extrinsics import DEFAULT_BASE_FRAME
 from policy_runtime.training.profiles import PROFILES
+from policy_runtime.transforms import pose_matrix
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -40,13 +47,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default="header",
         help="time messages by their header stamp (bag time where absent) or by bag record time",
     )
-    build.add_argument(
-        "--lidar-offset",
-        type=float,
-        nargs=3,
-        metavar=("X", "Y", "Z"),
-        help="LiDAR origin in the robot base frame, metres (no rotation); default: identity",
-    )
+    _extrinsics_options(build)
     build.add_argument(
         "--every",
         type=int,
@@ -55,6 +56,44 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "LiDAR, as the paper did; 1 keeps all)",
     )
     build.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+_POSE = ("X", "Y", "Z", "ROLL", "PITCH", "YAW")
+
+
+def _extrinsics_options(build: argparse.ArgumentParser) -> None:
+    mount = build.add_argument_group(
+        "extrinsics (sensor-to-base; given, they win over the bag's /tf_static)"
+    )
+    lidar = mount.add_mutually_exclusive_group()
+    lidar.add_argument(
+        "--lidar-extrinsics",
+        type=float,
+        nargs=6,
+        metavar=_POSE,
+        help="LiDAR pose in the base frame: metres, then roll, pitch, yaw in radians",
+    )
+    lidar.add_argument(
+        "--lidar-offset",
+        type=float,
+        nargs=3,
+        metavar=("X", "Y", "Z"),
+        help="LiDAR origin in the base frame, metres, no rotation (--lidar-extrinsics X Y Z 0 0 0)",
+    )
+    mount.add_argument(
+        "--camera-extrinsics", type=float, nargs=6, metavar=_POSE, help="camera pose, as above"
+    )
+    mount.add_argument(
+        "--base-frame",
+        default=DEFAULT_BASE_FRAME,
+        help="tf frame of the robot base, for /tf_static (default: %(default)s)",
+    )
+    build.add_argument(
+        "--ground-height",
+        type=float,
+        metavar="H",
+        help="drop points below this base-frame height, metres, as ground (default: keep them)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -76,14 +115,17 @@ def run(args: argparse.Namespace) -> int:
         max_dt=args.max_dt,
         max_action_age=args.max_action_age,
         time_source=args.time_source,
-        extrinsics=None if args.lidar_offset is None else translation(args.lidar_offset),
+        extrinsics=_lidar_option(args),
         every=every,
+        camera_extrinsics=None if args.camera_extrinsics is None else pose(args.camera_extrinsics),
+        base_frame=args.base_frame,
+        ground_height=args.ground_height,
     )
     try:
         manifest = build_dataset(
             args.bags, args.out, profile, spec, command_line=sys.argv, progress=not args.no_progress
         )
-    except FileExistsError as exc:
+    except (FileExistsError, ValueError) as exc:  # ValueError: a --ground-height VoxelSpec refuses
         print(exc, file=sys.stderr)
         return 2
     totals = manifest["totals"]
@@ -100,7 +142,18 @@ def run(args: argparse.Namespace) -> int:
     return 0 if totals["bags_used"] else 1
 
 
+def _lidar_option(args: argparse.Namespace) -> tuple[tuple[float, ...], ...] | None:
+    if args.lidar_extrinsics is not None:
+        return pose(args.lidar_extrinsics)
+    return None if args.lidar_offset is None else translation(args.lidar_offset)
+
+
+def pose(values: list[float]) -> tuple[tuple[float, ...], ...]:
+    """The 4x4 rigid transform of ``X Y Z ROLL PITCH YAW``, as the extraction spec stores it."""
+    matrix = pose_matrix(values[:3], values[3:])
+    return tuple(tuple(float(v) for v in row) for row in matrix)
+
+
 def translation(offset: list[float]) -> tuple[tuple[float, ...], ...]:
     """The 4x4 rigid transform of a pure translation, as the extraction spec stores it."""
-    x, y, z = offset
-    return ((1.0, 0.0, 0.0, x), (0.0, 1.0, 0.0, y), (0.0, 0.0, 1.0, z), (0.0, 0.0, 0.0, 1.0))
+    return pose([*offset, 0.0, 0.0, 0.0])

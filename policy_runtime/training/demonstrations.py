@@ -5,8 +5,12 @@ small streams (odometry, joystick or cmd_vel) and the *stamps* of scans and came
 decides every sample and its labels; the second streams the scans and frames again and turns only
 the chosen ones into voxel indices and image bytes. A sample is dropped, and counted by reason,
 when its scan has no camera frame within ``max_dt``, lies outside the odometry, has less than a
-full plan of path ahead, has no action in force, or a message of it is malformed; an error that
+minimum of path ahead, has no action in force, or a message of it is malformed; an error that
 makes the bag itself unreadable raises :class:`BagError` so that the caller skips the bag.
+
+Before either pass the bag's extrinsics are settled (:mod:`~policy_runtime.training.extrinsics`:
+the options, else ``/tf_static`` from the base frame to the scans' and frames' ``frame_id``); a bag
+with no LiDAR-to-base transform from either raises :class:`BagError` naming the option to give.
 """
 
 from __future__ import annotations
@@ -16,16 +20,27 @@ from collections import Counter, deque
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from PIL import Image as PILImage
 from rosbags.highlevel import AnyReader
 
 from policy_runtime.rosmsg import from_time, quaternion_yaw
+from policy_runtime.training.extrinsics import (
+    DEFAULT_BASE_FRAME,
+    TF_STATIC_TOPIC,
+    BagExtrinsics,
+    missing_lidar_reason,
+    resolve,
+    static_frames,
+)
 from policy_runtime.training.labels import PlanSpec, Trajectory, latest_before, nearest_within
 from policy_runtime.training.profiles import TopicProfile
 from policy_runtime.training.shards import Sample
+
+if TYPE_CHECKING:
+    from policy_runtime.perception import VoxelSpec
 
 Progress = Callable[[int], None]
 # What deserializing or reading a damaged message raises; such a message is counted and skipped.
@@ -49,8 +64,18 @@ class ExtractionSpec:
     max_dt: float = 0.05  # scan-to-frame pairing bound, seconds (the paper's synchronizer slop)
     max_action_age: float = 1.0  # a command older than this is no longer in force, seconds
     time_source: str = "header"  # "header": message stamps (bag time where absent); "bag"
-    extrinsics: tuple[tuple[float, ...], ...] | None = None  # LiDAR-to-base 4x4
+    extrinsics: tuple[tuple[float, ...], ...] | None = None  # LiDAR-to-base 4x4 from options
     every: int = PAPER_EVERY  # keep every k-th labelled scan
+    camera_extrinsics: tuple[tuple[float, ...], ...] | None = None  # camera-to-base 4x4, options
+    base_frame: str = DEFAULT_BASE_FRAME  # the tf frame the voxels are in, for /tf_static lookups
+    ground_height: float | None = None  # base-frame z below which points are dropped (VoxelSpec)
+
+
+def voxel_spec(spec: ExtractionSpec) -> VoxelSpec:
+    """The grid a build with ``spec`` voxelises into: the paper's, with the spec's ground cut."""
+    from policy_runtime.perception import VoxelSpec  # torch; kept out of --help
+
+    return VoxelSpec(ground_height=spec.ground_height)
 
 
 @dataclass
@@ -63,6 +88,7 @@ class BagSummary:
     dropped: Counter[str] = field(default_factory=Counter)
     duration_s: float = 0.0
     storage: str = ""
+    extrinsics: dict[str, Any] | None = None  # BagExtrinsics.to_json(); the manifest's, per bag
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -109,11 +135,12 @@ def read_demonstrations(
             summary.storage = "ros1" if path.is_file() and path.suffix == ".bag" else "ros2"
             summary.duration_s = reader.duration * 1e-9
             connections = _connections(reader, profile)
+            extrinsics = _lidar_to_base(reader, connections, profile, spec, summary)
             plans = _plan_samples(reader, connections, profile, spec, summary, tick)
-            extrinsics = None if spec.extrinsics is None else np.asarray(spec.extrinsics)
+            grid = voxel_spec(spec)
 
             def voxels(msg: Any) -> np.ndarray:
-                return voxel_indices(points_from_pointcloud2(msg), extrinsics=extrinsics)
+                return voxel_indices(points_from_pointcloud2(msg), grid, extrinsics)
 
             yield from _stream_samples(
                 reader,
@@ -154,6 +181,62 @@ def _connections(reader: AnyReader, profile: TopicProfile) -> dict[str, list[Any
         available = sorted({c.topic for c in reader.connections})
         raise BagError(f"missing topic(s) {', '.join(missing)}; the bag has {', '.join(available)}")
     return found
+
+
+def _lidar_to_base(
+    reader: AnyReader,
+    connections: dict[str, list[Any]],
+    profile: TopicProfile,
+    spec: ExtractionSpec,
+    summary: BagSummary,
+) -> np.ndarray:
+    """The bag's LiDAR-to-base 4x4 (recorded with the camera's in ``summary.extrinsics``).
+
+    Raises :class:`BagError` when neither the options nor ``/tf_static`` give it.
+    """
+    tf = [c for c in reader.connections if c.topic == TF_STATIC_TOPIC]
+    frames = static_frames(_messages(reader, tf))
+    found = BagExtrinsics(
+        spec.base_frame,
+        resolve(
+            _first_frame_id(reader, connections[profile.lidar_topic]),
+            spec.base_frame,
+            frames,
+            None if spec.extrinsics is None else np.asarray(spec.extrinsics),
+        ),
+        resolve(
+            _first_frame_id(reader, connections[profile.image_topic]),
+            spec.base_frame,
+            frames,
+            None if spec.camera_extrinsics is None else np.asarray(spec.camera_extrinsics),
+        ),
+    )
+    summary.extrinsics = found.to_json()
+    if found.lidar.to_base is None:
+        raise BagError(missing_lidar_reason(found, has_tf_static=bool(tf)))
+    return found.lidar.to_base
+
+
+def _messages(reader: AnyReader, connections: list[Any]) -> Iterator[Any]:
+    """Every message of ``connections``, deserialized (none for none: rosbags reads the whole
+    bag when given an empty list)."""
+    if not connections:
+        return
+    for connection, _bag_ns, raw in reader.messages(connections=connections):
+        yield reader.deserialize(raw, connection.msgtype)
+
+
+def _first_frame_id(reader: AnyReader, connections: list[Any]) -> str | None:
+    """The ``header.frame_id`` of the stream's first readable message (None if there is none)."""
+    if not connections:
+        return None
+    for connection, _bag_ns, raw in reader.messages(connections=connections):
+        try:
+            message: Any = reader.deserialize(raw, connection.msgtype)
+            return str(message.header.frame_id)
+        except _MALFORMED:
+            continue
+    return None
 
 
 def _stamp(msg: Any, bag_ns: int, time_source: str) -> float:
@@ -252,7 +335,7 @@ def _label(
         return "outside odometry", None
     plan = track.plan_at(stamp, spec.plan)
     if plan is None:
-        return "no full plan ahead (end of bag)", None
+        return f"less than {spec.plan.min_goal_distance} m of path left (end of bag)", None
     command = latest_before(actions[:, 0], stamp, spec.max_action_age)
     if command is None:
         return "no action in force", None

@@ -2,9 +2,10 @@
 
 A scripted, socially aware expert (privileged: it knows where people are) drives seeded episodes
 of the study's approaches; each episode becomes one bag with SCAND's topic names
-(``/velodyne_points``, ``/image_raw/compressed``, ``/odom``, ``/joystick``, plus ``/cmd_vel``), so
-``navstudy dataset build BAGS --lidar-offset 0 0 0.35`` turns them into a dataset exactly as it
-does real bags. ``episodes.json`` lists every episode's scenario, seed and outcome.
+(``/velodyne_points``, ``/image_raw/compressed``, ``/odom``, ``/joystick``, plus ``/cmd_vel``) and a
+``/tf_static`` with the sensor mounts, so ``navstudy dataset build BAGS`` turns them into a dataset
+exactly as it does real bags, with no extrinsics option (``--lidar-offset 0 0 0.35`` gives the same
+mount). ``episodes.json`` lists every episode's scenario, seed and outcome.
 """
 
 from __future__ import annotations

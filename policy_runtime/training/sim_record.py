@@ -4,7 +4,9 @@ The simulator (``policy_runtime.sim``, no zenoh) is stepped at its fixed dt with
 :class:`~policy_runtime.training.expert.SocialExpert` in control at 10 Hz. The bag gets odometry
 at the physics rate (50 Hz), a VLP-16 scan (``velodyne`` frame, 0.35 m above base) at 10 Hz, a
 camera frame at 10 Hz 40 ms after each scan (as the simulator node publishes them), and the
-expert's command as SCAND's joystick message (inverse mapping) and as ``/cmd_vel``.
+expert's command as SCAND's joystick message (inverse mapping) and as ``/cmd_vel``, and, first,
+a ``/tf_static`` with the simulator's LiDAR and camera mounts on ``base_link``, so that ``navstudy
+dataset build`` of these bags needs no extrinsics option.
 
 The executed command carries a little seeded noise while the recorded label is the expert's clean
 command: the demonstrations then show how to recover from small deviations, which plain
@@ -28,6 +30,7 @@ from policy_runtime.sim.scenarios import check_approach
 from policy_runtime.sim.simulation import Simulation
 from policy_runtime.training.bag_writer import DemonstrationBagWriter
 from policy_runtime.training.expert import SocialExpert
+from policy_runtime.transforms import pose_matrix
 
 BAG_EPOCH_S = 1_700_000_000.0  # bag clock of t = 0, a plausible wall time like a real bag's
 CONTROL_EVERY = 5  # physics steps per expert command and LiDAR scan (10 Hz at dt 0.02)
@@ -97,6 +100,15 @@ def _plain(value: object) -> object:
     return str(value) if isinstance(value, Path) else value
 
 
+def sensor_mounts(sim: Simulation) -> dict[str, np.ndarray]:
+    """The simulator's sensor frames (as its scans and frames name them) to ``base_link``."""
+    camera = sim.camera.mount
+    return {
+        "velodyne": pose_matrix((0.0, 0.0, sim.lidar.mount_height)),
+        "camera": pose_matrix((camera.x, camera.y, camera.z)),
+    }
+
+
 def record_episode(settings: RecordSettings, episode: int, approach: Approach) -> EpisodeSummary:
     scenario = APPROACH_SCENARIO[approach]
     seed = episode_seed(settings.seed, episode)
@@ -116,8 +128,9 @@ def record_episode(settings: RecordSettings, episode: int, approach: Approach) -
     label = executed = (0.0, 0.0)
     reached, nearest = False, math.inf
     with DemonstrationBagWriter(
-        settings.out / name, streams=("lidar", "image", "odom", "joy", "cmd_vel")
+        settings.out / name, streams=("lidar", "image", "odom", "joy", "cmd_vel", "tf_static")
     ) as bag:
+        bag.write_static_transforms(BAG_EPOCH_S, sensor_mounts(sim))
         while sim.time < settings.timeout_s:
             stamp = BAG_EPOCH_S + sim.time
             r = sim.robot

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from policy_runtime.protocol import MODALITIES
 from policy_runtime.training.step_choices import PRECISIONS, SCHEDULES
@@ -21,10 +22,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("dataset", type=Path, help="folder made by `navstudy dataset build`")
     parser.add_argument("--modality", choices=MODALITIES, required=True)
     parser.add_argument("--out", required=True, type=Path, help="checkpoint folder")
-    parser.add_argument("--epochs", type=int, default=20)
-    parser.add_argument("--batch-size", type=int, default=16)
-    parser.add_argument("--lr", type=float, default=3e-4, help="Adam learning rate")
-    parser.add_argument("--lam", type=float, default=1.0, help="weight of the (v, omega) L1 term")
     parser.add_argument("--seed", type=int, default=0)
     split = parser.add_mutually_exclusive_group()
     split.add_argument("--val-bags", nargs="+", default=(), metavar="BAG", help="bag names")
@@ -38,6 +35,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default="compact",
         help="network widths: compact trains on a CPU in minutes; default is the production size",
     )
+    parser.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    training_options(parser)
+
+
+def training_options(parser: argparse.ArgumentParser) -> None:
+    """The options ``navstudy train`` shares with ``navstudy reproduce``, spelt and checked alike;
+    :func:`training_settings` turns them into :class:`TrainSettings` fields."""
+    parser.add_argument("--epochs", type=int, default=20)
+    parser.add_argument("--batch-size", type=int, default=16)
+    parser.add_argument("--lr", type=float, default=3e-4, help="Adam learning rate")
+    parser.add_argument("--lam", type=float, default=1.0, help="weight of the (v, omega) L1 term")
     parser.add_argument("--history", type=int, default=1, help="frames per sample (N)")
     parser.add_argument("--image-size", type=int, default=224, help="square input size, pixels")
     parser.add_argument(
@@ -48,10 +56,38 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "starts from it instead of from random weights",
     )
     parser.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda[:K]")
-    parser.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     _speed_options(parser)
     _augmentation_options(parser)
+
+
+def training_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The :class:`TrainSettings` fields of :func:`training_options`, by name."""
+    return {
+        "epochs": args.epochs,
+        "batch_size": args.batch_size,
+        "lr": args.lr,
+        "lam": args.lam,
+        "architecture": args.arch,
+        "history": args.history,
+        "image_size": args.image_size,
+        "device": args.device,
+        "progress": not args.no_progress,
+        "command_line": tuple(sys.argv),
+        "image_weights": args.image_weights,
+        "workers": args.workers,
+        "weight_decay": args.weight_decay,
+        "clip_grad_norm": args.clip_grad_norm,
+        "schedule": args.schedule,
+        "precision": args.precision,
+        "patience": args.patience,
+        "compile_backend": args.compile,
+        "mirror": args.mirror,
+        "color_jitter": args.color_jitter,
+        "point_dropout": args.point_dropout,
+        "extrinsic_noise_m": args.extrinsic_noise[0],
+        "extrinsic_noise_rad": args.extrinsic_noise[1],
+    }
 
 
 def _speed_options(parser: argparse.ArgumentParser) -> None:
@@ -87,6 +123,14 @@ def _augmentation_options(parser: argparse.ArgumentParser) -> None:
     augment.add_argument(
         "--point-dropout", type=float, default=0.0, metavar="P", help="share of voxels dropped"
     )
+    augment.add_argument(
+        "--extrinsic-noise",
+        type=float,
+        nargs=2,
+        default=(0.0, 0.0),
+        metavar=("M", "RAD"),
+        help="LiDAR mount error: standard deviations of its translation (m) and rotation (rad)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -96,32 +140,12 @@ def run(args: argparse.Namespace) -> int:
         dataset=args.dataset,
         out=args.out,
         modality=args.modality,
-        epochs=args.epochs,
-        batch_size=args.batch_size,
-        lr=args.lr,
-        lam=args.lam,
         seed=args.seed,
         val_bags=tuple(args.val_bags),
         val_fraction=args.val_fraction,
         test_bags=tuple(args.test_bags),
-        architecture=args.arch,
-        history=args.history,
-        image_size=args.image_size,
-        device=args.device,
         resume=args.resume,
-        progress=not args.no_progress,
-        command_line=tuple(sys.argv),
-        image_weights=args.image_weights,
-        workers=args.workers,
-        weight_decay=args.weight_decay,
-        clip_grad_norm=args.clip_grad_norm,
-        schedule=args.schedule,
-        precision=args.precision,
-        patience=args.patience,
-        compile_backend=args.compile,
-        mirror=args.mirror,
-        color_jitter=args.color_jitter,
-        point_dropout=args.point_dropout,
+        **training_settings(args),
     )
     try:
         trainer = Trainer(settings)

@@ -50,6 +50,7 @@ from policy_runtime.perception import ImageSpec, VoxelSpec
 from policy_runtime.protocol import Modality
 from policy_runtime.training.augment import Augmentation
 from policy_runtime.training.batches import Batch, DemonstrationSamples, loader
+from policy_runtime.training.extrinsics import trained_extrinsics
 from policy_runtime.training.labels import PlanSpec
 from policy_runtime.training.metrics import (
     LOSS_NAMES,
@@ -128,7 +129,14 @@ class TrainSettings:
     @property
     def augmentation(self) -> Augmentation:
         """The training samples' augmentation, seeded by the run's seed."""
-        return Augmentation(self.mirror, self.color_jitter, self.point_dropout, seed=self.seed)
+        return Augmentation(
+            self.mirror,
+            self.color_jitter,
+            self.point_dropout,
+            seed=self.seed,
+            extrinsic_noise_m=self.extrinsic_noise_m,
+            extrinsic_noise_rad=self.extrinsic_noise_rad,
+        )
 
     @property
     def step_options(self) -> StepOptions:
@@ -373,12 +381,13 @@ class Trainer:
                     action=f"{losses.action.item():.4f}",
                 )
         result = EpochLosses(epoch, _mean(totals, count), None)
+        names = (*METRIC_NAMES, *waypoint_names(self.plan_spec.waypoint_count))
         if self.val_samples is not None and len(self.val_samples):
             result.val_per_bag = self._evaluate(self.val_samples)
-            result.val = pooled(result.val_per_bag, METRIC_NAMES)
+            result.val = pooled(result.val_per_bag, names)
         if self.test_samples is not None and len(self.test_samples):
             result.test_per_bag = self._evaluate(self.test_samples)
-            result.test = pooled(result.test_per_bag, METRIC_NAMES)
+            result.test = pooled(result.test_per_bag, names)
         return result
 
     def _evaluate(self, samples: DemonstrationSamples) -> dict[str, dict[str, float]]:
@@ -395,6 +404,7 @@ class Trainer:
             "dataset_manifest_sha256": self.dataset.sha256,
             "dataset_profile": self.dataset.manifest["profile"]["name"],
             "split": {part: list(bags) for part, bags in asdict(self.split).items()},
+            "extrinsics": trained_extrinsics(self.dataset.manifest, self.split.train),
             "epoch": epoch,
             "epochs": s.epochs,
             "seed": s.seed,

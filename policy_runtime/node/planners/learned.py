@@ -12,12 +12,19 @@ The model sees the goal the way it was trained: the paper's local goal, the tria
 direction at most ``local_goal_m`` (2.5 m) away, not a goal 10 m off that it never saw in
 training.
 
+A checkpoint that records the LiDAR mounts it was trained with (``metadata["extrinsics"]``, see
+:func:`~policy_runtime.training.extrinsics.mount_mismatch`) is refused when the configured
+``lidar`` mount lies outside the planner's tolerances of all of them, unless
+``allow_extrinsics_mismatch``: its grid would see the world shifted or tilted. A checkpoint without
+a record (trained before they were kept, such as the shipped ones) is accepted, and the log says so.
+
 This module imports torch; the registry imports it only when a learned planner is configured.
 """
 
 from __future__ import annotations
 
 import collections
+import logging
 import math
 import threading
 import time
@@ -32,7 +39,9 @@ from policy_runtime.node.config import LearnedPlannerConfig, RuntimeConfig
 from policy_runtime.node.planners.base import STOP, Observation, Plan, SensorKind
 from policy_runtime.perception import preprocess_image, voxelize
 from policy_runtime.protocol import Modality, PlannerKind
+from policy_runtime.training.extrinsics import mount_mismatch
 
+_log = logging.getLogger(__name__)
 MAX_FEATURE_AGE_S = 1.0
 _WARM_UP_CALLS = 3
 
@@ -216,6 +225,9 @@ def build_learned(
             )
         except CheckpointError as exc:
             return None, str(exc)
+        refusal = _mount_refusal(params, config, info.metadata.get("extrinsics"))
+        if refusal is not None:
+            return None, refusal
         sha, untrained = info.sha256, False
     planner = LearnedPolicyPlanner(
         policy,
@@ -226,3 +238,31 @@ def build_learned(
         local_goal_m=params.local_goal_m,
     )
     return planner, None
+
+
+def _mount_refusal(
+    params: LearnedPlannerConfig, config: RuntimeConfig, record: object
+) -> str | None:
+    """Why the checkpoint's training mounts rule out the configured one, or None."""
+    if record is None:
+        _log.info(
+            "%s: the checkpoint records no training LiDAR mount (trained before they were kept); "
+            "accepted with the configured one",
+            params.checkpoint,
+        )
+        return None
+    if not isinstance(record, dict):
+        return f"checkpoint extrinsics record is malformed: {type(record).__name__}, not a mapping"
+    try:
+        reason = mount_mismatch(
+            config.lidar.matrix(),
+            record,
+            params.extrinsics_tolerance_m,
+            params.extrinsics_tolerance_rad,
+        )
+    except ValueError as exc:
+        return str(exc)
+    if reason is not None and params.allow_extrinsics_mismatch:
+        _log.warning("%s: %s; loaded anyway (allow_extrinsics_mismatch)", params.checkpoint, reason)
+        return None
+    return reason

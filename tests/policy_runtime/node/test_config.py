@@ -2,12 +2,20 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from policy_runtime.node.config import ConfigError, RuntimeConfig, load_config, parse_config
+from policy_runtime.node.config import (
+    ConfigError,
+    LearnedPlannerConfig,
+    LidarMount,
+    RuntimeConfig,
+    load_config,
+    parse_config,
+)
 
 EXAMPLE = """
 bridge_namespace: /bot1/
@@ -39,6 +47,22 @@ def test_defaults_match_the_design() -> None:
     assert config.start_planner == "idle"
     assert config.robot_key("cmd_vel") == "cmd_vel"
     np.testing.assert_allclose(config.lidar.matrix()[:3, 3], [0.0, 0.0, 0.35])
+    learned = config.planners["lidar"]
+    assert isinstance(learned, LearnedPlannerConfig)
+    assert (learned.extrinsics_tolerance_m, learned.extrinsics_tolerance_rad) == (0.02, 0.01)
+    assert learned.allow_extrinsics_mismatch is False
+
+
+def test_lidar_mount_matrix_turns_then_shifts() -> None:
+    """Yaw 90 degrees then 0.35 m up: the LiDAR's x axis is the robot's y axis."""
+    mount = LidarMount(translation_m=(0.1, 0.0, 0.35), rpy_rad=(0.0, 0.0, math.pi / 2))
+    np.testing.assert_allclose(
+        mount.matrix() @ [1.0, 0.0, 0.0, 1.0], [0.1, 1.0, 0.35, 1.0], atol=1e-12
+    )
+    pitched = LidarMount(rpy_rad=(0.0, math.pi / 2, 0.0))  # x axis down: +x -> -z
+    np.testing.assert_allclose(
+        pitched.matrix() @ [1.0, 0.0, 0.0, 1.0], [0.0, 0.0, -0.65, 1.0], atol=1e-12
+    )
 
 
 def test_example_file_overrides_and_renames(tmp_path: Path) -> None:
@@ -73,6 +97,15 @@ def test_example_file_overrides_and_renames(tmp_path: Path) -> None:
         ({"planners": {"c": {"kind": "classical"}}}, "needs a planner of kind idle"),
         ({"initial_planner": "nope"}, "initial_planner: 'nope' is not in planners"),
         ({"lidar": {"translation_m": [0, 0]}}, "lidar.translation_m"),
+        (
+            {
+                "planners": {
+                    "l": {"kind": "learned", "modality": "lidar", "extrinsics_tolerance_m": -1},
+                    "i": {"kind": "idle"},
+                }
+            },
+            "l.learned.extrinsics_tolerance_m",
+        ),
         (
             {"safety": {"obstacle_min_height_m": 1.0, "obstacle_max_height_m": 0.5}},
             "obstacle_max_height_m must be greater",

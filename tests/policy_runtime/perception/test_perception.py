@@ -147,6 +147,41 @@ def test_voxel_spec_validation_and_round_trip() -> None:
         VoxelSpec(upper=(8.02, 3.0, 2.5))
     with pytest.raises(ValueError, match="positive"):
         VoxelSpec(cell=0.0)
+    # A checkpoint or manifest from before ground removal has no key: it loads as None, and a
+    # spec without it writes exactly the old dict.
+    older = {"lower": [0.0, -3.0, 0.0], "upper": [8.0, 3.0, 2.5], "cell": 0.05}
+    assert VoxelSpec.from_dict(older) == SPEC and SPEC.to_dict() == older
+    ground = VoxelSpec(ground_height=0.1)
+    assert VoxelSpec.from_dict(ground.to_dict()) == ground != SPEC
+    for bad in (2.5, math.nan):
+        with pytest.raises(ValueError, match="ground_height"):
+            VoxelSpec(ground_height=bad)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_ground_height_drops_points_below_it_exactly(dtype: type) -> None:
+    spec = VoxelSpec(ground_height=0.1)
+    points = np.array(
+        [
+            [1.0, 0.0, 0.0],  # the floor
+            [1.0, 0.0, below(0.1, dtype)],  # just under the threshold
+            [1.0, 0.0, 0.1],  # on it: kept, in the cell the crop alone gives it
+            [1.0, 0.0, 1.0],
+        ],
+        dtype=dtype,
+    )
+    kept = {(int(x), int(y), int(z)) for x, y, z in voxel_indices(points, spec)}
+    assert kept == {(20, 60, 2), (20, 60, 20)}
+    assert cells_of(points) == {(20, 60, 0), (20, 60, 1), (20, 60, 2), (20, 60, 20)}
+    # in the base frame, after the extrinsics: a LiDAR 0.35 m up sees the floor at z = -0.35
+    lifted = np.eye(4)
+    lifted[2, 3] = 0.35
+    floor = np.array([[1.0, 0.0, -0.35], [1.0, 0.0, 0.5]], dtype=dtype)
+    assert voxel_indices(floor, spec, lifted).tolist() == [[20, 60, 17]]
+    # below the crop's own floor it changes nothing
+    assert cells_of(points) == {
+        (int(x), int(y), int(z)) for x, y, z in voxel_indices(points, VoxelSpec(ground_height=-1))
+    }
 
 
 # ---- PointCloud2 ------------------------------------------------------------------------

@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import io
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -43,13 +44,20 @@ def write_drive_bag(
     duration: float = 4.04,
     streams: tuple[Stream, ...] = ("lidar", "image", "odom", "joy"),
     frame_gap: tuple[float, float] | None = None,
+    tf_static: Mapping[str, np.ndarray] | None = None,
+    tf_parent: str = "base_link",
 ) -> None:
     """A robot starting at (1, 2) heading ``yaw0`` and driving (v, omega) for ``duration``.
 
     Odometry at 50 Hz, scans at 10 Hz, frames at 30 Hz 10 ms after the scan clock (none inside
-    ``frame_gap``, seconds after the start), joystick or cmd_vel at 20 Hz giving (v, omega).
+    ``frame_gap``, seconds after the start), joystick or cmd_vel at 20 Hz giving (v, omega);
+    with ``tf_static`` (frame -> its 4x4 in ``tf_parent``), one ``/tf_static`` message first.
     """
+    if tf_static is not None:
+        streams = (*streams, "tf_static")
     with DemonstrationBagWriter(path, storage, streams=streams) as bag:
+        if tf_static is not None:
+            bag.write_static_transforms(START, tf_static, tf_parent)
         for i in range(round(duration * 50) + 1):
             t = i / 50
             x, y, yaw = circle_pose(t, v, omega, yaw0)
@@ -78,12 +86,31 @@ def circle_pose(t: float, v: float, omega: float, yaw0: float) -> tuple[float, f
     )
 
 
-def build(bags: list[Path], out: Path, *options: str) -> int:
+IDENTITY_MOUNT = ("--lidar-offset", "0", "0", "0")
+"""The scans' points are the base frame's (the closed forms above assume it)."""
+
+
+def build(bags: list[Path], out: Path, *options: str, identity_mount: bool = True) -> int:
     """``navstudy dataset build BAGS --out OUT --every 1 OPTIONS`` (every scan, so that the tests
-    count the closed forms' samples; an ``--every`` in ``options`` wins); its exit status."""
+    count the closed forms' samples; an ``--every`` in ``options`` wins); its exit status.
+
+    The bags have no ``/tf_static`` unless written with one, so the LiDAR mount is given as
+    identity unless ``options`` name one or ``identity_mount`` is False."""
     parser = argparse.ArgumentParser()
     dataset_command.configure(parser)
+    named = {"--lidar-offset", "--lidar-extrinsics"} & set(options)
+    mount = IDENTITY_MOUNT if identity_mount and not named else ()
     args = parser.parse_args(
-        ["build", *map(str, bags), "--out", str(out), "--no-progress", "--every", "1", *options]
+        [
+            "build",
+            *map(str, bags),
+            "--out",
+            str(out),
+            "--no-progress",
+            "--every",
+            "1",
+            *mount,
+            *options,
+        ]
     )
     return dataset_command.run(args)

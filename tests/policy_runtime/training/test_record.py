@@ -46,6 +46,7 @@ def test_bag_has_scand_topics_and_rates(episode: Path) -> None:
         "/image_raw/compressed": 60,
         "/joystick": 60,
         "/cmd_vel": 60,
+        "/tf_static": 1,
     }
     assert types["/joystick"] == "sensor_msgs/msg/Joy"
     summary = json.loads((episode / "episodes.json").read_text())
@@ -67,9 +68,15 @@ def test_joystick_and_cmd_vel_labels_agree(episode: Path, tmp_path: Path) -> Non
     np.testing.assert_allclose(joy.action, through_stick, atol=1e-6)
     np.testing.assert_allclose(joy.action, cmd.action, atol=1e-5)
     assert joy.action[:, 0].max() > 0.5 and np.all(np.abs(joy.action[:, 1]) <= 0.55)
-    # Waypoints lie 0.5 m apart along the path: chords of at most 0.5 m, nearly straight ahead.
+    # Waypoints lie 0.5 m apart along the path (chords of at most 0.5 m, nearly straight ahead)
+    # up to its end; near the bag's end the last ones are padded at the path's end.
     steps = np.linalg.norm(np.diff(joy.waypoints, axis=1, prepend=0.0), axis=2)
-    assert np.all(steps <= 0.5 + 1e-4) and np.all(steps > 0.45)
+    assert np.all(steps <= 0.5 + 1e-4)
+    full = steps[:, -1] > 0.45
+    assert np.all(steps[full] > 0.45) and full.any() and not full.all()
+    for row in steps[~full]:
+        short = int(np.argmax(row <= 0.45))  # the chord that reaches the path's end
+        assert np.all(row[:short] > 0.45) and np.all(row[short + 1 :] < 1e-6)
     np.testing.assert_allclose(joy.goal, joy.waypoints[:, -1], atol=1e-6)
     # The LiDAR sees the walkway's floor and walls: every scan fills many cells.
     assert min(len(joy.voxel_indices(i)) for i in range(len(joy))) > 100

@@ -329,12 +329,22 @@ def test_early_stopping_waits_patience_epochs_for_a_lower_loss(
     assert epochs_without_improvement([3.0, 2.0, 2.5, 2.0]) == 2  # a tie is no improvement
     assert not should_stop([3.0, 2.0, 2.5], None)
     assert should_stop([3.0, 2.0, 2.5, 2.4], 2) and not should_stop([3.0, 2.0, 1.0], 1)
-    # A learning rate too small to move float32 losses: every epoch ties the first one.
-    frozen = settings(dataset, tmp_path / "frozen", epochs=5, lr=1e-12, patience=2)
+    # The run loop stops on the validation losses it sees: scripted here, since real ones move
+    # every epoch (batch norm's running statistics do, whatever the learning rate).
+    scores = iter([3.0, 2.0, 2.5, 2.4, 1.0])
+
+    class ScriptedValidation(Trainer):
+        def _evaluate(self, samples: DemonstrationSamples) -> dict[str, dict[str, float]]:
+            total = next(scores)
+            return {"right": {"samples": 4.0, "total": total, "plan": total, "action": 0.0}}
+
+    run = settings(dataset, tmp_path / "stopped", epochs=5, patience=2)
     logged: list[str] = []
-    curve = Trainer(frozen, log=logged.append).run()
-    assert [c.epoch for c in curve] == [1, 2, 3]
+    curve = ScriptedValidation(run, log=logged.append).run()
+    assert [c.epoch for c in curve] == [1, 2, 3, 4]
     assert "stopping early: 2 epoch(s) without a lower loss" in logged
+    _policy, info = load_checkpoint(tmp_path / "stopped" / "best.pt")
+    assert info.metadata["epoch"] == 2  # the lowest validation loss, not the last epoch
 
 
 def _samples(dataset: Path, augmentation: Augmentation | None = None) -> DemonstrationSamples:
@@ -394,3 +404,23 @@ def test_augmentation_is_seeded_per_sample_and_bounded(dataset: Path, tmp_path: 
     assert _same_weights(tmp_path / "w0" / "last.pt", tmp_path / "w2" / "last.pt")
     _, info = load_checkpoint(tmp_path / "w0" / "last.pt")
     assert info.metadata["augmentation"]["mirror"] == 0.5
+
+
+def test_checkpoints_record_the_mounts_and_extrinsic_noise_moves_the_training_voxels(
+    dataset: Path, tmp_path: Path
+) -> None:
+    noisy = settings(dataset, tmp_path / "noisy", epochs=1, extrinsic_noise_m=0.1)
+    trainer = Trainer(noisy, log=lambda _m: None)
+    plain = Trainer(settings(dataset, tmp_path / "plain", epochs=1), log=lambda _m: None)
+    trainer.train_samples.set_epoch(1)
+    moved, still = trainer.train_samples[0], plain.train_samples[0]
+    assert torch.equal(moved["goal"], still["goal"])  # the labels stay
+    assert not torch.equal(moved["voxels"], still["voxels"])  # 10 cm is two cells
+    trainer.run()
+    _policy, info = load_checkpoint(tmp_path / "noisy" / "last.pt")
+    assert info.metadata["augmentation"]["extrinsic_noise_m"] == 0.1
+    (mount,) = info.metadata["extrinsics"]["mounts"]
+    assert mount["bags"] == ["left", "straight"]  # the training bags, not the validation one
+    manifest = Dataset(dataset).manifest
+    recorded = next(b for b in manifest["bags"] if b["name"] == "left")["extrinsics"]
+    assert mount["lidar_to_base"] == recorded["lidar"]["to_base"]
