@@ -20,6 +20,10 @@ COMMANDS: CommandTable = {
         "policy_runtime.training.evaluate_command",
         "test loss per bag of checkpoints and of the classical planner",
     ),
+    "reproduce": (
+        "policy_runtime.training.reproduce_command",
+        "re-run the paper's SCAND study: build, train 3 modalities x runs, score, plot",
+    ),
     "sim-record": (
         "policy_runtime.training.record_command",
         "record simulator demonstrations as SCAND-style ROS 1 bags",
