@@ -492,12 +492,16 @@ def test_simulator_answers_every_garbage_request_and_still_steps(zenoh_endpoint:
             for payload in generate("events", rng):
                 runtime.put(keys.events, payload.body)
             valid_twist = rosmsg.encode_twist(0.5, 0.0)
-            for sample in cdr_garbage(rosmsg.TWIST, valid_twist, rng, PER_KEY):
+            garbage = cdr_garbage(rosmsg.TWIST, valid_twist, rng, PER_KEY)
+            for sample in garbage:
                 runtime.put("cmd_vel", sample)
             deadline = time.monotonic() + 10.0
             while not (node.malformed["events"] and node.malformed["cmd_vel"]):
                 assert time.monotonic() < deadline, node.malformed
                 odom.next()  # a step went by
+                # a loaded machine may drop a burst of puts (zenoh's default congestion control
+                # for data): keep offering garbage until one has been read
+                runtime.put("cmd_vel", garbage[-1])
 
             load = ScenarioLoad(scenario="one_person", approach="frontal", seed=1)
             replies = list(client.get(keys.sim_scenario, payload=load.to_bytes(), timeout=5.0))
