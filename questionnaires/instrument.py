@@ -1,7 +1,9 @@
 """Questionnaire instruments as validated, immutable pydantic models, and their scoring.
 
-An instrument file names its scale and items; negatively worded items carry ``reversed: true`` and
-are scored ``min + max - raw`` so that a higher coded value always means a better-rated robot. The
+An instrument file names its languages, its rating scale and its items, each of a kind
+(:mod:`questionnaires.items`), and may group rated items into subscales scored by a named rule
+(:mod:`questionnaires.subscales`). Negatively worded items carry ``reversed: true`` and are
+coded ``min + max - raw`` so that a higher coded value always means a better-rated robot. The
 models are frozen and refuse unknown fields, like the study protocols and the runtime's
 configuration, and every size is bounded. A broken file is refused with the path of the field and
 the rule it breaks (``items[1].reversed: must be true or false``), because an experimenter editing
@@ -10,81 +12,45 @@ YAML by hand needs to know exactly what to fix.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, TypeVar
+from typing import Annotated, Any
 
-import yaml
 from pydantic import (
     AfterValidator,
-    BaseModel,
     BeforeValidator,
-    ConfigDict,
     Field,
-    StrictBool,
-    StrictInt,
     StrictStr,
-    StringConstraints,
     ValidationError,
     ValidationInfo,
-    field_serializer,
     field_validator,
     model_validator,
 )
-from pydantic_core import ErrorDetails
 
-if TYPE_CHECKING:
-    import numpy as np
-
-MAX_FILE_BYTES = 64 * 1024
-"""An instrument file larger than this is refused before YAML parsing."""
-MAX_SCALE_POINTS = 101
-"""The tablet draws one button per scale point; a 0-100 slider-like scale is the widest."""
-SCALE_BOUND = 1000
-"""Scale ends lie within ±this: the coded values are stored as small integers."""
-MAX_ITEMS = 100
-RESERVED_ITEM_ID = "composite"
-"""The analysis' item id of the mean score (``analysis.tidy.COMPOSITE``), so no item may use it."""
-_ID_CHARS = frozenset("abcdefghijklmnopqrstuvwxyz0123456789-_.")
-Points = TypeVar("Points", int, "np.ndarray")
-
-
-class InstrumentError(ValueError):
-    """A broken instrument file, or a response that does not fit the instrument.
-
-    ``field`` is the dotted path of the offending field (``items[1].reversed``, ``q3``) so that
-    API layers can report it without parsing the message.
-    """
-
-    def __init__(self, field: str, rule: str) -> None:
-        super().__init__(f"{field}: {rule}")
-        self.field = field
-        self.rule = rule
-
-
-class _Rule(ValueError):
-    """A validator's refusal that names a field below the one being validated.
-
-    ``below`` is appended to pydantic's location (``("labels", 9)`` under ``scale``), so that a
-    check that needs several fields still names the one at fault.
-    """
-
-    def __init__(self, below: tuple[str | int, ...], rule: str) -> None:
-        super().__init__(rule)
-        self.below = below
-
-
-def _identifier(value: str) -> str:
-    if not set(value) <= _ID_CHARS:
-        raise ValueError("may only hold lower-case letters, digits, '-', '_' and '.'")
-    return value
-
-
-def _non_blank(value: str) -> str:
-    if not value.strip():
-        raise ValueError("must be non-empty text")
-    return value
+from questionnaires.answers import REQUIRED, Answer, check_conditions
+from questionnaires.errors import InstrumentError, NestedRule, instrument_error
+from questionnaires.fields import MAX_ITEMS, Frozen, Identifier
+from questionnaires.items import (
+    ITEM_KINDS,
+    AnswerContext,
+    Item,
+    RatedItem,
+    with_default_kind,
+)
+from questionnaires.scales import Scale
+from questionnaires.subscales import MAX_SUBSCALES, Composite, Response, Subscale, scored_response
+from questionnaires.texts import (
+    DEFAULT_LANGUAGES,
+    MAX_LANGUAGES,
+    LongText,
+    ShortText,
+    check_languages,
+    context_languages,
+    declared_languages,
+    validation_context,
+)
+from questionnaires.yaml_files import read_yaml_file
 
 
 def _version_text(value: Any) -> Any:
@@ -96,111 +62,13 @@ def _version_text(value: Any) -> Any:
     return value
 
 
-Identifier = Annotated[StrictStr, Field(min_length=1, max_length=64), AfterValidator(_identifier)]
-Label = Annotated[StrictStr, Field(max_length=200), AfterValidator(_non_blank)]
-ItemText = Annotated[
-    StrictStr, StringConstraints(strip_whitespace=True, min_length=1, max_length=500)
-]
 Version = Annotated[StrictStr, BeforeValidator(_version_text), Field(min_length=1, max_length=32)]
-
-
-class Labels(Mapping[int, str]):
-    """A scale's point labels, read-only and in point order.
-
-    A plain mapping class rather than ``types.MappingProxyType``, so that an instrument can be
-    pickled and deep-copied like any other value.
-    """
-
-    __slots__ = ("_labels",)
-
-    def __init__(self, labels: Mapping[int, str] | None = None) -> None:
-        self._labels = dict(sorted((labels or {}).items()))
-
-    def __getitem__(self, point: int) -> str:
-        return self._labels[point]
-
-    def __iter__(self) -> Iterator[int]:
-        return iter(self._labels)
-
-    def __len__(self) -> int:
-        return len(self._labels)
-
-    def __repr__(self) -> str:
-        return f"Labels({self._labels!r})"
-
-
-class _Frozen(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class Scale(_Frozen):
-    """An integer rating scale ``min..max`` with optional labels for some or all points.
-
-    ``labels`` is read-only and sorted by point.
-    """
-
-    min: StrictInt = Field(ge=-SCALE_BOUND, le=SCALE_BOUND)
-    max: StrictInt = Field(ge=-SCALE_BOUND, le=SCALE_BOUND)
-    labels: Annotated[
-        Mapping[StrictInt, Label],
-        BeforeValidator(lambda value: {} if value is None else value),
-        Field(max_length=MAX_SCALE_POINTS),
-    ] = Labels()
-
-    @field_validator("max")
-    @classmethod
-    def _above_min(cls, high: int, info: ValidationInfo) -> int:
-        low = info.data.get("min")
-        if low is None:
-            return high
-        if high <= low:
-            raise ValueError(f"must be greater than scale.min ({low})")
-        if high - low + 1 > MAX_SCALE_POINTS:
-            widest = low + MAX_SCALE_POINTS - 1
-            raise ValueError(
-                f"must be at most {widest}: a scale has at most {MAX_SCALE_POINTS} points"
-            )
-        return high
-
-    @field_validator("labels")
-    @classmethod
-    def _on_the_scale(cls, labels: Mapping[int, str], info: ValidationInfo) -> Mapping[int, str]:
-        low, high = info.data.get("min"), info.data.get("max")
-        if low is not None and high is not None:
-            for point in labels:
-                if not low <= point <= high:
-                    raise _Rule((point,), f"must be a point of {low}..{high}")
-        return Labels(labels)
-
-    @field_serializer("labels")
-    def _plain_labels(self, labels: Mapping[int, str]) -> dict[int, str]:
-        return dict(labels)
-
-    def reverse(self, points: Points) -> Points:
-        """``min + max - points``: the one formula of reverse-coding, for a point or an array."""
-        return self.min + self.max - points
-
-    def contains(self, value: int) -> bool:
-        return self.min <= value <= self.max
-
-    @property
-    def points(self) -> list[int]:
-        return list(range(self.min, self.max + 1))
-
-
-class Item(_Frozen):
-    """One questionnaire item; ``reversed`` marks a negatively worded one."""
-
-    id: Identifier
-    text: ItemText
-    reversed: StrictBool = False
-
-    @field_validator("id")
-    @classmethod
-    def _not_reserved(cls, item_id: str) -> str:
-        if item_id == RESERVED_ITEM_ID:
-            raise ValueError(f"{RESERVED_ITEM_ID!r} is reserved for the mean score")
-        return item_id
+Note = Annotated[StrictStr, Field(min_length=1, max_length=1000)]
+Languages = Annotated[
+    tuple[StrictStr, ...],
+    Field(min_length=1, max_length=MAX_LANGUAGES),
+    AfterValidator(check_languages),
+]
 
 
 @dataclass(frozen=True)
@@ -213,23 +81,38 @@ class ScoredItem:
     coded: int
 
 
-class Instrument(_Frozen):
-    """A validated instrument. ``score`` is the only place where reverse-coding happens.
+class Instrument(Frozen):
+    """A validated instrument: build it with :func:`parse_instrument`, which knows its
+    languages. ``respond`` validates, codes and scores a participant's answers of every kind;
+    ``score`` is today's per-trial rating sheet (every item rated on ``scale``).
 
-    ``title`` defaults to the id.
+    ``title`` defaults to the id. ``source`` cites the published instrument and
+    ``translation`` says who translated its texts and how far they are validated.
     """
 
     id: Identifier
     version: Version
-    title: Annotated[StrictStr, Field(max_length=200)]
-    scale: Scale
-    items: tuple[Item, ...] = Field(min_length=1, max_length=MAX_ITEMS)
+    languages: Languages = DEFAULT_LANGUAGES
+    """The languages of every text, the default first."""
+    titles: ShortText = Field(alias="title")
+    source: Note | None = None
+    translation: Note | None = None
+    instructions: LongText | None = None
+    rating_scale: Scale | None = Field(default=None, alias="scale")
+    items: Annotated[
+        tuple[Item, ...],
+        BeforeValidator(with_default_kind),
+        Field(min_length=1, max_length=MAX_ITEMS),
+    ]
+    subscales: tuple[Subscale, ...] = Field(default=(), max_length=MAX_SUBSCALES)
+    composite: Composite | None = None
 
     @model_validator(mode="before")
     @classmethod
-    def _title_defaults_to_id(cls, data: Any) -> Any:
-        if isinstance(data, Mapping) and "title" not in data and "id" in data:
-            return {**data, "title": data["id"]}
+    def _title_defaults_to_id(cls, data: Any, info: ValidationInfo) -> Any:
+        if isinstance(data, Mapping) and "title" not in data and isinstance(data.get("id"), str):
+            languages = context_languages(info) or DEFAULT_LANGUAGES
+            return {**data, "title": {language: data["id"] for language in languages}}
         return data
 
     @field_validator("items")
@@ -238,13 +121,93 @@ class Instrument(_Frozen):
         seen: set[str] = set()
         for index, item in enumerate(items):
             if item.id in seen:
-                raise _Rule((index, "id"), f"duplicates item {item.id!r}")
+                raise NestedRule((index, "id"), f"duplicates item {item.id!r}")
             seen.add(item.id)
         return items
+
+    @model_validator(mode="after")
+    def _rated_items_have_a_scale(self) -> Instrument:
+        if self.rating_scale is None:
+            for item in self.items:
+                if isinstance(item, RatedItem) and item.own_scale is None:
+                    raise NestedRule(("scale",), f"is required: item {item.id!r} is rated on it")
+        return self
+
+    @model_validator(mode="after")
+    def _subscales_score_rated_items(self) -> Instrument:
+        items = {item.id: item for item in self.items}
+        owner: dict[str, str] = {}
+        for index, subscale in enumerate(self.subscales):
+            if subscale.id in items or subscale.id in [s.id for s in self.subscales[:index]]:
+                raise NestedRule(("subscales", index, "id"), f"duplicates id {subscale.id!r}")
+            scales = set()
+            for position, item_id in enumerate(subscale.items):
+                where = ("subscales", index, "items", position)
+                item = items.get(item_id)
+                if item is None:
+                    raise NestedRule(where, f"{item_id!r} is not an item of the instrument")
+                if item_id in owner:
+                    raise NestedRule(
+                        where, f"{item_id!r} is already in subscale {owner[item_id]!r}"
+                    )
+                owner[item_id] = subscale.id
+                scales.add(self._scored_scale(item, where))
+            if len(scales) > 1:
+                raise NestedRule(
+                    ("subscales", index, "items"), "must all be rated on the same scale"
+                )
+        return self
+
+    def _scored_scale(self, item: Item, where: tuple[str | int, ...]) -> tuple[int, int]:
+        """The range of an item that enters a score: only rated, required items may."""
+        if not isinstance(item, RatedItem):
+            raise NestedRule(where, f"{item.id!r} is a {item.kind} item: only rated items score")
+        if not item.required:
+            raise NestedRule(where, f"{item.id!r} is optional: a scored item must be required")
+        scale = item.scale_of(AnswerContext(self.rating_scale))
+        return scale.min, scale.max
+
+    @model_validator(mode="after")
+    def _composite_on_one_scale(self) -> Instrument:
+        if self.composite is not None:
+            items = {item.id: item for item in self.items}
+            scales = {self._scored_scale(items[i], ("composite",)) for i in self.composite_items}
+            if len(scales) != 1:
+                raise NestedRule(("composite",), "needs its items rated on one scale")
+        return self
+
+    @property
+    def title(self) -> str:
+        """The title in the default language."""
+        return self.titles.default
+
+    @property
+    def scale(self) -> Scale:
+        """The rating scale of the Likert and semantic-differential items; refused for an
+        instrument without one (a demographics form), whose answers are not ratings."""
+        if self.rating_scale is None:
+            raise InstrumentError("scale", f"instrument {self.id!r} has no rating scale")
+        return self.rating_scale
+
+    @property
+    def rates_every_item(self) -> bool:
+        """Whether every item is a required rating on ``scale``: the per-trial answer sheet
+        that :meth:`score`, the service's item rows and the analysis' tidy data hold."""
+        return all(
+            isinstance(item, RatedItem) and item.own_scale is None and item.required
+            for item in self.items
+        )
 
     @property
     def item_ids(self) -> list[str]:
         return [item.id for item in self.items]
+
+    @property
+    def composite_items(self) -> list[str]:
+        """The items of the composite: those of the subscales, or every rated item."""
+        if self.subscales:
+            return [item for subscale in self.subscales for item in subscale.items]
+        return [item.id for item in self.items if isinstance(item, RatedItem)]
 
     def item(self, item_id: str) -> Item:
         for item in self.items:
@@ -252,85 +215,72 @@ class Instrument(_Frozen):
                 return item
         raise InstrumentError(item_id, f"is not an item of instrument {self.id!r}")
 
+    def subscale(self, subscale_id: str) -> Subscale:
+        for subscale in self.subscales:
+            if subscale.id == subscale_id:
+                return subscale
+        raise InstrumentError(subscale_id, f"is not a subscale of instrument {self.id!r}")
+
+    def reversed_items(self, subscale_id: str) -> list[str]:
+        """The subscale's items that are reverse-coded."""
+        return [i for i in self.subscale(subscale_id).items if self.item(i).reversed]
+
     def code(self, item_id: str, raw: int) -> int:
         """Reverse-code ``raw`` when the item is negatively worded (``min + max - raw``)."""
         item = self.item(item_id)
-        return self.scale.reverse(raw) if item.reversed else raw
+        if not isinstance(item, RatedItem):
+            raise InstrumentError(item_id, f"is a {item.kind} item: only rated items are coded")
+        return item.code(raw, item.scale_of(AnswerContext(self.rating_scale)))
 
-    def score(self, answers: Mapping[str, Any]) -> list[ScoredItem]:
-        """Validate a complete set of answers and return them scored, in the instrument's order.
+    def respond(self, answers: Mapping[str, Any], conditions: Sequence[str] = ()) -> Response:
+        """Validate and code a participant's answers to every item, and score the subscales.
 
-        Every item is required and every value must be an integer on the scale (booleans and
-        floats such as 3.5 are refused, not rounded); unknown items are refused rather than
-        dropped, so that a tablet bug cannot lose data silently.
+        ``conditions`` are the labels a ranking item orders (the study's blinded condition
+        labels, given at run time). A required item must be answered; an optional one may be
+        missing or ``None``. Unknown items are refused rather than dropped, so that a tablet
+        bug cannot lose data silently.
         """
         known = set(self.item_ids)
         for key in answers:
             if key not in known:
                 raise InstrumentError(str(key), f"is not an item of instrument {self.id!r}")
-        scored = []
+        context = AnswerContext(self.rating_scale, check_conditions(conditions))
+        given: dict[str, Answer] = {}
         for item in self.items:
-            if item.id not in answers:
-                raise InstrumentError(item.id, "is required: every item must be answered")
-            raw = answers[item.id]
-            if isinstance(raw, bool) or not isinstance(raw, int):
-                raise InstrumentError(item.id, f"must be an integer, got {raw!r}")
-            if not self.scale.contains(raw):
-                raise InstrumentError(
-                    item.id, f"must lie on the scale {self.scale.min}..{self.scale.max}, got {raw}"
-                )
-            scored.append(
-                ScoredItem(
-                    item=item.id, raw=raw, reversed=item.reversed, coded=self.code(item.id, raw)
-                )
+            value = answers.get(item.id)
+            if value is None and item.required:
+                raise InstrumentError(item.id, REQUIRED)
+            given[item.id] = (
+                Answer(item.id, item.kind, None) if value is None else item.answer(value, context)
             )
+        return scored_response(given, self.subscales, self.composite, self.composite_items)
+
+    def score(self, answers: Mapping[str, Any]) -> list[ScoredItem]:
+        """Validate a complete rating sheet and return it scored, in the instrument's order.
+
+        Every item is required and every value must be an integer on the scale (booleans and
+        floats such as 3.5 are refused, not rounded). Only for an instrument that
+        :attr:`rates_every_item`, since a stored item row holds one integer.
+        """
+        if not self.rates_every_item:
+            raise InstrumentError(
+                "instrument", f"{self.id!r} has items that are not ratings on its scale"
+            )
+        scored = []
+        for answer in self.respond(answers).answers.values():
+            assert isinstance(answer.raw, int) and answer.coded is not None, "rated, required"
+            scored.append(ScoredItem(answer.item, answer.raw, answer.reversed, answer.coded))
         return scored
 
-    def to_dict(self) -> dict[str, Any]:
-        """The instrument as plain JSON data (for codebooks): scale labels keyed by text."""
-        return self.model_dump(mode="json")
-
-
-def _field_path(loc: tuple[str | int, ...]) -> str:
-    """``("items", 1, "reversed")`` -> ``items[1].reversed``, ``("scale", "labels", 9)`` ->
-    ``scale.labels.9``: a position in a list is bracketed, a mapping's key is not."""
-    path = ""
-    for previous, part in zip((None, *loc), loc, strict=False):
-        if part == "[key]":
-            continue
-        if previous == "items":
-            path += f"[{part}]"
-        else:
-            path += f".{part}" if path else str(part)
-    return path or "(file)"
-
-
-def _rule(error: ErrorDetails) -> str:
-    """The rule an error breaks, in the words of an instrument file's author."""
-    kind, given, context = error["type"], error.get("input"), error.get("ctx") or {}
-    if kind == "missing":
-        return "is required"
-    if kind == "extra_forbidden":
-        return "is not a known field"
-    if kind in ("int_type", "int_parsing", "int_from_float"):
-        return f"must be an integer, got {given!r}"
-    if kind in ("bool_type", "bool_parsing"):
-        return "must be true or false"
-    if kind == "string_type":
-        return "must be text"
-    if kind in ("model_type", "model_attributes_type", "dict_type", "mapping_type"):
-        return "must be a mapping"
-    if kind in ("tuple_type", "list_type"):
-        return "must be a list"
-    if kind == "too_short":
-        return f"must hold at least {context.get('min_length')} entries"
-    if kind == "too_long":
-        return f"must hold at most {context.get('max_length')} entries"
-    if kind == "string_too_short":
-        return "must be non-empty text"
-    if kind == "string_too_long":
-        return f"must be at most {context.get('max_length')} characters"
-    return error["msg"].removeprefix("Value error, ")
+    def to_dict(self, language: str | None = None) -> dict[str, Any]:
+        """The instrument as plain JSON data: for codebooks every text in every language (a
+        plain string where there is one), for a participant's form (``language``) each text in
+        that language. Scale labels are keyed by text, as JSON requires."""
+        if language is not None and language not in self.languages:
+            raise InstrumentError("language", f"must be one of {list(self.languages)}")
+        return self.model_dump(
+            mode="json", by_alias=True, exclude_none=True, context={"language": language}
+        )
 
 
 def parse_instrument(data: Any) -> Instrument:
@@ -338,23 +288,12 @@ def parse_instrument(data: Any) -> Instrument:
     if not isinstance(data, Mapping):
         raise InstrumentError("(file)", "must be a mapping with id, version, scale and items")
     try:
-        return Instrument.model_validate(data)
+        return Instrument.model_validate(data, context=validation_context(declared_languages(data)))
     except ValidationError as exc:
-        error = exc.errors()[0]
-        cause = (error.get("ctx") or {}).get("error")
-        below = cause.below if isinstance(cause, _Rule) else ()
-        raise InstrumentError(_field_path((*error["loc"], *below)), _rule(error)) from exc
+        raise instrument_error(exc, frozenset(ITEM_KINDS)) from exc
 
 
 def load_instrument_file(path: str | Path) -> Instrument:
     """Load and validate an instrument from a YAML file (an analyst's draft; never cached, so
     an edited draft is read afresh)."""
-    with Path(path).open("rb") as file:
-        raw = file.read(MAX_FILE_BYTES + 1)
-    if len(raw) > MAX_FILE_BYTES:
-        raise InstrumentError("(file)", f"is larger than {MAX_FILE_BYTES // 1024} KiB")
-    try:
-        data = yaml.safe_load(raw)
-    except yaml.YAMLError as exc:
-        raise InstrumentError("(file)", f"is not valid YAML: {exc}") from exc
-    return parse_instrument(data)
+    return parse_instrument(read_yaml_file(path))

@@ -12,7 +12,8 @@ from __future__ import annotations
 from functools import cache
 from importlib import resources
 
-from questionnaires.instrument import Instrument, InstrumentError, load_instrument_file
+from questionnaires.errors import InstrumentError
+from questionnaires.instrument import Instrument, load_instrument_file
 
 
 def available_instruments() -> list[str]:

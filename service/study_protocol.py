@@ -147,11 +147,18 @@ class StudyProtocol(_Strict):
     @field_validator("instrument")
     @classmethod
     def _instrument_exists(cls, instrument: str) -> str:
-        """Looked up in the registry by id only; the refusal lists the shipped ids."""
+        """Looked up in the registry by id only; the refusal lists the shipped ids. The per-trial
+        sheet holds ratings on one scale, so a form of other kinds (demographics, a ranking)
+        is refused here rather than when the first tablet opens it."""
         try:
-            load_instrument(instrument)
+            found = load_instrument(instrument)
         except InstrumentError as exc:
             raise ValueError(exc.rule) from exc
+        if not found.rates_every_item:
+            raise ValueError(
+                f"{instrument!r} is not a per-trial rating instrument: the per-trial sheet needs "
+                "every item rated on one scale"
+            )
         return instrument
 
 

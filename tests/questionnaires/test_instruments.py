@@ -12,7 +12,8 @@ import yaml
 
 import questionnaires
 from questionnaires import InstrumentError, available_instruments, load_instrument
-from questionnaires.instrument import MAX_FILE_BYTES, load_instrument_file, parse_instrument
+from questionnaires.instrument import load_instrument_file, parse_instrument
+from questionnaires.yaml_files import MAX_FILE_BYTES
 
 GOOD: dict[str, Any] = {
     "id": "mini",
@@ -78,7 +79,8 @@ def test_broken_files_name_the_field_and_the_rule(change, field: str, rule: str)
 
 def test_a_valid_file_reads_as_before() -> None:
     """Numbers as versions become text, the title defaults to the id, item texts are stripped,
-    labels are optional and sorted, and the plain form keys the labels by text (JSON)."""
+    labels are optional and sorted, and the plain form keys the labels by text (JSON); an
+    English-only file's texts stay plain strings, and its items are required Likert items."""
     data = {**copy.deepcopy(GOOD), "version": 1.0}
     data["scale"]["labels"] = {7: "yes", 1: "no"}
     data["items"][0]["text"] = "  A?  "
@@ -88,12 +90,14 @@ def test_a_valid_file_reads_as_before() -> None:
     assert instrument.to_dict() == {
         "id": "mini",
         "version": "1.0",
+        "languages": ["en"],
         "title": "mini",
         "scale": {"min": 1, "max": 7, "labels": {"1": "no", "7": "yes"}},
         "items": [
-            {"id": "a", "text": "A?", "reversed": False},
-            {"id": "b", "text": "B?", "reversed": True},
+            {"id": "a", "kind": "likert", "required": True, "text": "A?", "reversed": False},
+            {"id": "b", "kind": "likert", "required": True, "text": "B?", "reversed": True},
         ],
+        "subscales": [],
     }
     unlabelled = parse_instrument({**GOOD, "scale": {"min": 0, "max": 3, "labels": None}})
     assert dict(unlabelled.scale.labels) == {}

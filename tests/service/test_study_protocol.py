@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from questionnaires import available_instruments
 from service.study_protocol import ProtocolFileError, load_protocol, parse_protocol
 
 SHIPPED = Path(__file__).resolve().parents[2] / "protocols" / "frontal-approach.yaml"
@@ -73,5 +74,17 @@ def test_the_instrument_is_a_registry_id_never_a_path(instrument: str) -> None:
         parse_protocol(data)
     assert error.value.field == "instrument"
     assert error.value.rule == (
-        f"{instrument!r} is not a shipped instrument (known: ['pirk2022-social-navigation'])"
+        f"{instrument!r} is not a shipped instrument (known: {available_instruments()})"
     )
+    assert "pirk2022-social-navigation" in available_instruments()
+
+
+@pytest.mark.parametrize("instrument", ["navstudy-demographics", "navstudy-post-study"])
+def test_a_form_that_is_not_a_rating_sheet_is_refused_as_the_per_trial_instrument(
+    instrument: str,
+) -> None:
+    data = {**yaml.safe_load(SHIPPED.read_text()), "instrument": instrument}
+    with pytest.raises(ProtocolFileError) as error:
+        parse_protocol(data)
+    assert error.value.field == "instrument"
+    assert "not a per-trial rating instrument" in error.value.rule
