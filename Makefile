@@ -21,6 +21,7 @@ lint: $(STAMP)
 
 test: $(STAMP)
 	./scripts/ensure-chromium
+	./scripts/ensure-r
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 # The edit-and-check loop (under a minute on 2 cores, on two pytest-xdist workers): the domain

@@ -8,13 +8,22 @@ Typical use::
 
     data = analysis.load("export.csv")
     analysis.summarize(data)            # summary.csv as a DataFrame
-    analysis.compare(data)              # tests.csv
+    analysis.compare(data)              # tests.csv (wilcoxon="r-default", as R's wilcox.test)
+    analysis.fit_models(data)           # models.csv
     analysis.run_analysis("export.csv", "results/")   # every file at once
 """
 
-from analysis.comparisons import compare, holm, kendalls_w, rank_biserial
+from analysis.comparisons import (
+    DEFAULT_WILCOXON,
+    WILCOXON_VARIANTS,
+    compare,
+    holm,
+    kendalls_w,
+    rank_biserial,
+)
 from analysis.exports import codebook, codebook_dict, dataset_description, write_parquet
 from analysis.loading import TidyDataError, load
+from analysis.mixed_models import fit_models
 from analysis.pipeline import run_analysis
 from analysis.plotting import ERROR_BARS, FIGURES, FORMATS, plot, render_figure
 from analysis.reliability import cronbach_alpha, reliability
@@ -26,9 +35,11 @@ from analysis.tidy import COLUMNS, COMPOSITE, TidyData
 __all__ = [
     "COLUMNS",
     "COMPOSITE",
+    "DEFAULT_WILCOXON",
     "ERROR_BARS",
     "FIGURES",
     "FORMATS",
+    "WILCOXON_VARIANTS",
     "AnalysisResult",
     "TidyData",
     "TidyDataError",
@@ -38,6 +49,7 @@ __all__ = [
     "cronbach_alpha",
     "dataset_description",
     "export_from_ratings",
+    "fit_models",
     "holm",
     "kendalls_w",
     "load",

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from analysis.comparisons import DEFAULT_WILCOXON, WILCOXON_VARIANTS
 from analysis.loading import TidyDataError
 from analysis.pipeline import run_analysis
 from analysis.plotting import ERROR_BARS
@@ -47,6 +48,20 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--instrument", default=None, help="instrument id or YAML file (default: the export's)"
     )
+    parser.add_argument(
+        "--wilcoxon",
+        choices=list(WILCOXON_VARIANTS),
+        default=DEFAULT_WILCOXON,
+        help=f"signed-rank p-value (default: {DEFAULT_WILCOXON}, as R's wilcox.test): "
+        + "; ".join(f"{name}: {text}" for name, text in WILCOXON_VARIANTS.items()),
+    )
+    parser.add_argument(
+        "--trials",
+        type=Path,
+        default=None,
+        metavar="TRIALS.csv",
+        help="the study's trial export: joins the robot's behaviour with the ratings",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -74,6 +89,8 @@ def run(args: argparse.Namespace) -> int:
             instrument=instrument_of(args.instrument),
             planners=args.planners,
             progress=not args.quiet,
+            wilcoxon=args.wilcoxon,
+            trials=args.trials,
         )
     except (
         TidyDataError,
@@ -82,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
         UnicodeDecodeError,
         OSError,
     ) as exc:
-        print(f"navstudy analyze: error: {args.export}: {exc}", file=sys.stderr)
+        source = getattr(exc, "source", None) or args.export
+        print(f"navstudy analyze: error: {source}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     for warning in result.warnings:
         print(f"warning: {warning}", file=sys.stderr)

@@ -56,13 +56,18 @@ RowName = Callable[[int], str]
 
 
 class TidyDataError(ValueError):
-    """The export breaks the contract; ``row`` and ``column`` say where (either may be None)."""
+    """The export breaks the contract; ``row`` and ``column`` say where (either may be None).
+
+    ``source`` names the file at fault where an analysis reads more than one (the trial export
+    beside the tidy one); None means the tidy export.
+    """
 
     def __init__(self, message: str, *, row: str | None = None, column: str | None = None) -> None:
         where = ", ".join(part for part in (row, f"column {column!r}" if column else None) if part)
         super().__init__(f"{where}: {message}" if where else message)
         self.row = row
         self.column = column
+        self.source: str | None = None
 
 
 def load(
@@ -80,21 +85,21 @@ def load(
         return source
     if isinstance(source, pd.DataFrame):
         _require_columns(list(source.columns), "the data frame")
-        row_name = _frame_rows(source)
+        row_name = frame_rows(source)
         frame = source.loc[:, list(COLUMNS)].reset_index(drop=True)
         for column in frame.columns:
             if isinstance(frame[column].dtype, pd.CategoricalDtype):
                 frame[column] = frame[column].cat.remove_unused_categories()
         frame = _coerce(frame, row_name)
         return _validate(frame, row_name, "data frame", instrument, planners)
-    return _validate(_read_csv(Path(source)), _csv_lines, str(source), instrument, planners)
+    return _validate(_read_csv(Path(source)), csv_lines, str(source), instrument, planners)
 
 
-def _csv_lines(position: int) -> str:
+def csv_lines(position: int) -> str:
     return f"line {position + 2}"
 
 
-def _frame_rows(frame: pd.DataFrame) -> RowName:
+def frame_rows(frame: pd.DataFrame) -> RowName:
     index = frame.index
     return lambda position: f"row {index[position]!r}"
 
@@ -134,14 +139,14 @@ def _read_csv(path: Path) -> pd.DataFrame:
         text = pd.read_csv(path, usecols=numeric, dtype=str, low_memory=False)
         for column in numeric:
             frame[column] = text[column].astype("category")
-    return _coerce(frame, _csv_lines)
+    return _coerce(frame, csv_lines)
 
 
 def _text_categories(values: pd.Series) -> bool:
     return pd.api.types.is_string_dtype(values.cat.categories)
 
 
-def _first(mask: np.ndarray | pd.Series) -> int:
+def first_position(mask: np.ndarray | pd.Series) -> int:
     return int(np.flatnonzero(np.asarray(mask))[0])
 
 
@@ -160,7 +165,7 @@ def _coerce(frame: pd.DataFrame, row_name: RowName) -> pd.DataFrame:
             values = values.cat.rename_categories(values.cat.categories.astype(str))
         blank = values.isna()
         if column != "submitted_at" and blank.any():
-            raise TidyDataError("is empty", row=row_name(_first(blank)), column=column)
+            raise TidyDataError("is empty", row=row_name(first_position(blank)), column=column)
         if values is not out[column]:
             out[column] = values
     for column in INTEGER_COLUMNS:
@@ -178,13 +183,13 @@ def _integers(values: pd.Series, column: str, row_name: RowName) -> pd.Series:
     numbers = pd.to_numeric(values, errors="coerce")
     bad = numbers.isna().to_numpy()
     if bad.any():
-        position = _first(bad)
+        position = first_position(bad)
         shown = values.iloc[position]
         rule = "is empty" if pd.isna(shown) else f"must be an integer, got {shown!r}"
         raise TidyDataError(rule, row=row_name(position), column=column)
     fractional = (numbers != np.round(numbers)).to_numpy()
     if fractional.any():
-        position = _first(fractional)
+        position = first_position(fractional)
         raise TidyDataError(
             f"must be an integer, got {values.iloc[position]!r}",
             row=row_name(position),
@@ -197,13 +202,15 @@ def _booleans(values: pd.Series, row_name: RowName) -> pd.Series:
     if values.dtype == bool:
         return values
     if values.isna().any():
-        raise TidyDataError("is empty", row=row_name(_first(values.isna())), column="reversed")
+        raise TidyDataError(
+            "is empty", row=row_name(first_position(values.isna())), column="reversed"
+        )
     categories = values.astype("category")
     mapping = {}
     for category in categories.cat.categories:
         text = str(category).strip().lower()
         if text not in _TRUE | _FALSE:
-            position = _first(categories == category)
+            position = first_position(categories == category)
             raise TidyDataError(
                 f"must be true or false, got {category!r}",
                 row=row_name(position),
@@ -219,7 +226,7 @@ def _single_value(frame: pd.DataFrame, column: str, row_name: RowName) -> str:
     first = str(values.iloc[0]) if len(values) else ""
     other = (values != first).to_numpy()
     if other.any():
-        position = _first(other)
+        position = first_position(other)
         raise TidyDataError(
             f"names {column} {values.iloc[position]!r} but earlier rows name {first!r}: "
             f"analyze one {column} at a time",
@@ -242,7 +249,7 @@ def _resolve_instrument(
             raise TidyDataError(str(exc), column="instrument") from exc
     wrong = (ids != instrument.id).to_numpy()
     if wrong.any():
-        position = _first(wrong)
+        position = first_position(wrong)
         raise TidyDataError(
             f"names instrument {ids.iloc[position]!r}, not {instrument.id!r}",
             row=row_name(position),
@@ -257,7 +264,7 @@ def _check_items(frame: pd.DataFrame, instrument: Instrument, row_name: RowName)
     known = set(instrument.item_ids)
     unknown = [c for c in items.cat.categories if c not in known]
     if unknown:
-        position = _first(items.isin(unknown))
+        position = first_position(items.isin(unknown))
         raise TidyDataError(
             f"{items.iloc[position]!r} is not an item of instrument {instrument.id!r} "
             f"(items: {', '.join(instrument.item_ids)})",
@@ -269,7 +276,7 @@ def _check_items(frame: pd.DataFrame, instrument: Instrument, row_name: RowName)
         values = frame[column].to_numpy()
         off = (values < low) | (values > high)
         if off.any():
-            position = _first(off)
+            position = first_position(off)
             raise TidyDataError(
                 f"{values[position]} is outside the scale {low}..{high} of {instrument.id!r}",
                 row=row_name(position),
@@ -280,7 +287,7 @@ def _check_items(frame: pd.DataFrame, instrument: Instrument, row_name: RowName)
     reversed_ = frame["reversed"].to_numpy()
     disagree = expected_reversed != reversed_
     if disagree.any():
-        position = _first(disagree)
+        position = first_position(disagree)
         raise TidyDataError(
             f"says reversed={bool(reversed_[position])} but item {items.iloc[position]!r} of "
             f"{instrument.id!r} has reversed={bool(expected_reversed[position])}",
@@ -291,7 +298,7 @@ def _check_items(frame: pd.DataFrame, instrument: Instrument, row_name: RowName)
     expected = np.where(expected_reversed, instrument.scale.reverse(raw), raw)
     miscoded = expected != frame["coded"].to_numpy()
     if miscoded.any():
-        position = _first(miscoded)
+        position = first_position(miscoded)
         raise TidyDataError(
             f"is {frame['coded'].iloc[position]} but raw {raw[position]} of item "
             f"{items.iloc[position]!r} codes to {expected[position]}",
@@ -312,7 +319,7 @@ def _check_duplicates(frame: pd.DataFrame, row_name: RowName) -> None:
         key = key * (len(frame[column].cat.categories) + 1) + codes
     duplicated = pd.Index(key).duplicated()
     if duplicated.any():
-        position = _first(duplicated)
+        position = first_position(duplicated)
         raise TidyDataError(
             f"participant {frame['participant'].iloc[position]!r} answers item "
             f"{frame['item'].iloc[position]!r} of trial {frame['trial'].iloc[position]!r} "
@@ -331,7 +338,7 @@ def _planner_order(
     allowed = [str(p) for p in planners]
     unknown = ~frame["planner"].isin(allowed).to_numpy()
     if unknown.any():
-        position = _first(unknown)
+        position = first_position(unknown)
         raise TidyDataError(
             f"{frame['planner'].iloc[position]!r} is not one of the planners {', '.join(allowed)}",
             row=row_name(position),

@@ -54,7 +54,7 @@ COMPOSITE_LEAD = (
     "Bars and black dots: mean of participants' composite scores (mean of the coded items)."
 )
 Y_LABEL = "Rating (coded)"
-_METADATA = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
+SAVE_METADATA = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
 INK = "#111111"
 MAX_Y_TICKS = 11
 """A scale with more points than this gets a tick every few points, so labels never overlap."""
@@ -146,7 +146,7 @@ def _gid(*parts: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]", "_", "-".join(parts))
 
 
-def _draw_group(
+def draw_group(
     ax: Axes,
     inp: PlotInput,
     scenarios: list[str],
@@ -277,7 +277,7 @@ def _draw_intervals(
             ax.plot(x[cut], y, **CLIPPED, marker=marker, gid=_gid("clipped", end, planner))
 
 
-def _style_axis(ax: Axes, inp: PlotInput, tick_labels: list[str]) -> None:
+def style_axis(ax: Axes, inp: PlotInput, tick_labels: list[str]) -> None:
     """X labels under the groups; the y axis is exactly the instrument's scale, with a tick at
     every point (every few points on a long scale): intervals are cut to it, never stretch it."""
     ax.set_xticks(np.arange(len(tick_labels)), tick_labels, fontsize=7)
@@ -291,7 +291,7 @@ def _style_axis(ax: Axes, inp: PlotInput, tick_labels: list[str]) -> None:
         ax.set_yticks(range(low, high + 1, -(-(high - low) // (MAX_Y_TICKS - 1))))
 
 
-def _legend(ax: Axes, ns: dict[str, list[int]], title: str) -> None:
+def draw_legend(ax: Axes, ns: dict[str, list[int]], title: str) -> None:
     handles, planners = ax.get_legend_handles_labels()
     labels = []
     for planner in planners:
@@ -374,7 +374,7 @@ def _ns(rows: pd.DataFrame, count: str, chosen: np.ndarray) -> str:
     return f"{count} = {', '.join(map(str, values))}"
 
 
-def _resolve_points(inp: PlotInput, points: bool | None) -> bool:
+def resolve_points(inp: PlotInput, points: bool | None) -> bool:
     if inp.means is None:
         return False
     if points is None:
@@ -389,15 +389,15 @@ def per_question_figure(
     from matplotlib.figure import Figure
 
     _check_error_bar(error_bar)
-    draw_points = _resolve_points(inp, points)
+    draw_points = resolve_points(inp, points)
     colours = planner_colours(inp.planners)
     width = 4.3 * len(inp.scenarios) + 0.6
     figure = Figure(figsize=(width, 4.4), layout="constrained")
     axes = list(figure.subplots(1, len(inp.scenarios), sharey=True, squeeze=False)[0])
     for ax, scenario in zip(axes, inp.scenarios, strict=True):
-        ns = _draw_group(ax, inp, [scenario], inp.items, error_bar, draw_points, colours)
-        _style_axis(ax, inp, inp.labels)
-        _legend(ax, ns, scenario_display_name(scenario))
+        ns = draw_group(ax, inp, [scenario], inp.items, error_bar, draw_points, colours)
+        style_axis(ax, inp, inp.labels)
+        draw_legend(ax, ns, scenario_display_name(scenario))
     axes[0].set_ylabel(Y_LABEL)
     caption = _caption(PER_QUESTION_LEAD, error_bar, draw_points, inp, inp.items)
     figure.supxlabel(
@@ -411,14 +411,14 @@ def composite_figure(inp: PlotInput, error_bar: str = "ci95", points: bool | Non
     from matplotlib.figure import Figure
 
     _check_error_bar(error_bar)
-    draw_points = _resolve_points(inp, points)
+    draw_points = resolve_points(inp, points)
     colours = planner_colours(inp.planners)
     figure = Figure(figsize=(1.6 * len(inp.scenarios) + 2.4, 4.0), layout="constrained")
     ax = figure.subplots()
-    ns = _draw_group(ax, inp, inp.scenarios, [COMPOSITE], error_bar, draw_points, colours)
-    _style_axis(ax, inp, [scenario_display_name(s) for s in inp.scenarios])
+    ns = draw_group(ax, inp, inp.scenarios, [COMPOSITE], error_bar, draw_points, colours)
+    style_axis(ax, inp, [scenario_display_name(s) for s in inp.scenarios])
     ax.tick_params(axis="x", labelsize=9)
-    _legend(ax, ns, "Composite score")
+    draw_legend(ax, ns, "Composite score")
     ax.set_ylabel(Y_LABEL)
     caption = _caption(COMPOSITE_LEAD, error_bar, draw_points, inp, [COMPOSITE])
     figure.supxlabel(textwrap.fill(caption, width=70, break_on_hyphens=False), fontsize=7)
@@ -451,7 +451,7 @@ def render_figure(
         raise ValueError(f"fmt must be one of {', '.join(FORMATS)}, got {fmt!r}")
     drawn = _build(plot_input(source, instrument), figure, error_bar, points)
     buffer = io.BytesIO()
-    drawn.savefig(buffer, format=fmt, dpi=DPI, metadata=_METADATA[fmt])
+    drawn.savefig(buffer, format=fmt, dpi=DPI, metadata=SAVE_METADATA[fmt])
     return buffer.getvalue()
 
 
@@ -480,7 +480,7 @@ def plot(
         drawn = _build(inp, name, error_bar, points)
         for fmt in formats:
             path = out / f"{name}.{fmt}"
-            drawn.savefig(path, format=fmt, dpi=DPI, metadata=_METADATA[fmt])
+            drawn.savefig(path, format=fmt, dpi=DPI, metadata=SAVE_METADATA[fmt])
             written.append(path)
             # The constrained layout is fixed by the first save; recomputing it for every
             # further format would repeat that work for the same positions.

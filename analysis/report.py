@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from analysis.comparisons import WILCOXON_VARIANTS
 from analysis.plotting import ERROR_BARS
 from analysis.reliability import UNIT
 from analysis.result import AnalysisResult
@@ -74,6 +75,7 @@ def write_report(
         *_warnings_section(result),
         *_figures_section(result, error_bar, {path.name for path in figures}),
         *_tables_section(result),
+        *result.behaviour_report,
     ]
     path = Path(out_dir) / "report.md"
     path.write_text("\n".join(lines), encoding="utf-8")
@@ -126,7 +128,8 @@ def _figures_section(result: AnalysisResult, error_bar: str, names: set[str]) ->
 
 
 def _tables_section(result: AnalysisResult) -> list[str]:
-    """summary.csv, tests.csv and reliability.csv as pipe tables, each with its method."""
+    """summary.csv, tests.csv, reliability.csv and models.csv as pipe tables, each with its
+    method."""
     return [
         "## Summary (summary.csv)",
         "",
@@ -137,10 +140,13 @@ def _tables_section(result: AnalysisResult) -> list[str]:
         "",
         "## Tests (tests.csv)",
         "",
-        "Wilcoxon signed-rank (scipy defaults) on paired participant means, effect size the "
+        f"Wilcoxon signed-rank on paired participant means, variant `{result.wilcoxon}`: "
+        f"{WILCOXON_VARIANTS[result.wilcoxon]}; `method` names the distribution each row used. "
+        "statistic: R's V, the sum of the ranks of |planner_a - planner_b| over the positive "
+        "differences (zero differences dropped, average ranks for ties). Effect size the "
         "matched-pairs rank-biserial r (positive when planner_a is rated higher); with three or "
-        "more planners a Friedman test first (Kendall's W). p_holm: Holm-adjusted over the "
-        "pairwise tests of one scenario and item.",
+        "more planners a Friedman test first (chi2, tie-corrected; Kendall's W). p_holm: "
+        "Holm-adjusted over the pairwise tests of one scenario and item.",
         "",
         markdown_table(result.tests, digits=3),
         "",
@@ -149,5 +155,23 @@ def _tables_section(result: AnalysisResult) -> list[str]:
         f"Cronbach's alpha over the coded items; one row per {UNIT} (trials averaged first).",
         "",
         markdown_table(result.reliability),
+        "",
+        *_models_section(result),
+    ]
+
+
+def _models_section(result: AnalysisResult) -> list[str]:
+    """models.csv, with the model, its coding and what its intervals are."""
+    data = result.data
+    return [
+        "## Mixed models (models.csv)",
+        "",
+        "Per item and the composite, REML fit of lme4's `lmer(value ~ planner * scenario + "
+        "(1 | participant))` on the participant means; treatment coding with reference planner "
+        f"{data.planners[0]} and scenario {data.scenarios[0]} (a scenario term only with two "
+        "or more scenarios). ci: Wald 95% (estimate ± 1.96 se), z and p from the normal "
+        "distribution; var(participant) and var(residual) are the variance components.",
+        "",
+        markdown_table(result.models, digits=3),
         "",
     ]

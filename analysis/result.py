@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from analysis.comparisons import DEFAULT_WILCOXON
 from analysis.tidy import TidyData
 
 
@@ -23,12 +24,20 @@ class AnalysisResult:
 
     data: TidyData
     summary: pd.DataFrame
-    tests: pd.DataFrame
-    reliability: pd.DataFrame
+    tests: pd.DataFrame = field(default_factory=pd.DataFrame)
+    reliability: pd.DataFrame = field(default_factory=pd.DataFrame)
+    models: pd.DataFrame = field(default_factory=pd.DataFrame)
+    wilcoxon: str = DEFAULT_WILCOXON
+    """The signed-rank variant the tests used, for the report to state."""
     files: list[Path] = field(default_factory=list)
     figure_warnings: list[str] = field(default_factory=list)
+    behaviour_warnings: list[str] = field(default_factory=list)
+    """What the join with the trial export left out or could not show (none without one)."""
+    behaviour_report: list[str] = field(default_factory=list)
+    """report.md's section on the robot's behaviour (Markdown; empty without a trial export)."""
 
     @property
     def warnings(self) -> list[str]:
-        """The data's problems, then what the figures cannot show (their captions' warnings)."""
-        return [*self.data.warnings, *self.figure_warnings]
+        """The data's problems, what the figures cannot show (their captions' warnings), then
+        the behaviour join's."""
+        return [*self.data.warnings, *self.figure_warnings, *self.behaviour_warnings]

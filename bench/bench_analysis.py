@@ -1,10 +1,12 @@
 """Speed of the analysis on a generated export of about 1,000,000 item responses.
 
 Targets (issue 7): the CLI end to end (interpreter start, read CSV, validate, summary, tests,
-reliability, six figure files, report, codebook) under 5 s; the summary alone (participant means
-recomputed from the item responses, then the table) under 0.5 s. Prints the median and worst
-wall time of a few runs, and the median CPU time (user + sys, the subprocess's for the CLI), which
-shows what a stage costs when other processes share the cores.
+reliability, mixed models, six figure files, report, codebook) under 5 s; the summary alone
+(participant means recomputed from the item responses, then the table) under 0.5 s. The mixed
+models are fitted on the participant means (10,002 rows per item here, whatever the number of
+repetitions), and timed again for a 40-participant study, a real study's size. Prints the median
+and worst wall time of a few runs, and the median CPU time (user + sys, the subprocess's for the
+CLI), which shows what a stage costs when other processes share the cores.
 
     python bench/bench_analysis.py [--runs 3] [--participants 1667] [--repetitions 10] [--strict]
 """
@@ -27,6 +29,7 @@ from analysis.tidy import TidyData
 
 CLI_TARGET_S = 5.0
 SUMMARY_TARGET_S = 0.5
+STUDY_PARTICIPANTS = 40
 
 
 def _cpu_seconds() -> float:
@@ -90,6 +93,15 @@ def main() -> int:
         )
         rows.append(("tests", *timed(lambda: analysis.compare(data), args.runs), None))
         rows.append(("reliability", *timed(lambda: analysis.reliability(data), args.runs), None))
+        rows.append(("mixed models", *timed(lambda: analysis.fit_models(data), args.runs), None))
+        study = analysis.load(analysis.synthetic_export(STUDY_PARTICIPANTS, 2))
+        rows.append(
+            (
+                f"mixed models, {STUDY_PARTICIPANTS} participants",
+                *timed(lambda: analysis.fit_models(study), args.runs),
+                None,
+            )
+        )
         plots = tmp / "plots"
         rows.append(
             ("plots (6 files)", *timed(lambda: analysis.plot(data, plots), args.runs), None)

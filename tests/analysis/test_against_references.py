@@ -7,8 +7,11 @@ from ours and how the comparison accounts for it:
 - Holm: ``statsmodels.stats.multitest.multipletests(method="holm")`` adjusts every entry it is
   given; ours leaves NaN entries (tests that did not run) NaN and uncounted, so the reference
   gets the finite entries only.
-- Wilcoxon signed-rank: ours uses scipy's defaults (no continuity correction); pingouin applies
-  one by default, so it is called with ``correction=False``.
+- Wilcoxon signed-rank: each ``--wilcoxon`` variant against scipy set up as that variant
+  (scipy_wilcoxon.py; scipy's own default is none of them); ``r-default`` picks its distribution
+  by R's rule, checked here from the data. Our statistic is R's V (W+); pingouin's W_val is
+  scipy's two-sided min(W+, W-) = min(V, n (n + 1) / 2 - V) over the n non-zero differences.
+  test_r_reference.py checks the same numbers against R itself.
 - Rank-biserial correlation: pingouin's two-sided RBC is (R+ - R-) / (R+ + R-) over the ranks of
   |x - y| with zero differences dropped, positive when x scores higher: our convention exactly
   (pingouin flips the sign for ``alternative="less"``, which is not used).
@@ -33,6 +36,7 @@ import numpy as np
 import pandas as pd
 import pingouin
 import pytest
+from scipy import stats
 from statsmodels.stats.multitest import multipletests
 from statsmodels.stats.weightstats import DescrStatsW
 
@@ -48,8 +52,9 @@ from analysis import (
     summarize,
     synthetic_export,
 )
-from analysis.comparisons import friedman_row, wilcoxon_row
+from analysis.comparisons import WILCOXON_VARIANTS, friedman_row, wilcoxon_row
 from analysis.plotting import interval
+from tests.analysis.scipy_wilcoxon import r_default_method, scipy_wilcoxon
 
 RNG = np.random.default_rng(2026)
 
@@ -94,7 +99,11 @@ ITEM_SCORES = {  # rows x items
 def _pingouin_wilcoxon(a: np.ndarray, b: np.ndarray) -> pd.Series:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # scipy's small-sample and ties warnings
-        return pingouin.wilcoxon(a, b, correction=False).iloc[0]
+        return pingouin.wilcoxon(a, b).iloc[0]
+
+
+def _nonzero(a: np.ndarray, b: np.ndarray) -> int:
+    return int(np.count_nonzero(np.asarray(a) != np.asarray(b)))
 
 
 def _pingouin_friedman(wide: pd.DataFrame) -> pd.Series:
@@ -129,16 +138,73 @@ def test_rank_biserial_is_pingouins_rbc(name):
     assert rank_biserial(b, a) == pytest.approx(_pingouin_wilcoxon(b, a)["RBC"])
 
 
+@pytest.mark.parametrize("wilcoxon", list(WILCOXON_VARIANTS))
 @pytest.mark.parametrize("name", list(PAIRS))
-def test_the_wilcoxon_row_is_pingouins_wilcoxon(name):
+def test_the_wilcoxon_row_is_scipys_variant_and_pingouins_statistic(name, wilcoxon):
     a, b = (np.asarray(v, dtype=float) for v in PAIRS[name])
     wide = pd.DataFrame({"x": a, "y": b})
-    row = wilcoxon_row("one_person", "q1", "x", "y", wide)
-    reference = _pingouin_wilcoxon(a, b)
+    row = wilcoxon_row("one_person", "q1", "x", "y", wide, wilcoxon)
+    method = r_default_method(a, b) if wilcoxon == "r-default" else wilcoxon
+    assert row["method"] == method
+    assert row["statistic_name"] == "V"
+    reference = scipy_wilcoxon(a, b, method)
+    if reference is None:  # the exact distribution with ties beyond what scipy enumerates
+        assert method == "exact" and len(a) > 13
+        assert 0 < row["p"] <= 1
+    else:
+        assert (row["statistic"], row["p"]) == pytest.approx(reference, rel=1e-9)
+    pingouins = _pingouin_wilcoxon(a, b)
+    n = _nonzero(a, b)
+    assert min(row["statistic"], n * (n + 1) / 2 - row["statistic"]) == pingouins["W_val"]
     assert row["n"] == len(a)
-    assert row["statistic"] == pytest.approx(reference["W_val"])
-    assert row["p"] == pytest.approx(reference["p_val"])
-    assert row["effect_size"] == pytest.approx(reference["RBC"])
+    assert row["effect_size"] == pytest.approx(pingouins["RBC"])
+
+
+def test_r_default_takes_the_exact_distribution_only_below_50_distinct_non_zero_differences():
+    rng = np.random.default_rng(5)
+    for n, zeros, expected in (
+        (49, 0, "exact"),
+        (50, 0, "normal-corrected"),
+        (20, 1, "normal-corrected"),
+    ):
+        a, b = rng.normal(size=n), rng.normal(size=n)
+        b[:zeros] = a[:zeros]
+        row = wilcoxon_row("one_person", "q1", "x", "y", pd.DataFrame({"x": a, "y": b}))
+        assert (row["method"], row["n"]) == (expected, n)
+        assert row["p"] == pytest.approx(scipy_wilcoxon(a, b, expected)[1], rel=1e-9)
+
+
+def test_the_exact_variant_with_ties_is_the_enumeration_of_every_sign_flip():
+    """16 pairs with ties and a zero, beyond scipy's exact permutation test: all 2^15 sign
+    flips of the non-zero differences' ranks, counted."""
+    rng = np.random.default_rng(8)
+    a, b = rng.integers(1, 6, 16).astype(float), rng.integers(1, 6, 16).astype(float)
+    a[0] = b[0]
+    row = wilcoxon_row("one_person", "q1", "x", "y", pd.DataFrame({"x": a, "y": b}), "exact")
+    d = (a - b)[a != b]
+    ranks = stats.rankdata(np.abs(d))
+    signs = (np.arange(2 ** len(d))[:, None] >> np.arange(len(d))) & 1
+    flipped = signs @ ranks
+    v = ranks[d > 0].sum()
+    expected = min(1.0, 2 * min(np.mean(flipped <= v), np.mean(flipped >= v)))
+    assert row["statistic"] == v
+    assert row["p"] == pytest.approx(expected, rel=1e-12)
+
+
+def test_the_exact_variant_refuses_above_its_size_and_says_why():
+    rng = np.random.default_rng(6)
+    a, b = rng.normal(size=201), rng.normal(size=201)
+    wide = pd.DataFrame({"x": a, "y": b})
+    row = wilcoxon_row("one_person", "q1", "x", "y", wide, "exact")
+    assert np.isnan(row["p"]) and row["statistic"] > 0
+    assert row["note"].startswith("exact p not computed for 201 non-zero differences")
+    assert wilcoxon_row("one_person", "q1", "x", "y", wide, "normal")["note"] == ""
+
+
+def test_an_unknown_variant_is_refused_with_the_allowed_ones():
+    data = load(synthetic_export(participants=3, repetitions=1))
+    with pytest.raises(ValueError, match="wilcoxon must be one of r-default, exact, normal"):
+        compare(data, wilcoxon="asymptotic")
 
 
 @pytest.mark.parametrize("name", list(BLOCKS))
@@ -171,9 +237,14 @@ def export() -> pd.DataFrame:
 
 @pytest.fixture(scope="module")
 def participant_means(export) -> pd.Series:
-    """(scenario, item, participant, planner) -> value, the composite included."""
+    """(scenario, item, participant, planner) -> value, the composite included.
+
+    The composite is the row mean of the item means in the instrument's order, the package's
+    floating-point sum: a mean of six trials is inexact, and whether two averaged ratings tie
+    (which picks R's Wilcoxon distribution) can hang on the last bit.
+    """
     items = export.groupby(["scenario", "planner", "participant", "item"])["coded"].mean()
-    composite = items.groupby(["scenario", "planner", "participant"]).mean()
+    composite = items.unstack("item").mean(axis=1)
     composite = pd.concat({COMPOSITE: composite}, names=["item"])
     composite = composite.reorder_levels(["scenario", "planner", "participant", "item"])
     means = pd.concat([items, composite])
@@ -217,13 +288,12 @@ def test_the_synthetic_tests_are_pingouin_and_statsmodels(export, participant_me
         )
         p_values = []
         for row in pairwise.itertuples():
-            expected = _pingouin_wilcoxon(
-                wide[row.planner_a].to_numpy(), wide[row.planner_b].to_numpy()
-            )
-            assert row.statistic == pytest.approx(expected["W_val"])
-            assert row.p == pytest.approx(expected["p_val"])
-            assert row.effect_size == pytest.approx(expected["RBC"])
-            p_values.append(expected["p_val"])
+            a, b = wide[row.planner_a].to_numpy(), wide[row.planner_b].to_numpy()
+            assert row.method == r_default_method(a, b)
+            v, p = scipy_wilcoxon(a, b, row.method)
+            assert (row.statistic, row.p) == pytest.approx((v, p))
+            assert row.effect_size == pytest.approx(_pingouin_wilcoxon(a, b)["RBC"])
+            p_values.append(p)
         _, adjusted, _, _ = multipletests(p_values, method="holm")
         assert list(pairwise["p_holm"]) == pytest.approx(adjusted)
 

@@ -28,6 +28,7 @@ from analysis import (
 )
 from analysis.cli import main
 from analysis.exports import parquet_available
+from analysis.pipeline import STAGES
 from analysis.plotting import per_question_figure, planner_colours, plot_input
 from tests.analysis.figure_artists import artist
 
@@ -52,7 +53,7 @@ def _out(result) -> Path:
 def test_every_file_is_written(result):
     names = {path.name for path in result.files}
     expected = {
-        "summary.csv", "tests.csv", "reliability.csv", "report.md", "codebook.json",
+        "summary.csv", "tests.csv", "reliability.csv", "models.csv", "report.md", "codebook.json",
         "dataset_description.json",
         *(f"{figure}.{fmt}" for figure in ("per_question", "composite")
           for fmt in ("png", "svg", "pdf")),
@@ -63,6 +64,28 @@ def test_every_file_is_written(result):
     written = pd.read_csv(_out(result) / "summary.csv")
     pd.testing.assert_frame_equal(written, result.summary, check_dtype=False)
     assert list(pd.read_csv(_out(result) / "tests.csv").columns) == list(result.tests.columns)
+    models = pd.read_csv(_out(result) / "models.csv", dtype={"note": str}).fillna({"note": ""})
+    pd.testing.assert_frame_equal(models, result.models, check_dtype=False)
+
+
+def test_the_report_states_the_wilcoxon_variant_and_the_models(result):
+    report = (_out(result) / "report.md").read_text()
+    tests = report.split("## Tests (tests.csv)")[1].split("## Reliability")[0]
+    assert "variant `r-default`: R's wilcox.test(paired = TRUE) default" in tests
+    assert "statistic: R's V" in tests
+    wilcoxon = result.tests[result.tests["test"] == "wilcoxon"]
+    assert set(wilcoxon["method"]) <= {"exact", "normal-corrected"}
+    assert set(wilcoxon["statistic_name"]) == {"V"}
+    models = report.split("## Mixed models (models.csv)")[1]
+    assert "lmer(value ~ planner * scenario + (1 | participant))" in models
+    assert "reference planner multimodal and scenario one_person" in models
+    assert "| composite | planner[move_base]:scenario[two_person] |" in models
+
+
+def test_a_bad_wilcoxon_variant_is_refused_before_anything_is_written(export, tmp_path):
+    with pytest.raises(ValueError, match="wilcoxon must be one of r-default, exact, normal"):
+        run_analysis(export, tmp_path / "out", wilcoxon="asymptotic", progress=False)
+    assert not (tmp_path / "out").exists()
 
 
 def test_the_parquet_export_reads_back_as_the_tidy_data_with_its_types(export, result):
@@ -183,15 +206,20 @@ def test_cli_end_to_end_in_a_subprocess(tmp_path, export):
     out = tmp_path / "results"
     done = subprocess.run(
         [sys.executable, "-m", "analysis", str(source), "--out", str(out),
-         "--error-bar", "within_ci95", "--no-points"],
+         "--error-bar", "within_ci95", "--no-points", "--wilcoxon", "normal"],
         capture_output=True, text=True, timeout=60, check=False,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
-    assert "analysis" in done.stderr and "7/7" in done.stderr  # the tqdm bar of the stages
+    stages = f"{len(STAGES)}/{len(STAGES)}"
+    assert "analysis" in done.stderr and stages in done.stderr  # the tqdm bar of the stages
+    assert "warning" not in done.stderr.lower()  # the models' fits and the tests stay quiet
     listed = [Path(line) for line in done.stdout.splitlines()]
     assert sorted(listed) == sorted(out.iterdir())  # every file written, and only those
     assert f"wrote {len(listed)} files to {out}" in done.stderr
     assert "95% within-subject CI" in (out / "report.md").read_text()
+    assert "variant `normal`" in (out / "report.md").read_text()
+    tests = pd.read_csv(out / "tests.csv")
+    assert set(tests.loc[tests["test"] == "wilcoxon", "method"]) == {"normal"}
 
 
 def test_the_navstudy_analyze_sub_command_lists_every_file_written(tmp_path, export, capsys):

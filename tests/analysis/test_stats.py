@@ -20,6 +20,7 @@ from scipy import stats
 from statsmodels.stats.multitest import multipletests
 
 from analysis import (
+    DEFAULT_WILCOXON,
     compare,
     cronbach_alpha,
     export_from_ratings,
@@ -29,6 +30,8 @@ from analysis import (
     reliability,
     summarize,
 )
+from analysis.comparisons import wilcoxon_row
+from tests.analysis.scipy_wilcoxon import r_default_method, scipy_wilcoxon
 
 ITEMS = ["q1", "q2", "q3", "q4", "q5"]
 PLANNERS = ["multimodal", "lidar", "move_base"]
@@ -213,13 +216,13 @@ def test_tests_every_number(data, records):
                         and q in cells[row.planner_b]]  # fmt: skip
                 a = np.array([cells[row.planner_a][q] for q in both])
                 b = np.array([cells[row.planner_b][q] for q in both])
-                expected = stats.wilcoxon(a, b)
+                assert row.method == r_default_method(a, b)  # the default: R's rule
+                v, p = scipy_wilcoxon(a, b, row.method)
                 assert row.n == len(both)
-                assert row.statistic == pytest.approx(expected.statistic)
-                assert row.p == pytest.approx(expected.pvalue)
+                assert (row.statistic, row.p) == pytest.approx((v, p))
                 assert row.effect_size == pytest.approx(pingouin.wilcoxon(a, b)["RBC"].iloc[0])
-                assert row.effect_size_name == "rank_biserial"
-                p_values.append(expected.pvalue)
+                assert (row.effect_size_name, row.statistic_name) == ("rank_biserial", "V")
+                p_values.append(p)
             _, adjusted, _, _ = multipletests(p_values, method="holm")
             assert list(pairwise["p_holm"]) == pytest.approx(adjusted)
 
@@ -262,18 +265,44 @@ def test_two_planners_give_one_wilcoxon_per_family_with_its_own_p():
     tests = compare(load(_two_planner_data(values)))
     assert set(tests["test"]) == {"wilcoxon"}
     assert len(tests) == len(ITEMS) + 1
-    a = np.array([v[0] for v in values.values()], dtype=float)
-    b = np.array([v[1] for v in values.values()], dtype=float)
-    expected = stats.wilcoxon(a, b)
+    # d = 3, 1, 2, 0, 3, -1: the zero is dropped, |d| ranks 4.5, 1.5, 3, 4.5, 1.5, so
+    # V = 13.5; the zero and the two ties (of 2, each adding 2^3 - 2 to the correction) send R
+    # to the normal approximation with continuity correction
+    z = (13.5 - 5 * 6 / 4 - 0.5) / np.sqrt(5 * 6 * 11 / 24 - (6 + 6) / 48)
     for row in tests.itertuples():
-        assert row.p == pytest.approx(expected.pvalue)
-        assert row.p_holm == pytest.approx(expected.pvalue)
+        assert (row.statistic, row.method) == (13.5, "normal-corrected")
+        assert row.p == pytest.approx(2 * stats.norm.sf(z), rel=1e-12)
+        assert row.p_holm == row.p
         assert row.effect_size > 0
+
+
+@pytest.mark.parametrize(
+    ("wilcoxon", "expected_p"),
+    [
+        ("exact", 2 * 3 / 32),  # P(V >= 13) = P(V <= 2): the sign flips {}, {1}, {2} of 32
+        ("r-default", 2 * 3 / 32),  # five distinct non-zero differences: exact, as in R
+        ("normal", 2 * stats.norm.sf((13 - 7.5) / np.sqrt(13.75))),
+        ("normal-corrected", 2 * stats.norm.sf((13 - 7.5 - 0.5) / np.sqrt(13.75))),
+    ],
+)
+def test_each_wilcoxon_variant_by_hand(wilcoxon, expected_p):
+    """d = 3, 1, 2, 4, -1.5: |d| ranks 4, 1, 3, 5, 2, so V = 13 (min(W+, W-) would be 2);
+    under the null V has mean 5 * 6 / 4 = 7.5 and variance 5 * 6 * 11 / 24 = 13.75."""
+    wide = pd.DataFrame({"a": [5.0, 4.0, 5.0, 5.0, 1.5], "b": [2.0, 3.0, 3.0, 1.0, 3.0]})
+    row = wilcoxon_row("one_person", "q1", "a", "b", wide, wilcoxon)
+    assert row["statistic"] == 13
+    assert row["p"] == pytest.approx(expected_p, rel=1e-12)
+    assert row["method"] == ("exact" if wilcoxon == "r-default" else wilcoxon)
+
+
+def test_the_default_variant_is_rs():
+    assert DEFAULT_WILCOXON == "r-default"
 
 
 def test_refusals_say_why_with_nan_numbers():
     equal = compare(load(_two_planner_data({"A": (3, 3), "B": (4, 4), "C": (2, 2)})))
     assert set(equal["note"]) == {"all differences are zero"}
+    assert set(equal["method"]) == {""}
     assert equal[["statistic", "p", "p_holm", "effect_size"]].isna().all().all()
     assert (equal["n"] == 3).all()
     lonely = compare(load(_two_planner_data({"A": (5, 1)})))
