@@ -13,7 +13,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from analysis.tidy import COLUMN_DESCRIPTIONS, COLUMNS, COMPOSITE, TidyData
+from analysis.tidy import COLUMN_DESCRIPTIONS, COLUMNS, TidyData, score_descriptions
 
 _TYPES = {
     "repetition": "integer",
@@ -53,7 +53,7 @@ def codebook_dict(data: TidyData) -> dict[str, Any]:
         columns.append(entry)
     instrument = data.instrument.to_dict()
     instrument["coding"] = "coded = raw, or min + max - raw where reversed is true"
-    instrument["composite"] = f"item {COMPOSITE!r} in the analysis: mean of a cell's coded items"
+    instrument["scores"] = score_descriptions(data.instrument)
     return {
         "format": "navstudy tidy export: one row per item response",
         "columns": columns,

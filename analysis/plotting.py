@@ -19,7 +19,7 @@ import io
 import re
 import textwrap
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.summary import SUMMARY_COLUMNS, summarize
-from analysis.tidy import COMPOSITE, TidyData, display_order, scenario_display_name
+from analysis.tidy import COMPOSITE, TidyData, display_order, scenario_display_name, score_ids
 from questionnaires import Instrument
 
 if TYPE_CHECKING:
@@ -52,6 +52,10 @@ PER_QUESTION_LEAD = (
 )
 COMPOSITE_LEAD = (
     "Bars and black dots: mean of participants' composite scores (mean of the coded items)."
+)
+SCORES_LEAD = (
+    "Bars and black dots: mean of participants' subscale scores (mean of each subscale's coded "
+    "items)."
 )
 Y_LABEL = "Rating (coded)"
 SAVE_METADATA = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
@@ -93,6 +97,9 @@ class PlotInput:
     items: list[str]
     labels: list[str]
     scale: tuple[int, int] | None
+    scores: list[str] = field(default_factory=list)
+    """The derived scores in the table (subscales, the composite: :func:`score_ids`)."""
+    score_labels: list[str] = field(default_factory=list)
 
 
 def short_label(item_id: str, text: str, reversed_: bool) -> str:
@@ -118,16 +125,26 @@ def plot_input(
         table, means = source, None
         planners = list(pd.unique(source["planner"].astype(str)))
         scenarios = display_order(list(pd.unique(source["scenario"].astype(str))))
-    present = [i for i in pd.unique(table["item"].astype(str)) if i != COMPOSITE]
+    present = list(pd.unique(table["item"].astype(str)))
     if instrument is not None:
         items = [i for i in instrument.item_ids if i in present]
         labels = [
             short_label(i.id, i.text, i.reversed) for i in instrument.items if i.id in present
         ]
         scale = (instrument.scale.min, instrument.scale.max)
+        scores = [score for score in score_ids(instrument) if score in present]
+        score_labels = [_score_label(instrument, score) for score in scores]
     else:
-        items, labels, scale = present, present, None
-    return PlotInput(table, means, planners, scenarios, items, labels, scale)
+        items = [i for i in present if i != COMPOSITE]
+        labels, scale = items, None
+        scores = score_labels = [COMPOSITE] if COMPOSITE in present else []
+    return PlotInput(table, means, planners, scenarios, items, labels, scale, scores, score_labels)
+
+
+def _score_label(instrument: Instrument, score: str) -> str:
+    if score == COMPOSITE:
+        return "Composite"
+    return textwrap.fill(instrument.subscale(score).titles.default, width=14)
 
 
 def interval(rows: pd.DataFrame, error_bar: str) -> tuple[np.ndarray, np.ndarray]:
@@ -312,15 +329,21 @@ def draw_legend(ax: Axes, ns: dict[str, list[int]], title: str) -> None:
     )
 
 
-def _caption(lead: str, error_bar: str, points: bool, inp: PlotInput, items: Sequence[str]) -> str:
+def _caption(
+    lead: str, error_bar: str, points: bool, inp: PlotInput, items: Sequence[str], scope: str
+) -> str:
     dots = " Grey dots: participant means." if points else ""
     text = f"{lead} Error bars: {ERROR_BARS[error_bar]}.{dots} n counts participants."
-    warnings = interval_warnings(inp.summary, error_bar, inp.scale, items)
+    warnings = interval_warnings(inp.summary, error_bar, inp.scale, items, scope)
     return " ".join([text, *(f"Warning: {w}" for w in warnings)])
 
 
 def interval_warnings(
-    summary: pd.DataFrame, error_bar: str, scale: tuple[int, int] | None, items: Sequence[str]
+    summary: pd.DataFrame,
+    error_bar: str,
+    scale: tuple[int, int] | None,
+    items: Sequence[str],
+    scope: str = "per-question",
 ) -> list[str]:
     """What a figure of these ``items`` cannot show as computed: intervals that reach beyond the
     scale (drawn cut at its ends) and cells with too few participants for any interval.
@@ -333,7 +356,6 @@ def interval_warnings(
         return []
     label = ERROR_BARS[error_bar]
     count = "within_n" if error_bar == "within_ci95" and "within_n" in rows else "n"
-    scope = "composite" if list(items) == [COMPOSITE] else "per-question"
     low, high = interval(rows, error_bar)
     has_mean = rows["mean"].notna().to_numpy()
     missing = has_mean & ~(np.isfinite(low) & np.isfinite(high))
@@ -364,7 +386,7 @@ def figure_warnings(
     inp = plot_input(source, instrument, summary)
     return [
         *interval_warnings(inp.summary, error_bar, inp.scale, inp.items),
-        *interval_warnings(inp.summary, error_bar, inp.scale, [COMPOSITE]),
+        *interval_warnings(inp.summary, error_bar, inp.scale, inp.scores, _score_scope(inp)),
     ]
 
 
@@ -386,28 +408,15 @@ def per_question_figure(
     inp: PlotInput, error_bar: str = "ci95", points: bool | None = None
 ) -> Figure:
     """A panel per scenario (paper order), the items on the x axis, a bar per planner."""
-    from matplotlib.figure import Figure
-
-    _check_error_bar(error_bar)
-    draw_points = resolve_points(inp, points)
-    colours = planner_colours(inp.planners)
-    width = 4.3 * len(inp.scenarios) + 0.6
-    figure = Figure(figsize=(width, 4.4), layout="constrained")
-    axes = list(figure.subplots(1, len(inp.scenarios), sharey=True, squeeze=False)[0])
-    for ax, scenario in zip(axes, inp.scenarios, strict=True):
-        ns = draw_group(ax, inp, [scenario], inp.items, error_bar, draw_points, colours)
-        style_axis(ax, inp, inp.labels)
-        draw_legend(ax, ns, scenario_display_name(scenario))
-    axes[0].set_ylabel(Y_LABEL)
-    caption = _caption(PER_QUESTION_LEAD, error_bar, draw_points, inp, inp.items)
-    figure.supxlabel(
-        textwrap.fill(caption, width=int(width * 14), break_on_hyphens=False), fontsize=7.5
-    )
-    return figure
+    return _panels_figure(inp, inp.items, inp.labels, PER_QUESTION_LEAD, error_bar, points)
 
 
 def composite_figure(inp: PlotInput, error_bar: str = "ci95", points: bool | None = None) -> Figure:
-    """The composite score (mean of the coded items) per scenario, a bar per planner."""
+    """The instrument's scores: the composite (mean of the coded items) per scenario, a bar per
+    planner; or, for an instrument with subscales, a panel per scenario with the subscales on
+    the x axis, like the per-question figure."""
+    if inp.scores != [COMPOSITE]:
+        return _panels_figure(inp, inp.scores, inp.score_labels, SCORES_LEAD, error_bar, points)
     from matplotlib.figure import Figure
 
     _check_error_bar(error_bar)
@@ -420,8 +429,43 @@ def composite_figure(inp: PlotInput, error_bar: str = "ci95", points: bool | Non
     ax.tick_params(axis="x", labelsize=9)
     draw_legend(ax, ns, "Composite score")
     ax.set_ylabel(Y_LABEL)
-    caption = _caption(COMPOSITE_LEAD, error_bar, draw_points, inp, [COMPOSITE])
+    caption = _caption(COMPOSITE_LEAD, error_bar, draw_points, inp, [COMPOSITE], "composite")
     figure.supxlabel(textwrap.fill(caption, width=70, break_on_hyphens=False), fontsize=7)
+    return figure
+
+
+def _score_scope(inp: PlotInput) -> str:
+    """How a warning names the cells of :func:`composite_figure`."""
+    return "composite" if inp.scores == [COMPOSITE] else "subscale"
+
+
+def _panels_figure(
+    inp: PlotInput,
+    items: list[str],
+    labels: list[str],
+    lead: str,
+    error_bar: str,
+    points: bool | None,
+) -> Figure:
+    """A panel per scenario (paper order), ``items`` on the x axis, a bar per planner."""
+    from matplotlib.figure import Figure
+
+    _check_error_bar(error_bar)
+    draw_points = resolve_points(inp, points)
+    colours = planner_colours(inp.planners)
+    width = 4.3 * len(inp.scenarios) + 0.6
+    figure = Figure(figsize=(width, 4.4), layout="constrained")
+    axes = list(figure.subplots(1, len(inp.scenarios), sharey=True, squeeze=False)[0])
+    for ax, scenario in zip(axes, inp.scenarios, strict=True):
+        ns = draw_group(ax, inp, [scenario], items, error_bar, draw_points, colours)
+        style_axis(ax, inp, labels)
+        draw_legend(ax, ns, scenario_display_name(scenario))
+    axes[0].set_ylabel(Y_LABEL)
+    scope = "per-question" if items == inp.items else _score_scope(inp)
+    caption = _caption(lead, error_bar, draw_points, inp, items, scope)
+    figure.supxlabel(
+        textwrap.fill(caption, width=int(width * 14), break_on_hyphens=False), fontsize=7.5
+    )
     return figure
 
 

@@ -1,7 +1,9 @@
-"""Internal consistency of the instrument: Cronbach's alpha per scenario.
+"""Internal consistency: Cronbach's alpha per scenario and score (each subscale, the composite).
 
 The unit is one participant x planner (repeated trials averaged first, like everything else), over
-the instrument's coded items; rows lacking an item are left out and counted. These units are not
+the coded items of the score (:func:`analysis.tidy.score_items`: a subscale's own items, since
+alpha over the items of separate dimensions would understate each); rows lacking an item are
+left out and counted. These units are not
 independent (each participant gives one per planner), so alpha here describes the scale in this
 study rather than being a population estimate.
 """
@@ -11,9 +13,18 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from analysis.tidy import TidyData
+from analysis.tidy import TidyData, score_items
 
-RELIABILITY_COLUMNS = ["scenario", "alpha", "n", "n_participants", "n_items", "unit", "note"]
+RELIABILITY_COLUMNS = [
+    "scenario",
+    "score",
+    "alpha",
+    "n",
+    "n_participants",
+    "n_items",
+    "unit",
+    "note",
+]
 UNIT = "participant x planner"
 
 
@@ -27,36 +38,41 @@ def cronbach_alpha(scores: np.ndarray) -> float:
 
 
 def reliability(data: TidyData) -> pd.DataFrame:
-    """reliability.csv: alpha, the number of rows (``n``) and of participants behind them."""
-    items = data.items
-    means = data.means[data.means["item"].isin(items)]
+    """reliability.csv: per scenario and score, alpha, the number of rows (``n``) and of
+    participants behind them."""
+    means = data.means[data.means["item"].isin(data.items)]
     wide = means.pivot_table(
         index=["scenario", "participant", "planner"],
         columns="item",
         values="value",
         observed=True,
-    ).reindex(columns=items)
+    ).reindex(columns=data.items)
     rows = []
     for scenario in data.scenarios:
         block = wide.xs(scenario, level="scenario") if scenario in wide.index else wide.iloc[:0]
-        complete = block.dropna()
-        participants = complete.index.get_level_values("participant").nunique()
-        row = {
-            "scenario": scenario,
-            "alpha": np.nan,
-            "n": len(complete),
-            "n_participants": participants,
-            "n_items": len(items),
-            "unit": UNIT,
-            "note": "",
-        }
-        if len(items) < 2:
-            row["note"] = "alpha needs at least two items"
-        elif len(complete) < 2:
-            row["note"] = f"too few complete rows: {len(complete)}"
-        elif complete.sum(axis=1).var(ddof=1) == 0:
-            row["note"] = "every row has the same total: alpha is undefined"
-        else:
-            row["alpha"] = cronbach_alpha(complete.to_numpy())
-        rows.append(row)
+        for score in data.scores:
+            rows.append(_alpha_row(scenario, score, block[score_items(data.instrument, score)]))
     return pd.DataFrame(rows, columns=RELIABILITY_COLUMNS)
+
+
+def _alpha_row(scenario: str, score: str, block: pd.DataFrame) -> dict[str, object]:
+    complete = block.dropna()
+    row: dict[str, object] = {
+        "scenario": scenario,
+        "score": score,
+        "alpha": np.nan,
+        "n": len(complete),
+        "n_participants": complete.index.get_level_values("participant").nunique(),
+        "n_items": block.shape[1],
+        "unit": UNIT,
+        "note": "",
+    }
+    if block.shape[1] < 2:
+        row["note"] = "alpha needs at least two items"
+    elif len(complete) < 2:
+        row["note"] = f"too few complete rows: {len(complete)}"
+    elif complete.sum(axis=1).var(ddof=1) == 0:
+        row["note"] = "every row has the same total: alpha is undefined"
+    else:
+        row["alpha"] = cronbach_alpha(complete.to_numpy())
+    return row

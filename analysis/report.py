@@ -16,7 +16,7 @@ from analysis.comparisons import WILCOXON_VARIANTS
 from analysis.plotting import ERROR_BARS
 from analysis.reliability import UNIT
 from analysis.result import AnalysisResult
-from analysis.tidy import COMPOSITE, TidyData, scenario_display_name
+from analysis.tidy import TidyData, scenario_display_name, score_descriptions
 
 
 def _cell(value: object, digits: int) -> str:
@@ -52,9 +52,11 @@ def _items_section(data: TidyData) -> list[str]:
     lines = [
         f"Instrument `{data.instrument.id}` v{data.instrument.version}, scale "
         f"{scale.min}..{scale.max}; * marks a reverse-coded item (coded = "
-        f"{scale.min} + {scale.max} - raw). `{COMPOSITE}` is the mean of the coded items.",
+        f"{scale.min} + {scale.max} - raw). Scores (analyzed like items):",
         "",
     ]
+    lines += [f"- `{score}`: {text}" for score, text in score_descriptions(data.instrument).items()]
+    lines += [""]
     lines += [
         f"- {item.id}{'*' if item.reversed else ''}: {item.text}" for item in data.instrument.items
     ]
@@ -152,7 +154,8 @@ def _tables_section(result: AnalysisResult) -> list[str]:
         "",
         "## Reliability (reliability.csv)",
         "",
-        f"Cronbach's alpha over the coded items; one row per {UNIT} (trials averaged first).",
+        f"Cronbach's alpha over the coded items of each score (`score`: a subscale, or the "
+        f"composite); one row per {UNIT} (trials averaged first).",
         "",
         markdown_table(result.reliability),
         "",
@@ -166,7 +169,7 @@ def _models_section(result: AnalysisResult) -> list[str]:
     return [
         "## Mixed models (models.csv)",
         "",
-        "Per item and the composite, REML fit of lme4's `lmer(value ~ planner * scenario + "
+        "Per item and score, REML fit of lme4's `lmer(value ~ planner * scenario + "
         "(1 | participant))` on the participant means; treatment coding with reference planner "
         f"{data.planners[0]} and scenario {data.scenarios[0]} (a scenario term only with two "
         "or more scenarios). ci: Wald 95% (estimate ± 1.96 se), z and p from the normal "

@@ -52,6 +52,32 @@ COLUMN_DESCRIPTIONS: dict[str, str] = {
 COMPOSITE = "composite"
 """The item id of the composite score: the mean of a participant's coded items in one cell."""
 
+
+def score_ids(instrument: Instrument) -> list[str]:
+    """The scores the analysis derives from an instrument's items, as extra item ids: each
+    subscale's (its id), then the composite where the instrument defines one or has no
+    subscales (the paper's five items). An instrument of separate dimensions, such as RoSAS
+    (warmth, competence, discomfort), gets no composite: their mean would mean nothing."""
+    subscales = [subscale.id for subscale in instrument.subscales]
+    composite = instrument.composite is not None or not subscales
+    return [*subscales, *([COMPOSITE] if composite else [])]
+
+
+def score_items(instrument: Instrument, score: str) -> list[str]:
+    """The items a score (from :func:`score_ids`) averages."""
+    if score == COMPOSITE:
+        return instrument.composite_items
+    return list(instrument.subscale(score).items)
+
+
+def score_descriptions(instrument: Instrument) -> dict[str, str]:
+    """What each derived score is, for the report and the codebook."""
+    return {
+        score: f"mean of the coded items {', '.join(score_items(instrument, score))} of a cell"
+        for score in score_ids(instrument)
+    }
+
+
 SCENARIO_NAMES: dict[str, str] = {"one_person": "One person", "two_person": "Two people"}
 """Display names, and the paper's panel order (one person left, two people right)."""
 
@@ -91,6 +117,11 @@ class TidyData:
         return self.instrument.item_ids
 
     @property
+    def scores(self) -> list[str]:
+        """The derived scores (:func:`score_ids`): subscales, then the composite if any."""
+        return score_ids(self.instrument)
+
+    @property
     def n_participants(self) -> int:
         return int(self.frame["participant"].nunique())
 
@@ -111,17 +142,21 @@ class TidyData:
 
     @cached_property
     def means(self) -> pd.DataFrame:
-        """One row per participant x scenario x planner x item (and composite): ``value``.
+        """One row per participant x scenario x planner x item (and score): ``value``.
 
-        The composite is the mean of the coded item means of a cell; a cell that lacks an item
-        gets no composite, and the loader has already put that in ``warnings``.
+        A score (a subscale's, or the composite) is the mean of its coded item means in a cell;
+        a cell that lacks one of its items gets no score, and the loader has already put that
+        in ``warnings``.
         """
         item_means = self.item_means
-        composite = item_means.mean(axis=1, skipna=False).rename(COMPOSITE)
-        wide = pd.concat([item_means, composite], axis=1)
+        scores = [
+            item_means[score_items(self.instrument, score)].mean(axis=1, skipna=False).rename(score)
+            for score in self.scores
+        ]
+        wide = pd.concat([item_means, *scores], axis=1)
         wide.columns = pd.Index(wide.columns, name="item")
         long = wide.stack(future_stack=True).rename("value").dropna().reset_index()
         long["scenario"] = pd.Categorical(long["scenario"], categories=list(self.scenarios))
         long["planner"] = pd.Categorical(long["planner"], categories=list(self.planners))
-        long["item"] = pd.Categorical(long["item"], categories=[*self.items, COMPOSITE])
+        long["item"] = pd.Categorical(long["item"], categories=[*self.items, *self.scores])
         return long.sort_values(UNIT_KEYS, ignore_index=True)[[*UNIT_KEYS, "value"]]

@@ -19,9 +19,9 @@ from scipy import stats
 
 from analysis import COMPOSITE, TidyDataError, export_from_ratings, load, synthetic_export
 from analysis.behaviour import behaviour_analysis, join_ratings, ratings_per_trial
-from analysis.cli import main
 from analysis.behaviour_stats import rm_corr
 from analysis.behaviour_trials import COLUMNS, METRICS, OBJECTIVE, TELEMETRY, load_trials
+from analysis.cli import main
 from analysis.tidy import TidyData
 
 ITEMS = ["q1", "q2", "q3", "q4", "q5"]
