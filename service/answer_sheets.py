@@ -1,9 +1,11 @@
 """The answer sheets a session's tablet asks for: which one is next, whose it is, how it reads.
 
-A sheet is owed for every respondent of a trial awaiting a response (the session's participant,
-and the partner in a two-person trial) who has not answered yet. The tablet shows them one at a
-time, in schedule order; the wording never names the planner, since the participant must stay
-blind to it.
+A sheet is owed for every per-trial instrument and every respondent of a trial awaiting a
+response (the session's participant, and the partner in a two-person trial) who has not answered
+it yet. The tablet shows them one at a time, in schedule order, each respondent's instruments in
+the protocol's order before the next respondent's; the wording never names the planner, since
+the participant must stay blind to it. Today's tablet page shows rating sheets only
+(:func:`next_sheet`); the phase-aware API (:mod:`service.tablet_forms`) shows every kind.
 """
 
 from __future__ import annotations
@@ -13,10 +15,19 @@ from dataclasses import dataclass
 from sqlmodel import Session, col, select
 
 from questionnaires import Instrument, load_instrument
-from service.db.models import Participant, PlannerCondition, QuestionnaireResponse, Scenario, Trial
+from service.db.models import (
+    Participant,
+    PlannerCondition,
+    QuestionnaireResponse,
+    Scenario,
+    StudySession,
+    Trial,
+)
 from service.db.models import TrialState as S
 from service.labels import walk_phrase
+from service.phases import PER_TRIAL
 from service.studies import get_participant, get_study
+from service.study_forms import phase_instruments
 
 
 @dataclass(frozen=True)
@@ -74,10 +85,12 @@ def rating_prompt(db: Session, trial: Trial) -> str:
     return f"Please rate each statement about {walk}."
 
 
-def _first_unanswered(db: Session, session_id: int) -> tuple[Trial, int] | None:
+def _first_unanswered(
+    db: Session, session_id: int, instruments: list[str]
+) -> tuple[Trial, int, str] | None:
     """The session's first trial (in schedule order) awaiting a response with a respondent who
-    has not answered it, and that respondent's id; the answers of every awaiting trial are read
-    in one query."""
+    has not answered one of ``instruments``, that respondent's id and the instrument; the
+    answers of every awaiting trial are read in one query."""
     trials = db.exec(
         select(Trial)
         .where(Trial.session_id == session_id, Trial.state == S.awaiting_response)
@@ -85,29 +98,43 @@ def _first_unanswered(db: Session, session_id: int) -> tuple[Trial, int] | None:
     ).all()
     answered = set(
         db.exec(
-            select(QuestionnaireResponse.trial_id, QuestionnaireResponse.participant_id).where(
-                col(QuestionnaireResponse.trial_id).in_([t.id for t in trials])
-            )
+            select(
+                QuestionnaireResponse.trial_id,
+                QuestionnaireResponse.participant_id,
+                QuestionnaireResponse.instrument_id,
+            ).where(col(QuestionnaireResponse.trial_id).in_([t.id for t in trials]))
         ).all()
     )
     for trial in trials:
         for respondent_id in (trial.participant_id, trial.partner_participant_id):
-            if respondent_id and (trial.id, respondent_id) not in answered:
-                return trial, respondent_id
+            for instrument in instruments:
+                if respondent_id and (trial.id, respondent_id, instrument) not in answered:
+                    return trial, respondent_id, instrument
     return None
 
 
-def next_sheet(db: Session, session_id: int) -> Sheet | None:
-    """The sheet the session's tablet shows next, or None while nothing awaits an answer."""
-    found = _first_unanswered(db, session_id)
+def next_trial_sheet(db: Session, session_id: int, *, ratings_only: bool = False) -> Sheet | None:
+    """The per-trial sheet the session's tablet shows next, or None while nothing awaits an
+    answer; ``ratings_only`` skips the instruments that are not rating sheets."""
+    session = db.get(StudySession, session_id)
+    assert session is not None, "a tablet's session exists"
+    instruments = phase_instruments(get_study(db, session.study_id), PER_TRIAL)
+    if ratings_only:
+        instruments = [i for i in instruments if load_instrument(i).rates_every_item]
+    found = _first_unanswered(db, session_id, instruments)
     if found is None:
         return None
-    trial, respondent_id = found
+    trial, respondent_id, instrument_id = found
     respondent = get_participant(db, respondent_id)
     return Sheet(
         trial=trial,
         respondent=respondent,
         respondent_label=respondent_label(respondent, trial),
         prompt=rating_prompt(db, trial),
-        instrument=load_instrument(get_study(db, trial.study_id).instrument_id),
+        instrument=load_instrument(instrument_id),
     )
+
+
+def next_sheet(db: Session, session_id: int) -> Sheet | None:
+    """The rating sheet today's tablet page shows next (it shows rating sheets only)."""
+    return next_trial_sheet(db, session_id, ratings_only=True)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -39,10 +39,13 @@ TIDY_COLUMNS = COLUMNS  # re-exported for the service's own modules
 
 
 def tidy_rows(
-    db: Session, study_id: int, *, include_withdrawn: bool = False
+    db: Session, study_id: int, *, include_withdrawn: bool = False, instrument: str | None = None
 ) -> Iterator[dict[str, Any]]:
     """Rows of the study's export in trial order, then respondent, then item order; a withdrawn
-    respondent's rows only with ``include_withdrawn``."""
+    respondent's rows only with ``include_withdrawn``; only ``instrument``'s where one is named
+    (the analysis reads one instrument, a study may rate several after each trial). The
+    per-trial ratings only: a pre- or post-study form has no trial, and its ratings are in
+    ``forms.csv`` (:mod:`service.answer_export`)."""
     respondent = aliased(Participant)
     query = (
         sa.select(  # sqlmodel's select types at most four columns: an export row has fourteen
@@ -77,6 +80,8 @@ def tidy_rows(
     )
     if not include_withdrawn:
         query = query.where(col(respondent.withdrawn_at).is_(None))
+    if instrument is not None:
+        query = query.where(col(QuestionnaireResponse.instrument_id) == instrument)
     for row in db.execute(query):
         values = dict(zip(TIDY_COLUMNS, row, strict=True))
         values["reversed"] = "true" if values["reversed"] else "false"
@@ -98,8 +103,13 @@ def withdrawn_left_out(db: Session, study_id: int, include_withdrawn: bool) -> i
 
 def tidy_csv(rows: Iterable[dict[str, Any]]) -> str:
     """Export rows (from :func:`tidy_rows`) as CSV text, header first."""
+    return csv_text(rows, TIDY_COLUMNS)
+
+
+def csv_text(rows: Iterable[dict[str, Any]], columns: Sequence[str]) -> str:
+    """Rows as CSV text with a header of ``columns``: every export download's format."""
     buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=TIDY_COLUMNS, lineterminator="\n")
+    writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
     writer.writeheader()
     writer.writerows(rows)
     return buffer.getvalue()
@@ -128,6 +138,20 @@ def audited_export(
     study_id = stored_id(study)
     rows = list(progress(tidy_rows(db, study_id, include_withdrawn=include_withdrawn)))
     left_out = withdrawn_left_out(db, study_id, include_withdrawn)
+    return record_export(db, study_id, actor, action, rows, include_withdrawn, left_out)
+
+
+def record_export(
+    db: Session,
+    study_id: int,
+    actor: str,
+    action: str,
+    rows: list[dict[str, Any]],
+    include_withdrawn: bool,
+    left_out: int,
+) -> AuditedExport:
+    """Audit an export's hand-out (who, which file, how many rows, who was left out) and commit,
+    so that no download of a study's data goes unrecorded."""
     audit.record(
         db,
         actor,

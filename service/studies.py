@@ -19,6 +19,7 @@ from service import audit
 from service.access import join_as_creator
 from service.db.models import (
     AuditEvent,
+    ItemAnswer,
     ItemResponse,
     Participant,
     PlannerCondition,
@@ -29,6 +30,7 @@ from service.db.models import (
 )
 from service.db.rows import rows_changed, stored_id
 from service.errors import Conflict, FieldError, NotFound
+from service.phases import PER_TRIAL
 from service.schedule import ScheduledTrial, schedule_for
 from service.study_protocol import StudyProtocol
 
@@ -40,7 +42,8 @@ def create_study(db: Session, protocol: StudyProtocol, actor: str) -> Study:
     becomes its first member."""
     if db.exec(select(Study).where(Study.slug == protocol.slug)).first() is not None:
         raise FieldError(["slug"], f"a study named {protocol.slug!r} already exists")
-    instrument = load_instrument(protocol.instrument)
+    phases = {str(phase): ids for phase, ids in protocol.phases.items()}
+    instrument = load_instrument(phases[PER_TRIAL][0])
     study = Study(
         slug=protocol.slug,
         title=protocol.title,
@@ -53,6 +56,8 @@ def create_study(db: Session, protocol: StudyProtocol, actor: str) -> Study:
         blinded=protocol.blinded,
         instrument_id=instrument.id,
         instrument_version=instrument.version,
+        phases=phases,
+        languages=list(protocol.languages),
         protocol_yaml=yaml.safe_dump(protocol.model_dump(mode="json"), sort_keys=False),
         created_by=actor,
     )
@@ -137,11 +142,13 @@ def enrol(
     actor: str,
     code: str | None = None,
     label: str | None = None,
+    language: str | None = None,
 ) -> Participant:
     """Enrol a consenting participant and create their counterbalanced trial schedule.
 
     ``label`` is what the tablet calls them (their code means nothing to them); the audit trail
-    records only that one was given, since a label may be a first name.
+    records only that one was given, since a label may be a first name. ``language`` is the one
+    of the study's languages their forms are shown in (default: the study's first).
 
     The next enrolment index is the number enrolled so far, so two enrolments must not count at
     once: :func:`_queue_on_study` first takes the study row's lock, and concurrent enrolments
@@ -149,6 +156,8 @@ def enrol(
     no unique-index clash)."""
     if not consent_given:
         raise FieldError(["consent_given"], "must be true: no enrolment without consent")
+    if language is not None and language not in study.languages:
+        raise FieldError(["language"], f"must be one of the study's languages {study.languages}")
     study_id = stored_id(study)
     _queue_on_study(db, study_id)
     if code is not None and _code_taken(db, study_id, code):
@@ -175,6 +184,7 @@ def enrol(
         scenario_order=assignment.scenario_order,
         consent_given_at=datetime.now(UTC),
         consent_form_version=consent_form_version,
+        language=language or study.languages[0],
     )
     db.add(participant)
     db.flush()
@@ -194,6 +204,7 @@ def _audit_enrolment(db: Session, participant: Participant, actor: str) -> None:
         study_id=participant.study_id,
         code=participant.code,
         labelled=participant.label is not None,
+        language=participant.language,
         consent_form_version=participant.consent_form_version,
         order_row=participant.order_row,
         planner_order=participant.planner_order,
@@ -288,11 +299,16 @@ def delete_participant_data(db: Session, participant: Participant, actor: str) -
             )
         )
     )
-    items, audits = _delete_responses(db, response_ids) if response_ids else (0, 0)
+    items, answers, audits = _delete_responses(db, response_ids) if response_ids else (0, 0, 0)
     labelled = participant.label is not None
     participant.label = None  # the name they gave for the tablet is their data too
     db.add(participant)
-    counts = {"responses": len(response_ids), "item_responses": items, "audit_events": audits}
+    counts = {
+        "responses": len(response_ids),
+        "item_responses": items,
+        "item_answers": answers,
+        "audit_events": audits,
+    }
     audit.record(
         db,
         actor,
@@ -307,11 +323,15 @@ def delete_participant_data(db: Session, participant: Participant, actor: str) -
     return counts
 
 
-def _delete_responses(db: Session, response_ids: list[int | None]) -> tuple[int, int]:
-    """Delete the responses with their items, and strip the raw answers from their
-    ``response.recorded`` events; how many items and events."""
+def _delete_responses(db: Session, response_ids: list[int | None]) -> tuple[int, int, int]:
+    """Delete the responses (per-trial sheets and forms) with their ratings and other answers,
+    and strip the raw answers from their ``response.recorded`` events; how many ratings,
+    other answers and events."""
     items = rows_changed(
         db, delete(ItemResponse).where(col(ItemResponse.response_id).in_(response_ids))
+    )
+    answers = rows_changed(
+        db, delete(ItemAnswer).where(col(ItemAnswer.response_id).in_(response_ids))
     )
     db.execute(delete(QuestionnaireResponse).where(col(QuestionnaireResponse.id).in_(response_ids)))
     recorded = list(
@@ -326,4 +346,4 @@ def _delete_responses(db: Session, response_ids: list[int | None]) -> tuple[int,
     for event in recorded:
         event.detail = {"trial_id": event.detail.get("trial_id"), "data_deleted": True}
         db.add(event)
-    return items, len(recorded)
+    return items, answers, len(recorded)

@@ -200,8 +200,11 @@ def read_analysis_file(
 
 
 def export_frame(db: Session, study: Study, include_withdrawn: bool) -> pd.DataFrame:
-    """The study's tidy export as a frame (the columns even when there is no row)."""
-    rows = tidy_rows(db, stored_id(study), include_withdrawn=include_withdrawn)
+    """The study's tidy export of its analysed instrument (the first per-trial one) as a frame
+    (the columns even when there is no row)."""
+    rows = tidy_rows(
+        db, stored_id(study), include_withdrawn=include_withdrawn, instrument=study.instrument_id
+    )
     return pd.DataFrame(list(rows), columns=list(TIDY_COLUMNS))
 
 

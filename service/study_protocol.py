@@ -1,7 +1,8 @@
 """Study protocol files: the YAML an experimenter writes to define a study.
 
 A protocol names the planners (conditions), scenarios and approaches, repetitions, the
-questionnaire instrument, the counterbalancing scheme, the seed that makes every schedule
+questionnaire instruments of each phase (:mod:`service.phases`) and the languages offered, the
+counterbalancing scheme, the seed that makes every schedule
 reproducible, the robot and the trial's goal. It is validated in full before anything is written,
 and an error names the field (``planners[2].kind``) and the rule, so a typo never becomes a
 half-created study.
@@ -12,6 +13,12 @@ approaches and modalities of :mod:`policy_runtime.protocol`), except the scenari
 to participants, which are :data:`~service.text_rules.Text` and may run over lines. The
 instrument is named by its id in the questionnaires' registry, never by a path: a protocol
 cannot make the service read a file.
+
+``instrument: X`` (one per-trial sheet) is how protocols named their questionnaire before
+phases; it still means ``per_trial: [X]``. The first per-trial instrument is the study's
+analysed rating sheet (``Study.instrument_id``), so it must rate every item; the others, and
+the pre- and post-study forms, may hold items of any kind. Every instrument must have its texts
+in every offered language, since a participant must never meet a form in another language.
 """
 
 from __future__ import annotations
@@ -29,7 +36,8 @@ from policy_runtime.protocol import (
     Modality,
     Scenario,
 )
-from questionnaires import InstrumentError, load_instrument
+from questionnaires import Instrument, InstrumentError, load_instrument
+from service.phases import PER_TRIAL, PHASES, Phase
 from service.text_rules import Line, Text
 
 DEFAULT_INSTRUCTIONS: dict[Approach, str] = {
@@ -42,6 +50,9 @@ NAME_PATTERN = r"^[a-z0-9][a-z0-9_-]{0,63}$"  # a Rust regex in pydantic: no new
 MAX_PROTOCOL_BYTES = 256 * 1024  # the paper's protocol is 2 KiB
 MAX_PROTOCOL_DEPTH = 16  # mappings and lists inside each other; a protocol needs 4
 MAX_PROTOCOL_ALIASES = 64
+MAX_PHASE_INSTRUMENTS = 8
+InstrumentId = Annotated[Line, Field(min_length=1, max_length=64)]
+Language = Annotated[Line, Field(min_length=1, max_length=16)]
 
 
 class ProtocolFileError(ValueError):
@@ -51,6 +62,34 @@ class ProtocolFileError(ValueError):
         super().__init__(f"{field}: {rule}")
         self.field = field
         self.rule = rule
+
+
+class NestedFieldError(ValueError):
+    """A model validator's refusal naming a field below the model (``per_trial[1]``)."""
+
+    def __init__(self, below: tuple[str | int, ...], rule: str) -> None:
+        super().__init__(rule)
+        self.below = below
+
+
+def _shipped(instrument_id: str) -> Instrument:
+    """The registry's instrument; the refusal lists the shipped ids (never a path)."""
+    try:
+        return load_instrument(instrument_id)
+    except InstrumentError as exc:
+        raise ValueError(exc.rule) from exc
+
+
+def _rating_sheet(instrument_id: str) -> Instrument:
+    """The analysed per-trial sheet holds ratings on one scale, so a form of other kinds
+    (demographics, a ranking) is refused here rather than when the first tablet opens it."""
+    found = _shipped(instrument_id)
+    if not found.rates_every_item:
+        raise ValueError(
+            f"{instrument_id!r} is not a per-trial rating instrument: the per-trial sheet needs "
+            "every item rated on one scale"
+        )
+    return found
 
 
 class _Strict(BaseModel):
@@ -122,7 +161,13 @@ class StudyProtocol(_Strict):
     repetitions: int = Field(default=1, ge=1, le=20)
     counterbalancing: Literal["williams", "none"] = "williams"
     blinded: bool = True
-    instrument: Line = Field(min_length=1)
+    instrument: Line | None = Field(
+        default=None, min_length=1, description="before phases: means per_trial: [instrument]"
+    )
+    pre_study: list[InstrumentId] = Field(default_factory=list, max_length=MAX_PHASE_INSTRUMENTS)
+    per_trial: list[InstrumentId] = Field(default_factory=list, max_length=MAX_PHASE_INSTRUMENTS)
+    post_study: list[InstrumentId] = Field(default_factory=list, max_length=MAX_PHASE_INSTRUMENTS)
+    languages: list[Language] = Field(default_factory=lambda: ["en"], min_length=1, max_length=8)
     consent_form_version: Line = Field(default="1.0", min_length=1, max_length=32)
     planners: list[PlannerSpec] = Field(min_length=1, max_length=26)
     scenarios: list[ScenarioSpec] = Field(min_length=1)
@@ -146,20 +191,69 @@ class StudyProtocol(_Strict):
 
     @field_validator("instrument")
     @classmethod
-    def _instrument_exists(cls, instrument: str) -> str:
-        """Looked up in the registry by id only; the refusal lists the shipped ids. The per-trial
-        sheet holds ratings on one scale, so a form of other kinds (demographics, a ranking)
-        is refused here rather than when the first tablet opens it."""
-        try:
-            found = load_instrument(instrument)
-        except InstrumentError as exc:
-            raise ValueError(exc.rule) from exc
-        if not found.rates_every_item:
-            raise ValueError(
-                f"{instrument!r} is not a per-trial rating instrument: the per-trial sheet needs "
-                "every item rated on one scale"
-            )
+    def _instrument_exists(cls, instrument: str | None) -> str | None:
+        if instrument is not None:
+            _rating_sheet(instrument)
         return instrument
+
+    @field_validator("pre_study", "per_trial", "post_study")
+    @classmethod
+    def _phase_instruments(cls, instruments: list[str]) -> list[str]:
+        """Each a shipped instrument, once per phase (a form is answered once per phase)."""
+        for index, instrument in enumerate(instruments):
+            try:
+                _shipped(instrument)
+            except ValueError as exc:
+                raise NestedFieldError((index,), str(exc)) from exc
+            if instrument in instruments[:index]:
+                raise NestedFieldError((index,), f"repeats instrument {instrument!r}")
+        return instruments
+
+    @field_validator("languages")
+    @classmethod
+    def _distinct_languages(cls, languages: list[str]) -> list[str]:
+        for index, language in enumerate(languages):
+            if language in languages[:index]:
+                raise NestedFieldError((index,), f"repeats language {language!r}")
+        return languages
+
+    @model_validator(mode="after")
+    def _one_per_trial_list(self) -> StudyProtocol:
+        if self.instrument is not None and self.per_trial:
+            raise NestedFieldError(
+                ("per_trial",), "give either instrument (the older form) or per_trial, not both"
+            )
+        if self.instrument is None and not self.per_trial:
+            raise NestedFieldError(
+                ("per_trial",), "is required: the instruments answered after each trial"
+            )
+        if self.instrument is None:
+            try:
+                _rating_sheet(self.per_trial[0])
+            except ValueError as exc:
+                raise NestedFieldError(("per_trial", 0), str(exc)) from exc
+        return self
+
+    @model_validator(mode="after")
+    def _instruments_speak_every_language(self) -> StudyProtocol:
+        for phase, instruments in self.phases.items():
+            for index, instrument_id in enumerate(instruments):
+                missing = [x for x in self.languages if x not in _shipped(instrument_id).languages]
+                if missing:
+                    field = ("instrument",) if self.instrument else (phase, index)
+                    raise NestedFieldError(
+                        field,
+                        f"{instrument_id!r} has no texts in {missing} (offered in languages): "
+                        "every instrument must provide every offered language",
+                    )
+        return self
+
+    @property
+    def phases(self) -> dict[Phase, list[str]]:
+        """The instruments of each phase, in order (``instrument`` as ``per_trial``)."""
+        per_trial = [self.instrument] if self.instrument is not None else self.per_trial
+        named = {"pre_study": self.pre_study, PER_TRIAL: per_trial, "post_study": self.post_study}
+        return {phase: list(named[phase]) for phase in PHASES}
 
 
 def _field_path(loc: tuple[Any, ...]) -> str:
@@ -181,7 +275,9 @@ def parse_protocol(data: Any) -> StudyProtocol:
     except ValidationError as exc:
         error = exc.errors()[0]
         message = error["msg"].removeprefix("Value error, ")
-        raise ProtocolFileError(_field_path(tuple(error["loc"])), message) from exc
+        cause = (error.get("ctx") or {}).get("error")
+        below = cause.below if isinstance(cause, NestedFieldError) else ()
+        raise ProtocolFileError(_field_path((*error["loc"], *below)), message) from exc
 
 
 def load_yaml_bounded(text: str, field: str = "(protocol)") -> Any:

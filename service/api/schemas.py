@@ -25,6 +25,7 @@ from pydantic import (
 from service.api.params import MAX_ROW_ID
 from service.db.models import AuditEvent, Role
 from service.db.rows import stored_id
+from service.phases import FormPhase, Phase
 from service.robot_safety import SafetyState
 from service.text_rules import Line, Text
 from service.timestamps import utc_iso
@@ -100,8 +101,10 @@ class StudyOut(BaseModel):
     repetitions: int
     counterbalancing: str
     blinded: bool
-    instrument_id: str
+    instrument_id: str = Field(description="the first per-trial instrument: the analysed sheet")
     instrument_version: str
+    phases: dict[Phase, list[str]] = Field(description="each phase's instrument ids, in order")
+    languages: list[str] = Field(description="the languages offered, the default first")
     created_at: Timestamp
     planners: list[PlannerOut]
     scenarios: list[ScenarioOut]
@@ -117,6 +120,13 @@ class EnrolRequest(_In):
         description="what the tablet calls the participant (a first name, 'Person in blue'), "
         "since nobody knows their pseudonymous code; spaces around it are dropped, and a label "
         "of spaces only is no label",
+    )
+
+    language: Line | None = Field(
+        default=None,
+        max_length=16,
+        description="one of the study's languages, the one their forms are shown in "
+        "(default: the study's first)",
     )
 
     @field_validator("label")
@@ -145,6 +155,7 @@ class ParticipantOut(BaseModel):
     scenario_order: list[str]
     consent_given_at: Timestamp
     consent_form_version: str
+    language: str
     withdrawn_at: Timestamp | None
 
 
@@ -161,6 +172,7 @@ class DeletedDataOut(BaseModel):
 
     responses: int
     item_responses: int
+    item_answers: int = Field(description="answers that are not ratings (choices, texts, ranks)")
     audit_events: int = Field(description="audit events whose answer details were blanked")
 
 
@@ -238,6 +250,37 @@ TabletNextOut = Annotated[TabletWaitingOut | TabletQuestionnaireOut, Field(discr
 """What ``GET /api/tablet/next`` answers: ``waiting``, or the questionnaire to show."""
 
 
+class TabletIdleOut(BaseModel):
+    """Nothing to answer now (``waiting``: a trial is to be walked) or ever again (``done``)."""
+
+    state: Literal["waiting", "done"]
+    session_id: int
+
+
+class TabletFormOut(BaseModel):
+    """The next form of any phase, in the respondent's language; it never names a planner."""
+
+    state: Literal["form"]
+    session_id: int
+    phase: Phase
+    respondent: str = Field(description="the respondent's code, sent back with the answers")
+    respondent_label: str | None = Field(description="what the tablet calls the respondent")
+    language: str = Field(description="the respondent's language: every text is in it")
+    trial_id: int | None = Field(description="the trial a per-trial sheet follows")
+    two_person: bool
+    prompt: str | None = Field(description="per-trial: the sentence naming the walk (English)")
+    conditions: list[str] = Field(description="the blinded condition labels a ranking orders")
+    submit_path: str = Field(description="where the answers are POSTed")
+    instrument: dict[str, Any] = Field(
+        description="the instrument as questionnaires' Instrument.to_dict(language): id, "
+        "version, title, instructions, scale, items (each with its kind), subscales"
+    )
+
+
+TabletFormNextOut = Annotated[TabletIdleOut | TabletFormOut, Field(discriminator="state")]
+"""What ``GET /api/tablet/forms/next`` answers: ``waiting``, ``done`` or the form to show."""
+
+
 class TrialOut(BaseModel):
     id: int
     study_id: int
@@ -274,13 +317,30 @@ class AbortRequest(_In):
     reason: Text = Field(min_length=1, max_length=500)
 
 
+IdempotencyKey = Annotated[str, Field(min_length=8, max_length=128, pattern=r"^[A-Za-z0-9_.:-]+$")]
+"""The key a tablet picks per answer sheet, so that a retry is stored once."""
+Answers = Annotated[
+    dict[Annotated[str, Field(max_length=64)], Any],
+    Field(max_length=200, description="item id -> answer (of the item's kind)"),
+]
+
+
 class ResponseCreate(_In):
-    idempotency_key: str = Field(min_length=8, max_length=128, pattern=r"^[A-Za-z0-9_.:-]+$")
+    idempotency_key: IdempotencyKey
     participant: ParticipantCode | None = Field(
         default=None, description="respondent code; default: owner"
     )
     instrument: Line = Field(max_length=64)
-    answers: dict[str, Any]
+    answers: Answers
+
+
+class FormCreate(_In):
+    """A pre- or post-study form, answered by the session's participant."""
+
+    phase: FormPhase
+    idempotency_key: IdempotencyKey
+    instrument: Line = Field(max_length=64)
+    answers: Answers
 
 
 class ItemOut(BaseModel):
@@ -290,15 +350,27 @@ class ItemOut(BaseModel):
     coded: int
 
 
+class AnswerOut(BaseModel):
+    """An answer that is not a rating: an option's code, the codes chosen, a free text, or a
+    ranking (the labels, most preferred first)."""
+
+    item: str
+    kind: str
+    value: str | list[str]
+
+
 class ResponseOut(BaseModel):
     id: int
-    trial_id: int
+    trial_id: int | None = Field(description="the trial it rates; none for a pre/post form")
+    phase: Phase
     participant: str
     instrument: str
     instrument_version: str
+    language: str
     idempotency_key: str
     submitted_at: Timestamp
-    items: list[ItemOut]
+    items: list[ItemOut] = Field(description="the ratings, coded")
+    other_answers: list[AnswerOut] = Field(description="every answer that is not a rating")
     created: bool
 
 
@@ -484,3 +556,60 @@ class AuditEventOut(BaseModel):
 class AuditPageOut(BaseModel):
     events: list[AuditEventOut] = Field(description="newest first")
     next_before_id: int | None = Field(description="before_id of the next page; None: no more")
+
+
+# --- the codebook (``GET /api/studies/{id}/codebook``) -------------------------------------
+
+
+class CodebookScaleOut(BaseModel):
+    min: int
+    max: int
+
+
+class CodebookItemOut(BaseModel):
+    id: str
+    kind: str
+    required: bool
+    reversed: bool = Field(description="coded min + max - raw")
+    scale: CodebookScaleOut | None = Field(description="what a rating lies on; none otherwise")
+    subscale: str | None
+    options: list[str] = Field(description="the codes a choice stores")
+    stored_in: list[str] = Field(description="the downloads that hold its answers")
+
+
+class CodebookScoreOut(BaseModel):
+    items: list[str]
+    scoring: str
+    rule: str = Field(description="the scoring rule in words")
+
+
+class CodebookSubscaleOut(CodebookScoreOut):
+    id: str
+    reversed_items: list[str]
+
+
+class CodebookInstrumentOut(BaseModel):
+    id: str
+    version: str
+    phases: list[Phase]
+    items: list[CodebookItemOut]
+    subscales: list[CodebookSubscaleOut]
+    composite: CodebookScoreOut | None
+    definition: dict[str, Any] = Field(
+        description="the instrument as its file defines it, every text in every language"
+    )
+
+
+class CodebookConditionOut(BaseModel):
+    label: str = Field(description="the blinded label participants saw (and ranked)")
+    planner: str
+
+
+class CodebookOut(BaseModel):
+    """Every item, subscale and scoring rule of the study's instruments."""
+
+    study: str
+    languages: list[str]
+    phases: dict[Phase, list[str]]
+    conditions: list[CodebookConditionOut]
+    instruments: list[CodebookInstrumentOut]

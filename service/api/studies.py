@@ -6,6 +6,8 @@ of answers 404, as one that does not exist. The members routes are in :mod:`serv
 
 from __future__ import annotations
 
+from typing import Any
+
 from fastapi import APIRouter, Depends
 from fastapi.responses import PlainTextResponse, Response
 from sqlmodel import Session, col, select
@@ -16,28 +18,41 @@ from service.access import (
     visible_studies,
     visible_study,
 )
+from service.answer_export import ANSWER_FILES, audited_answer_export
 from service.api import members
 from service.api.params import RowId
 from service.api.schemas import (
     AuditOut,
+    CodebookOut,
     DeletedDataOut,
     EnrolRequest,
     ParticipantOut,
+    ResponseOut,
     SessionOut,
     StudyCreate,
     StudyOut,
     TrialOut,
     WithdrawRequest,
 )
-from service.api.views import INCLUDE_WITHDRAWN, LEFT_OUT_HEADER, study_out, study_outs, trial_outs
+from service.api.views import (
+    INCLUDE_WITHDRAWN,
+    LEFT_OUT_HEADER,
+    response_outs,
+    study_out,
+    study_outs,
+    trial_outs,
+)
 from service.auth import Actor, require
-from service.db.models import AuditEvent, Participant, StudySession, Trial, TrialState
+from service.codebook import codebook
+from service.db.models import AuditEvent, Participant, Study, StudySession, Trial, TrialState
 from service.deps import get_db
-from service.export import audited_export, tidy_csv
+from service.export import AuditedExport, audited_export, csv_text, tidy_csv
+from service.phase_forms import forms_of
 from service.studies import delete_participant_data, enrol, participants_of, schedule_of, withdraw
 from service.study_creation import create_study_from_request
 from service.study_sessions import close_session, open_session
 from service.templates_catalog import template_names
+from service.trial_export import audited_trial_export, trials_csv
 
 router = APIRouter(prefix="/api", tags=["studies"])
 EXPERIMENTER = require("experimenter")
@@ -97,6 +112,7 @@ def post_participant(
         actor=actor.name,
         code=body.code,
         label=body.label,
+        language=body.language,
     )
     db.commit()
     db.refresh(participant)
@@ -220,14 +236,118 @@ def export_csv(
     export = audited_export(
         db, study, actor.name, "export.csv", include_withdrawn=include_withdrawn
     )
+    return _csv_download(study, "tidy", tidy_csv(export.rows), export)
+
+
+def _csv_download(study: Study, name: str, text: str, export: AuditedExport) -> Response:
+    """A CSV download named after the study, saying how many withdrawn participants it left
+    out: every export's answer."""
     return Response(
-        tidy_csv(export.rows),
+        text,
         media_type="text/csv; charset=utf-8",
         headers={
-            "Content-Disposition": f'attachment; filename="{study.slug}-tidy.csv"',
+            "Content-Disposition": f'attachment; filename="{study.slug}-{name}.csv"',
             LEFT_OUT_HEADER: str(export.withdrawn_left_out),
         },
     )
+
+
+@router.get(
+    "/studies/{study_id}/trials.csv",
+    response_class=Response,
+    responses={200: {"content": {"text/csv": {}}, "description": "the trial export (CSV)"}},
+)
+def trials_export_csv(
+    study_id: RowId,
+    include_withdrawn: bool = INCLUDE_WITHDRAWN,
+    actor: Actor = Depends(READER),
+    db: Session = Depends(get_db),
+) -> Response:
+    """The trial export: one row per trial and participant, with its state, end reason, the
+    simulator's metrics and the runtime's safety stops (what ``analysis`` joins with the tidy
+    export). Withdrawn participants are left out as in ``export.csv``; audited (``trials.csv``)."""
+    study = visible_study(db, actor, study_id)
+    export = audited_trial_export(db, study, actor.name, include_withdrawn=include_withdrawn)
+    return _csv_download(study, "trials", trials_csv(export.rows), export)
+
+
+def _answer_download(
+    study_id: int, name: str, include_withdrawn: bool, actor: Actor, db: Session
+) -> Response:
+    study = visible_study(db, actor, study_id)
+    export = audited_answer_export(db, study, name, actor.name, include_withdrawn=include_withdrawn)
+    text = csv_text(export.rows, ANSWER_FILES[name].columns)
+    return _csv_download(study, name.removesuffix(".csv"), text, export)
+
+
+def _csv_doc(what: str) -> dict[int | str, dict[str, Any]]:
+    return {200: {"content": {"text/csv": {}}, "description": what}}
+
+
+@router.get(
+    "/studies/{study_id}/forms.csv",
+    response_class=Response,
+    responses=_csv_doc("the pre/post-study ratings and every choice (CSV)"),
+)
+def forms_export_csv(
+    study_id: RowId,
+    include_withdrawn: bool = INCLUDE_WITHDRAWN,
+    actor: Actor = Depends(READER),
+    db: Session = Depends(get_db),
+) -> Response:
+    """The pre- and post-study ratings and every choice answer, one row per answer (per
+    chosen option); withdrawn participants left out as in ``export.csv``; audited."""
+    return _answer_download(study_id, "forms.csv", include_withdrawn, actor, db)
+
+
+@router.get(
+    "/studies/{study_id}/free_text.csv",
+    response_class=Response,
+    responses=_csv_doc("every free-text answer (CSV)"),
+)
+def free_text_export_csv(
+    study_id: RowId,
+    include_withdrawn: bool = INCLUDE_WITHDRAWN,
+    actor: Actor = Depends(READER),
+    db: Session = Depends(get_db),
+) -> Response:
+    """Every free-text answer as written, one row each; withdrawn participants left out as in
+    ``export.csv``; audited (``free_text.csv``)."""
+    return _answer_download(study_id, "free_text.csv", include_withdrawn, actor, db)
+
+
+@router.get(
+    "/studies/{study_id}/rankings.csv",
+    response_class=Response,
+    responses=_csv_doc("every ranking, one row per rank (CSV)"),
+)
+def rankings_export_csv(
+    study_id: RowId,
+    include_withdrawn: bool = INCLUDE_WITHDRAWN,
+    actor: Actor = Depends(READER),
+    db: Session = Depends(get_db),
+) -> Response:
+    """Every ranking, one row per rank (1: most preferred), with the blinded label and the
+    planner behind it; withdrawn participants left out as in ``export.csv``; audited."""
+    return _answer_download(study_id, "rankings.csv", include_withdrawn, actor, db)
+
+
+@router.get("/studies/{study_id}/codebook", response_model=CodebookOut)
+def read_codebook(
+    study_id: RowId, actor: Actor = Depends(READER), db: Session = Depends(get_db)
+) -> CodebookOut:
+    """Every item, subscale and scoring rule of the study's instruments, with the download
+    that holds each answer, and the blinded condition labels with their planners."""
+    return CodebookOut.model_validate(codebook(db, visible_study(db, actor, study_id)))
+
+
+@router.get("/participants/{participant_id}/forms", response_model=list[ResponseOut])
+def list_forms(
+    participant_id: RowId, actor: Actor = Depends(READER), db: Session = Depends(get_db)
+) -> list[ResponseOut]:
+    """The participant's pre- and post-study forms, as stored."""
+    visible_participant(db, actor, participant_id)
+    return response_outs(db, forms_of(db, participant_id))
 
 
 @router.get("/studies/{study_id}/audit", response_model=list[AuditOut])

@@ -1,16 +1,19 @@
-"""Pairing a participant tablet with a session, and the one thing a paired tablet asks: what next.
+"""Pairing a participant tablet with a session, and what a paired tablet asks: what next.
 
 The pairing rules (one-time codes, the bounds on guessing) are in :mod:`service.pairing`, the
-choice and wording of the next answer sheet in :mod:`service.answer_sheets`; these routes parse,
-call them and shape the answer. The tablet token travels in the ``X-Tablet-Token`` header from
-the tablet's local storage, never in a cookie, so a cross-site page cannot make a browser use it
-(the header is the tablet's CSRF defence). Answers themselves go through
-``POST /api/trials/{id}/responses``, which already restricts a tablet to its session.
+choice and wording of the next rating sheet in :mod:`service.answer_sheets`, the next form of
+any phase in :mod:`service.tablet_forms`, a pre/post form's recording in
+:mod:`service.phase_forms`; these routes parse, call them and shape the answer. The tablet token
+travels in the ``X-Tablet-Token`` header from the tablet's local storage, never in a cookie, so
+a cross-site page cannot make a browser use it (the header is the tablet's CSRF defence).
+Per-trial sheets go through ``POST /api/trials/{id}/responses``, which already restricts a
+tablet to its session; pre- and post-study forms through ``POST /api/tablet/forms``, for the
+session's own participant only.
 """
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Depends, Request
+from fastapi import APIRouter, Depends, Request, Response
 from sqlmodel import Session
 
 from service import pairing
@@ -18,16 +21,22 @@ from service.access import visible_session
 from service.answer_sheets import next_sheet
 from service.api.params import RowId
 from service.api.schemas import (
+    FormCreate,
     PairingCodeOut,
     PairingOut,
     PairRequest,
+    ResponseOut,
+    TabletFormNextOut,
+    TabletIdleOut,
     TabletNextOut,
     TabletTokenOut,
     TabletWaitingOut,
 )
-from service.api.views import pairing_out, sheet_out
+from service.api.views import form_out, pairing_out, response_out, sheet_out
 from service.auth import Experimenter, Tablet, limits_for
 from service.deps import get_db
+from service.phase_forms import record_form
+from service.tablet_forms import next_form, session_participant
 
 router = APIRouter(prefix="/api", tags=["tablet"])
 
@@ -85,9 +94,47 @@ def next_questionnaire(actor: Tablet, db: Session = Depends(get_db)) -> TabletNe
     trial the tablet asks each respondent in turn, and ``respondent_label`` says whose sheet it
     is (``respondent``, the code, is what the tablet sends back with the answers).
     """
-    session_id = actor.session_id
-    assert session_id is not None, "a tablet actor always names its session"
+    session_id = _session_of(actor)
     sheet = next_sheet(db, session_id)
     if sheet is None:
         return TabletWaitingOut(state="waiting", session_id=session_id)
     return sheet_out(sheet)
+
+
+def _session_of(actor: Tablet) -> int:
+    session_id = actor.session_id
+    assert session_id is not None, "a tablet actor always names its session"
+    return session_id
+
+
+@router.get("/tablet/forms/next", response_model=TabletFormNextOut)
+def next_phase_form(actor: Tablet, db: Session = Depends(get_db)) -> TabletFormNextOut:
+    """The next form of any phase: the pre-study forms before trial 1, the per-trial sheets
+    (every kind) after each trial, the post-study forms after the last; ``waiting`` in between,
+    ``done`` at the end. Texts are in the respondent's language (``language``); a ranking
+    orders ``conditions``, the blinded labels. The answers go to ``submit_path``."""
+    session_id = _session_of(actor)
+    form = next_form(db, session_id)
+    if isinstance(form, str):
+        return TabletIdleOut(state=form, session_id=session_id)
+    return form_out(session_id, form)
+
+
+@router.post("/tablet/forms", response_model=ResponseOut, status_code=201)
+def post_phase_form(
+    body: FormCreate, response: Response, actor: Tablet, db: Session = Depends(get_db)
+) -> ResponseOut:
+    """Store one pre- or post-study form of the session's participant; a retry with the same
+    idempotency key returns it again (200). A post-study form before the last trial is 409."""
+    stored = record_form(
+        db,
+        session_participant(db, _session_of(actor)),
+        phase=body.phase,
+        instrument_id=body.instrument,
+        idempotency_key=body.idempotency_key,
+        answers=body.answers,
+        actor=actor.name,
+    )
+    if not stored.created:
+        response.status_code = 200
+    return response_out(db, stored)

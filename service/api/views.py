@@ -14,6 +14,7 @@ from sqlmodel import Session, col, select
 
 from service.answer_sheets import Sheet
 from service.api.schemas import (
+    AnswerOut,
     ItemOut,
     PairingOut,
     PlannerOut,
@@ -22,6 +23,7 @@ from service.api.schemas import (
     ScenarioOut,
     SheetItemOut,
     StudyOut,
+    TabletFormOut,
     TabletInstrumentOut,
     TabletQuestionnaireOut,
     TrialOut,
@@ -29,6 +31,7 @@ from service.api.schemas import (
 from service.db.models import Participant, PlannerCondition, Scenario, Study, StudySession, Trial
 from service.responses import StoredResponse
 from service.studies import get_participant
+from service.tablet_forms import NextForm
 
 LEFT_OUT_HEADER = "X-Withdrawn-Left-Out"
 """How many withdrawn participants a CSV export or an analysis file left out."""
@@ -117,12 +120,15 @@ def response_outs(db: Session, responses: Sequence[StoredResponse]) -> list[Resp
         ResponseOut(
             id=stored.response.id,
             trial_id=stored.response.trial_id,
+            phase=stored.response.phase,
             participant=people[stored.response.participant_id].code,
             instrument=stored.response.instrument_id,
             instrument_version=stored.response.instrument_version,
+            language=stored.response.language,
             idempotency_key=stored.response.idempotency_key,
             submitted_at=stored.response.submitted_at,
             items=[ItemOut(**item.model_dump()) for item in stored.items],
+            other_answers=[AnswerOut(**answer.model_dump()) for answer in stored.answers],
             created=stored.created,
         )
         for stored in responses
@@ -167,4 +173,25 @@ def sheet_out(sheet: Sheet) -> TabletQuestionnaireOut:
             ],
             items=[SheetItemOut(id=item.id, text=item.text) for item in instrument.items],
         ),
+    )
+
+
+def form_out(session_id: int, form: NextForm) -> TabletFormOut:
+    """The next form as the tablet shows it: every text in the respondent's language, and
+    where its answers go (a per-trial sheet to its trial, a pre/post form to the session)."""
+    language = form.respondent.language
+    trial = form.trial
+    return TabletFormOut(
+        state="form",
+        session_id=session_id,
+        phase=form.phase,
+        respondent=form.respondent.code,
+        respondent_label=form.respondent_label,
+        language=language,
+        trial_id=trial.id if trial else None,
+        two_person=trial is not None and trial.partner_participant_id is not None,
+        prompt=form.prompt,
+        conditions=list(form.conditions),
+        submit_path=f"/api/trials/{trial.id}/responses" if trial else "/api/tablet/forms",
+        instrument=form.instrument.to_dict(language),
     )

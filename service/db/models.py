@@ -1,7 +1,9 @@
 """SQLModel tables of a study: who took part, what ran, what they answered, who changed what.
 
 Study -> planner conditions and scenarios -> participants -> sessions -> trials -> questionnaire
-responses -> item responses; every change also writes an :class:`AuditEvent`. Uniqueness rules
+responses -> item responses (ratings) and item answers (every other kind); a pre- or post-study
+form is a questionnaire response of the participant without a trial. Every change also writes
+an :class:`AuditEvent`. Uniqueness rules
 that protect data (one response per trial and respondent, one use of an idempotency key) live in
 the schema, so that they hold under concurrent requests on SQLite and PostgreSQL alike.
 """
@@ -12,7 +14,7 @@ from datetime import datetime, timedelta
 from enum import StrEnum
 from typing import Any
 
-from sqlalchemy import JSON, Column, DateTime, Index, Text, UniqueConstraint
+from sqlalchemy import JSON, Column, DateTime, Index, Text, UniqueConstraint, text
 from sqlmodel import Field, SQLModel
 
 from service.timestamps import utcnow
@@ -89,8 +91,15 @@ class Study(SQLModel, table=True):
     repetitions: int
     counterbalancing: str = Field(max_length=16)
     blinded: bool = True
-    instrument_id: str = Field(max_length=64)
+    instrument_id: str = Field(max_length=64, description="the first per-trial (analysed) sheet")
     instrument_version: str = Field(max_length=32)
+    phases: dict[str, list[str]] = Field(
+        sa_column=Column(JSON, nullable=False),
+        description="each phase's instrument ids in order (service.phases)",
+    )
+    languages: list[str] = Field(
+        sa_column=Column(JSON, nullable=False), description="offered, the default first"
+    )
     protocol_yaml: str = Field(sa_column=Column(Text, nullable=False))
     created_at: datetime = _ts(nullable=False, default_factory=utcnow)
     created_by: str = Field(max_length=64)
@@ -154,6 +163,9 @@ class Participant(SQLModel, table=True):
     scenario_order: list[str] = Field(sa_column=Column(JSON, nullable=False))
     consent_given_at: datetime = _ts(nullable=False)
     consent_form_version: str = Field(max_length=32)
+    language: str = Field(
+        default="en", max_length=16, description="one of the study's languages: the forms' texts"
+    )
     withdrawn_at: datetime | None = _ts(default=None)
     withdrawal_reason: str | None = Field(default=None, max_length=500)
     created_at: datetime = _ts(nullable=False, default_factory=utcnow)
@@ -199,12 +211,35 @@ class Trial(SQLModel, table=True):
     updated_at: datetime = _ts(nullable=False, default_factory=utcnow)
 
 
+FORM_ONCE = text("trial_id IS NULL")
+"""Where a response is a pre- or post-study form, answered once per participant and phase."""
+
+
 class QuestionnaireResponse(SQLModel, table=True):
+    """One answer sheet: a per-trial sheet (``trial_id``), unique per trial, respondent and
+    instrument, or a pre- or post-study form (no trial), unique per participant, phase and
+    instrument; both kinds of uniqueness live in the schema, so that they hold under races."""
+
     __tablename__ = "questionnaire_response"
-    __table_args__ = (UniqueConstraint("trial_id", "participant_id"),)
+    __table_args__ = (
+        UniqueConstraint(
+            "trial_id", "participant_id", "instrument_id", name="uq_questionnaire_response_sheet"
+        ),
+        Index(
+            "ux_questionnaire_response_form",
+            "participant_id",
+            "phase",
+            "instrument_id",
+            unique=True,
+            sqlite_where=FORM_ONCE,
+            postgresql_where=FORM_ONCE,
+        ),
+    )
     id: int | None = Field(default=None, primary_key=True)
-    trial_id: int = Field(foreign_key="trial.id", index=True)
+    trial_id: int | None = Field(default=None, foreign_key="trial.id", index=True)
     participant_id: int = Field(foreign_key="participant.id")
+    phase: str = Field(default="per_trial", max_length=16)
+    language: str = Field(default="en", max_length=16)
     instrument_id: str = Field(max_length=64)
     instrument_version: str = Field(max_length=32)
     idempotency_key: str = Field(unique=True, max_length=128)
@@ -223,6 +258,22 @@ class ItemResponse(SQLModel, table=True):
     raw: int
     reversed: bool
     coded: int
+
+
+class ItemAnswer(SQLModel, table=True):
+    """An answer that is not a rating: an option's code, the codes chosen, a free text, or a
+    ranking (the labels, most preferred first). Kept apart from :class:`ItemResponse`, whose
+    integers are all that the tidy export and every score read, so that a text can never enter
+    a numeric result. An optional item left blank has no row."""
+
+    __tablename__ = "item_answer"
+    __table_args__ = (UniqueConstraint("response_id", "item"),)
+    id: int | None = Field(default=None, primary_key=True)
+    response_id: int = Field(foreign_key="questionnaire_response.id", index=True)
+    position: int
+    item: str = Field(max_length=64)
+    kind: str = Field(max_length=32)
+    value: str | list[str] = Field(sa_column=Column(JSON, nullable=False))
 
 
 class AuditEvent(SQLModel, table=True):

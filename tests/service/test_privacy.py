@@ -111,7 +111,7 @@ def test_delete_data_of_an_earlier_withdrawal_and_only_then(clients: Clients, st
     assert len(exp.check("GET", f"/api/trials/{trial['id']}/responses")) == 1
     exp.check("POST", f"{path}/withdraw", json={})
     counts = exp.check("POST", f"{path}/delete-data")
-    assert counts == {"responses": 1, "item_responses": 5, "audit_events": 1}
+    assert counts == {"responses": 1, "item_responses": 5, "item_answers": 0, "audit_events": 1}
     assert exp.check("GET", f"/api/trials/{trial['id']}/responses") == []
     clients.analyst.check("POST", f"{path}/delete-data", 403)
     refused = exp.check("POST", f"{path}/withdraw", 422, json={"delete_data": "perhaps"})

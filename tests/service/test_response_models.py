@@ -20,6 +20,10 @@ from service.settings import Settings
 
 NOT_JSON = {
     ("GET", "/api/studies/{study_id}/export.csv"): "the tidy export: a CSV download",
+    ("GET", "/api/studies/{study_id}/trials.csv"): "the trial export: a CSV download",
+    ("GET", "/api/studies/{study_id}/forms.csv"): "pre/post ratings and choices: a CSV download",
+    ("GET", "/api/studies/{study_id}/free_text.csv"): "free-text answers: a CSV download",
+    ("GET", "/api/studies/{study_id}/rankings.csv"): "rankings: a CSV download",
     ("GET", "/api/studies/{study_id}/protocol"): "the study's protocol as its YAML text",
     ("GET", "/api/studies/{study_id}/analysis/files/{name}"): "a table or figure file download",
 }

@@ -88,3 +88,63 @@ def test_a_form_that_is_not_a_rating_sheet_is_refused_as_the_per_trial_instrumen
         parse_protocol(data)
     assert error.value.field == "instrument"
     assert "not a per-trial rating instrument" in error.value.rule
+
+
+def _phased(**fields: object) -> dict:
+    data = {k: v for k, v in yaml.safe_load(SHIPPED.read_text()).items() if k != "instrument"}
+    return {**data, "per_trial": ["rosas"], **fields}
+
+
+def test_phases_and_languages_are_read_and_the_old_instrument_means_per_trial() -> None:
+    protocol = parse_protocol(
+        _phased(
+            languages=["de", "en"],
+            pre_study=["navstudy-demographics"],
+            per_trial=["rosas", "godspeed"],
+            post_study=["navstudy-post-study"],
+        )
+    )
+    assert protocol.phases == {
+        "pre_study": ["navstudy-demographics"],
+        "per_trial": ["rosas", "godspeed"],
+        "post_study": ["navstudy-post-study"],
+    }
+    assert protocol.languages == ["de", "en"]
+    shipped = load_protocol(SHIPPED)
+    assert shipped.phases["per_trial"] == ["pirk2022-social-navigation"]
+    assert shipped.languages == ["en"]
+
+
+@pytest.mark.parametrize(
+    ("fields", "field", "rule"),
+    [
+        ({"per_trial": []}, "per_trial", "is required"),
+        ({"instrument": "rosas"}, "per_trial", "either instrument (the older form) or per_trial"),
+        ({"per_trial": ["navstudy-post-study"]}, "per_trial[0]", "not a per-trial rating"),
+        ({"per_trial": ["rosas", "rosas"]}, "per_trial[1]", "repeats instrument 'rosas'"),
+        ({"pre_study": ["nope"]}, "pre_study[0]", "'nope' is not a shipped instrument"),
+        ({"post_study": ["../rosas"]}, "post_study[0]", "is not a shipped instrument"),
+        (
+            {"languages": ["en", "de"], "post_study": ["pirk2022-social-navigation"]},
+            "post_study[0]",
+            "has no texts in ['de']",
+        ),
+        ({"languages": ["fr"]}, "per_trial[0]", "every instrument must provide every offered"),
+        ({"languages": ["en", "en"]}, "languages[1]", "repeats language 'en'"),
+        ({"languages": []}, "languages", "at least 1"),
+        ({"pre_study": ["rosas"] * 9}, "pre_study", "at most 8"),
+    ],
+)
+def test_phase_refusals_name_the_field_and_the_rule(fields: dict, field: str, rule: str) -> None:
+    with pytest.raises(ProtocolFileError) as error:
+        parse_protocol(_phased(**fields))
+    assert error.value.field == field
+    assert rule in error.value.rule
+
+
+def test_the_old_instrument_field_is_refused_in_a_language_it_lacks() -> None:
+    data = {**yaml.safe_load(SHIPPED.read_text()), "languages": ["en", "de"]}
+    with pytest.raises(ProtocolFileError) as error:
+        parse_protocol(data)
+    assert error.value.field == "instrument"
+    assert "has no texts in ['de']" in error.value.rule
