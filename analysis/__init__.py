@@ -22,12 +22,12 @@ from analysis.comparisons import (
     rank_biserial,
 )
 from analysis.exports import codebook, codebook_dict, dataset_description, write_parquet
-from analysis.loading import TidyDataError, load
+from analysis.loading import TidyDataError, load, load_each
 from analysis.mixed_models import fit_models
-from analysis.pipeline import run_analysis
+from analysis.pipeline import Options, run_analysis, run_each
 from analysis.plotting import ERROR_BARS, FIGURES, FORMATS, plot, render_figure
 from analysis.reliability import cronbach_alpha, reliability
-from analysis.result import AnalysisResult
+from analysis.result import AnalysisResult, EachResult
 from analysis.summary import summarize
 from analysis.synthetic import export_from_ratings, synthetic_export
 from analysis.tidy import COLUMNS, COMPOSITE, TidyData
@@ -41,6 +41,8 @@ __all__ = [
     "FORMATS",
     "WILCOXON_VARIANTS",
     "AnalysisResult",
+    "EachResult",
+    "Options",
     "TidyData",
     "TidyDataError",
     "codebook",
@@ -53,11 +55,13 @@ __all__ = [
     "holm",
     "kendalls_w",
     "load",
+    "load_each",
     "plot",
     "rank_biserial",
     "reliability",
     "render_figure",
     "run_analysis",
+    "run_each",
     "summarize",
     "synthetic_export",
     "write_parquet",

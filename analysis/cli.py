@@ -16,7 +16,7 @@ import pandas as pd
 
 from analysis.comparisons import DEFAULT_WILCOXON, WILCOXON_VARIANTS
 from analysis.loading import TidyDataError
-from analysis.pipeline import run_analysis
+from analysis.pipeline import Options, run_each
 from analysis.plotting import ERROR_BARS
 from questionnaires import Instrument, InstrumentError, load_instrument_file
 
@@ -46,7 +46,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="comma-separated planners: the allowed ones, in display order",
     )
     parser.add_argument(
-        "--instrument", default=None, help="instrument id or YAML file (default: the export's)"
+        "--instrument",
+        default=None,
+        help="instrument id or YAML file: analyze its rows only (default: each instrument of "
+        "the export, in a folder of its own when there are several)",
     )
     parser.add_argument(
         "--wilcoxon",
@@ -81,16 +84,13 @@ def run(args: argparse.Namespace) -> int:
     looks for the results), the warnings and a count of the files to stderr.
     """
     try:
-        result = run_analysis(
+        result = run_each(
             args.export,
             args.out,
-            error_bar=args.error_bar,
-            points=args.points,
+            Options(args.error_bar, args.points, args.wilcoxon, args.trials),
             instrument=instrument_of(args.instrument),
             planners=args.planners,
             progress=not args.quiet,
-            wilcoxon=args.wilcoxon,
-            trials=args.trials,
         )
     except (
         TidyDataError,

@@ -75,7 +75,9 @@ def load(
     instrument: str | Instrument | None = None,
     planners: Sequence[str] | None = None,
 ) -> TidyData:
-    """Read and validate a tidy export (a CSV path or a data frame with the contract's columns).
+    """Read and validate a tidy export of one instrument (a CSV path or a data frame with the
+    contract's columns); an export that mixes instruments is refused naming the first row of
+    another (:func:`load_each` reads each of them).
 
     ``instrument`` (an id, a YAML path or an :class:`Instrument`) defaults to the one the export
     names; ``planners`` both restricts the allowed planners and fixes their order, which otherwise
@@ -83,6 +85,52 @@ def load(
     """
     if isinstance(source, TidyData):
         return source
+    frame, row_name, what = _read(source)
+    return _validate(frame, row_name, what, instrument, planners)
+
+
+def load_each(
+    source: str | Path | pd.DataFrame | TidyData,
+    instrument: str | Instrument | None = None,
+    planners: Sequence[str] | None = None,
+) -> list[TidyData]:
+    """Each instrument of an export on its own, in the order they first appear: a study may ask
+    several after each trial (the paper's items and RoSAS), and each has its own items and
+    scale. The file is read once; an error names the line or row of the whole export.
+
+    With ``instrument``, the rows of that instrument only, where the export names others too;
+    an export of one instrument is checked against it as by :func:`load`.
+    """
+    if isinstance(source, TidyData):
+        return [source]
+    frame, row_name, what = _read(source)
+    ids = [str(i) for i in pd.unique(frame["instrument"])]
+    wanted = instrument if isinstance(instrument, str | None) else instrument.id
+    if len(ids) <= 1 or (wanted is not None and wanted not in ids):
+        return [_validate(frame, row_name, what, instrument, planners)]
+    chosen: list[str | Instrument] = list(ids) if instrument is None else [instrument]
+    return [_one_instrument(frame, row_name, what, one, planners) for one in chosen]
+
+
+def _one_instrument(
+    frame: pd.DataFrame,
+    row_name: RowName,
+    what: str,
+    instrument: str | Instrument,
+    planners: Sequence[str] | None,
+) -> TidyData:
+    """The rows of ``instrument`` validated alone, each still named by its place in ``frame``."""
+    wanted = instrument if isinstance(instrument, str) else instrument.id
+    mask = (frame["instrument"] == wanted).to_numpy()
+    positions = np.flatnonzero(mask)
+    part = frame.loc[mask].reset_index(drop=True)
+    for column in ID_COLUMNS:
+        part[column] = part[column].cat.remove_unused_categories()
+    return _validate(part, lambda p: row_name(int(positions[p])), what, instrument, planners)
+
+
+def _read(source: str | Path | pd.DataFrame) -> tuple[pd.DataFrame, RowName, str]:
+    """The export with the analysis dtypes, how its rows are named, and what it is."""
     if isinstance(source, pd.DataFrame):
         _require_columns(list(source.columns), "the data frame")
         row_name = frame_rows(source)
@@ -90,9 +138,8 @@ def load(
         for column in frame.columns:
             if isinstance(frame[column].dtype, pd.CategoricalDtype):
                 frame[column] = frame[column].cat.remove_unused_categories()
-        frame = _coerce(frame, row_name)
-        return _validate(frame, row_name, "data frame", instrument, planners)
-    return _validate(_read_csv(Path(source)), csv_lines, str(source), instrument, planners)
+        return _coerce(frame, row_name), row_name, "data frame"
+    return _read_csv(Path(source)), csv_lines, str(source)
 
 
 def csv_lines(position: int) -> str:

@@ -6,8 +6,10 @@ service's download for a study produce the same files from the same code.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 import pandas as pd
 from tqdm import tqdm
@@ -15,16 +17,18 @@ from tqdm import tqdm
 from analysis.behaviour import joined_trials, write_behaviour
 from analysis.comparisons import DEFAULT_WILCOXON, check_wilcoxon, compare
 from analysis.exports import codebook, write_parquet
-from analysis.loading import load
+from analysis.index_report import write_index
+from analysis.loading import load, load_each
 from analysis.mixed_models import fit_models
 from analysis.plotting import ERROR_BARS, figure_warnings, plot
 from analysis.reliability import reliability
 from analysis.report import write_report
-from analysis.result import AnalysisResult
+from analysis.result import AnalysisResult, EachResult
 from analysis.summary import summarize
 from analysis.tidy import TidyData
 from questionnaires import Instrument
 
+T = TypeVar("T")
 STAGES = (
     "read",
     "summary",
@@ -38,6 +42,24 @@ STAGES = (
 )
 
 
+@dataclass(frozen=True)
+class Options:
+    """How every instrument of a run is analysed (the CLI's and the service's choices)."""
+
+    error_bar: str = "ci95"
+    points: bool | None = None
+    wilcoxon: str = DEFAULT_WILCOXON
+    trials: str | Path | pd.DataFrame | None = None
+
+    def check(self) -> None:
+        """Refuse an unknown error bar or Wilcoxon variant before anything is read."""
+        if self.error_bar not in ERROR_BARS:
+            raise ValueError(
+                f"error_bar must be one of {', '.join(ERROR_BARS)}, got {self.error_bar!r}"
+            )
+        check_wilcoxon(self.wilcoxon)
+
+
 def run_analysis(
     source: str | Path | pd.DataFrame | TidyData,
     out_dir: str | Path,
@@ -49,7 +71,8 @@ def run_analysis(
     wilcoxon: str = DEFAULT_WILCOXON,
     trials: str | Path | pd.DataFrame | None = None,
 ) -> AnalysisResult:
-    """Read, validate and analyze ``source``; write tables, figures, report and exports.
+    """Read, validate and analyze ``source`` (one instrument); write tables, figures, report
+    and exports.
 
     Files: summary.csv, tests.csv, reliability.csv, models.csv, per_question.{png,svg,pdf},
     composite.{png,svg,pdf}, report.md, codebook.json, dataset_description.json and, when
@@ -59,56 +82,90 @@ def run_analysis(
     joined with the ratings (:func:`analysis.behaviour.behaviour_analysis`: behaviour*.csv and
     behaviour_*.{png,svg,pdf}, and a section of the report).
     """
-    if error_bar not in ERROR_BARS:
-        raise ValueError(f"error_bar must be one of {', '.join(ERROR_BARS)}, got {error_bar!r}")
-    check_wilcoxon(wilcoxon)
-    out = Path(out_dir)
+    options = Options(error_bar, points, wilcoxon, trials)
+    options.check()
     with tqdm(total=len(STAGES), desc="analysis", unit="stage", disable=not progress) as bar:
         bar.set_postfix_str("read")
         data = load(source, instrument=instrument, planners=planners)
-        behaviour_input = None if trials is None else joined_trials(data, trials)
-        out.mkdir(parents=True, exist_ok=True)
+        return _analysed(data, Path(out_dir), options, bar)
+
+
+def run_each(
+    source: str | Path | pd.DataFrame | TidyData,
+    out_dir: str | Path,
+    options: Options,
+    instrument: str | Instrument | None = None,
+    planners: Sequence[str] | None = None,
+    progress: bool = True,
+) -> EachResult:
+    """:func:`run_analysis` for each instrument of the export (:func:`load_each`), what
+    ``navstudy analyze`` runs: one instrument's files go to ``out_dir`` as they always have;
+    several each get a folder named after the instrument, and ``out_dir/report.md`` lists them.
+    Every instrument is read and checked before any file is written."""
+    options.check()
+    datasets = load_each(source, instrument=instrument, planners=planners)
+    out = Path(out_dir)
+    total = len(STAGES) * len(datasets)
+    with tqdm(total=total, desc="analysis", unit="stage", disable=not progress) as bar:
+        if len(datasets) == 1:
+            return EachResult([_analysed(datasets[0], out, options, bar)])
+        results = [_analysed(data, out / data.instrument.id, options, bar) for data in datasets]
+    return EachResult(results, write_index(out, results))
+
+
+def _analysed(data: TidyData, out: Path, options: Options, bar: tqdm) -> AnalysisResult:
+    """Every stage after reading, into ``out``; the trial export is joined (and refused)
+    before a file is written."""
+    behaviour_input = None if options.trials is None else joined_trials(data, options.trials)
+    out.mkdir(parents=True, exist_ok=True)
+    bar.update()
+    summary = _stage(bar, "summary", lambda: summarize(data))
+    result = AnalysisResult(data, summary, wilcoxon=options.wilcoxon)
+    result.files.append(_write_csv(summary, out / "summary.csv"))
+    result.tests = _stage(bar, "tests", lambda: compare(data, options.wilcoxon))
+    result.files.append(_write_csv(result.tests, out / "tests.csv"))
+    result.reliability = _stage(bar, "reliability", lambda: reliability(data))
+    result.files.append(_write_csv(result.reliability, out / "reliability.csv"))
+    result.models = _stage(bar, "models", lambda: fit_models(data))
+    result.files.append(_write_csv(result.models, out / "models.csv"))
+    figures = _stage(
+        bar,
+        "plots",
+        lambda: plot(
+            data, out, error_bar=options.error_bar, points=options.points, summary=summary
+        ),
+    )
+    result.files += figures
+    result.figure_warnings = figure_warnings(data, options.error_bar, summary=summary)
+    if behaviour_input is not None:
+        behaviour = _stage(
+            bar,
+            "behaviour",
+            lambda: write_behaviour(data, behaviour_input, out, options.error_bar, options.points),
+        )
+        result.files += behaviour.files
+        result.behaviour_warnings = behaviour.warnings
+        result.behaviour_report = behaviour.report_lines
+    else:
         bar.update()
-        bar.set_postfix_str("summary")
-        summary = summarize(data)
-        result = AnalysisResult(data, summary, wilcoxon=wilcoxon)
-        result.files.append(_write_csv(summary, out / "summary.csv"))
-        bar.update()
-        bar.set_postfix_str("tests")
-        result.tests = compare(data, wilcoxon)
-        result.files.append(_write_csv(result.tests, out / "tests.csv"))
-        bar.update()
-        bar.set_postfix_str("reliability")
-        result.reliability = reliability(data)
-        result.files.append(_write_csv(result.reliability, out / "reliability.csv"))
-        bar.update()
-        bar.set_postfix_str("models")
-        result.models = fit_models(data)
-        result.files.append(_write_csv(result.models, out / "models.csv"))
-        bar.update()
-        bar.set_postfix_str("plots")
-        figures = plot(data, out, error_bar=error_bar, points=points, summary=summary)
-        result.files += figures
-        result.figure_warnings = figure_warnings(data, error_bar, summary=summary)
-        bar.update()
-        bar.set_postfix_str("behaviour")
-        if behaviour_input is not None:
-            behaviour = write_behaviour(data, behaviour_input, out, error_bar, points)
-            result.files += behaviour.files
-            result.behaviour_warnings = behaviour.warnings
-            result.behaviour_report = behaviour.report_lines
-        bar.update()
-        bar.set_postfix_str("report")
-        report = write_report(out, result, error_bar, figures)
-        result.files.append(report)
-        bar.update()
-        bar.set_postfix_str("exports")
-        result.files += codebook(data, out)
-        parquet = write_parquet(data, out)
-        if parquet is not None:
-            result.files.append(parquet)
-        bar.update()
+    report = _stage(bar, "report", lambda: write_report(out, result, options.error_bar, figures))
+    result.files.append(report)
+    result.files += _stage(bar, "exports", lambda: _exports(data, out))
     return result
+
+
+def _stage(bar: tqdm, name: str, work: Callable[[], T]) -> T:
+    """Run one stage under its name on the progress bar."""
+    bar.set_postfix_str(name)
+    done = work()
+    bar.update()
+    return done
+
+
+def _exports(data: TidyData, out: Path) -> list[Path]:
+    files = codebook(data, out)
+    parquet = write_parquet(data, out)
+    return files if parquet is None else [*files, parquet]
 
 
 def _write_csv(table: pd.DataFrame, path: Path) -> Path:

@@ -41,3 +41,25 @@ class AnalysisResult:
         """The data's problems, what the figures cannot show (their captions' warnings), then
         the behaviour join's."""
         return [*self.data.warnings, *self.figure_warnings, *self.behaviour_warnings]
+
+
+@dataclass
+class EachResult:
+    """The runs of every instrument of an export (one, or one per instrument folder), and the
+    index report that lists them when there are several."""
+
+    results: list[AnalysisResult]
+    index: Path | None = None
+
+    @property
+    def files(self) -> list[Path]:
+        """Every file written: each instrument's in turn, then the index."""
+        files = [path for result in self.results for path in result.files]
+        return files if self.index is None else [*files, self.index]
+
+    @property
+    def warnings(self) -> list[str]:
+        """Every run's warnings, each prefixed with its instrument where there are several."""
+        if len(self.results) == 1:
+            return self.results[0].warnings
+        return [f"{r.data.instrument.id}: {w}" for r in self.results for w in r.warnings]

@@ -5,6 +5,10 @@ with it, so a shipped instrument is parsed and validated once and then served fr
 files are package data that do not change while the process runs, and the cached
 :class:`~questionnaires.instrument.Instrument` is frozen, so no caller can alter what the next
 one gets. A failing load raises and is not cached, so it is tried again next time.
+
+A shipped instrument may have translation files beside it (``translations/<id>.<language>.yaml``,
+:mod:`questionnaires.translations`): the paper's instrument stays byte for byte as published
+and still reads in German.
 """
 
 from __future__ import annotations
@@ -13,7 +17,9 @@ from functools import cache
 from importlib import resources
 
 from questionnaires.errors import InstrumentError
-from questionnaires.instrument import Instrument, load_instrument_file
+from questionnaires.instrument import Instrument, parse_instrument
+from questionnaires.translations import with_translation
+from questionnaires.yaml_files import read_yaml_file
 
 
 def available_instruments() -> list[str]:
@@ -41,9 +47,19 @@ def load_instrument(instrument_id: str) -> Instrument:
         raise InstrumentError(
             "instrument", f"{instrument_id!r} is not a shipped instrument (known: {known})"
         )
-    resource = resources.files("questionnaires") / "instruments" / f"{instrument_id}.yaml"
-    with resources.as_file(resource) as path:
-        instrument = load_instrument_file(path)
+    package = resources.files("questionnaires")
+    with resources.as_file(package / "instruments" / f"{instrument_id}.yaml") as path:
+        data = read_yaml_file(path)
+    for translation in sorted(
+        (p for p in (package / "translations").iterdir() if p.name.startswith(f"{instrument_id}.")),
+        key=lambda p: p.name,
+    ):
+        with resources.as_file(translation) as path:
+            try:
+                data = with_translation(data, read_yaml_file(path), instrument_id)
+            except InstrumentError as exc:
+                raise InstrumentError(f"{translation.name}: {exc.field}", exc.rule) from exc
+    instrument = parse_instrument(data)
     if instrument.id != instrument_id:
         raise InstrumentError("id", f"must match its file name {instrument_id!r}")
     return instrument

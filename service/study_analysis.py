@@ -29,14 +29,17 @@ import pandas as pd
 from sqlmodel import Session
 
 from analysis import ERROR_BARS, TidyDataError, run_analysis
+from questionnaires import load_instrument
 from service import audit
 from service.auth import Actor
 from service.db.models import Study
 from service.db.rows import stored_id
 from service.errors import Conflict, FieldError, NotFound
 from service.export import TIDY_COLUMNS, tidy_rows, withdrawn_left_out
+from service.phases import PER_TRIAL
 from service.settings import Settings
 from service.studies import planners_of, scenarios_of
+from service.study_forms import phase_instruments
 
 TableName = Literal["summary", "tests", "reliability"]
 """The tables of a run that a read returns (each is ``<name>.csv`` in the run's folder)."""
@@ -89,6 +92,9 @@ class AnalysisRead:
     analyzed, which ``problem`` then says."""
 
     error_bar: str
+    instrument: str
+    instruments: list[str]
+    """The study's per-trial rating instruments, each of which can be analysed."""
     include_withdrawn: bool
     withdrawn_left_out: int
     planners: list[str]
@@ -108,6 +114,23 @@ class AnalysisFile:
     withdrawn_left_out: int
 
 
+def analysable_instruments(study: Study) -> list[str]:
+    """The per-trial instruments that rate every item on one scale, in the protocol's order:
+    what the analysis reads (a study may ask the paper's items and RoSAS after each trial)."""
+    return [i for i in phase_instruments(study, PER_TRIAL) if load_instrument(i).rates_every_item]
+
+
+def checked_instrument(study: Study, instrument: str | None) -> str:
+    """``instrument`` (default: the study's first per-trial sheet) if it can be analysed, else
+    a 422 naming the field."""
+    if instrument is None:
+        return study.instrument_id
+    known = analysable_instruments(study)
+    if instrument not in known:
+        raise FieldError(["instrument"], f"must be one of the study's rated instruments {known}")
+    return instrument
+
+
 def checked_error_bar(error_bar: str) -> str:
     """``error_bar`` if the pipeline draws it, else a 422 naming the field."""
     if error_bar not in ERROR_BARS:
@@ -123,19 +146,22 @@ def read_analysis(
     *,
     error_bar: str,
     include_withdrawn: bool,
+    instrument: str | None = None,
     via: ReadVia = "api",
 ) -> AnalysisRead:
-    """Counts and the (cached) analysis of the study's responses so far, audited as
-    ``analysis.read`` and committed before the caller answers."""
+    """Counts and the (cached) analysis of the study's responses so far to ``instrument``
+    (default: its first per-trial sheet), audited as ``analysis.read`` and committed before
+    the caller answers."""
     error_bar = checked_error_bar(error_bar)
-    frame = export_frame(db, study, include_withdrawn)
+    instrument = checked_instrument(study, instrument)
+    frame = export_frame(db, study, include_withdrawn, instrument)
     planners = [p.name for p in planners_of(db, stored_id(study))]
     scenarios = [s.name for s in scenarios_of(db, stored_id(study))]
     left_out = withdrawn_left_out(db, stored_id(study), include_withdrawn)
     result, problem = None, None
     if not frame.empty:
         try:
-            result = analyze(settings, study, frame, error_bar, planners)
+            result = analyze(settings, study, frame, error_bar, planners, instrument)
         except Conflict as exc:
             if via == "api":
                 raise
@@ -147,12 +173,15 @@ def read_analysis(
         study,
         result.export_sha256 if result else None,
         error_bar=error_bar,
+        instrument=instrument,
         include_withdrawn=include_withdrawn,
         withdrawn_left_out=left_out,
         **({"via": via} if via != "api" else {}),
     )
     return AnalysisRead(
         error_bar=error_bar,
+        instrument=instrument,
+        instruments=analysable_instruments(study),
         include_withdrawn=include_withdrawn,
         withdrawn_left_out=left_out,
         planners=planners,
@@ -173,14 +202,17 @@ def read_analysis_file(
     *,
     error_bar: str,
     include_withdrawn: bool,
+    instrument: str | None = None,
 ) -> AnalysisFile:
-    """The file ``name`` of the current analysis, audited as ``analysis.file`` (committed):
-    409 while no response is stored, 404 for a file the run did not write."""
-    frame = export_frame(db, study, include_withdrawn)
+    """The file ``name`` of the current analysis of ``instrument``, audited as
+    ``analysis.file`` (committed): 409 while no response is stored, 404 for a file the run did
+    not write."""
+    instrument = checked_instrument(study, instrument)
+    frame = export_frame(db, study, include_withdrawn, instrument)
     if frame.empty:
         raise Conflict("no responses yet: the analysis runs once a questionnaire is stored")
     planners = [p.name for p in planners_of(db, stored_id(study))]
-    result = analyze(settings, study, frame, checked_error_bar(error_bar), planners)
+    result = analyze(settings, study, frame, checked_error_bar(error_bar), planners, instrument)
     if name not in result.files:
         raise NotFound(f"no analysis file {name!r}; known: {', '.join(result.files)}")
     left_out = withdrawn_left_out(db, stored_id(study), include_withdrawn)
@@ -192,6 +224,7 @@ def read_analysis_file(
         result.export_sha256,
         name=name,
         error_bar=error_bar,
+        instrument=instrument,
         include_withdrawn=include_withdrawn,
         withdrawn_left_out=left_out,
     )
@@ -199,24 +232,32 @@ def read_analysis_file(
     return AnalysisFile(result.folder / name, media_type, left_out)
 
 
-def export_frame(db: Session, study: Study, include_withdrawn: bool) -> pd.DataFrame:
-    """The study's tidy export of its analysed instrument (the first per-trial one) as a frame
-    (the columns even when there is no row)."""
+def export_frame(
+    db: Session, study: Study, include_withdrawn: bool, instrument: str
+) -> pd.DataFrame:
+    """The study's tidy export of one instrument as a frame (the columns even when there is no
+    row)."""
     rows = tidy_rows(
-        db, stored_id(study), include_withdrawn=include_withdrawn, instrument=study.instrument_id
+        db, stored_id(study), include_withdrawn=include_withdrawn, instrument=instrument
     )
     return pd.DataFrame(list(rows), columns=list(TIDY_COLUMNS))
 
 
 def analyze(
-    settings: Settings, study: Study, frame: pd.DataFrame, error_bar: str, planners: list[str]
+    settings: Settings,
+    study: Study,
+    frame: pd.DataFrame,
+    error_bar: str,
+    planners: list[str],
+    instrument: str,
 ) -> StudyAnalysis:
-    """Run (or reuse) the analysis of ``frame``; ``frame`` must hold at least one response."""
+    """Run (or reuse) the analysis of ``frame`` (``instrument``'s rows; its digest names the
+    folder, so each instrument has its own); ``frame`` must hold at least one response."""
     digest = hashlib.sha256(frame.to_csv(index=False).encode()).hexdigest()
     root = settings.data_dir / "analysis" / f"study-{study.id}"
     folder = root / f"{digest[:16]}-{error_bar}"
     if not (folder / MANIFEST).exists():
-        _run(study, frame, error_bar, planners, root, folder)
+        _run(frame, error_bar, planners, instrument, root, folder)
     manifest = json.loads((folder / MANIFEST).read_text())
     return StudyAnalysis(
         folder=folder,
@@ -229,10 +270,10 @@ def analyze(
 
 
 def _run(
-    study: Study,
     frame: pd.DataFrame,
     error_bar: str,
     planners: list[str],
+    instrument: str,
     root: Path,
     folder: Path,
 ) -> None:
@@ -249,7 +290,7 @@ def _run(
             frame,
             scratch,
             error_bar=error_bar,
-            instrument=study.instrument_id,
+            instrument=instrument,
             planners=planners,
             progress=False,
         )

@@ -25,6 +25,11 @@ from service.study_analysis import TABLES, read_analysis, read_analysis_file
 
 router = APIRouter(prefix="/api", tags=["analysis"])
 READER = require("experimenter", "analyst")
+INSTRUMENT = Query(
+    None,
+    max_length=64,
+    description="one of the study's per-trial rating instruments (default: its first)",
+)
 
 
 @router.get("/studies/{study_id}/analysis", response_model=AnalysisOut)
@@ -33,11 +38,13 @@ def study_analysis(
     request: Request,
     error_bar: str = Query("ci95", description=f"one of {', '.join(ERROR_BARS)}"),
     include_withdrawn: bool = INCLUDE_WITHDRAWN,
+    instrument: str | None = INSTRUMENT,
     actor: Actor = Depends(READER),
     db: Session = Depends(get_db),
 ) -> AnalysisOut:
-    """Counts, summary, tests and reliability of the study's responses so far, as JSON;
-    ``withdrawn_left_out`` says how many withdrawn participants' answers were left out."""
+    """Counts, summary, tests and reliability of the study's responses so far to one of its
+    per-trial rating instruments (``instruments`` lists them), as JSON; ``withdrawn_left_out``
+    says how many withdrawn participants' answers were left out."""
     study = visible_study(db, actor, study_id)
     read = read_analysis(
         db,
@@ -46,13 +53,18 @@ def study_analysis(
         study,
         error_bar=error_bar,
         include_withdrawn=include_withdrawn,
+        instrument=instrument,
     )
     result = read.result
-    query = f"error_bar={read.error_bar}" + ("&include_withdrawn=true" if include_withdrawn else "")
+    query = f"error_bar={read.error_bar}&instrument={read.instrument}" + (
+        "&include_withdrawn=true" if include_withdrawn else ""
+    )
     files = f"/api/studies/{study_id}/analysis/files"
     return AnalysisOut(
         study=study.slug,
         error_bar=read.error_bar,
+        instrument=read.instrument,
+        instruments=read.instruments,
         include_withdrawn=include_withdrawn,
         withdrawn_left_out=read.withdrawn_left_out,
         responses=read.responses,
@@ -72,6 +84,7 @@ def analysis_file(
     error_bar: str = "ci95",
     download: bool = True,
     include_withdrawn: bool = INCLUDE_WITHDRAWN,
+    instrument: str | None = INSTRUMENT,
     actor: Actor = Depends(READER),
     db: Session = Depends(get_db),
 ) -> FileResponse:
@@ -87,6 +100,7 @@ def analysis_file(
         name,
         error_bar=error_bar,
         include_withdrawn=include_withdrawn,
+        instrument=instrument,
     )
     return FileResponse(
         found.path,

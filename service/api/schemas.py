@@ -401,6 +401,8 @@ class AnalysisOut(BaseModel):
 
     study: str
     error_bar: str
+    instrument: str = Field(description="the instrument analysed")
+    instruments: list[str] = Field(description="the study's per-trial rating instruments")
     include_withdrawn: bool
     withdrawn_left_out: int = Field(description="withdrawn participants whose answers are out")
     responses: int = Field(description="answer sheets analyzed")

@@ -14,7 +14,9 @@ from fastapi.responses import HTMLResponse
 from sqlmodel import Session
 
 from analysis import ERROR_BARS
+from questionnaires import load_instrument
 from service.access import visible_study
+from service.api.analysis import INSTRUMENT
 from service.api.params import RowId
 from service.api.views import INCLUDE_WITHDRAWN
 from service.auth import Actor
@@ -30,6 +32,15 @@ ERROR_BAR_LABELS = {
     "sem": "standard error of the mean",
     "sd": "standard deviation",
 }
+DATA_FILES = (
+    ("export.csv", "Per-trial ratings, tidy (CSV)"),
+    ("trials.csv", "Trials with the robot's measured behaviour (CSV)"),
+    ("forms.csv", "Pre- and post-study ratings and choices (CSV)"),
+    ("free_text.csv", "Free-text answers (CSV)"),
+    ("rankings.csv", "Rankings of the conditions (CSV)"),
+    ("codebook", "Codebook: every item, subscale and scoring rule (JSON)"),
+)
+"""The study's data downloads (``service.api.studies``), whatever the analysis wrote."""
 SUMMARY_SHOWN = ("scenario", "planner", "item", "n", "mean", "sd", "ci95_low", "ci95_high")
 
 
@@ -39,6 +50,7 @@ def analysis_page(
     study_id: RowId,
     error_bar: str = "ci95",
     include_withdrawn: bool = INCLUDE_WITHDRAWN,
+    instrument: str | None = INSTRUMENT,
     actor: Actor = Depends(READER),
     db: Session = Depends(get_db),
 ) -> HTMLResponse:
@@ -50,6 +62,7 @@ def analysis_page(
         study,
         error_bar=error_bar,
         include_withdrawn=include_withdrawn,
+        instrument=instrument,
         via="page",
     )
     result = read.result
@@ -74,8 +87,13 @@ def analysis_page(
         error_bar=read.error_bar,
         error_bars=[(e, ERROR_BAR_LABELS.get(e, e)) for e in ERROR_BARS],
         downloads=result.files if result is not None else [],
+        data_files=[(f"/api/studies/{study_id}/{name}", text) for name, text in DATA_FILES],
         files_url=f"/api/studies/{study_id}/analysis/files",
-        files_query="&include_withdrawn=true" if include_withdrawn else "",
+        files_query=f"&instrument={read.instrument}"
+        + ("&include_withdrawn=true" if include_withdrawn else ""),
+        withdrawn_query="?include_withdrawn=true" if include_withdrawn else "",
+        instrument=read.instrument,
+        instruments=[(i, load_instrument(i).title) for i in read.instruments],
         include_withdrawn=include_withdrawn,
         withdrawn_left_out=read.withdrawn_left_out,
     )

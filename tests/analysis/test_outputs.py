@@ -192,7 +192,10 @@ def test_codebook_and_psych_ds_description(result):
     assert columns["scenario"]["allowed"] == ["one_person", "two_person"]
     items = {i["id"]: i for i in codebook["instrument"]["items"]}
     assert [i for i, v in items.items() if v["reversed"]] == ["q2", "q4"]
-    assert items["q4"]["text"] == "The robot nearly collided with me."
+    assert items["q4"]["text"] == {
+        "en": "The robot nearly collided with me.",
+        "de": "Der Roboter wäre fast mit mir zusammengestoßen.",
+    }
     assert codebook["instrument"]["scale"]["min"] == 1
     description = json.loads((_out(result) / "dataset_description.json").read_text())
     assert description["@type"] == "Dataset" and description["name"]

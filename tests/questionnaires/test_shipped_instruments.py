@@ -25,6 +25,7 @@ PAPER = "pirk2022-social-navigation"
 PAPER_SHA256 = "2bba1d6aec55ec86b7df7d8e4838a9d853ad17c8a50b1d055b604fa77e6905a6"
 """The paper's instrument as first shipped: its file must never change (stored data cite it)."""
 BILINGUAL = ["godspeed", "rosas", "navstudy-demographics", "navstudy-post-study"]
+"""The instruments whose own files hold English and German (the paper's has a translation file)."""
 
 
 def _texts(data: Any) -> list[dict[str, str]]:
@@ -47,10 +48,10 @@ def test_the_registry_finds_every_shipped_file() -> None:
 def test_the_papers_file_is_unchanged_byte_for_byte() -> None:
     shipped = resources.files("questionnaires") / "instruments" / f"{PAPER}.yaml"
     assert hashlib.sha256(shipped.read_bytes()).hexdigest() == PAPER_SHA256
-    assert load_instrument(PAPER).languages == ("en",)
+    assert load_instrument(PAPER).languages == ("en", "de")  # the German comes from beside it
 
 
-@pytest.mark.parametrize("instrument_id", BILINGUAL)
+@pytest.mark.parametrize("instrument_id", [PAPER, *BILINGUAL])
 def test_every_text_is_in_english_and_german(instrument_id: str) -> None:
     instrument = load_instrument(instrument_id)
     assert instrument.languages == ("en", "de")

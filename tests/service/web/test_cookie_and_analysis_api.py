@@ -66,7 +66,9 @@ def test_the_analysis_endpoint_summarizes_the_live_data(clients: Clients) -> Non
     assert means[("multimodal", "q1")] - means[("lidar", "q1")] == pytest.approx(1.0)
     assert means[("lidar", "q2")] == pytest.approx(6 - (2 + 3 + 2) / 3)  # coded, reversed item
     assert {r["test"] for r in body["tests"]} >= {"friedman", "wilcoxon"}
-    assert body["files"]["per_question.svg"].endswith("error_bar=within_ci95")
+    assert body["files"]["per_question.svg"].endswith(
+        "error_bar=within_ci95&instrument=pirk2022-social-navigation"
+    )
 
     files = f"/api/studies/{study['id']}/analysis/files"
     png = ana.call("GET", f"{files}/per_question.png")
