@@ -1,4 +1,5 @@
-"""Internal consistency: Cronbach's alpha per scenario and score (each subscale, the composite).
+"""Internal consistency: Cronbach's alpha and McDonald's omega (:mod:`analysis.omega`) per
+scenario and score (each subscale, the composite).
 
 The unit is one participant x planner (repeated trials averaged first, like everything else), over
 the coded items of the score (:func:`analysis.tidy.score_items`: a subscale's own items, since
@@ -13,12 +14,14 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from analysis.omega import omega_problem, one_factor
 from analysis.tidy import TidyData, score_items
 
 RELIABILITY_COLUMNS = [
     "scenario",
     "score",
     "alpha",
+    "omega",
     "n",
     "n_participants",
     "n_items",
@@ -38,8 +41,8 @@ def cronbach_alpha(scores: np.ndarray) -> float:
 
 
 def reliability(data: TidyData) -> pd.DataFrame:
-    """reliability.csv: per scenario and score, alpha, the number of rows (``n``) and of
-    participants behind them."""
+    """reliability.csv: per scenario and score, alpha, omega, the number of rows (``n``) and
+    of participants behind them."""
     means = data.means[data.means["item"].isin(data.items)]
     wide = means.pivot_table(
         index=["scenario", "participant", "planner"],
@@ -61,6 +64,7 @@ def _alpha_row(scenario: str, score: str, block: pd.DataFrame) -> dict[str, obje
         "scenario": scenario,
         "score": score,
         "alpha": np.nan,
+        "omega": np.nan,
         "n": len(complete),
         "n_participants": complete.index.get_level_values("participant").nunique(),
         "n_items": block.shape[1],
@@ -75,4 +79,18 @@ def _alpha_row(scenario: str, score: str, block: pd.DataFrame) -> dict[str, obje
         row["note"] = "every row has the same total: alpha is undefined"
     else:
         row["alpha"] = cronbach_alpha(complete.to_numpy())
+        row["omega"], row["note"] = _omega(complete.to_numpy())
     return row
+
+
+def _omega(scores: np.ndarray) -> tuple[float, str]:
+    """Omega and a note: why it is missing, or that its fit is a Heywood case or unconverged."""
+    problem = omega_problem(scores)
+    if problem is not None:
+        return np.nan, problem
+    fit = one_factor(scores)
+    notes = [
+        *(["omega: a uniqueness is at its bound (Heywood case)"] if fit.heywood else []),
+        *(["omega: the factor fit did not converge"] if not fit.converged else []),
+    ]
+    return fit.omega, "; ".join(notes)

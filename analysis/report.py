@@ -154,8 +154,9 @@ def _tables_section(result: AnalysisResult) -> list[str]:
         "",
         "## Reliability (reliability.csv)",
         "",
-        f"Cronbach's alpha over the coded items of each score (`score`: a subscale, or the "
-        f"composite); one row per {UNIT} (trials averaged first).",
+        f"Cronbach's alpha and McDonald's omega (total, from a one-factor maximum-likelihood "
+        f"fit as R's factanal makes it) over the coded items of each score (`score`: a "
+        f"subscale, or the composite); one row per {UNIT} (trials averaged first).",
         "",
         markdown_table(result.reliability),
         "",

@@ -19,8 +19,6 @@ which fails the run instead.
 
 from __future__ import annotations
 
-import os
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -29,6 +27,7 @@ import pandas as pd
 import pytest
 
 from analysis import WILCOXON_VARIANTS, TidyData, compare, load, synthetic_export
+from tests.analysis.rscript import rscript
 from tests.analysis.tidy_values import tidy_from_values
 
 SCRIPT = Path(__file__).with_name("r_reference.R")
@@ -40,16 +39,6 @@ R_METHODS = {
 }
 """R's ``method`` strings, in our ``method`` column's words."""
 RTOL = 1e-12
-
-
-def _rscript() -> str:
-    found = shutil.which("Rscript")
-    if found is None:
-        reason = "Rscript is missing: run scripts/ensure-r (Debian's r-base-core)"
-        if os.environ.get("NAVSTUDY_REQUIRE_R") == "1":
-            pytest.fail(f"{reason} (NAVSTUDY_REQUIRE_R=1)")
-        pytest.skip(reason)
-    return found
 
 
 def one_item_study(differences: np.ndarray, planners: int = 2, seed: int = 0) -> TidyData:
@@ -111,7 +100,7 @@ def cases() -> dict[str, TidyData]:
 @pytest.fixture(scope="module")
 def r_results(cases, tmp_path_factory) -> pd.DataFrame:
     """R's rows for every case, from one Rscript call."""
-    rscript = _rscript()
+    r = rscript()
     folder = tmp_path_factory.mktemp("r")
     frames = []
     for name, data in cases.items():
@@ -120,7 +109,7 @@ def r_results(cases, tmp_path_factory) -> pd.DataFrame:
         frames.append(means.assign(case=name, value=means["value"].map(_hex)))
     pd.concat(frames).to_csv(folder / "means.csv", index=False)
     done = subprocess.run(
-        [rscript, "--vanilla", str(SCRIPT), str(folder / "means.csv"), str(folder / "r.csv")],
+        [r, "--vanilla", str(SCRIPT), str(folder / "means.csv"), str(folder / "r.csv")],
         capture_output=True, text=True, timeout=120, check=False,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
