@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy import stats
+
+from analysis.distributions import Z975, t_sf
 
 
 @dataclass(frozen=True)
@@ -58,7 +59,7 @@ def rm_corr(x: pd.Series, y: pd.Series, subject: pd.Series) -> RmCorr:
     with np.errstate(divide="ignore"):  # |r| = 1: t and z are infinite, p 0, the interval r
         t = r * np.sqrt(dof / (1.0 - r * r)) if abs(r) < 1 else np.copysign(np.inf, r)
         if dof >= 2:
-            z, half = np.arctanh(r), stats.norm.ppf(0.975) / np.sqrt(dof - 1)
+            z, half = np.arctanh(r), Z975 / np.sqrt(dof - 1)
             low, high = float(np.tanh(z - half)), float(np.tanh(z + half))
-    p = float(2 * stats.t.sf(abs(t), dof))
+    p = float(2 * t_sf(abs(t), dof))
     return RmCorr(r, dof, p, low, high, sxy / sxx, n, k)

@@ -17,14 +17,13 @@ tied V onto the untied distribution and whose permutation test is exact only up 
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 from itertools import combinations
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
+from analysis.distributions import average_ranks, friedman_chi2, normal_sf
 from analysis.tidy import TidyData
 
 TESTS_COLUMNS = [
@@ -105,7 +104,7 @@ class SignedRanks:
     def of(cls, a: np.ndarray, b: np.ndarray) -> SignedRanks:
         d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
         nonzero = d[d != 0]
-        return cls(stats.rankdata(np.abs(nonzero)), nonzero > 0, len(d) - len(nonzero))
+        return cls(average_ranks(np.abs(nonzero)), nonzero > 0, len(d) - len(nonzero))
 
     @property
     def n(self) -> int:
@@ -155,7 +154,7 @@ def signed_rank_p(ranks: SignedRanks, method: str) -> float:
     shift = ranks.v - n * (n + 1) / 4
     if method == "normal-corrected":
         shift -= float(np.sign(shift)) * 0.5
-    return float(2 * stats.norm.sf(abs(shift) / np.sqrt(variance)))
+    return float(2 * normal_sf(abs(shift) / np.sqrt(variance)))
 
 
 def _exact_p(ranks: SignedRanks) -> float:
@@ -253,13 +252,8 @@ def friedman_row(scenario: str, item: str, wide: pd.DataFrame) -> dict:
     if np.all(values == values[:, :1]):
         row["note"] = "every participant rated all planners the same"
         return row
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        result = stats.friedmanchisquare(*values.T)
-    chi2 = float(result.statistic)
-    row.update(
-        statistic=chi2, p=float(result.pvalue), effect_size=kendalls_w(chi2, len(complete), k)
-    )
+    chi2, p = friedman_chi2(values)
+    row.update(statistic=chi2, p=p, effect_size=kendalls_w(chi2, len(complete), k))
     return row
 
 

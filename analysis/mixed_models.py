@@ -24,8 +24,9 @@ from itertools import product
 
 import numpy as np
 import pandas as pd
-from scipy import optimize, stats
+from scipy import optimize
 
+from analysis.distributions import Z975, normal_sf
 from analysis.tidy import TidyData
 
 MODELS_COLUMNS = [
@@ -48,7 +49,7 @@ VARIANCES = ("var(participant)", "var(residual)")
 variance is poor (lme4's confint profiles the likelihood for them instead)."""
 LOG_RATIO_BOUNDS = (-30.0, 15.0)
 """The search range of log gamma; gamma = 0, the boundary, is compared with the search's best."""
-Z95 = float(stats.norm.ppf(0.975))
+Z95 = Z975
 
 
 def design(block: pd.DataFrame, planners: Sequence[str], scenarios: Sequence[str]) -> pd.DataFrame:
@@ -195,7 +196,7 @@ def fit_item(
             estimate=estimate,
             se=error,
             z=score,
-            p=2 * stats.norm.sf(abs(score)),
+            p=2 * normal_sf(abs(score)),
             ci_low=estimate - Z95 * error,
             ci_high=estimate + Z95 * error,
         )

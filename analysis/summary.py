@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
+from analysis.distributions import t_ppf
 from analysis.tidy import TidyData
 
 SUMMARY_COLUMNS = [
@@ -36,7 +36,7 @@ CELL = ["scenario", "planner", "item"]
 def t_half_width(sd: pd.Series, n: pd.Series) -> pd.Series:
     """Half-width of the two-sided 95% t interval of a mean; NaN where n < 2."""
     n = n.astype(float)
-    critical = stats.t.ppf(0.975, n.where(n >= 2) - 1)
+    critical = t_ppf(0.975, n.where(n >= 2) - 1)
     return pd.Series(critical, index=sd.index) * sd / np.sqrt(n)
 
 
