@@ -159,16 +159,28 @@ def ranking_rows(db: Session, study_id: int, include_withdrawn: bool) -> list[Ro
 
 @dataclass(frozen=True)
 class AnswerFile:
-    """One of the downloads: its rows and its columns."""
+    """One of the downloads: its rows, its columns and what it holds (its API description)."""
 
     rows: Callable[[Session, int, bool], list[Row]]
     columns: tuple[str, ...]
+    description: str
 
 
 ANSWER_FILES: dict[str, AnswerFile] = {
-    "forms.csv": AnswerFile(form_rows, FORM_COLUMNS),
-    "free_text.csv": AnswerFile(free_text_rows, FREE_TEXT_COLUMNS),
-    "rankings.csv": AnswerFile(ranking_rows, RANKING_COLUMNS),
+    "forms.csv": AnswerFile(
+        form_rows,
+        FORM_COLUMNS,
+        "The pre- and post-study ratings and every choice, one row per answer (per chosen option)",
+    ),
+    "free_text.csv": AnswerFile(
+        free_text_rows, FREE_TEXT_COLUMNS, "Every free-text answer as written, one row each"
+    ),
+    "rankings.csv": AnswerFile(
+        ranking_rows,
+        RANKING_COLUMNS,
+        "Every ranking, one row per rank (1: most preferred), with the blinded label and the "
+        "planner behind it",
+    ),
 }
 """Each download by its name, which is also the action of its audit event."""
 

@@ -21,7 +21,6 @@ from service.phases import FormPhase
 from service.responses import (
     SheetKey,
     StoredResponse,
-    payload_digest,
     record_once,
     refuse_a_second_sheet,
     stored_responses,
@@ -43,14 +42,13 @@ def record_form(
 ) -> StoredResponse:
     """Validate, code and store one of the participant's ``phase`` forms; idempotent on
     ``idempotency_key``."""
-    sheet = SheetKey(
-        key=idempotency_key,
+    sheet = SheetKey.of(
+        idempotency_key,
+        participant,
         trial_id=None,
         phase=phase,
         instrument_id=instrument_id,
-        respondent_id=stored_id(participant),
-        respondent_code=participant.code,
-        digest=payload_digest(participant.code, instrument_id, answers),
+        answers=answers,
         already=f"participant {participant.code} has already answered {instrument_id} ({phase})",
     )
     return record_once(db, sheet, lambda: _store(db, participant, phase, sheet, answers, actor))

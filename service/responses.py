@@ -66,6 +66,30 @@ class SheetKey:
     already: str
     """The refusal when the respondent has answered this sheet under another key."""
 
+    @classmethod
+    def of(
+        cls,
+        key: str,
+        respondent: Participant,
+        *,
+        trial_id: int | None,
+        phase: str,
+        instrument_id: str,
+        answers: dict[str, Any],
+        already: str,
+    ) -> SheetKey:
+        """The key of ``respondent``'s sheet with ``answers``, digest included."""
+        return cls(
+            key=key,
+            trial_id=trial_id,
+            phase=phase,
+            instrument_id=instrument_id,
+            respondent_id=stored_id(respondent),
+            respondent_code=respondent.code,
+            digest=payload_digest(respondent.code, instrument_id, answers),
+            already=already,
+        )
+
 
 def payload_digest(participant: str, instrument: str, answers: dict[str, Any]) -> str:
     body = json.dumps({"p": participant, "i": instrument, "a": answers}, sort_keys=True)
@@ -272,14 +296,13 @@ def record_response(
     """Validate, code and store one per-trial sheet; idempotent on ``idempotency_key``."""
     trial = get_trial(db, trial_id)
     respondent = _respondent(db, trial, participant_code)
-    sheet = SheetKey(
-        key=idempotency_key,
+    sheet = SheetKey.of(
+        idempotency_key,
+        respondent,
         trial_id=trial_id,
         phase=PER_TRIAL,
         instrument_id=instrument_id,
-        respondent_id=stored_id(respondent),
-        respondent_code=respondent.code,
-        digest=payload_digest(respondent.code, instrument_id, answers),
+        answers=answers,
         already=f"participant {respondent.code} has already answered trial {trial_id}"
         f" ({instrument_id})",
     )

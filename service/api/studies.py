@@ -18,7 +18,7 @@ from service.access import (
     visible_studies,
     visible_study,
 )
-from service.answer_export import ANSWER_FILES, audited_answer_export
+from service.answer_export import ANSWER_FILES, AnswerFile, audited_answer_export
 from service.api import members
 from service.api.params import RowId
 from service.api.schemas import (
@@ -271,65 +271,41 @@ def trials_export_csv(
     return _csv_download(study, "trials", trials_csv(export.rows), export)
 
 
-def _answer_download(
-    study_id: int, name: str, include_withdrawn: bool, actor: Actor, db: Session
-) -> Response:
-    study = visible_study(db, actor, study_id)
-    export = audited_answer_export(db, study, name, actor.name, include_withdrawn=include_withdrawn)
-    text = csv_text(export.rows, ANSWER_FILES[name].columns)
-    return _csv_download(study, name.removesuffix(".csv"), text, export)
-
-
 def _csv_doc(what: str) -> dict[int | str, dict[str, Any]]:
     return {200: {"content": {"text/csv": {}}, "description": what}}
 
 
-@router.get(
-    "/studies/{study_id}/forms.csv",
-    response_class=Response,
-    responses=_csv_doc("the pre/post-study ratings and every choice (CSV)"),
-)
-def forms_export_csv(
-    study_id: RowId,
-    include_withdrawn: bool = INCLUDE_WITHDRAWN,
-    actor: Actor = Depends(READER),
-    db: Session = Depends(get_db),
-) -> Response:
-    """The pre- and post-study ratings and every choice answer, one row per answer (per
-    chosen option); withdrawn participants left out as in ``export.csv``; audited."""
-    return _answer_download(study_id, "forms.csv", include_withdrawn, actor, db)
+def _answer_route(name: str, answer_file: AnswerFile) -> None:
+    """``GET /studies/{id}/<name>``: one of the answer downloads (:data:`ANSWER_FILES`), with
+    withdrawn participants left out as in ``export.csv``, audited under its name."""
+
+    def download(
+        study_id: RowId,
+        include_withdrawn: bool = INCLUDE_WITHDRAWN,
+        actor: Actor = Depends(READER),
+        db: Session = Depends(get_db),
+    ) -> Response:
+        study = visible_study(db, actor, study_id)
+        export = audited_answer_export(
+            db, study, name, actor.name, include_withdrawn=include_withdrawn
+        )
+        text = csv_text(export.rows, answer_file.columns)
+        return _csv_download(study, name.removesuffix(".csv"), text, export)
+
+    router.add_api_route(
+        f"/studies/{{study_id}}/{name}",
+        download,
+        methods=["GET"],
+        name=f"{name.removesuffix('.csv')}_export_csv",
+        response_class=Response,
+        responses=_csv_doc(f"{answer_file.description} (CSV)"),
+        description=f"{answer_file.description}; withdrawn participants are left out as in "
+        f"export.csv; audited ({name}).",
+    )
 
 
-@router.get(
-    "/studies/{study_id}/free_text.csv",
-    response_class=Response,
-    responses=_csv_doc("every free-text answer (CSV)"),
-)
-def free_text_export_csv(
-    study_id: RowId,
-    include_withdrawn: bool = INCLUDE_WITHDRAWN,
-    actor: Actor = Depends(READER),
-    db: Session = Depends(get_db),
-) -> Response:
-    """Every free-text answer as written, one row each; withdrawn participants left out as in
-    ``export.csv``; audited (``free_text.csv``)."""
-    return _answer_download(study_id, "free_text.csv", include_withdrawn, actor, db)
-
-
-@router.get(
-    "/studies/{study_id}/rankings.csv",
-    response_class=Response,
-    responses=_csv_doc("every ranking, one row per rank (CSV)"),
-)
-def rankings_export_csv(
-    study_id: RowId,
-    include_withdrawn: bool = INCLUDE_WITHDRAWN,
-    actor: Actor = Depends(READER),
-    db: Session = Depends(get_db),
-) -> Response:
-    """Every ranking, one row per rank (1: most preferred), with the blinded label and the
-    planner behind it; withdrawn participants left out as in ``export.csv``; audited."""
-    return _answer_download(study_id, "rankings.csv", include_withdrawn, actor, db)
+for _name, _answer_file in ANSWER_FILES.items():
+    _answer_route(_name, _answer_file)
 
 
 @router.get("/studies/{study_id}/codebook", response_model=CodebookOut)
