@@ -103,7 +103,24 @@ def load_each(
     """
     if isinstance(source, TidyData):
         return [source]
+    return _each(*_read(source), instrument, planners)
+
+
+def read_export(source: str | Path | pd.DataFrame) -> pd.DataFrame:
+    """The whole export with the analysis dtypes, in its own row order, once every instrument
+    of it is checked as :func:`load_each` checks it: what a typed copy (Parquet) holds."""
     frame, row_name, what = _read(source)
+    _each(frame, row_name, what, None, None)
+    return frame
+
+
+def _each(
+    frame: pd.DataFrame,
+    row_name: RowName,
+    what: str,
+    instrument: str | Instrument | None,
+    planners: Sequence[str] | None,
+) -> list[TidyData]:
     ids = [str(i) for i in pd.unique(frame["instrument"])]
     wanted = instrument if isinstance(instrument, str | None) else instrument.id
     if len(ids) <= 1 or (wanted is not None and wanted not in ids):

@@ -1,11 +1,15 @@
-"""``navstudy study export``: a study's tidy export into a file, for an analyst's laptop.
+"""``navstudy study export``: a study's tidy export (or another of its downloads, ``--file``)
+into a file, for an analyst's laptop.
 
 Two sources, the same bytes: a running service, asked with an API token (``--url``, ``--token``
 or ``NAVSTUDY_TOKEN``), which checks that the token's user may see the study and audits the
 download itself; or the database, read directly (``--data-dir`` / ``--database-url``, as the
 other commands), audited as the ``cli``. Either way the rows are the service's export
 (:mod:`service.export`): withdrawn participants are left out unless ``--include-withdrawn``.
-Parquet is the same data with its types, as ``analysis`` reads it (:func:`analysis.load`).
+Parquet is the same data with its types, as ``analysis`` reads it (:func:`analysis.load_each`);
+it is offered for the tidy export only, the one file whose columns the analysis types. The other
+files (``trials.csv`` for ``analyze --trials``, ``forms.csv``, ``free_text.csv``,
+``rankings.csv``) are the service's downloads of the same names, byte for byte.
 """
 
 from __future__ import annotations
@@ -29,6 +33,9 @@ from tqdm import tqdm
 TOKEN_ENV = "NAVSTUDY_TOKEN"
 ExportFormat = Literal["csv", "parquet"]
 FORMATS: tuple[ExportFormat, ...] = get_args(ExportFormat)
+ExportFile = Literal["export.csv", "trials.csv", "forms.csv", "free_text.csv", "rankings.csv"]
+FILES: tuple[ExportFile, ...] = get_args(ExportFile)
+TIDY: ExportFile = "export.csv"
 LEFT_OUT_HEADER = "X-Withdrawn-Left-Out"
 PROG = "navstudy study export"
 CHUNK_BYTES = 64 * 1024
@@ -45,7 +52,16 @@ class Refused(Exception):
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("study", metavar="STUDY", help="the study's id or slug")
     parser.add_argument("--out", type=Path, required=True, metavar="FILE", help="file to write")
-    parser.add_argument("--format", choices=FORMATS, default="csv", help="default: csv")
+    parser.add_argument(
+        "--file",
+        choices=FILES,
+        default=TIDY,
+        help="which download (default: export.csv, the tidy ratings; trials.csv is what "
+        "navstudy analyze --trials reads)",
+    )
+    parser.add_argument(
+        "--format", choices=FORMATS, default="csv", help="default: csv (parquet: export.csv)"
+    )
     parser.add_argument(
         "--include-withdrawn",
         action="store_true",
@@ -61,7 +77,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     try:
-        _check_format(args.format)
+        _check_format(args.format, args.file)
         if args.url:
             if args.data_dir or args.database_url:
                 raise Refused("--url", "reads a service; --data-dir and --database-url a database")
@@ -79,9 +95,14 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_format(form: ExportFormat) -> None:
+def _check_format(form: ExportFormat, name: ExportFile) -> None:
     from analysis.exports import parquet_available
 
+    if form == "parquet" and name != TIDY:
+        raise Refused(
+            "--format parquet",
+            f"is for export.csv, whose types the analysis knows; {name} is written as CSV",
+        )
     if form == "parquet" and not parquet_available():
         raise Refused("--format parquet", "needs pyarrow: pip install 'navstudy[parquet]'")
 
@@ -100,7 +121,6 @@ def _from_database(args: argparse.Namespace) -> tuple[str, int, str]:
     from service.cli import settings_of
     from service.db.engine import make_engine
     from service.db.models import Study
-    from service.export import audited_export, tidy_csv
 
     settings = settings_of(args)
     engine = make_engine(settings.resolved_database_url)
@@ -108,17 +128,35 @@ def _from_database(args: argparse.Namespace) -> tuple[str, int, str]:
         with Session(engine) as db:
             studies = db.exec(select(Study).order_by(col(Study.id))).all()
             study = _pick(studies, args.study, lambda s: (s.id, s.slug))
-            export = audited_export(
-                db,
-                study,
-                "cli",
-                f"export.{args.format}",
-                include_withdrawn=args.include_withdrawn,
-                progress=lambda rows: _progress(rows, desc="export", unit="row"),
-            )
-            return tidy_csv(export.rows), export.withdrawn_left_out, study.slug
+            text, left_out = _database_file(db, study, args)
+            return text, left_out, study.slug
     finally:
         engine.dispose()
+
+
+def _database_file(db: Any, study: Any, args: argparse.Namespace) -> tuple[str, int]:
+    """The CSV text of ``args.file`` for ``study`` and how many withdrawn participants it left
+    out, audited as the service audits the download (actor ``cli``)."""
+    from service.answer_export import ANSWER_FILES, audited_answer_export
+    from service.export import audited_export, csv_text, tidy_csv
+    from service.trial_export import audited_trial_export, trials_csv
+
+    keep = args.include_withdrawn
+    if args.file == TIDY:
+        export = audited_export(
+            db,
+            study,
+            "cli",
+            f"export.{args.format}",
+            include_withdrawn=keep,
+            progress=lambda rows: _progress(rows, desc="export", unit="row"),
+        )
+        return tidy_csv(export.rows), export.withdrawn_left_out
+    if args.file == "trials.csv":
+        export = audited_trial_export(db, study, "cli", include_withdrawn=keep)
+        return trials_csv(export.rows), export.withdrawn_left_out
+    export = audited_answer_export(db, study, args.file, "cli", include_withdrawn=keep)
+    return csv_text(export.rows, ANSWER_FILES[args.file].columns), export.withdrawn_left_out
 
 
 def _pick(studies: Iterable[Any], wanted: str, key: Any) -> Any:
@@ -146,7 +184,7 @@ def _from_service(args: argparse.Namespace) -> tuple[str, int, str]:
     studies = json.loads(_get(base, "/api/studies", token).read())
     study = _pick(studies, args.study, lambda s: (s["id"], s["slug"]))
     query = urllib.parse.urlencode({"include_withdrawn": str(args.include_withdrawn).lower()})
-    with _get(base, f"/api/studies/{study['id']}/export.csv?{query}", token) as reply:
+    with _get(base, f"/api/studies/{study['id']}/{args.file}?{query}", token) as reply:
         left_out = int(reply.headers.get(LEFT_OUT_HEADER) or 0)
         size = reply.headers.get("Content-Length")
         chunks = iter(lambda: reply.read(CHUNK_BYTES), b"")
@@ -180,15 +218,14 @@ def _write(text: str, out: Path, form: ExportFormat) -> int:
     if form == "csv":
         out.write_text(text, encoding="utf-8")
         return max(sum(1 for _ in csv.reader(io.StringIO(text))) - 1, 0)
-    import analysis
-    from analysis.loading import TidyDataError
+    from analysis.loading import TidyDataError, read_export
 
     with tempfile.TemporaryDirectory() as scratch:
         csv_path = Path(scratch) / "tidy.csv"
         csv_path.write_text(text, encoding="utf-8")
         try:
-            data = analysis.load(csv_path)
+            frame = read_export(csv_path)
         except TidyDataError as exc:
             raise Refused("STUDY", f"its export cannot be read as tidy data: {exc}") from exc
-    data.frame.to_parquet(out, index=False)
-    return len(data.frame)
+    frame.to_parquet(out, index=False)
+    return len(frame)

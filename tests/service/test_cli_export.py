@@ -13,16 +13,24 @@ import pytest
 import sqlalchemy as sa
 
 import analysis
+from questionnaires import load_instrument
 from service.cli import main
 from testkit.api_client import add_members, token_of
 from testkit.processes import Processes, free_port, wait_for_http
 from testkit.study_http import BENCH_PROTOCOL
-from testkit.study_steps import answered
+from testkit.study_steps import (
+    INSTRUMENT,
+    answer,
+    answered,
+    enrolled_with_session,
+    one_person_trial,
+    run_trial,
+)
 from tests.service.conftest import Clients
 
 
-def api_export(clients: Clients, study_id: int, query: str = "") -> str:
-    reply = clients.analyst.call("GET", f"/api/studies/{study_id}/export.csv{query}")
+def api_export(clients: Clients, study_id: int, query: str = "", name: str = "export.csv") -> str:
+    reply = clients.analyst.call("GET", f"/api/studies/{study_id}/{name}{query}")
     assert reply.status_code == 200, reply.text
     return reply.text
 
@@ -88,6 +96,46 @@ def test_study_export_from_the_database_is_the_apis_export(
     ]
 
 
+@pytest.mark.parametrize("name", ["trials.csv", "forms.csv", "free_text.csv", "rankings.csv"])
+def test_every_download_exports_from_the_database_as_the_api_gives_it(
+    clients: Clients, answers: dict, database_url: str, tmp_path: Path, name: str
+) -> None:
+    out = tmp_path / name
+    db = ["--database-url", database_url]
+    assert main(["study", "export", answers["slug"], "--file", name, "--out", str(out), *db]) == 0
+    assert out.read_text() == api_export(clients, answers["id"], name=name)
+    header = out.read_text().splitlines()[0]
+    assert header.startswith("study,") and ("participant" in header)
+    if name == "trials.csv":
+        assert len(out.read_text().splitlines()) > 1  # the kept participant's trials
+
+
+def test_a_parquet_export_holds_every_instrument_in_export_order(
+    clients: Clients, database_url: str, tmp_path: Path
+) -> None:
+    protocol = {**BENCH_PROTOCOL, "slug": "two-sheets", "per_trial": [INSTRUMENT, "rosas"]}
+    protocol.pop("instrument", None)
+    study = clients.experimenter.check("POST", "/api/studies", 201, json={"protocol": protocol})
+    participant, _ = enrolled_with_session(clients.experimenter, study["id"])
+    trial = run_trial(clients.experimenter, one_person_trial(clients.experimenter, participant))
+    answer(clients.experimenter, trial, "sheet-paper-1")
+    rosas = {
+        "idempotency_key": "sheet-rosas-1",
+        "instrument": "rosas",
+        "answers": dict.fromkeys(load_instrument("rosas").item_ids, 5),
+    }
+    clients.experimenter.check("POST", f"/api/trials/{trial['id']}/responses", 201, json=rosas)
+    parquet = tmp_path / "both.parquet"
+    args = ["--format", "parquet", "--database-url", database_url, "--out", str(parquet)]
+    assert main(["study", "export", "two-sheets", *args]) == 0
+    frame = pd.read_parquet(parquet)
+    assert list(pd.unique(frame["instrument"])) == [INSTRUMENT, "rosas"]
+    assert len(frame) == 5 + 18
+    csv_copy = tmp_path / "both.csv"
+    assert main(["study", "export", "two-sheets", "--out", str(csv_copy), *args[2:4]]) == 0
+    assert frame["item"].astype(str).tolist() == pd.read_csv(csv_copy)["item"].tolist()
+
+
 def test_study_export_refuses_bad_input_in_one_line(
     clients: Clients, study: dict, database_url: str, tmp_path: Path, capsys
 ) -> None:
@@ -99,6 +147,10 @@ def test_study_export_refuses_bad_input_in_one_line(
         (["1", "--out", out, "--token", "nst_x", *db], "--token: is for a service"),
         (["1", "--out", out, "--url", "http://127.0.0.1:1", *db], "--url: reads a service"),
         (["1", "--out", out, "--url", "ftp://host"], "--url: 'ftp://host' is not an http"),
+        (
+            ["1", "--out", out, "--file", "trials.csv", "--format", "parquet", *db],
+            "--format parquet: is for export.csv",
+        ),
     ]
     for args, message in cases:
         assert main(["study", "export", *args]) == 2, args
@@ -130,6 +182,10 @@ def test_study_export_from_a_running_service_with_a_token(
         assert main([*remote, "--token", token_of("ana")]) == 0
         assert out.read_text() == api_export(clients, answers["id"])
         assert "1 withdrawn participant(s) left out" in capsys.readouterr().out
+        trials = tmp_path / "trials.csv"
+        by_file = ["study", "export", answers["slug"], "--url", base, "--file", "trials.csv"]
+        assert main([*by_file, "--out", str(trials), "--token", token_of("ana")]) == 0
+        assert trials.read_text() == api_export(clients, answers["id"], name="trials.csv")
 
         monkeypatch.setenv("NAVSTUDY_TOKEN", token_of("ana"))
         parquet = tmp_path / "remote.parquet"
