@@ -4,11 +4,11 @@ The trial export (:mod:`analysis.behaviour_trials`) holds each trial's objective
 tidy export holds each participant's ratings of it. Joined on trial and participant they give:
 
 - ``behaviour.csv``: one row per trial x participant, the trial's measures beside that person's
-  item ratings and composite;
+  item ratings and scores (each subscale, the composite where the instrument has one);
 - ``behaviour_summary.csv``: each measure per scenario x planner with the ratings' intervals
   (:mod:`analysis.summary`), on participant means as the ratings are, so n counts people;
 - ``behaviour_correlations.csv``: the repeated-measures correlation of every measure with every
-  item and the composite (:mod:`analysis.behaviour_stats`), over all trials and per scenario.
+  item and score (:mod:`analysis.behaviour_stats`), over all trials and per scenario.
 
 Measures come from trials that ran to their end: an aborted trial's metrics describe part of a
 walk (its re-run stands for it), so it stays in ``behaviour.csv`` (``aborted``) and is left out of
@@ -31,11 +31,11 @@ from analysis.behaviour_stats import rm_corr
 from analysis.behaviour_trials import COLUMNS, OBJECTIVE, load_trials
 from analysis.comparisons import holm
 from analysis.loading import TidyDataError
-from analysis.plotting import ERROR_BARS, FORMATS
+from analysis.plotting import ERROR_BARS, FORMATS, score_label
 from analysis.report import markdown_table
 from analysis.summary import CELL, t_half_width, within_subject_intervals
 from analysis.summary import SUMMARY_COLUMNS as RATING_SUMMARY_COLUMNS
-from analysis.tidy import COMPOSITE, TidyData, display_order
+from analysis.tidy import TidyData, display_order, score_items
 
 KEY = ["trial", "participant"]
 ALL_SCENARIOS = "all"
@@ -62,22 +62,26 @@ CORRELATION_COLUMNS = [
 class BehaviourResult:
     """The behaviour analysis's tables, the files it wrote, its warnings and its report section.
 
-    ``report_lines`` is Markdown for ``report.md``: the figures, the summary, the composite's
-    correlations and the warnings (the full tables are the CSV files).
+    ``report_lines`` is Markdown for ``report.md``: the figures, the summary, each score's
+    pooled correlations and the warnings (the full tables are the CSV files).
     """
 
     joined: pd.DataFrame
     summary: pd.DataFrame
     correlations: pd.DataFrame
     measures: list[str]
+    scores: list[str]
+    """The instrument's scores, the figure's (the first: the composite, or the first subscale)
+    first."""
     files: list[Path] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     report_lines: list[str] = field(default_factory=list)
 
 
 def ratings_per_trial(data: TidyData) -> pd.DataFrame:
-    """One row per rated trial x participant: its scenario, planner, coded items and composite
-    (the mean of the items, none where one is missing, as in :attr:`TidyData.means`)."""
+    """One row per rated trial x participant: its scenario, planner, coded items and scores
+    (:attr:`TidyData.scores`: each subscale's, the composite where there is one; the mean of
+    their items, none where one is missing, as in :attr:`TidyData.means`)."""
     frame = data.frame
     keys = [frame[c].astype(str) for c in (*KEY, "scenario", "planner")]
     items = (
@@ -87,7 +91,8 @@ def ratings_per_trial(data: TidyData) -> pd.DataFrame:
         .reindex(columns=data.items)
         .astype(float)
     )
-    items[COMPOSITE] = items.mean(axis=1, skipna=False)
+    for score in data.scores:
+        items[score] = items[score_items(data.instrument, score)].mean(axis=1, skipna=False)
     items.columns.name = None
     return items.reset_index()
 
@@ -125,7 +130,7 @@ def join_ratings(data: TidyData, trials: pd.DataFrame) -> tuple[pd.DataFrame, li
             f"{len(unmatched)} rated trial x participant pair(s) have no row in the trial export "
             f"({shown}); they are left out of the behaviour analysis: export both files together."
         )
-    rating_columns = [*data.items, COMPOSITE]
+    rating_columns = [*data.items, *data.scores]
     kept = joined[joined["_merge"] != "right_only"]
     return kept[[*COLUMNS, *rating_columns]].reset_index(drop=True), warnings
 
@@ -264,7 +269,8 @@ def write_behaviour(
     result = BehaviourResult(
         joined=joined,
         summary=summarize_measures(means),
-        correlations=correlate(joined, measures, [*data.items, COMPOSITE], scenarios),
+        correlations=correlate(joined, measures, [*data.items, *data.scores], scenarios),
+        scores=data.scores,
         measures=measures,
         warnings=[*warnings, *absent, *_aborted_warning(joined)],
     )
@@ -272,12 +278,21 @@ def write_behaviour(
     directory = Path(out)
     result.files += _write_tables(result, directory)
     correlations = result.correlations
+    headline = result.scores[0]
     pooled = correlations[
-        (correlations["scenario"] == ALL_SCENARIOS) & (correlations["rating"] == COMPOSITE)
+        (correlations["scenario"] == ALL_SCENARIOS) & (correlations["rating"] == headline)
     ]
     tables = (result.joined, result.summary, pooled)
     figures = write_figures(
-        tables, measures, means, planners, scenarios, directory, error_bar, points, formats
+        tables,
+        measures,
+        means,
+        (planners, scenarios),
+        (headline, score_label(data.instrument, headline)),
+        directory,
+        error_bar,
+        points,
+        formats,
     )
     result.files += figures
     result.report_lines = report_lines(result, error_bar, {path.name for path in figures})
@@ -308,7 +323,7 @@ def _aborted_warning(joined: pd.DataFrame) -> list[str]:
 
 
 def report_lines(result: BehaviourResult, error_bar: str, figures: set[str]) -> list[str]:
-    """The behaviour section of report.md: method, figures, summary, the composite's rm-corr."""
+    """The behaviour section of report.md: method, figures, summary, each score's rm-corr."""
     label = ERROR_BARS[error_bar]
     lines = [
         "## Behaviour and ratings (behaviour.csv)",
@@ -322,9 +337,15 @@ def report_lines(result: BehaviourResult, error_bar: str, figures: set[str]) -> 
     if "behaviour_metrics.png" in figures:
         lines += [f"![Objective measures, error bars {label}](behaviour_metrics.png)", ""]
     if "behaviour_scatter.png" in figures:
-        lines += ["![Composite rating against each measure](behaviour_scatter.png)", ""]
+        lines += [
+            f"![The {result.scores[0]} score against each measure](behaviour_scatter.png)",
+            "",
+        ]
     lines += [f"- Warning: {w}" for w in result.warnings]
-    composite = result.correlations[result.correlations["rating"] == COMPOSITE]
+    correlations = result.correlations
+    pooled = correlations[
+        correlations["rating"].isin(result.scores) & (correlations["scenario"] == ALL_SCENARIOS)
+    ]
     return [
         *lines,
         "",
@@ -332,12 +353,13 @@ def report_lines(result: BehaviourResult, error_bar: str, figures: set[str]) -> 
         "",
         markdown_table(result.summary),
         "",
-        "### Repeated-measures correlation with the composite (behaviour_correlations.csv)",
+        "### Repeated-measures correlation with each score (behaviour_correlations.csv)",
         "",
         "rm-corr (Bakdash & Marusich 2017): the within-participant correlation over trials, "
         "dof = pairs - participants - 1, Fisher-z 95% interval; p_holm over the measure x "
-        "rating pairs of one scenario. The CSV also has every item.",
+        "rating pairs of one scenario. Pooled over the scenarios here; the CSV also has each "
+        "scenario and every item.",
         "",
-        markdown_table(composite.drop(columns="rating"), digits=3),
+        markdown_table(pooled.drop(columns="scenario"), digits=3),
         "",
     ]

@@ -4,9 +4,10 @@
 (a bar per planner in every scenario, participant dots, the chosen interval), one panel per
 measure, with :mod:`analysis.plotting`'s own drawing, colours and marks, so a planner looks the
 same here as in the rating figures. Measures have units, not a scale: each panel's y axis is
-its own. ``behaviour_scatter`` shows what rm-corr measures: each trial's composite rating against
-the measure, and per participant a line of the common within-participant slope through that
-participant's means (Bakdash & Marusich 2017, Fig. 1).
+its own. ``behaviour_scatter`` shows what rm-corr measures: each trial's headline score (the
+composite, or an instrument's first subscale) against the measure, and per participant a line
+of the common within-participant slope through that participant's means (Bakdash & Marusich
+2017, Fig. 1).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from analysis.plotting import (
     resolve_points,
     style_axis,
 )
-from analysis.tidy import COMPOSITE, scenario_display_name
+from analysis.tidy import scenario_display_name
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -92,38 +93,48 @@ def metrics_figure(
 
 
 def scatter_figure(
-    joined: pd.DataFrame, pooled: pd.DataFrame, planners: list[str], measures: list[str]
+    joined: pd.DataFrame,
+    pooled: pd.DataFrame,
+    planners: list[str],
+    measures: list[str],
+    score: tuple[str, str],
 ) -> Figure:
-    """A panel per measure: every rated trial that ran to its end (colour: planner), and a grey
-    line per participant with the common slope through their means; above it the composite's
-    rm-corr over all scenarios (``pooled``: those correlation rows, one per measure)."""
+    """A panel per measure: every rated trial that ran to its end (colour: planner) at its
+    ``score`` (the column and its label), and a grey line per participant with the common slope
+    through their means; above it the score's rm-corr over all scenarios (``pooled``: those
+    correlation rows, one per measure)."""
     from matplotlib.figure import Figure
 
     colours = planner_colours(planners)
     pooled = pooled.set_index("metric")
-    ran = joined[~joined["aborted"] & joined[COMPOSITE].notna()]
+    column, label = score
+    ran = joined[~joined["aborted"] & joined[column].notna()]
     columns = min(COLUMNS_OF_PANELS, len(measures))
     rows = math.ceil(len(measures) / columns)
     figure = Figure(figsize=(3.4 * columns, 3.0 * rows + 0.5), layout="constrained")
     for ax, measure in zip(_grid(figure, len(measures)), measures, strict=True):
         pairs = ran.dropna(subset=[measure])
-        _participant_lines(ax, pairs, measure, float(pooled.at[measure, "slope"]))
+        _participant_lines(ax, pairs, (measure, column), float(pooled.at[measure, "slope"]))
         for planner in planners:
             mine = pairs[pairs["planner"] == planner]
-            ax.scatter(mine[measure], mine[COMPOSITE], s=9, color=colours[planner], alpha=0.7,
+            ax.scatter(mine[measure], mine[column], s=9, color=colours[planner], alpha=0.7,
                        linewidths=0, label=planner, zorder=3)  # fmt: skip
         ax.set_xlabel(OBJECTIVE[measure], fontsize=8)
         ax.set_title(_r_text(pooled.loc[measure]), fontsize=8)
         ax.spines[["top", "right"]].set_visible(False)
         ax.grid(color="#dddddd", linewidth=0.6, zorder=0)
-    figure.supylabel("Composite rating (coded)", fontsize=9)
+    figure.supylabel(f"{label.replace(chr(10), ' ')} (coded rating)", fontsize=9)
     handles, labels = figure.axes[0].get_legend_handles_labels()
     figure.legend(handles, labels, loc="outside upper center", ncol=len(planners), frameon=False)
     return figure
 
 
-def _participant_lines(ax: Axes, pairs: pd.DataFrame, measure: str, slope: float) -> None:
-    """rm-corr's fit: per participant, y = mean_y + slope (x - mean_x) over their x range."""
+def _participant_lines(
+    ax: Axes, pairs: pd.DataFrame, columns: tuple[str, str], slope: float
+) -> None:
+    """rm-corr's fit: per participant, y = mean_y + slope (x - mean_x) over their x range, for
+    ``columns`` (the measure x and the score y)."""
+    measure, score = columns
     if math.isnan(slope):
         return
     for _, own in pairs.groupby("participant", observed=True):
@@ -131,7 +142,7 @@ def _participant_lines(ax: Axes, pairs: pd.DataFrame, measure: str, slope: float
         if len(own) < 2 or x.min() == x.max():
             continue
         xs = [x.min(), x.max()]
-        ys = [own[COMPOSITE].mean() + slope * (v - x.mean()) for v in xs]
+        ys = [own[score].mean() + slope * (v - x.mean()) for v in xs]
         ax.plot(xs, ys, color=INK, alpha=0.35, linewidth=0.8, zorder=2)
 
 
@@ -148,23 +159,25 @@ def write_figures(
     tables: tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame],
     measures: list[str],
     means: pd.DataFrame,
-    planners: list[str],
-    scenarios: list[str],
+    conditions: tuple[list[str], list[str]],
+    score: tuple[str, str],
     out: Path,
     error_bar: str,
     points: bool | None,
     formats: Sequence[str],
 ) -> list[Path]:
     """behaviour_metrics.* and behaviour_scatter.* in ``formats`` from the joined and summary
-    tables and the composite's pooled correlations (``tables``); none without a measure."""
+    tables and ``score``'s pooled correlations (``tables``), for the planners and scenarios of
+    ``conditions``; none without a measure."""
     if not measures:
         return []
     joined, summary, pooled = tables
+    planners, scenarios = conditions
     figures = {
         "behaviour_metrics": metrics_figure(
             summary, means, planners, scenarios, measures, error_bar, points
         ),
-        "behaviour_scatter": scatter_figure(joined, pooled, planners, measures),
+        "behaviour_scatter": scatter_figure(joined, pooled, planners, measures, score),
     }
     written = []
     for name, figure in figures.items():

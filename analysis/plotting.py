@@ -133,7 +133,7 @@ def plot_input(
         ]
         scale = (instrument.scale.min, instrument.scale.max)
         scores = [score for score in score_ids(instrument) if score in present]
-        score_labels = [_score_label(instrument, score) for score in scores]
+        score_labels = [score_label(instrument, score) for score in scores]
     else:
         items = [i for i in present if i != COMPOSITE]
         labels, scale = items, None
@@ -141,7 +141,8 @@ def plot_input(
     return PlotInput(table, means, planners, scenarios, items, labels, scale, scores, score_labels)
 
 
-def _score_label(instrument: Instrument, score: str) -> str:
+def score_label(instrument: Instrument, score: str) -> str:
+    """A score's name as a figure writes it (a subscale's title, wrapped for a panel)."""
     if score == COMPOSITE:
         return "Composite"
     return textwrap.fill(instrument.subscale(score).titles.default, width=14)

@@ -12,9 +12,11 @@ import pytest
 
 from analysis import TidyDataError, load, load_each, run_analysis, synthetic_export
 from analysis.cli import main
+from tests.analysis.test_behaviour import trials_of
 
 PAPER = "pirk2022-social-navigation"
 INSTRUMENTS = [PAPER, "rosas"]
+SUBSCALES = ["warmth", "competence", "discomfort"]
 
 
 @pytest.fixture(scope="module")
@@ -82,3 +84,23 @@ def test_one_instrument_of_several_is_analysed_alone_into_the_folder(
     summary = pd.read_csv(out / "summary.csv")
     assert set(summary["item"]) >= {"warmth", "competence", "discomfort", "feeling"}
     assert not (out / "rosas").exists() and not (out / PAPER).exists()
+
+
+def test_the_robots_behaviour_joins_each_instruments_ratings(
+    tmp_path: Path, mixed: Path, parts: dict[str, pd.DataFrame]
+) -> None:
+    trials = tmp_path / "trials.csv"
+    trials_of(parts[PAPER]).to_csv(trials, index=False)
+    out = tmp_path / "results"
+    assert main([str(mixed), "--out", str(out), "--quiet", "--trials", str(trials)]) == 0
+    for instrument, scores in ((PAPER, ["composite"]), ("rosas", SUBSCALES)):
+        correlations = pd.read_csv(out / instrument / "behaviour_correlations.csv")
+        rated = list(dict.fromkeys(correlations["rating"]))
+        assert rated[-len(scores) :] == scores  # after the items; no composite across subscales
+        joined = pd.read_csv(out / instrument / "behaviour.csv")
+        assert set(scores) <= set(joined.columns)
+        report = (out / instrument / "report.md").read_text()
+        assert f"The {scores[0]} score against each measure" in report
+    rosas = pd.read_csv(out / "rosas" / "behaviour.csv")
+    warmth = ["feeling", "happy", "organic", "compassionate", "social", "emotional"]
+    assert rosas["warmth"].to_numpy() == pytest.approx(rosas[warmth].mean(axis=1).to_numpy())
