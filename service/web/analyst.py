@@ -93,6 +93,7 @@ def analysis_page(
         + ("&include_withdrawn=true" if include_withdrawn else ""),
         withdrawn_query="?include_withdrawn=true" if include_withdrawn else "",
         instrument=read.instrument,
+        instrument_subscales=bool(load_instrument(read.instrument).subscales),
         instruments=[(i, load_instrument(i).title) for i in read.instruments],
         include_withdrawn=include_withdrawn,
         withdrawn_left_out=read.withdrawn_left_out,

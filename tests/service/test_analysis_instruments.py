@@ -125,6 +125,7 @@ def test_the_analyst_page_offers_each_instrument_and_every_download(
         assert f'href="/api/studies/{study_id}/{name}"' in html
     assert f'href="/api/studies/{study_id}/codebook"' in html
     assert "summary.csv?error_bar=ci95&amp;instrument=rosas" in html
+    assert 'id="scores-figure"' in html and "each subscale" in html
     figure = http.get(
         f"/api/studies/{study_id}/analysis/files/composite.png",
         params={"instrument": "rosas", "download": "false"},
