@@ -191,7 +191,7 @@ async def prepare(http: httpx.AsyncClient, database_url: str, count: int) -> lis
 async def instrument_items(
     http: httpx.AsyncClient, trial: int, token: str
 ) -> tuple[dict[str, int], str]:
-    shown = (await http.get("/api/tablet/next", headers={"X-Tablet-Token": token})).json()
+    shown = (await http.get("/api/tablet/forms/next", headers={"X-Tablet-Token": token})).json()
     return {item["id"]: 3 for item in shown["instrument"]["items"]}, shown["instrument"]["id"]
 
 

@@ -4,8 +4,10 @@ A sheet is owed for every per-trial instrument and every respondent of a trial a
 response (the session's participant, and the partner in a two-person trial) who has not answered
 it yet. The tablet shows them one at a time, in schedule order, each respondent's instruments in
 the protocol's order before the next respondent's; the wording never names the planner, since
-the participant must stay blind to it. Today's tablet page shows rating sheets only
-(:func:`next_sheet`); the phase-aware API (:mod:`service.tablet_forms`) shows every kind.
+the participant must stay blind to it. What is worded here (the sentence naming the walk, a
+respondent without a label) is worded in the respondent's language (:data:`WORDING`; a language
+without a table is worded in English), as the instrument's own texts are.
+:mod:`service.tablet_forms` puts these sheets between the pre- and post-study forms.
 """
 
 from __future__ import annotations
@@ -31,6 +33,41 @@ from service.study_forms import phase_instruments
 
 
 @dataclass(frozen=True)
+class Wording:
+    """The tablet's sentences that the service words, in one language."""
+
+    place: str
+    """A respondent without a label, by their place in the trial (``{n}``: 1 or 2)."""
+    just_done: str
+    """The walk that has just ended."""
+    named: str
+    """Any other walk: ``{condition}`` is its blinded code, ``{walk}`` the walk in words."""
+    prompt: str
+    """The sentence above a sheet; ``{walk}`` is one of the two above."""
+
+
+WORDING: dict[str, Wording] = {
+    "en": Wording(
+        place="Participant {n}",
+        just_done="the walk you just did",
+        named="the walk with condition {condition}, {walk}",
+        prompt="Please rate each statement about {walk}.",
+    ),
+    "de": Wording(
+        place="Person {n}",
+        just_done="den Durchgang, den Sie gerade gelaufen sind",
+        named="den Durchgang mit Bedingung {condition} ({walk})",
+        prompt="Bitte bewerten Sie jede Aussage über {walk}.",
+    ),
+}
+
+
+def wording(language: str) -> Wording:
+    """The wording in ``language``, English where there is none."""
+    return WORDING.get(language, WORDING["en"])
+
+
+@dataclass(frozen=True)
 class Sheet:
     """The next sheet a tablet shows: the trial it rates, who answers it and how it is worded."""
 
@@ -41,13 +78,15 @@ class Sheet:
     instrument: Instrument
 
 
-def respondent_label(respondent: Participant, trial: Trial) -> str:
+def respondent_label(respondent: Participant, trial: Trial | None) -> str:
     """What the tablet calls a respondent: the label given at enrolment, else their place in the
-    trial ("Participant 1" is the session's own participant, "Participant 2" the partner); never
-    the pseudonymous code, which means nothing to them."""
+    trial ("Participant 1" is the session's own participant, and the one who answers the pre-
+    and post-study forms, which have no trial; "Participant 2" the partner), in the
+    respondent's language; never the pseudonymous code, which means nothing to them."""
     if respondent.label:
         return respondent.label
-    return "Participant 1" if respondent.id == trial.participant_id else "Participant 2"
+    own = trial is None or respondent.id == trial.participant_id
+    return wording(respondent.language).place.format(n=1 if own else 2)
 
 
 def _just_finished(db: Session, trial: Trial) -> bool:
@@ -64,15 +103,16 @@ def _just_finished(db: Session, trial: Trial) -> bool:
     return latest == trial.id
 
 
-def rating_prompt(db: Session, trial: Trial) -> str:
-    """The sentence above a sheet, saying which walk it rates.
+def rating_prompt(db: Session, trial: Trial, language: str) -> str:
+    """The sentence above a sheet, saying which walk it rates, in ``language``.
 
     Right after a walk that is "the walk you just did"; a sheet for any other walk (rated later,
     or after an abort) names it by the condition's blinded code and the walk in words, so that
     nobody rates the wrong walk: "the walk with condition B, two people walking towards one
     side". The blinded code reveals nothing of the planner."""
+    words = wording(language)
     if _just_finished(db, trial):
-        walk = "the walk you just did"
+        walk = words.just_done
     else:
         condition, scenario = db.exec(
             select(PlannerCondition.code, Scenario.name)
@@ -81,8 +121,10 @@ def rating_prompt(db: Session, trial: Trial) -> str:
             .join(Scenario, col(Scenario.id) == Trial.scenario_id)
             .where(Trial.id == trial.id)
         ).one()
-        walk = f"the walk with condition {condition}, {walk_phrase(scenario, trial.approach)}"
-    return f"Please rate each statement about {walk}."
+        walk = words.named.format(
+            condition=condition, walk=walk_phrase(scenario, trial.approach, language)
+        )
+    return words.prompt.format(walk=walk)
 
 
 def _first_unanswered(
@@ -113,14 +155,12 @@ def _first_unanswered(
     return None
 
 
-def next_trial_sheet(db: Session, session_id: int, *, ratings_only: bool = False) -> Sheet | None:
+def next_trial_sheet(db: Session, session_id: int) -> Sheet | None:
     """The per-trial sheet the session's tablet shows next, or None while nothing awaits an
-    answer; ``ratings_only`` skips the instruments that are not rating sheets."""
+    answer."""
     session = db.get(StudySession, session_id)
     assert session is not None, "a tablet's session exists"
     instruments = phase_instruments(get_study(db, session.study_id), PER_TRIAL)
-    if ratings_only:
-        instruments = [i for i in instruments if load_instrument(i).rates_every_item]
     found = _first_unanswered(db, session_id, instruments)
     if found is None:
         return None
@@ -130,11 +170,6 @@ def next_trial_sheet(db: Session, session_id: int, *, ratings_only: bool = False
         trial=trial,
         respondent=respondent,
         respondent_label=respondent_label(respondent, trial),
-        prompt=rating_prompt(db, trial),
+        prompt=rating_prompt(db, trial, respondent.language),
         instrument=load_instrument(instrument_id),
     )
-
-
-def next_sheet(db: Session, session_id: int) -> Sheet | None:
-    """The rating sheet today's tablet page shows next (it shows rating sheets only)."""
-    return next_trial_sheet(db, session_id, ratings_only=True)

@@ -10,7 +10,10 @@ that every word of each has a label.
 
 The approach labels are phrases that read on their own ("Walking towards one side") and after a
 scenario ("two people walking towards one side"), which is how the tablet names a walk that is
-rated later (:func:`walk_phrase`).
+rated later (:func:`walk_phrase`). The tablet speaks its respondent's language, so a walk has
+its words in German too (:data:`GERMAN_WALKS`, whole phrases: German nouns keep their capitals
+and the verb agrees with the number of people, so the English way of joining two labels would
+not read); a language without a table is worded in English.
 """
 
 from __future__ import annotations
@@ -69,13 +72,30 @@ EVENT_LABELS: dict[str, str] = {
 """Keyed by the ``event`` field of :data:`policy_runtime.protocol.Event`'s messages."""
 
 
+LANGUAGE_LABELS: dict[str, str] = {"en": "English", "de": "German"}
+"""The console's names of the languages a study may offer its participants (an instrument's
+language codes; one missing here is shown as its code)."""
+
+
 def label(vocabulary: Mapping[Any, str], value: str) -> str:
     """The readable label of ``value``, or ``value`` itself when the vocabulary lacks it (the
     values come from the database and the runtime as plain text)."""
     return vocabulary.get(value, value)
 
 
-def walk_phrase(scenario: str, approach: str) -> str:
-    """A walk in words, lower case, for the middle of a sentence: "two people walking towards
-    one side"."""
+GERMAN_WALKS: dict[Approach, str] = {
+    "frontal": "eine Person geht direkt auf den Roboter zu",
+    "direct": "zwei Personen gehen gemeinsam direkt auf den Roboter zu",
+    "diverge": "zwei Personen gehen vorwärts und dann auseinander",
+    "one_side": "zwei Personen gehen zu einer Seite",
+}
+"""A walk in German by its approach (each approach belongs to one scenario), for the middle of
+a sentence."""
+
+
+def walk_phrase(scenario: str, approach: str, language: str = "en") -> str:
+    """A walk in words for the middle of a sentence in ``language``: "two people walking
+    towards one side", "zwei Personen gehen zu einer Seite"."""
+    if language == "de" and approach in GERMAN_WALKS:
+        return label(GERMAN_WALKS, approach)
     return f"{label(SCENARIO_LABELS, scenario)} {label(APPROACH_LABELS, approach)}".lower()

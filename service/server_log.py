@@ -20,7 +20,7 @@ import re
 
 POLLING_ROUTES: tuple[tuple[str, str], ...] = (
     ("GET", r"/api/health"),
-    ("GET", r"/api/tablet/next"),
+    ("GET", r"/api/tablet/forms/next"),
     ("GET", r"/api/sessions/\d+/pairing"),
     ("GET", r"/api/robots/[^/]+/status"),
     ("GET", r"/web/participants/\d+/runner"),

@@ -58,6 +58,7 @@ def create_study(db: Session, protocol: StudyProtocol, actor: str) -> Study:
         instrument_version=instrument.version,
         phases=phases,
         languages=list(protocol.languages),
+        tablet_one_item_at_a_time=protocol.tablet.one_item_at_a_time,
         protocol_yaml=yaml.safe_dump(protocol.model_dump(mode="json"), sort_keys=False),
         created_by=actor,
     )

@@ -19,6 +19,7 @@ phases; it still means ``per_trial: [X]``. The first per-trial instrument is the
 analysed rating sheet (``Study.instrument_id``), so it must rate every item; the others, and
 the pre- and post-study forms, may hold items of any kind. Every instrument must have its texts
 in every offered language, since a participant must never meet a form in another language.
+``tablet: {one_item_at_a_time: true}`` has the tablet show one item per screen, with progress.
 """
 
 from __future__ import annotations
@@ -151,6 +152,16 @@ class ScenarioSpec(_Strict):
         return self.instructions.get(approach, DEFAULT_INSTRUCTIONS[approach])
 
 
+class TabletSpec(_Strict):
+    """How the participant tablet shows a form."""
+
+    one_item_at_a_time: bool = Field(
+        default=False,
+        description="one item per screen with its progress (3 of 18) and back/next, instead "
+        "of the whole form on one scrolling page",
+    )
+
+
 class StudyProtocol(_Strict):
     slug: str = Field(pattern=NAME_PATTERN)
     title: Line = Field(min_length=1, max_length=200)
@@ -169,6 +180,7 @@ class StudyProtocol(_Strict):
     post_study: list[InstrumentId] = Field(default_factory=list, max_length=MAX_PHASE_INSTRUMENTS)
     languages: list[Language] = Field(default_factory=lambda: ["en"], min_length=1, max_length=8)
     consent_form_version: Line = Field(default="1.0", min_length=1, max_length=32)
+    tablet: TabletSpec = Field(default_factory=TabletSpec)
     planners: list[PlannerSpec] = Field(min_length=1, max_length=26)
     scenarios: list[ScenarioSpec] = Field(min_length=1)
 

@@ -5,7 +5,8 @@ The order is the protocol's: the session's participant first answers the pre-stu
 each respondent's instruments in order, the partner's too in a two-person trial), and once
 their last trial is walked and answered the post-study forms. In between there is nothing to
 answer (``waiting``); after the last form, ``done``. Each form is shown in its respondent's
-language, and a ranking orders the study's blinded condition labels, never planner names.
+language, and a ranking orders the study's blinded condition labels, never planner names; the
+study says whether the tablet shows a form whole or one item at a time.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import Literal
 from sqlmodel import Session, col, select
 
 from questionnaires import Instrument, load_instrument
-from service.answer_sheets import next_trial_sheet
+from service.answer_sheets import next_trial_sheet, respondent_label
 from service.db.models import Participant, QuestionnaireResponse, Study, StudySession, Trial
 from service.db.rows import stored_id
 from service.phases import FORM_PHASES, PER_TRIAL, Phase
@@ -27,15 +28,17 @@ from service.study_forms import condition_labels, phase_instruments, trials_fini
 @dataclass(frozen=True)
 class NextForm:
     """A form to show: its phase, instrument, respondent, the trial it follows (per-trial
-    sheets only, with the sentence naming the walk) and the labels a ranking orders."""
+    sheets only, with the sentence naming the walk), the labels a ranking orders and how the
+    study has the tablet show it."""
 
     phase: Phase
     instrument: Instrument
     respondent: Participant
-    respondent_label: str | None
+    respondent_label: str
     trial: Trial | None
     prompt: str | None
     conditions: tuple[str, ...]
+    one_item_at_a_time: bool
 
 
 Idle = Literal["waiting", "done"]
@@ -59,10 +62,11 @@ def _form(db: Session, study: Study, phase: Phase, participant: Participant) -> 
                 phase=phase,
                 instrument=load_instrument(instrument_id),
                 respondent=participant,
-                respondent_label=participant.label,
+                respondent_label=respondent_label(participant, None),
                 trial=None,
                 prompt=None,
                 conditions=condition_labels(db, stored_id(study)),
+                one_item_at_a_time=study.tablet_one_item_at_a_time,
             )
     return None
 
@@ -92,6 +96,7 @@ def next_form(db: Session, session_id: int) -> NextForm | Idle:
             trial=sheet.trial,
             prompt=sheet.prompt,
             conditions=condition_labels(db, stored_id(study)),
+            one_item_at_a_time=study.tablet_one_item_at_a_time,
         )
     if not trials_finished(db, stored_id(participant)):
         return "waiting"

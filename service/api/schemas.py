@@ -209,52 +209,12 @@ class TabletTokenOut(BaseModel):
     session_id: int
 
 
-class ScalePointOut(BaseModel):
-    value: int
-    label: str
-
-
-class SheetItemOut(BaseModel):
-    id: str
-    text: str
-
-
-class TabletInstrumentOut(BaseModel):
-    """An instrument as the tablet shows it: texts and scale labels, nothing about scoring."""
-
-    id: str
-    version: str
-    title: str
-    scale: list[ScalePointOut]
-    items: list[SheetItemOut]
-
-
-class TabletWaitingOut(BaseModel):
-    state: Literal["waiting"]
-    session_id: int
-
-
-class TabletQuestionnaireOut(BaseModel):
-    """The next answer sheet; it never names the planner."""
-
-    state: Literal["questionnaire"]
-    trial_id: int
-    respondent: str = Field(description="the respondent's code, sent back with the answers")
-    respondent_label: str = Field(description="what the tablet calls the respondent")
-    two_person: bool
-    prompt: str = Field(description="the sentence saying which walk the sheet rates")
-    instrument: TabletInstrumentOut
-
-
-TabletNextOut = Annotated[TabletWaitingOut | TabletQuestionnaireOut, Field(discriminator="state")]
-"""What ``GET /api/tablet/next`` answers: ``waiting``, or the questionnaire to show."""
-
-
 class TabletIdleOut(BaseModel):
     """Nothing to answer now (``waiting``: a trial is to be walked) or ever again (``done``)."""
 
     state: Literal["waiting", "done"]
     session_id: int
+    language: str = Field(description="the session's participant's: the tablet's own words")
 
 
 class TabletFormOut(BaseModel):
@@ -264,16 +224,22 @@ class TabletFormOut(BaseModel):
     session_id: int
     phase: Phase
     respondent: str = Field(description="the respondent's code, sent back with the answers")
-    respondent_label: str | None = Field(description="what the tablet calls the respondent")
+    respondent_label: str = Field(
+        description="what the tablet calls the respondent: their label, else their place"
+    )
     language: str = Field(description="the respondent's language: every text is in it")
     trial_id: int | None = Field(description="the trial a per-trial sheet follows")
     two_person: bool
-    prompt: str | None = Field(description="per-trial: the sentence naming the walk (English)")
+    prompt: str | None = Field(description="per-trial: the sentence naming the walk")
     conditions: list[str] = Field(description="the blinded condition labels a ranking orders")
     submit_path: str = Field(description="where the answers are POSTed")
+    one_item_at_a_time: bool = Field(
+        description="the study's protocol has the tablet show one item at a time"
+    )
     instrument: dict[str, Any] = Field(
-        description="the instrument as questionnaires' Instrument.to_dict(language): id, "
-        "version, title, instructions, scale, items (each with its kind), subscales"
+        description="the instrument as questionnaires' Instrument.to_dict(language) without "
+        "its scoring (no subscales, no reversed flags): id, version, title, instructions, "
+        "scale, items (each with its kind)"
     )
 
 

@@ -1,8 +1,8 @@
 """Pairing a participant tablet with a session, and what a paired tablet asks: what next.
 
 The pairing rules (one-time codes, the bounds on guessing) are in :mod:`service.pairing`, the
-choice and wording of the next rating sheet in :mod:`service.answer_sheets`, the next form of
-any phase in :mod:`service.tablet_forms`, a pre/post form's recording in
+next form of any phase in :mod:`service.tablet_forms` (the choice and wording of a per-trial
+sheet in :mod:`service.answer_sheets`), a pre/post form's recording in
 :mod:`service.phase_forms`; these routes parse, call them and shape the answer. The tablet token
 travels in the ``X-Tablet-Token`` header from the tablet's local storage, never in a cookie, so
 a cross-site page cannot make a browser use it (the header is the tablet's CSRF defence).
@@ -18,7 +18,6 @@ from sqlmodel import Session
 
 from service import pairing
 from service.access import visible_session
-from service.answer_sheets import next_sheet
 from service.api.params import RowId
 from service.api.schemas import (
     FormCreate,
@@ -28,11 +27,9 @@ from service.api.schemas import (
     ResponseOut,
     TabletFormNextOut,
     TabletIdleOut,
-    TabletNextOut,
     TabletTokenOut,
-    TabletWaitingOut,
 )
-from service.api.views import form_out, pairing_out, response_out, sheet_out
+from service.api.views import form_out, pairing_out, response_out
 from service.auth import Experimenter, Tablet, limits_for
 from service.deps import get_db
 from service.phase_forms import record_form
@@ -85,22 +82,6 @@ def pair_tablet(
     return TabletTokenOut(token=paired.token, session_id=paired.session.id)
 
 
-@router.get("/tablet/next", response_model=TabletNextOut)
-def next_questionnaire(actor: Tablet, db: Session = Depends(get_db)) -> TabletNextOut:
-    """``waiting``, or the questionnaire of this session's trial that awaits a response.
-
-    Never names the planner: the participant must stay blind to it (a late rating names the
-    condition's blinded code, see :func:`service.answer_sheets.rating_prompt`). In a two-person
-    trial the tablet asks each respondent in turn, and ``respondent_label`` says whose sheet it
-    is (``respondent``, the code, is what the tablet sends back with the answers).
-    """
-    session_id = _session_of(actor)
-    sheet = next_sheet(db, session_id)
-    if sheet is None:
-        return TabletWaitingOut(state="waiting", session_id=session_id)
-    return sheet_out(sheet)
-
-
 def _session_of(actor: Tablet) -> int:
     session_id = actor.session_id
     assert session_id is not None, "a tablet actor always names its session"
@@ -112,11 +93,18 @@ def next_phase_form(actor: Tablet, db: Session = Depends(get_db)) -> TabletFormN
     """The next form of any phase: the pre-study forms before trial 1, the per-trial sheets
     (every kind) after each trial, the post-study forms after the last; ``waiting`` in between,
     ``done`` at the end. Texts are in the respondent's language (``language``); a ranking
-    orders ``conditions``, the blinded labels. The answers go to ``submit_path``."""
+    orders ``conditions``, the blinded labels. The answers go to ``submit_path``.
+
+    Never names the planner: the participant must stay blind to it (a late rating names the
+    condition's blinded code, see :func:`service.answer_sheets.rating_prompt`). In a two-person
+    trial the tablet asks each respondent in turn, and ``respondent_label`` says whose sheet it
+    is (``respondent``, the code, is what the tablet sends back with the answers). ``waiting``
+    and ``done`` carry the participant's language too, for the tablet's own words."""
     session_id = _session_of(actor)
     form = next_form(db, session_id)
     if isinstance(form, str):
-        return TabletIdleOut(state=form, session_id=session_id)
+        language = session_participant(db, session_id).language
+        return TabletIdleOut(state=form, session_id=session_id, language=language)
     return form_out(session_id, form)
 
 

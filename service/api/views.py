@@ -7,25 +7,21 @@ never with a query per row.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from typing import TypeVar
+from typing import Any, TypeVar
 
 from fastapi import Query
 from sqlmodel import Session, col, select
 
-from service.answer_sheets import Sheet
+from questionnaires import Instrument
 from service.api.schemas import (
     AnswerOut,
     ItemOut,
     PairingOut,
     PlannerOut,
     ResponseOut,
-    ScalePointOut,
     ScenarioOut,
-    SheetItemOut,
     StudyOut,
     TabletFormOut,
-    TabletInstrumentOut,
-    TabletQuestionnaireOut,
     TrialOut,
 )
 from service.db.models import Participant, PlannerCondition, Scenario, Study, StudySession, Trial
@@ -152,28 +148,20 @@ def pairing_out(db: Session, session: StudySession) -> PairingOut:
     )
 
 
-def sheet_out(sheet: Sheet) -> TabletQuestionnaireOut:
-    """The next answer sheet as the tablet shows it: texts and scale labels, no scoring."""
-    instrument = sheet.instrument
-    scale = instrument.scale
-    return TabletQuestionnaireOut(
-        state="questionnaire",
-        trial_id=sheet.trial.id,
-        respondent=sheet.respondent.code,
-        respondent_label=sheet.respondent_label,
-        two_person=sheet.trial.partner_participant_id is not None,
-        prompt=sheet.prompt,
-        instrument=TabletInstrumentOut(
-            id=instrument.id,
-            version=instrument.version,
-            title=instrument.title,
-            scale=[
-                ScalePointOut(value=value, label=scale.labels.get(value, str(value)))
-                for value in scale.points
-            ],
-            items=[SheetItemOut(id=item.id, text=item.text) for item in instrument.items],
-        ),
-    )
+SCORING = ("reversed",)
+"""What an item of a form carries for its scoring only: the tablet shows texts, not codes."""
+
+
+def _as_shown(instrument: Instrument, language: str) -> dict[str, Any]:
+    """The instrument in ``language`` without its scoring (the subscales, which items are
+    reversed): a participant's page has no use for it, and a participant who read it could
+    answer to the score rather than to the question."""
+    shown = instrument.to_dict(language)
+    shown.pop("subscales", None)
+    shown["items"] = [
+        {key: value for key, value in item.items() if key not in SCORING} for item in shown["items"]
+    ]
+    return shown
 
 
 def form_out(session_id: int, form: NextForm) -> TabletFormOut:
@@ -193,5 +181,6 @@ def form_out(session_id: int, form: NextForm) -> TabletFormOut:
         prompt=form.prompt,
         conditions=list(form.conditions),
         submit_path=f"/api/trials/{trial.id}/responses" if trial else "/api/tablet/forms",
-        instrument=form.instrument.to_dict(language),
+        one_item_at_a_time=form.one_item_at_a_time,
+        instrument=_as_shown(form.instrument, language),
     )

@@ -100,6 +100,9 @@ class Study(SQLModel, table=True):
     languages: list[str] = Field(
         sa_column=Column(JSON, nullable=False), description="offered, the default first"
     )
+    tablet_one_item_at_a_time: bool = Field(
+        default=False, description="the tablet shows one item at a time, with progress"
+    )
     protocol_yaml: str = Field(sa_column=Column(Text, nullable=False))
     created_at: datetime = _ts(nullable=False, default_factory=utcnow)
     created_by: str = Field(max_length=64)

@@ -37,6 +37,7 @@ from service.db.models import Participant, QuestionnaireResponse, Study, StudySe
 from service.db.rows import stored_id
 from service.deps import get_db
 from service.errors import Conflict, DomainError, FieldError
+from service.labels import LANGUAGE_LABELS
 from service.studies import (
     enrol,
     get_study,
@@ -287,6 +288,8 @@ def _study_page(
         participants=_participant_rows(db, study_id),
         consent_version=_consent_version(study),
         members=members_of(db, study_id) if actor.may("admin") else [],
+        languages=[(code, LANGUAGE_LABELS.get(code, code)) for code in study.languages],
+        language_names=LANGUAGE_LABELS,
         **context,
     )
 
@@ -323,9 +326,13 @@ def enrol_form(
     consent_given: Annotated[bool, Form()] = False,
     code: Annotated[str, Form()] = "",
     label: Annotated[str, Form()] = "",
+    language: Annotated[str, Form()] = "",
     actor: Actor = Depends(EXPERIMENTER),
     db: Session = Depends(get_db),
 ) -> Response:
+    """Enrol from the study page's form: consent, an optional code and tablet label, and the
+    language (one of the study's; the form offers them, the first chosen by default) that the
+    participant's forms and tablet speak."""
     require_csrf(request, csrf)
     try:
         body = EnrolRequest(
@@ -333,6 +340,7 @@ def enrol_form(
             consent_form_version=consent_form_version.strip(),
             code=code.strip() or None,
             label=label,
+            language=language.strip() or None,
         )
         participant = enrol(
             db,
@@ -342,6 +350,7 @@ def enrol_form(
             actor=actor.name,
             code=body.code,
             label=body.label,
+            language=body.language,
         )
         db.commit()
     except (DomainError, ValidationError) as exc:

@@ -144,10 +144,17 @@ def test_the_post_study_form_ranks_the_studys_conditions() -> None:
     form = load_instrument("navstudy-post-study")
     assert [(item.id, item.kind, item.required) for item in form.items] == [
         ("condition-ranking", "ranking", True),
+        ("ranking-reasons", "multiple_choice", False),
+        ("overall-comfort", "visual_analogue", True),
         ("comment", "free_text", False),
     ]
-    response = form.respond({"condition-ranking": ["Robot B", "Robot A"]}, ["Robot A", "Robot B"])
+    response = form.respond(
+        {"condition-ranking": ["Robot B", "Robot A"], "overall-comfort": 0},
+        ["Robot A", "Robot B"],
+    )
     assert response.answers["condition-ranking"].raw == ("Robot B", "Robot A")
+    assert response.answers["overall-comfort"].coded == 0  # the line's end is an answer
+    assert response.answers["ranking-reasons"].raw is None
     assert response.answers["comment"].raw is None and response.subscales == {}
 
 

@@ -26,13 +26,13 @@ def access_record(method: str, path: str, status: int) -> logging.LogRecord:
 @pytest.mark.parametrize(
     ("method", "path", "status", "shown_at_info"),
     [
-        ("GET", "/api/tablet/next", 200, False),
-        ("GET", "/api/tablet/next?after=3", 200, False),
+        ("GET", "/api/tablet/forms/next", 200, False),
+        ("GET", "/api/tablet/forms/next?after=3", 200, False),
         ("GET", "/web/participants/12/runner", 200, False),
         ("GET", "/web/studies/3/robot-events", 200, False),
         ("GET", "/api/health", 200, False),
-        ("GET", "/api/tablet/next", 401, True),  # a failed poll is news
-        ("POST", "/api/tablet/next", 200, True),
+        ("GET", "/api/tablet/forms/next", 401, True),  # a failed poll is news
+        ("POST", "/api/tablet/forms/next", 200, True),
         ("GET", "/api/studies", 200, True),
         ("GET", "/web/participants/12/runner/extra", 200, True),
     ],

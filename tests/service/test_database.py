@@ -29,7 +29,7 @@ def test_migrations_create_the_schema_and_are_idempotent(database_url: str) -> N
         } <= tables
         with engine.connect() as connection:
             version = connection.execute(sa.text("select version_num from alembic_version"))
-            assert version.scalar_one() == "0008"
+            assert version.scalar_one() == "0009"
     finally:
         engine.dispose()
 

@@ -17,6 +17,7 @@ from service.labels import (
     APPROACH_LABELS,
     END_REASON_LABELS,
     EVENT_LABELS,
+    GERMAN_WALKS,
     RUNTIME_STATE_LABELS,
     SAFETY_RULE_LABELS,
     SCENARIO_LABELS,
@@ -34,6 +35,9 @@ def test_every_scenario_and_approach_has_a_label_and_an_instruction() -> None:
     assert set(APPROACH_LABELS) == set(APPROACHES)
     assert set(DEFAULT_INSTRUCTIONS) == set(APPROACHES)
     assert walk_phrase("two_person", "one_side") == "two people walking towards one side"
+    assert set(GERMAN_WALKS) == set(APPROACHES)  # the tablet names a walk in German too
+    assert walk_phrase("two_person", "one_side", "de") == "zwei Personen gehen zu einer Seite"
+    assert walk_phrase("two_person", "one_side", "fr") == "two people walking towards one side"
 
 
 def test_every_end_reason_has_a_label() -> None:

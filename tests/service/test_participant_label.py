@@ -98,7 +98,7 @@ def test_each_two_person_sheet_names_its_respondent_by_label_or_place_never_by_c
 
     seen = []
     for _ in range(2):
-        shown = http.get("/api/tablet/next", headers=tablet).json()
+        shown = http.get("/api/tablet/forms/next", headers=tablet).json()
         seen.append((shown["respondent"], shown["respondent_label"]))
         assert shown["prompt"] == "Please rate each statement about the walk you just did."
         answer(http, tablet, shown)
@@ -119,7 +119,7 @@ def test_a_sheet_for_an_earlier_or_aborted_walk_names_that_walk(clients: Clients
     exp.check("POST", f"/api/trials/{one_side['id']}/start")
     exp.check("POST", f"/api/trials/{one_side['id']}/abort", json={"reason": "e-stop"})
     exp.check("POST", f"/api/trials/{one_side['id']}/request-response")
-    shown = http.get("/api/tablet/next", headers=tablet).json()
+    shown = http.get("/api/tablet/forms/next", headers=tablet).json()
     late = (
         f"Please rate each statement about the walk with condition "
         f"{codes[one_side['planner']]}, two people walking towards one side."
@@ -127,17 +127,17 @@ def test_a_sheet_for_an_earlier_or_aborted_walk_names_that_walk(clients: Clients
     assert (shown["trial_id"], shown["prompt"]) == (one_side["id"], late)
     assert one_side["planner"] not in json.dumps(shown)  # the blinded code, never the name
     answer(http, tablet, shown)
-    answer(http, tablet, http.get("/api/tablet/next", headers=tablet).json())
+    answer(http, tablet, http.get("/api/tablet/forms/next", headers=tablet).json())
 
     for action in ("arm", "start", "complete"):
         exp.check("POST", f"/api/trials/{frontal['id']}/{action}")
-    shown = http.get("/api/tablet/next", headers=tablet).json()
+    shown = http.get("/api/tablet/forms/next", headers=tablet).json()
     assert shown["prompt"] == "Please rate each statement about the walk you just did."
     assert shown["respondent_label"] == "Participant 1"
     later = next(t for t in schedule if t["approach"] == "diverge")  # another walk ends first
     exp.check("POST", f"/api/trials/{later['id']}/arm", json={"partner": partner["code"]})
     exp.check("POST", f"/api/trials/{later['id']}/abort", json={"reason": "partner left"})
-    shown = http.get("/api/tablet/next", headers=tablet).json()
+    shown = http.get("/api/tablet/forms/next", headers=tablet).json()
     assert shown["trial_id"] == frontal["id"]
     assert shown["prompt"] == (
         f"Please rate each statement about the walk with condition "

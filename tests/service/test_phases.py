@@ -14,7 +14,15 @@ from typing import Any
 import pytest
 
 from testkit.api_client import Api
-from testkit.study_steps import CONSENT, enrol, open_session, pair, run_trial, schedule_of
+from testkit.study_steps import (
+    CONSENT,
+    enrol,
+    log_in,
+    open_session,
+    pair,
+    run_trial,
+    schedule_of,
+)
 from tests.service.conftest import Clients
 
 PHASED: dict[str, Any] = {
@@ -88,6 +96,8 @@ def _answers_for(form: dict[str, Any]) -> dict[str, Any]:
             answers[item["id"]] = list(reversed(form["conditions"]))
         elif kind == "free_text":
             answers[item["id"]] = POST_STUDY_COMMENT
+        elif kind == "multiple_choice":
+            answers[item["id"]] = [option["code"] for option in item["options"][1::2]]
         else:
             raise AssertionError(f"no answer written for {kind}")
     return answers
@@ -147,7 +157,11 @@ def _walk_everything(clients: Clients, study: dict[str, Any], sitting: Sitting) 
     assert (form["phase"], form["instrument"]["id"]) == ("post_study", "navstudy-post-study")
     assert form["conditions"] == ["A", "B"]
     _submit(clients, sitting, form, f"post-{sitting.participant['code']}", _answers_for(form))
-    assert _next(clients, sitting) == {"state": "done", "session_id": form["session_id"]}
+    assert _next(clients, sitting) == {
+        "state": "done",
+        "session_id": form["session_id"],
+        "language": sitting.participant["language"],
+    }
 
 
 def test_a_protocol_names_each_phase_and_its_languages(clients: Clients) -> None:
@@ -171,10 +185,10 @@ def test_a_protocol_names_each_phase_and_its_languages(clients: Clients) -> None
 
 
 def test_a_protocol_refusal_names_the_phase_field(clients: Clients) -> None:
-    body = {"protocol": {**PHASED, "post_study": ["pirk2022-social-navigation"]}}
+    body = {"protocol": {**PHASED, "languages": ["en", "fr"]}}
     error = clients.experimenter.check("POST", "/api/studies", 422, json=body)["detail"][0]
-    assert error["loc"] == ["body", "protocol", "post_study", "0"]
-    assert "has no texts in ['de']" in error["msg"]
+    assert error["loc"] == ["body", "protocol", "pre_study", "0"]
+    assert "has no texts in ['fr']" in error["msg"]
 
 
 def test_enrolment_records_a_language_of_the_study(clients: Clients) -> None:
@@ -187,6 +201,32 @@ def test_enrolment_records_a_language_of_the_study(clients: Clients) -> None:
     assert error["loc"] == ["body", "language"]
     assert "must be one of the study's languages ['en', 'de']" in error["msg"]
     assert len(exp.check("GET", path)) == 2
+
+
+def test_the_enrol_form_offers_the_study_s_languages_and_refuses_another(
+    clients: Clients,
+) -> None:
+    exp, http = clients.experimenter, clients.anonymous
+    study = _study(exp)
+    csrf = log_in(http, "exp")
+    page = http.get(f"/studies/{study['id']}").text
+    assert (
+        'before trial 1: <span class="mono">navstudy-demographics</span>; after each trial: '
+        '<span class="mono">rosas, godspeed</span>; after the last trial: '
+        '<span class="mono">navstudy-post-study</span>'
+    ) in page
+    assert '<dd id="tablet-mode">English, German · whole forms</dd>' in page
+    assert '<option value="en" selected>English (en)</option>' in page
+    assert '<option value="de">German (de)</option>' in page
+    path = f"/studies/{study['id']}/participants"
+    form = {"csrf_token": csrf, **CONSENT, "consent_given": "true", "language": "de"}
+    assert http.post(path, data=form, follow_redirects=False).status_code == 303
+    refused = http.post(path, data={**form, "language": "fr"})
+    assert refused.status_code == 422
+    assert "language: must be one of the study&#39;s languages" in refused.text
+    (enrolled,) = exp.check("GET", f"/api/studies/{study['id']}/participants")
+    assert enrolled["language"] == "de"
+    assert '<td class="language">German</td>' in http.get(f"/studies/{study['id']}").text
 
 
 def test_an_enrolment_in_german_gets_german_forms(clients: Clients) -> None:
@@ -239,6 +279,27 @@ def test_a_participant_answers_every_phase_once_and_the_exports_hold_it(clients:
             "submitted_at": forms[0]["submitted_at"],
         }
         for item in ("age", "gender", "handedness", "robot-experience")
+    ] + [
+        {
+            "study": "phased",
+            "participant": code,
+            "phase": "post_study",
+            "trial": "",
+            "instrument": "navstudy-post-study",
+            "language": "de",
+            "item": item,
+            "kind": kind,
+            "raw": raw,
+            "reversed": reversed_,
+            "coded": raw,
+            "choice": choice,
+            "submitted_at": forms[1]["submitted_at"],
+        }
+        for item, kind, raw, reversed_, choice in (
+            ("ranking-reasons", "multiple_choice", "", "", "speed"),
+            ("ranking-reasons", "multiple_choice", "", "", "giving-way"),
+            ("overall-comfort", "rating", "50", "false", ""),
+        )
     ]
     texts = _csv(exp, study["id"], "free_text.csv")
     assert [(r["phase"], r["item"], r["text"], r["language"]) for r in texts] == [
@@ -254,22 +315,61 @@ def test_a_participant_answers_every_phase_once_and_the_exports_hold_it(clients:
     assert {"forms.csv", "free_text.csv", "rankings.csv"} <= audited
 
 
-def test_today_s_tablet_page_still_gets_its_rating_sheets(clients: Clients) -> None:
-    """``GET /api/tablet/next`` (the shipped tablet page) shows the per-trial rating sheets in
-    order, whatever the phases around them."""
+def test_the_tablet_s_words_come_in_the_respondent_s_language_without_scoring(
+    clients: Clients,
+) -> None:
+    """What the service words for the tablet (whose sheet, which walk) is German for a German
+    participant, waiting says which language the tablet speaks, and no form carries its
+    scoring (subscales, reversed items) or the planner."""
     exp = clients.experimenter
     study = _study(exp)
-    sitting = _sitting(clients, study["id"])
-    assert clients.anonymous.get("/api/tablet/next", headers=sitting.tablet).json()["state"] == (
-        "waiting"
-    )
+    assert study["phases"]["per_trial"] == ["rosas", "godspeed"]
+    sitting = _sitting(clients, study["id"], language="de")
+    form = _next(clients, sitting)
+    assert form["respondent_label"] == "Person 1"  # no label: their place, in German
+    assert form["one_item_at_a_time"] is False
+    _submit(clients, sitting, form, "pre-words", DEMOGRAPHICS)
+    assert _next(clients, sitting) == {
+        "state": "waiting",
+        "session_id": form["session_id"],
+        "language": "de",
+    }
     trial = run_trial(exp, schedule_of(exp, sitting.participant)[0])
-    sheet = clients.anonymous.get("/api/tablet/next", headers=sitting.tablet).json()
-    assert (sheet["state"], sheet["trial_id"], sheet["instrument"]["id"]) == (
-        "questionnaire",
-        trial["id"],
-        "rosas",
+    sheet = _next(clients, sitting)
+    assert sheet["prompt"] == (
+        "Bitte bewerten Sie jede Aussage über den Durchgang, den Sie gerade gelaufen sind."
     )
+    assert "subscales" not in sheet["instrument"]
+    assert all("reversed" not in item for item in sheet["instrument"]["items"])
+    for planner in study["planners"]:
+        assert planner["name"] not in str(sheet)
+    for instrument in PHASED["per_trial"]:
+        sheet = _next(clients, sitting)
+        assert sheet["instrument"]["id"] == instrument
+        _submit(clients, sitting, sheet, f"words-{instrument}", _answers_for(sheet))
+    aborted = schedule_of(exp, sitting.participant)[1]
+    exp.check("POST", f"/api/trials/{aborted['id']}/arm")
+    exp.check("POST", f"/api/trials/{aborted['id']}/abort", json={"reason": "e-stop"})
+    exp.check("POST", f"/api/trials/{aborted['id']}/request-response")
+    late = _next(clients, sitting)  # rated after an abort: the sheet names its walk
+    assert late["trial_id"] == aborted["id"] != trial["id"]
+    assert late["prompt"] == (
+        "Bitte bewerten Sie jede Aussage über den Durchgang mit Bedingung "
+        f"{aborted['planner_code']} (eine Person geht direkt auf den Roboter zu)."
+    )
+
+
+def test_a_protocol_may_have_the_tablet_show_one_item_at_a_time(clients: Clients) -> None:
+    exp = clients.experimenter
+    protocol = {**PHASED, "slug": "one-by-one", "tablet": {"one_item_at_a_time": True}}
+    study = exp.check("POST", "/api/studies", 201, json={"protocol": protocol})
+    assert _next(clients, _sitting(clients, study["id"]))["one_item_at_a_time"] is True
+    wrong = {**protocol, "slug": "wrong", "tablet": {"one_item_at_a_time": "sometimes"}}
+    error = exp.check("POST", "/api/studies", 422, json={"protocol": wrong})["detail"][0]
+    assert error["loc"] == ["body", "protocol", "tablet", "one_item_at_a_time"]
+    unknown = {**protocol, "slug": "unknown", "tablet": {"one_page": True}}
+    error = exp.check("POST", "/api/studies", 422, json={"protocol": unknown})["detail"][0]
+    assert error["loc"] == ["body", "protocol", "tablet", "one_page"]
 
 
 @pytest.mark.parametrize(
@@ -319,12 +419,12 @@ def test_forms_out_of_place_are_refused(clients: Clients) -> None:
     early = {
         **wrong,
         "phase": "post_study",
-        "answers": {"condition-ranking": ["A", "B"]},
+        "answers": {"condition-ranking": ["A", "B"], "overall-comfort": 70},
     }
     reply = http.post(FORMS, json=early, headers=sitting.tablet)
     assert reply.status_code == 409, reply.text
     assert "after the last trial" in reply.json()["detail"]
-    ranking = {**early, "answers": {"condition-ranking": ["A", "A"]}}
+    ranking = {**early, "answers": {"condition-ranking": ["A", "A"], "overall-comfort": 70}}
     reply = http.post(FORMS, json=ranking, headers=sitting.tablet)
     assert reply.status_code == 422
     assert reply.json()["detail"][0]["loc"] == ["body", "answers", "condition-ranking"]
@@ -414,6 +514,9 @@ def test_the_codebook_describes_every_item_subscale_and_rule(clients: Clients) -
     post = {i["id"]: i for i in instruments["navstudy-post-study"]["items"]}
     assert post["condition-ranking"]["stored_in"] == ["rankings.csv"]
     assert post["comment"]["stored_in"] == ["free_text.csv"]
+    assert post["overall-comfort"]["stored_in"] == ["forms.csv"]
+    assert post["overall-comfort"]["scale"] == {"min": 0, "max": 100}
+    assert post["ranking-reasons"]["options"][0] == "distance"
     age = instruments["navstudy-demographics"]["items"][0]
     assert age["stored_in"] == ["forms.csv"] and "not-said" in age["options"]
     assert instruments["rosas"]["definition"]["title"]["de"]  # every language's texts

@@ -124,11 +124,6 @@ def test_phases_and_languages_are_read_and_the_old_instrument_means_per_trial() 
         ({"per_trial": ["rosas", "rosas"]}, "per_trial[1]", "repeats instrument 'rosas'"),
         ({"pre_study": ["nope"]}, "pre_study[0]", "'nope' is not a shipped instrument"),
         ({"post_study": ["../rosas"]}, "post_study[0]", "is not a shipped instrument"),
-        (
-            {"languages": ["en", "de"], "post_study": ["pirk2022-social-navigation"]},
-            "post_study[0]",
-            "has no texts in ['de']",
-        ),
         ({"languages": ["fr"]}, "per_trial[0]", "every instrument must provide every offered"),
         ({"languages": ["en", "en"]}, "languages[1]", "repeats language 'en'"),
         ({"languages": []}, "languages", "at least 1"),
@@ -143,8 +138,10 @@ def test_phase_refusals_name_the_field_and_the_rule(fields: dict, field: str, ru
 
 
 def test_the_old_instrument_field_is_refused_in_a_language_it_lacks() -> None:
-    data = {**yaml.safe_load(SHIPPED.read_text()), "languages": ["en", "de"]}
+    data = {**yaml.safe_load(SHIPPED.read_text()), "languages": ["en", "fr"]}
     with pytest.raises(ProtocolFileError) as error:
         parse_protocol(data)
     assert error.value.field == "instrument"
-    assert "has no texts in ['de']" in error.value.rule
+    assert "has no texts in ['fr']" in error.value.rule
+    german = parse_protocol({**data, "languages": ["en", "de"]})  # its translation file
+    assert german.languages == ["en", "de"]

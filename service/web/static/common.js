@@ -177,10 +177,20 @@ const navstudy = (() => {
     });
   }
 
+  /* A <select data-autosubmit> sends its form when changed: the content security policy
+     allows no inline handler (onchange="..."), and a choice that needs a second click to
+     apply is easy to miss. */
+  function autosubmit() {
+    document.querySelectorAll("select[data-autosubmit]").forEach((select) => {
+      select.addEventListener("change", () => select.form.requestSubmit());
+    });
+  }
+
   document.addEventListener("DOMContentLoaded", () => {
     setUpEstop();
     localTimes();
     watchSafety();
+    autosubmit();
   });
   return { api, explain, ApiError, clock, onSafety };
 })();

@@ -29,6 +29,9 @@ if TYPE_CHECKING:
     from testkit.robot_peer import RobotPeer
 
 WAIT_MS = 10_000
+TABLET = {"viewport": {"width": 820, "height": 1180}, "has_touch": True, "is_mobile": True}
+"""A tablet's size and touch, for the tablet's pages."""
+ACTION_BODIES = {"abort": {"reason": "emergency stop pressed"}}
 
 
 @dataclass
@@ -120,3 +123,32 @@ def labelled_study(exp: httpx.Client, *labels: str | None) -> tuple[dict, list[d
         people.append(ok(exp.post(f"/api/studies/{study['id']}/participants", json=fields), 201))
     session = ok(exp.post(f"/api/participants/{people[0]['id']}/sessions"), 201)
     return study, people, session["id"]
+
+
+def paired_tablet(
+    context: BrowserContext, exp: httpx.Client, session_id: int, waiting: str | None = None
+) -> Page:
+    """A tablet page paired with the session through its pairing link, as the experimenter's
+    QR code opens it; with ``waiting``, it must first show that waiting heading."""
+    pairing = ok(exp.post(f"/api/sessions/{session_id}/pairing"), 201)
+    tablet = context.new_page()
+    tablet.goto(pairing["url"])
+    tablet.get_by_role("button", name="Connect").tap()
+    expect(tablet.locator("#pair-screen")).to_be_hidden()
+    if waiting is not None:
+        expect(tablet.get_by_role("heading", name=waiting)).to_be_visible()
+    return tablet
+
+
+def trial_of(exp: httpx.Client, participant: dict, approach: str) -> dict:
+    """The participant's first trial of ``approach``."""
+    schedule = ok(exp.get(f"/api/participants/{participant['id']}/schedule"))
+    return next(t for t in schedule if t["approach"] == approach)
+
+
+def run(exp: httpx.Client, trial: dict, partner: dict | None, *actions: str) -> None:
+    """Arm ``trial`` (with ``partner`` in a two-person trial), then take each action."""
+    body = {"partner": partner["code"]} if partner else {}
+    ok(exp.post(f"/api/trials/{trial['id']}/arm", json=body))
+    for action in actions:
+        ok(exp.post(f"/api/trials/{trial['id']}/{action}", json=ACTION_BODIES.get(action)))

@@ -227,10 +227,14 @@ def analyst_page(
         log_in_page(page, "ana")
         page.goto(f"/studies/{study_id}/analysis")
         expect(page.get_by_text("57 questionnaire responses in all")).to_be_visible()
-        figure = page.locator("img.figure")
+        figure = page.locator("#per-question-figure")
         expect(figure).to_be_visible()
-        page.wait_for_function("document.querySelector('img.figure').naturalWidth > 0")
+        page.wait_for_function("document.getElementById('per-question-figure').naturalWidth > 0")
         page.screenshot(path=screenshots / "analyst.png")  # counts and figure
+        # the selector applies at once (a script of /static: the page allows no inline handler)
+        page.select_option("select[name=error_bar]", "sem")
+        page.wait_for_url("**error_bar=sem**")
+        expect(page.locator("select[name=error_bar]")).to_have_value("sem")
         files = f"/api/studies/{study_id}/analysis/files"
         for name, kind in (("per_question.svg", "image/svg+xml"), ("per_question.pdf", "pdf")):
             reply = page.request.get(f"{files}/{name}")

@@ -1,4 +1,4 @@
-"""Tablet pairing and the next-questionnaire endpoint, without a browser (SQLite and PostgreSQL)."""
+"""Tablet pairing and the next-form endpoint, without a browser (SQLite and PostgreSQL)."""
 
 from __future__ import annotations
 
@@ -19,6 +19,8 @@ from testkit.study_steps import (
 )
 from tests.service.conftest import Clients
 
+NEXT = "/api/tablet/forms/next"
+
 
 def test_a_pairing_code_is_spent_once_and_scopes_the_tablet_to_its_session(
     clients: Clients,
@@ -37,14 +39,15 @@ def test_a_pairing_code_is_spent_once_and_scopes_the_tablet_to_its_session(
     assert http.post("/api/tablet/pair", json={"code": pairing["code"]}).status_code == 401
     assert http.post("/api/tablet/pair", json={"code": "ZZZZZZ"}).status_code == 401
     assert exp.check("GET", f"/api/sessions/{first_session['id']}/pairing")["paired"] is True
-    assert http.get("/api/tablet/next", headers=tablet).json()["state"] == "waiting"
+    assert http.get(NEXT, headers=tablet).json()["state"] == "waiting"
     assert http.get("/api/studies", headers=tablet).status_code == 403
 
     trial = run_trial(exp, one_person_trial(exp, first))
-    shown = http.get("/api/tablet/next", headers=tablet).json()
-    assert shown["state"] == "questionnaire" and shown["trial_id"] == trial["id"]
+    shown = http.get(NEXT, headers=tablet).json()
+    assert shown["state"] == "form" and shown["trial_id"] == trial["id"]
+    assert shown["submit_path"] == f"/api/trials/{trial['id']}/responses"
     assert [i["id"] for i in shown["instrument"]["items"]] == list(ANSWERS)
-    assert shown["instrument"]["scale"][0] == {"value": 1, "label": "Strongly disagree"}
+    assert shown["instrument"]["scale"]["labels"]["1"] == "Strongly disagree"
     text = json.dumps(shown)
     for planner in study["planners"]:  # blind: neither the name nor the code
         assert planner["name"] not in text
@@ -56,7 +59,7 @@ def test_a_pairing_code_is_spent_once_and_scopes_the_tablet_to_its_session(
     again = http.post(path, json=sheet, headers=tablet)  # the retry after a lost reply
     assert (stored.status_code, again.status_code) == (201, 200)
     assert stored.json()["id"] == again.json()["id"]
-    assert http.get("/api/tablet/next", headers=tablet).json()["state"] == "waiting"
+    assert http.get(NEXT, headers=tablet).json()["state"] == "waiting"
 
     other = run_trial(exp, one_person_trial(exp, second))  # another participant's session
     foreign = http.post(
@@ -65,10 +68,10 @@ def test_a_pairing_code_is_spent_once_and_scopes_the_tablet_to_its_session(
         headers=tablet,
     )
     assert foreign.status_code == 403
-    assert http.get("/api/tablet/next", headers=tablet).json()["state"] == "waiting"
+    assert http.get(NEXT, headers=tablet).json()["state"] == "waiting"
 
     exp.check("POST", f"/api/sessions/{first_session['id']}/end")
-    assert http.get("/api/tablet/next", headers=tablet).status_code == 401
+    assert http.get(NEXT, headers=tablet).status_code == 401
 
 
 def test_a_new_code_unpairs_the_previous_tablet(clients: Clients) -> None:
@@ -78,8 +81,8 @@ def test_a_new_code_unpairs_the_previous_tablet(clients: Clients) -> None:
     path = f"/api/sessions/{session['id']}/pairing"
     old = pair(http, exp.check("POST", path, 201)["code"])
     new = pair(http, exp.check("POST", path, 201)["code"])
-    assert http.get("/api/tablet/next", headers=old).status_code == 401
-    assert http.get("/api/tablet/next", headers=new).status_code == 200
+    assert http.get(NEXT, headers=old).status_code == 401
+    assert http.get(NEXT, headers=new).status_code == 200
     exp.check("POST", f"/api/sessions/{session['id']}/end")
     assert exp.check("POST", path, 409)["detail"].startswith(f"session {session['id']} has ended")
 
@@ -97,7 +100,7 @@ def test_a_two_person_trial_asks_each_respondent_in_turn(clients: Clients) -> No
         exp.check("POST", f"/api/trials/{trial['id']}/{action}")
     path = f"/api/trials/{trial['id']}/responses"
     for respondent in (owner["code"], partner["code"]):
-        shown = http.get("/api/tablet/next", headers=tablet).json()
+        shown = http.get(NEXT, headers=tablet).json()
         assert (shown["respondent"], shown["two_person"]) == (respondent, True)
         sheet = {
             "idempotency_key": f"tab-{respondent}",
@@ -106,7 +109,7 @@ def test_a_two_person_trial_asks_each_respondent_in_turn(clients: Clients) -> No
             "answers": ANSWERS,
         }
         assert http.post(path, json=sheet, headers=tablet).status_code == 201
-    assert http.get("/api/tablet/next", headers=tablet).json()["state"] == "waiting"
+    assert http.get(NEXT, headers=tablet).json()["state"] == "waiting"
     assert exp.check("GET", f"/api/trials/{trial['id']}")["state"] == "responded"
 
 
@@ -135,6 +138,6 @@ def test_a_pairing_code_expires_and_a_new_one_pairs(clients: Clients) -> None:
     fresh = exp.check("POST", path, 201)
     assert fresh["code"] != pairing["code"]
     tablet = pair(http, fresh["code"])
-    assert http.get("/api/tablet/next", headers=tablet).status_code == 200
+    assert http.get(NEXT, headers=tablet).status_code == 200
     state = exp.check("GET", path)
     assert state["paired"] is True and state["code_expires_at"] is None  # spent: nothing to expire

@@ -1,6 +1,7 @@
 """The tablet in a real headless Chromium at a tablet's size and touch (820x1180): a two-person
-trial's handover by label, late ratings worded for their walk, the offline message in view; and
-the console after a logout, where Back must show nothing of a participant (#14).
+trial's handover by label (in English and in German), late ratings worded for their walk, the
+offline message in view; and the console after a logout, where Back must show nothing of a
+participant (#14).
 
 The experimenter's side is driven through the API (the console's own pages have their tests);
 what is asserted is what a participant or a passer-by sees.
@@ -17,19 +18,21 @@ import pytest
 from playwright.sync_api import Browser, BrowserContext, Page, expect
 
 from testkit.study_http import ok
-from testkit.study_steps import ANSWERS
+from testkit.study_steps import ANSWERS, CONSENT
 from tests.service.web.lab import (
+    TABLET,
     WAIT_MS,
     Lab,
     api_client,
     labelled_study,
     log_in_page,
     new_context,
+    paired_tablet,
+    run,
+    trial_of,
 )
 
-TABLET = {"viewport": {"width": 820, "height": 1180}, "has_touch": True, "is_mobile": True}
-
-ACTION_BODIES = {"abort": {"reason": "emergency stop pressed"}}
+WAITING = "Thank you for taking part"
 
 
 @pytest.fixture
@@ -47,31 +50,10 @@ def tablet_context(browser: Browser, offline_lab: Lab) -> Iterator[BrowserContex
         context.close()
 
 
-def paired_tablet(context: BrowserContext, exp: httpx.Client, session_id: int) -> Page:
-    pairing = ok(exp.post(f"/api/sessions/{session_id}/pairing"), 201)
-    tablet = context.new_page()
-    tablet.goto(pairing["url"])
-    tablet.get_by_role("button", name="Connect").tap()
-    expect(tablet.get_by_role("heading", name="Thank you for taking part")).to_be_visible()
-    return tablet
-
-
-def trial_of(exp: httpx.Client, participant: dict, approach: str) -> dict:
-    schedule = ok(exp.get(f"/api/participants/{participant['id']}/schedule"))
-    return next(t for t in schedule if t["approach"] == approach)
-
-
-def run(exp: httpx.Client, trial: dict, partner: dict | None, *actions: str) -> None:
-    body = {"partner": partner["code"]} if partner else {}
-    ok(exp.post(f"/api/trials/{trial['id']}/arm", json=body))
-    for action in actions:
-        ok(exp.post(f"/api/trials/{trial['id']}/{action}", json=ACTION_BODIES.get(action)))
-
-
-def answer_sheet(tablet: Page) -> None:
+def answer_sheet(tablet: Page, submit: str = "Submit answers") -> None:
     for item, value in ANSWERS.items():
         tablet.locator(f'input[name="{item}"][value="{value}"]').tap()
-    tablet.get_by_role("button", name="Submit answers").tap()
+    tablet.get_by_role("button", name=submit).tap()
 
 
 def font_px(page: Page, selector: str) -> float:
@@ -82,7 +64,7 @@ def test_a_two_person_trial_hands_the_tablet_over_by_label(
     exp: httpx.Client, tablet_context: BrowserContext, screenshots: Path
 ) -> None:
     _, (anna, blue), session_id = labelled_study(exp, "Anna", "Person in blue")
-    tablet = paired_tablet(tablet_context, exp, session_id)
+    tablet = paired_tablet(tablet_context, exp, session_id, WAITING)
     trial = trial_of(exp, anna, "one_side")
     run(exp, trial, blue, "start", "complete")
 
@@ -126,11 +108,47 @@ def test_a_two_person_trial_hands_the_tablet_over_by_label(
     expect(handover.locator("#handover-thanks")).to_be_hidden()
 
 
+def test_a_german_pair_is_handed_over_in_german(
+    exp: httpx.Client, tablet_context: BrowserContext
+) -> None:
+    """Everything the tablet says to two German participants is German: the sentence naming
+    the walk, whose sheet it is, the handover, and the place of one without a label."""
+    body = {"template": "frontal-approach", "overrides": {"languages": ["en", "de"]}}
+    study = ok(exp.post("/api/studies", json=body), 201)
+    path = f"/api/studies/{study['id']}/participants"
+    anna = ok(exp.post(path, json={**CONSENT, "label": "Anna", "language": "de"}), 201)
+    other = ok(exp.post(path, json={**CONSENT, "language": "de"}), 201)
+    session = ok(exp.post(f"/api/participants/{anna['id']}/sessions"), 201)
+    tablet = paired_tablet(tablet_context, exp, session["id"])
+    run(exp, trial_of(exp, anna, "one_side"), other, "start", "complete")
+    expect(tablet.locator("#sheet-who")).to_have_text("Dieser Bogen ist für Anna")
+    expect(tablet.locator("#sheet-prompt")).to_have_text(
+        "Bitte bewerten Sie jede Aussage über den Durchgang, den Sie gerade gelaufen sind."
+    )
+    expect(tablet.locator('fieldset[data-item="q1"] legend')).to_contain_text(
+        "Der Roboter ist mir ausgewichen."
+    )
+    answer_sheet(tablet, "Antworten absenden")
+    handover = tablet.locator("#handover-screen")
+    expect(
+        handover.get_by_role(
+            "heading", name="Bitte geben Sie das Tablet an die andere Person weiter"
+        )
+    ).to_be_visible()
+    expect(handover.locator("#handover-thanks")).to_have_text(
+        "Danke, Anna: Ihre Antworten sind gespeichert."
+    )
+    tablet.get_by_role("button", name="Ich bin Person 2: meine Fragen zeigen").tap()
+    expect(tablet.locator("#sheet-who")).to_have_text("Dieser Bogen ist für Person 2")
+    answer_sheet(tablet, "Antworten absenden")
+    expect(tablet.get_by_role("heading", name="Vielen Dank!")).to_be_visible()
+
+
 def test_participants_without_labels_are_named_by_their_place_in_the_trial(
     exp: httpx.Client, tablet_context: BrowserContext
 ) -> None:
     _, (owner, partner), session_id = labelled_study(exp, None, None)
-    tablet = paired_tablet(tablet_context, exp, session_id)
+    tablet = paired_tablet(tablet_context, exp, session_id, WAITING)
     run(exp, trial_of(exp, owner, "diverge"), partner, "start", "complete")
     expect(tablet.locator("#sheet-who")).to_have_text("This sheet is for Participant 1")
     answer_sheet(tablet)
@@ -146,7 +164,7 @@ def test_a_late_rating_names_the_walk_it_rates(
 ) -> None:
     study, (owner,), session_id = labelled_study(exp, None)
     codes = {p["name"]: p["code"] for p in study["planners"]}
-    tablet = paired_tablet(tablet_context, exp, session_id)
+    tablet = paired_tablet(tablet_context, exp, session_id, WAITING)
     trial = trial_of(exp, owner, "frontal")
     run(exp, trial, None, "start", "abort", "request-response")
     prompt = tablet.locator("#sheet-prompt")
@@ -162,7 +180,7 @@ def test_the_offline_message_is_in_view_where_submit_was_tapped(
     exp: httpx.Client, tablet_context: BrowserContext
 ) -> None:
     _, (owner,), session_id = labelled_study(exp, None)
-    tablet = paired_tablet(tablet_context, exp, session_id)
+    tablet = paired_tablet(tablet_context, exp, session_id, WAITING)
     run(exp, trial_of(exp, owner, "frontal"), None, "start", "complete")
     for item, value in ANSWERS.items():
         tablet.locator(f'input[name="{item}"][value="{value}"]').tap()
