@@ -16,7 +16,13 @@ a VLP-16-sized cloud (28,800 points) at 10 Hz, a 640x480 JPEG camera at 10 Hz, o
    a process that only listens (bench/cmd_vel_listener.py), not in the busy robot peer. Each
    line also gives the frames encoded per second and the runtime's own command lateness p99
    (cmd_vel published vs the tick's deadline), both from its status;
-5. the classical planner's tick on obstacles from the 28,800-point cloud (in this process).
+5. the classical planner's tick on obstacles from the 28,800-point cloud (in this process);
+6. the robot wire's decode cost per message (in this process): the VLP-16 cloud, the camera
+   frame, odometry and a Twist as the runtime's sensor threads read them, and the cmd_vel Twist
+   as the control tick writes it.
+
+``--ros`` picks the robot wire the runtime, the peers and the listener speak (ros2dds, the
+default; rmw_zenoh; ros1): run it once per wire to compare them.
 
 Figures 1, 2 and 4 are measured twice in one run: with the logins and access-control list of
 ``navstudy demo`` (the runtime is the hub; this process is the service and the robot's bridge,
@@ -26,7 +32,8 @@ for the overhead; ``--mode`` measures one of them only.
 ``--load N`` runs N busy-looping processes during the jitter phases, the way other jobs on a
 robot's computer (a ROS driver, a bridge) take CPU from the runtime.
 
-Usage: ``python bench/bench_runtime.py [--quick] [--load N] [--mode logins|local|both]``
+Usage: ``python bench/bench_runtime.py [--quick] [--load N] [--mode logins|local|both]
+[--ros ros2dds|rmw_zenoh|ros1]``
 (``--quick``: fewer repetitions).
 """
 
@@ -50,11 +57,15 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from policy_runtime import rosmsg
 from policy_runtime.node.clearance import clearance_field
 from policy_runtime.node.config import ClassicalPlannerConfig, RuntimeConfig
 from policy_runtime.node.obstacles import obstacle_points
 from policy_runtime.node.planners.base import Observation
 from policy_runtime.node.planners.classical import DynamicWindowPlanner
+from policy_runtime.node.sensors import decode_camera_frame
+from policy_runtime.perception.pointcloud import points_from_pointcloud2
+from policy_runtime.wires import DEFAULT_WIRE, WIRE_NAMES, WireName, wire
 from testkit.processes import Network, spawn_runtime
 from testkit.robot_peer import LIDAR_HEIGHT_M, RobotPeer, person_points
 
@@ -125,13 +136,18 @@ class Peers:
 @contextmanager
 def peers(network: Network) -> Iterator[Peers]:
     if network.folder is None:
-        with RobotPeer(network.endpoint) as both:
+        with RobotPeer(network.endpoint, ros=network.ros) as both:
             yield Peers(both, both, network)
         return
     with (
-        RobotPeer(network.endpoint, zenoh_config=network.config("service")) as control,
         RobotPeer(
-            network.endpoint, zenoh_config=network.config("robot-jackal1"), service=False
+            network.endpoint, zenoh_config=network.config("service"), ros=network.ros
+        ) as control,
+        RobotPeer(
+            network.endpoint,
+            zenoh_config=network.config("robot-jackal1"),
+            service=False,
+            ros=network.ros,
         ) as robot,
     ):
         yield Peers(control, robot, network)
@@ -197,7 +213,8 @@ def grid_deviation(arrivals: list[float], period: float) -> np.ndarray:
 def listen_cmd_vel(network: Network, count: int) -> subprocess.Popen[str]:
     """Start bench/cmd_vel_listener.py for ``count`` samples, logged in as the observer; return
     once it is subscribed."""
-    key = RuntimeConfig().robot_key("cmd_vel")  # the default topics, as CONFIG keeps them
+    # the default topics, as CONFIG keeps them, on the network's wire
+    key = wire(network.ros).key(RuntimeConfig().topics.cmd_vel, rosmsg.TWIST)
     config = str(network.client_file("observer"))
     listener = subprocess.Popen(
         [sys.executable, str(ROOT / "bench" / "cmd_vel_listener.py"), config, key, str(count)],
@@ -254,6 +271,40 @@ def bench_classical(cloud: np.ndarray, repetitions: int) -> None:
     summary("  dynamic-window plan (control tick)", plan, "target < 5 ms")
 
 
+def bench_decode(ros: WireName, cloud: np.ndarray, repetitions: int) -> None:
+    """What a message costs the runtime on wire ``ros``: each sensor sample decoded as its
+    sensor thread does (the cloud to its x, y, z; the camera frame to a checked JPEG), and the
+    cmd_vel Twist encoded as the tick does."""
+    codec = wire(ros).codec
+    sensor = (cloud - (0.0, 0.0, LIDAR_HEIGHT_M)).astype(np.float32)
+    samples = {
+        f"PointCloud2 ({len(cloud)} points) -> xyz": (
+            codec.encode_pointcloud2(sensor, 1.0),
+            lambda raw: points_from_pointcloud2(codec.decode_pointcloud2(raw)),
+        ),
+        "CompressedImage (640x480 JPEG)": (
+            codec.encode_compressed_image(camera_jpeg(), 1.0),
+            lambda raw: decode_camera_frame(raw, codec),
+        ),
+        "Odometry": (codec.encode_odometry(1.0, 1.0, 2.0, 0.3, 0.5, 0.1), codec.decode_odometry),
+        "Twist": (codec.encode_twist(0.5, 0.1), codec.decode_twist),
+    }
+    print(f"{ros} wire, per message:")
+    for name, (raw, decode) in samples.items():
+        times = []
+        for _ in range(repetitions):
+            start = time.perf_counter()
+            decode(raw)
+            times.append(time.perf_counter() - start)
+        summary(f"  decode {name}, {len(raw)} bytes", times, "")
+    encodes = []
+    for _ in range(repetitions):
+        start = time.perf_counter()
+        codec.encode_twist(0.5, 0.1)
+        encodes.append(time.perf_counter() - start)
+    summary("  encode the cmd_vel Twist", encodes, "")
+
+
 def run_mode(network: Network, folder: Path, cloud: np.ndarray, args: argparse.Namespace) -> dict:
     """One runtime process and its peers on ``network``; the figures of this mode by name."""
     reps = 0.3 if args.quick else 1.0
@@ -305,23 +356,25 @@ def main() -> None:
         "--load", type=int, default=0, metavar="N", help="busy processes during the jitter runs"
     )
     parser.add_argument("--mode", choices=["both", "logins", "local"], default="both")
+    parser.add_argument("--ros", choices=WIRE_NAMES, default=DEFAULT_WIRE, help="the robot wire")
     args = parser.parse_args()
     cloud = vlp16_cloud()
     load = ", ".join(f"{value:.1f}" for value in os.getloadavg())
     print(
-        f"policy runtime benchmark (loopback, {len(cloud)}-point cloud; "
+        f"policy runtime benchmark (loopback, {args.ros} wire, {len(cloud)}-point cloud; "
         f"{os.cpu_count()} CPUs, load average {load})"
     )
     bench_classical(cloud, int(200 * (0.3 if args.quick else 1.0)))
+    bench_decode(args.ros, cloud, int(300 * (0.3 if args.quick else 1.0)))
     folder = Path(tempfile.mkdtemp(prefix="nzb-", dir="/tmp"))
     results = {}
     try:
         for mode in ("local", "logins") if args.mode == "both" else (args.mode,):
             endpoint = f"unixsock-stream/{folder / f'{mode}.sock'}"
             network = (
-                Network.with_logins(folder / "zenoh", endpoint)
+                Network.with_logins(folder / "zenoh", endpoint, ros=args.ros)
                 if mode == "logins"
-                else Network(endpoint)
+                else Network(endpoint, ros=args.ros)
             )
             results[mode] = run_mode(network, folder, cloud, args)
     finally:

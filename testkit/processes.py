@@ -17,6 +17,7 @@ from typing import Any
 import httpx
 import zenoh
 
+from policy_runtime.protocol.ros_keys import DEFAULT_WIRE, WireName
 from policy_runtime.protocol.zenoh_access import (
     DICTIONARY_FILE,
     Robot,
@@ -42,26 +43,32 @@ def wait_for(condition: Callable[[], Any], timeout: float, what: str) -> Any:
 @dataclass(frozen=True)
 class Network:
     """How each process joins zenoh: with its own login, as the demo and a lab do, or (``folder``
-    None) local-only without authentication, which benchmarks compare against."""
+    None) local-only without authentication, which benchmarks compare against; and the robot
+    wire that the runtime and the simulator speak (the access list grants its keys)."""
 
     endpoint: str
     robot_id: str = "jackal1"
     folder: Path | None = None
+    ros: WireName = DEFAULT_WIRE
 
     @classmethod
-    def with_logins(cls, folder: Path, endpoint: str, robot_id: str = "jackal1") -> Network:
-        write_demo_configs(folder, Robot(robot_id), endpoint)
-        return cls(endpoint, robot_id, folder)
+    def with_logins(
+        cls, folder: Path, endpoint: str, robot_id: str = "jackal1", ros: WireName = DEFAULT_WIRE
+    ) -> Network:
+        write_demo_configs(folder, Robot(robot_id, ros=ros), endpoint)
+        return cls(endpoint, robot_id, folder, ros)
 
     def runtime_args(self) -> list[str]:
+        wire = ["--ros", self.ros]
         if self.folder is None:
-            return ["--local", "--listen", self.endpoint]
-        return ["--zenoh-config", str(self.folder / "runtime.json5")]
+            return ["--local", "--listen", self.endpoint, *wire]
+        return ["--zenoh-config", str(self.folder / "runtime.json5"), *wire]
 
     def sim_args(self) -> list[str]:
+        wire = ["--ros", self.ros]
         if self.folder is None:
-            return ["--local", "--connect", self.endpoint]
-        return ["--zenoh-config", str(self.folder / "sim.json5")]
+            return ["--local", "--connect", self.endpoint, *wire]
+        return ["--zenoh-config", str(self.folder / "sim.json5"), *wire]
 
     def service_env(self) -> dict[str, str]:
         if self.folder is None:

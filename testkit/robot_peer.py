@@ -1,7 +1,9 @@
-"""A scripted robot on zenoh, for tests: real CDR sensor streams in, every cmd_vel recorded.
+"""A scripted robot on zenoh, for tests: real sensor streams in, every cmd_vel recorded.
 
-It stands where a Jackal behind zenoh-bridge-ros2dds (or the simulator) stands: it publishes
-PointCloud2, CompressedImage, Odometry and move_base Twists on the robot keys, records every
+It stands where a Jackal (or the simulator) stands, on any robot wire (``ros``: behind
+zenoh-bridge-ros2dds by default, behind zenoh-bridge-ros1, or a ROS 2 node on rmw_zenoh, with
+that wire's keys, bytes and tokens, :mod:`policy_runtime.wires`): it publishes PointCloud2,
+CompressedImage, Odometry and move_base Twists on the robot keys, records every
 Twist the runtime sends on ``cmd_vel`` with its monotonic arrival time, and records the runtime's
 plans, status and events. It can also play a minimal robot: odometry that integrates the received
 commands, and a LiDAR that sees a fixed world from the current pose. Control-plane helpers send
@@ -42,11 +44,22 @@ from policy_runtime import rosmsg
 from policy_runtime.protocol import SERVICE_TOKEN, Event, Keys, RuntimeStatus, decode, key
 from policy_runtime.protocol.zenoh_access import DATA_TOPICS
 from policy_runtime.protocol.zenoh_config import loopback_config
+from policy_runtime.wires import DEFAULT_WIRE, Publisher, WireName, wire
 
 T = TypeVar("T")
 
 LIDAR_HEIGHT_M = 0.35  # the runtime's default mount: velodyne at (0, 0, 0.35) on base_link
 DEFAULT_TOPICS = DATA_TOPICS
+TYPES = {
+    "lidar": rosmsg.POINTCLOUD2,
+    "image": rosmsg.COMPRESSED_IMAGE,
+    "odom": rosmsg.ODOMETRY,
+    "external_cmd": rosmsg.TWIST,
+    "cmd_vel": rosmsg.TWIST,
+    "plan": rosmsg.PATH,
+}
+"""The ROS type of each robot topic."""
+NODE_NAME = "robot_peer"
 
 
 @dataclass(frozen=True)
@@ -135,12 +148,17 @@ class RobotPeer:
         topics: dict[str, str] | None = None,
         service: bool = True,
         zenoh_config: zenoh.Config | None = None,
+        ros: WireName = DEFAULT_WIRE,
+        ros_domain: int = 0,
     ) -> None:
         """``zenoh_config`` replaces the isolated loopback client config of ``endpoint``."""
         endpoints = [endpoint] if isinstance(endpoint, str) else list(endpoint)
         self.keys = Keys(robot_id)
         self.topics = {**DEFAULT_TOPICS, **(topics or {})}
         self.namespace = namespace.strip("/")
+        self.wire = wire(ros, namespace=self.namespace, domain=ros_domain)
+        self.codec = self.wire.codec
+        self._publishers: dict[str, Publisher] = {}
         self.pose = Pose()
         self._lock = threading.RLock()
         self._commands: list[Command] = []
@@ -156,14 +174,22 @@ class RobotPeer:
         if zenoh_config is None:
             zenoh_config = zenoh.Config.from_json5(loopback_config(connect=endpoints))
         self.session = zenoh.open(zenoh_config)
+        self.ros = self.wire.open(self.session, NODE_NAME)
         try:
+            for role, on_sample in (("cmd_vel", self._on_cmd), ("plan", self._on_plan)):
+                subscriber = self.ros.subscriber(
+                    self.topics[role], TYPES[role], zenoh.handlers.FifoChannel(4096)
+                )
+                self._read(subscriber, on_sample)
             for key_expr, on_sample in (
-                (self.robot_key("cmd_vel"), self._on_cmd),
-                (self.robot_key("plan"), self._on_plan),
                 (self.keys.events, self._on_event),
                 (self.keys.status, self._on_status),
             ):
-                self._subscribers.append(self._record(key_expr, on_sample))
+                subscriber = self.session.declare_subscriber(
+                    key_expr, zenoh.handlers.FifoChannel(4096)
+                )
+                self._subscribers.append(subscriber)
+                self._read(subscriber, on_sample)
             if service:  # after the subscribers, as the service does: resent events are heard
                 self.declare_service()
         except BaseException:
@@ -189,12 +215,17 @@ class RobotPeer:
     # --- keys and raw publishing ------------------------------------------------------------
 
     def robot_key(self, role: str) -> str:
-        topic = self.topics[role]
-        return f"{self.namespace}/{topic}" if self.namespace else topic
+        """The zenoh key of topic ``role`` on the peer's wire."""
+        return self.wire.key(self.topics[role], TYPES[role])
 
     def publish_raw(self, role: str, payload: bytes) -> None:
-        """Put any bytes (malformed ones too) on the key of topic ``role``."""
-        self.session.put(self.robot_key(role), payload)
+        """Put any bytes (malformed ones too) on topic ``role``, as the wire publishes."""
+        with self._lock:
+            publisher = self._publishers.get(role)
+            if publisher is None:
+                publisher = self.ros.publisher(self.topics[role], TYPES[role])
+                self._publishers[role] = publisher
+        publisher.put(payload)
 
     # --- sensors ----------------------------------------------------------------------------
 
@@ -209,7 +240,7 @@ class RobotPeer:
             angles = np.linspace(-math.pi, math.pi, 360, endpoint=False)
             points = np.stack((20 * np.cos(angles), 20 * np.sin(angles), np.full(360, 1.0)), 1)
         sensor = np.asarray(points, dtype=np.float64) - (0.0, 0.0, LIDAR_HEIGHT_M)
-        return rosmsg.encode_pointcloud2(sensor, time.time(), "velodyne")
+        return self.codec.encode_pointcloud2(sensor, time.time(), "velodyne")
 
     def _world_to_base(self, world: np.ndarray) -> np.ndarray:
         with self._lock:
@@ -221,7 +252,7 @@ class RobotPeer:
     def odom_payload(self) -> bytes:
         with self._lock:
             p = Pose(**vars(self.pose))
-        return rosmsg.encode_odometry(time.time(), p.x, p.y, p.yaw, p.v, p.omega)
+        return self.codec.encode_odometry(time.time(), p.x, p.y, p.yaw, p.v, p.omega)
 
     def publish_cloud(
         self, points: np.ndarray | None = None, world: np.ndarray | None = None
@@ -233,7 +264,7 @@ class RobotPeer:
 
     def publish_image(self, jpeg: bytes | None = None) -> None:
         data = jpeg if jpeg is not None else tiny_jpeg()
-        self.publish_raw("image", rosmsg.encode_compressed_image(data, time.time()))
+        self.publish_raw("image", self.codec.encode_compressed_image(data, time.time()))
 
     def stream_lidar(
         self,
@@ -261,11 +292,11 @@ class RobotPeer:
         return self._stream("odom", rate_hz, publish)
 
     def stream_image(self, rate_hz: float = 10.0, jpeg: bytes | None = None) -> Stream:
-        payload = rosmsg.encode_compressed_image(jpeg or tiny_jpeg(), time.time())
+        payload = self.codec.encode_compressed_image(jpeg or tiny_jpeg(), time.time())
         return self._stream("image", rate_hz, lambda: self.publish_raw("image", payload))
 
     def stream_move_base(self, v: float, omega: float, rate_hz: float = 10.0) -> Stream:
-        payload = rosmsg.encode_twist(v, omega)
+        payload = self.codec.encode_twist(v, omega)
         return self._stream("move_base", rate_hz, lambda: self.publish_raw("external_cmd", payload))
 
     def _stream(self, name: str, rate_hz: float, publish: Callable[[], None]) -> Stream:
@@ -284,8 +315,10 @@ class RobotPeer:
 
     # --- recorded outputs -------------------------------------------------------------------
 
-    def _record(self, key: str, on_sample: Callable[[bytes, float], None]) -> zenoh.Subscriber:
-        subscriber = self.session.declare_subscriber(key, zenoh.handlers.FifoChannel(4096))
+    def _read(
+        self, subscriber: zenoh.Subscriber, on_sample: Callable[[bytes, float], None]
+    ) -> None:
+        """Feed every sample of ``subscriber`` to ``on_sample`` from a thread of the peer's."""
         handler = subscriber.handler
 
         def read() -> None:
@@ -299,10 +332,10 @@ class RobotPeer:
                 except Exception:  # garbage on a key (a test may send any): skip it
                     self.undecodable += 1
 
-        thread = threading.Thread(target=read, name=f"peer-read-{key}", daemon=True)
+        name = f"peer-read-{subscriber.key_expr}"
+        thread = threading.Thread(target=read, name=name, daemon=True)
         thread.start()
         self._threads.append(thread)
-        return subscriber
 
     def _append(self, items: list[T], item: T) -> None:
         with self._changed:
@@ -310,11 +343,11 @@ class RobotPeer:
             self._changed.notify_all()
 
     def _on_cmd(self, payload: bytes, at: float) -> None:
-        v, omega = rosmsg.decode_twist(payload)
+        v, omega = self.codec.decode_twist(payload)
         self._append(self._commands, Command(at, v, omega))
 
     def _on_plan(self, payload: bytes, at: float) -> None:
-        self._append(self._plans, (at, rosmsg.decode_path(payload)))
+        self._append(self._plans, (at, self.codec.decode_path(payload)))
 
     def _on_event(self, payload: bytes, at: float) -> None:
         decode(payload, Event)  # only real events are recorded, so predicates may index them
@@ -454,6 +487,7 @@ class RobotPeer:
         self.drop_service()
         for subscriber in self._subscribers:
             subscriber.undeclare()
+        self.ros.close()
         for thread in self._threads:
             thread.join(timeout=2.0)
         self.session.close()

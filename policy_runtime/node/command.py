@@ -1,7 +1,8 @@
 """Run the policy runtime node that drives one robot over zenoh.
 
-The runtime subscribes to the robot's LiDAR, camera and odometry (as zenoh-bridge-ros2dds or the
-simulator publish them), hosts the planners, and publishes cmd_vel at a fixed rate, a zero Twist
+The runtime subscribes to the robot's LiDAR, camera and odometry on the robot wire of ``--ros``
+(or of the config file's ``ros``: zenoh-bridge-ros2dds by default, rmw_zenoh or
+zenoh-bridge-ros1), hosts the planners, and publishes cmd_vel at a fixed rate, a zero Twist
 whenever it is not driving. It serves the study control plane under navstudy/<robot>/ and runs
 until SIGINT or SIGTERM, when it sends a last zero Twist and closes its zenoh session.
 """
@@ -20,6 +21,7 @@ from typing import TYPE_CHECKING
 
 from policy_runtime.protocol import ROBOT_ID_PATTERN
 from policy_runtime.protocol.local_only import LOCAL_FLAG_HELP, LOCAL_LISTEN, zenoh_source
+from policy_runtime.protocol.ros_keys import add_wire_arguments
 
 if TYPE_CHECKING:  # imported for real inside run(): --help must not load torch or zenoh
     import zenoh
@@ -27,6 +29,9 @@ if TYPE_CHECKING:  # imported for real inside run(): --help must not load torch 
     from policy_runtime.node.config import RuntimeConfig
 
 log = logging.getLogger("navstudy.runtime")
+
+SIGNAL_POLL_S = 0.2
+"""How often the main thread wakes to run a signal handler that another thread received."""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -41,6 +46,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--config", metavar="YAML", help="runtime config: topics, rates, safety, planners"
     )
+    add_wire_arguments(parser, defaults=False)
     parser.add_argument(
         "--allow-untrained",
         action="store_true",
@@ -79,10 +85,10 @@ def _prepare(args: argparse.Namespace) -> tuple[RuntimeConfig, zenoh.Config, str
         raise _StartError(f"--robot: {args.robot!r} must match {ROBOT_ID_PATTERN}")
     if args.torch_threads < 1:
         raise _StartError("--torch-threads: must be at least 1")
-    from policy_runtime.node.config import ConfigError, load_config
+    from policy_runtime.node.config import ConfigError, load_config, with_wire
 
     try:
-        config = load_config(args.config)
+        config = with_wire(load_config(args.config), args.ros, args.ros_domain)
     except ConfigError as exc:  # before torch is imported: a typo is reported at once
         raise _StartError(str(exc)) from exc
     import torch
@@ -141,6 +147,10 @@ def run(args: argparse.Namespace) -> int:
         gc.collect()
         gc.freeze()
         print(f"runtime {args.robot} ready: {', '.join(node.planners)}", flush=True)
-        stop.wait()
+        # Not stop.wait() without a timeout: Linux may hand SIGTERM to any thread (zenoh's,
+        # torch's), and then nothing wakes the main thread to run the handler: stops under load
+        # hung for good that way (bench_runtime). Waking up now and then runs it.
+        while not stop.wait(SIGNAL_POLL_S):
+            pass
         log.info("signal received: stopping")
     return 0

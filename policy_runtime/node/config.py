@@ -8,6 +8,7 @@ typo in a safety limit must not be silently ignored on a robot.
 
 Example::
 
+    ros: ros2dds                    # the robot wire: ros2dds, rmw_zenoh or ros1
     bridge_namespace: bot1          # robot keys become bot1/velodyne_points, bot1/cmd_vel, ...
     control_rate_hz: 10
     safety: {max_speed_mps: 0.8, stop_distance_m: 0.6, service_loss_s: 2.0}
@@ -18,6 +19,12 @@ Example::
       move_base: {kind: classical, max_speed_mps: 0.7}
       external: {kind: external}
       idle: {kind: idle}
+
+``ros`` picks the robot wire (:mod:`policy_runtime.wires`): ``ros2dds`` (zenoh-bridge-ros2dds,
+the default), ``rmw_zenoh`` (ROS 2 nodes on rmw_zenoh; ``ros_domain`` is their ROS domain id,
+default 0) or ``ros1`` (zenoh-bridge-ros1). ``bridge_namespace`` is the bridge's namespace, or on
+rmw_zenoh the robot's ROS namespace; topic names are ROS names without the leading ``/`` on
+every wire.
 
 ``safety.service_loss_s`` (default 2 s) is how long a running trial outlives the study service:
 when no service liveliness token (``navstudy/service``) has been present for longer than that,
@@ -35,8 +42,10 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from policy_runtime.protocol import MODALITIES, Modality
+from policy_runtime.protocol.ros_keys import DEFAULT_WIRE, MAX_DOMAIN_ID, WireName, ros2dds_key
 from policy_runtime.protocol.zenoh_access import DATA_TOPICS
 from policy_runtime.transforms import pose_matrix
+from policy_runtime.wires import Wire, wire
 
 MAX_CONTROL_RATE_HZ = 20.0
 
@@ -50,7 +59,7 @@ class _Section(BaseModel):
 
 
 class Topics(_Section):
-    """Robot topic names as zenoh-bridge-ros2dds maps them (leading ``/`` dropped)."""
+    """Robot topic names, ROS names without their leading ``/``."""
 
     lidar: str = DATA_TOPICS["lidar"]
     image: str = DATA_TOPICS["image"]
@@ -175,6 +184,8 @@ def _default_planners() -> dict[str, PlannerConfig]:
 class RuntimeConfig(_Section):
     """The whole runtime configuration; see the module docstring for the YAML form."""
 
+    ros: WireName = DEFAULT_WIRE
+    ros_domain: int = Field(0, ge=0, le=MAX_DOMAIN_ID)
     bridge_namespace: str = ""
     topics: Topics = Topics()
     control_rate_hz: float = Field(10.0, ge=1.0, le=MAX_CONTROL_RATE_HZ)
@@ -229,8 +240,13 @@ class RuntimeConfig(_Section):
         return next(n for n, p in self.planners.items() if isinstance(p, IdlePlannerConfig))
 
     def robot_key(self, topic: str) -> str:
-        """The zenoh key of a robot topic: the bridge namespace as prefix, if any."""
-        return f"{self.bridge_namespace}/{topic}" if self.bridge_namespace else topic
+        """The zenoh-bridge-ros2dds key of a robot topic: the bridge namespace as prefix, if any
+        (the other wires' keys carry the type as well: :meth:`wire`)."""
+        return ros2dds_key(self.bridge_namespace, topic)
+
+    def wire(self) -> Wire:
+        """The robot wire this configuration names, for its namespace and domain."""
+        return wire(self.ros, namespace=self.bridge_namespace, domain=self.ros_domain)
 
     def modality(self, name: str) -> Modality:
         """The modality of learned planner ``name`` (its own field, else its name, which the
@@ -278,6 +294,15 @@ def load_config(path: str | Path | None) -> RuntimeConfig:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
     config = parse_config(data, str(path))
     return with_checkpoints_relative_to(config, path.parent)
+
+
+def with_wire(config: RuntimeConfig, ros: WireName | None, domain: int | None) -> RuntimeConfig:
+    """``config`` with the command line's ``--ros`` and ``--ros-domain`` over the file's, where
+    given (argparse has checked them against the same choices and bounds)."""
+    update = {
+        name: value for name, value in (("ros", ros), ("ros_domain", domain)) if value is not None
+    }
+    return config.model_copy(update=update) if update else config
 
 
 def with_checkpoints_relative_to(config: RuntimeConfig, folder: Path) -> RuntimeConfig:

@@ -84,7 +84,8 @@ NO_SERVICE = "trial: the study service is not present (no liveliness token on na
 
 @dataclass(frozen=True)
 class Outputs:
-    """Where the loop publishes: raw bytes to the four output keys."""
+    """Where the loop publishes: raw bytes to the four output keys (cmd_vel and the plan in the
+    robot wire's bytes, which the loop makes with its sensor hub's codec)."""
 
     cmd_vel: Callable[[bytes], None]
     plan: Callable[[bytes], None]
@@ -392,7 +393,7 @@ class ControlLoop:
         self._send(verdict.v, verdict.omega)
         self._late_s.append(time.monotonic() - deadline)
         if plan.waypoints is not None:
-            self.outputs.plan(rosmsg.encode_path(plan.waypoints, time.time()))
+            self.outputs.plan(self.hub.codec.encode_path(plan.waypoints, time.time()))
         if now >= self._next_status:
             self._next_status = now + 1.0 / self.config.status_rate_hz
             self.outputs.status(self.status(now).to_bytes())
@@ -485,7 +486,7 @@ class ControlLoop:
         with self._send_lock:
             if self.estop:
                 v = omega = 0.0
-            self.outputs.cmd_vel(rosmsg.encode_twist(v, omega))
+            self.outputs.cmd_vel(self.hub.codec.encode_twist(v, omega))
             self.last_cmd = (v, omega)
             now = time.monotonic()
             self._sent_at.append(now)

@@ -1,5 +1,9 @@
 """The runtime node: one zenoh session, its subscriptions, publishers, queryables and threads.
 
+The robot's topics go through the configured wire (:meth:`RuntimeConfig.wire`), as one ROS node,
+:data:`NODE_NAME` (on rmw_zenoh, what ``ros2 node list`` shows); the control plane is zenoh's
+own, whatever the wire.
+
 Start order makes the liveliness token mean "ready": planners are built (checkpoints loaded),
 the encoder process holds their extractors and the control loop is ticking before
 ``navstudy/<robot>/runtime`` is declared. Close order is the reverse, ending with a zero Twist
@@ -16,6 +20,7 @@ import logging
 
 import zenoh
 
+from policy_runtime import rosmsg
 from policy_runtime.node.config import RuntimeConfig
 from policy_runtime.node.control_plane import ControlPlane
 from policy_runtime.node.encoders import EncoderThreads
@@ -28,6 +33,8 @@ from policy_runtime.protocol import Keys
 from policy_runtime.protocol.supervised import Supervisor
 
 log = logging.getLogger(__name__)
+
+NODE_NAME = "navstudy_runtime"
 
 
 class RuntimeNode:
@@ -64,7 +71,9 @@ class RuntimeNode:
         self, allow_untrained: bool, device: str, torch_threads: int, extra: dict[str, Planner]
     ) -> None:
         session, config, supervisor = self.session, self.config, self.supervisor
-        self.hub = SensorHub(session, config, supervisor)
+        self.ros = ros = config.wire().open(session, NODE_NAME)
+        self._closers.append(ros.close)
+        self.hub = SensorHub(ros, config, supervisor)
         self._closers.append(self.hub.close)
         self.planners: dict[str, PlannerEntry] = build_planners(
             config, self.hub, allow_untrained=allow_untrained, device=device
@@ -75,17 +84,12 @@ class RuntimeNode:
             self.hub, self.planners, supervisor=supervisor, torch_threads=torch_threads
         )
         self._closers.append(self.encoders.close)
-        publishers = [
-            session.declare_publisher(key)
-            for key in (
-                config.robot_key(config.topics.cmd_vel),
-                config.robot_key(config.topics.plan),
-                self.keys.status,
-                self.keys.events,
-            )
-        ]
-        self._closers.append(lambda: [p.undeclare() for p in publishers])
-        cmd_vel, plan, status, events = publishers
+        cmd_vel = ros.publisher(config.topics.cmd_vel, rosmsg.TWIST)
+        plan = ros.publisher(config.topics.plan, rosmsg.PATH)
+        status, events = (
+            session.declare_publisher(k) for k in (self.keys.status, self.keys.events)
+        )
+        self._closers.append(lambda: [p.undeclare() for p in (status, events)])
         self.service = ServiceWatch(session, supervisor)
         self._closers.append(self.service.close)
         self.loop = ControlLoop(
@@ -108,8 +112,9 @@ class RuntimeNode:
         token = session.liveliness().declare_token(self.keys.runtime)
         self._closers.append(token.undeclare)
         log.info(
-            "runtime %s up: planners %s, control %.0f Hz",
+            "runtime %s up on %s: planners %s, control %.0f Hz",
             self.robot_id,
+            ros.wire,
             ", ".join(self.planners),
             config.control_rate_hz,
         )

@@ -2,12 +2,19 @@
 # shown here with its default, except `planners`, which shows a lab set-up. Unknown fields are
 # refused; errors name the field. Units: metres, seconds, radians.
 
-# Prefix of every robot key: with "bot1" the runtime reads bot1/velodyne_points and writes
-# bot1/cmd_vel (zenoh-bridge-ros2dds with a namespace). Control-plane keys navstudy/<robot>/...
-# are not prefixed.
+# The robot wire (navstudy runtime --ros overrides it): ros2dds (a ROS 2 robot behind
+# zenoh-bridge-ros2dds), rmw_zenoh (ROS 2 nodes on rmw_zenoh, no bridge) or ros1 (a ROS 1 robot
+# behind zenoh-bridge-ros1). Control-plane keys navstudy/<robot>/... are the same on every wire.
+ros: ros2dds
+ros_domain: 0                 # rmw_zenoh: the robots' ROS_DOMAIN_ID, 0 .. 232 (--ros-domain)
+
+# The robot's namespace: with "bot1" the runtime reads /bot1/velodyne_points and writes
+# /bot1/cmd_vel: on ros2dds the bridge's namespace (keys bot1/cmd_vel), on ros1 the bridge's
+# --bridge_namespace (keys <type>/<md5>/bot1/cmd_vel; empty means the bridge's default "*"), on
+# rmw_zenoh the ROS namespace of the topics (keys <domain>/bot1/cmd_vel/<type>/<hash>).
 bridge_namespace: ""
 
-topics:                       # ROS 2 topic names as zenoh keys (no leading "/")
+topics:                       # ROS topic names without the leading "/"
   lidar: velodyne_points      # sensor_msgs/PointCloud2, subscribed
   image: image_raw/compressed # sensor_msgs/CompressedImage (JPEG/PNG), subscribed
   odom: odom                  # nav_msgs/Odometry, subscribed

@@ -1,6 +1,8 @@
 """Robot topics in: one decoding thread per subscription, the newest frame of each kept.
 
-Each subscription has a zenoh ``RingChannel(1)`` handler, so zenoh itself drops frames the
+Subscriptions are declared through the robot wire's node (:class:`~policy_runtime.wires.WireNode`),
+which names their keys, and samples are read with the wire's codec: nothing here depends on the
+wire. Each subscription has a zenoh ``RingChannel(1)`` handler, so zenoh itself drops frames the
 runtime is too slow for (a queue would only add latency), and a supervised worker thread of ours
 blocks on it: nothing runs inside zenoh's callbacks. A sample larger than its type's bound
 (:data:`policy_runtime.rosmsg.MAX_BYTES`, checked before its bytes are copied), or one that does
@@ -35,6 +37,7 @@ from policy_runtime.node.config import RuntimeConfig
 from policy_runtime.node.obstacles import obstacle_points
 from policy_runtime.perception.pointcloud import points_from_pointcloud2
 from policy_runtime.protocol.supervised import Supervisor
+from policy_runtime.wires import WireNode
 
 log = logging.getLogger(__name__)
 
@@ -49,10 +52,10 @@ MAX_IMAGE_SIDE = 8192
 _IMAGE_FORMATS = {b"\xff\xd8\xff": "JPEG", b"\x89PNG\r\n\x1a\n": "PNG"}
 
 
-def decode_camera_frame(raw: bytes) -> rosmsg.Image:
+def decode_camera_frame(raw: bytes, codec: rosmsg.Codec = rosmsg.CDR) -> rosmsg.Image:
     """A CompressedImage whose data is a JPEG or PNG of at most :data:`MAX_IMAGE_SIDE` pixels a
     side; only the image header is parsed, the pixels are left to the encoder."""
-    image = rosmsg.decode_compressed_image(raw)
+    image = codec.decode_compressed_image(raw)
     if not any(image.data.startswith(magic) for magic in _IMAGE_FORMATS):
         raise rosmsg.MessageDecodeError("CompressedImage.data: not a JPEG or PNG image")
     try:
@@ -118,10 +121,10 @@ class Latest(Generic[T]):
 class SensorHub:
     """Subscriptions to the robot's sensor topics (and the external planners' command topics)."""
 
-    def __init__(
-        self, session: zenoh.Session, config: RuntimeConfig, supervisor: Supervisor
-    ) -> None:
+    def __init__(self, ros: WireNode, config: RuntimeConfig, supervisor: Supervisor) -> None:
         self.config = config
+        self._ros = ros
+        codec = self.codec = ros.wire.codec
         self._supervisor = supervisor
         self.lidar_to_base = config.lidar.matrix()
         self.lidar: Latest[LidarFrame] = Latest()
@@ -133,37 +136,29 @@ class SensorHub:
         self._subscribers: list[zenoh.Subscriber] = []
         self._threads: list[threading.Thread] = []
         topics = config.topics
-        self._subscribe(
-            session, topics.lidar, LIDAR, rosmsg.POINTCLOUD2, self._decode_lidar, self.lidar
-        )
-        self._subscribe(
-            session, topics.image, IMAGE, rosmsg.COMPRESSED_IMAGE, decode_camera_frame, self.image
-        )
-        self._subscribe(
-            session, topics.odom, ODOM, rosmsg.ODOMETRY, rosmsg.decode_odometry, self.odom
-        )
+        camera = functools.partial(decode_camera_frame, codec=codec)
+        self._subscribe(topics.lidar, LIDAR, rosmsg.POINTCLOUD2, self._decode_lidar, self.lidar)
+        self._subscribe(topics.image, IMAGE, rosmsg.COMPRESSED_IMAGE, camera, self.image)
+        self._subscribe(topics.odom, ODOM, rosmsg.ODOMETRY, codec.decode_odometry, self.odom)
         for topic in external_topics(config):
             slot: Latest[tuple[float, float]] = Latest()
             self.external[topic] = slot
-            self._subscribe(session, topic, EXTERNAL, rosmsg.TWIST, rosmsg.decode_twist, slot)
+            self._subscribe(topic, EXTERNAL, rosmsg.TWIST, codec.decode_twist, slot)
 
     def _decode_lidar(self, raw: bytes) -> LidarFrame:
-        points = points_from_pointcloud2(raw)
+        points = points_from_pointcloud2(self.codec.decode_pointcloud2(raw))
         obstacles = obstacle_points(points, self.lidar_to_base, self.config.safety)
         return LidarFrame(points, obstacles, clearance_field(obstacles))
 
     def _subscribe(
         self,
-        session: zenoh.Session,
         topic: str,
         role: SensorRole,
         typename: str,
         decode: Callable[[bytes], T],
         slot: Latest[T],
     ) -> None:
-        subscriber = session.declare_subscriber(
-            self.config.robot_key(topic), zenoh.handlers.RingChannel(1)
-        )
+        subscriber = self._ros.subscriber(topic, typename, zenoh.handlers.RingChannel(1))
         self._subscribers.append(subscriber)
         read = functools.partial(self._read, subscriber.handler, role, typename, decode, slot)
         name = f"sensor-{role}" if role != EXTERNAL else f"sensor-{role}:{topic}"
@@ -210,7 +205,7 @@ class SensorHub:
 
     def close(self) -> None:
         for subscriber in self._subscribers:
-            subscriber.undeclare()
+            self._ros.undeclare(subscriber)
         for thread in self._threads:
             thread.join(timeout=2.0)
         slots: list[Latest[Any]] = [self.lidar, self.image, self.odom, *self.external.values()]

@@ -57,17 +57,17 @@ def points_from_pointcloud2(msg: Any | bytes | bytearray | memoryview) -> np.nda
     point_step, row_step = int(msg.point_step), int(msg.row_step)
     if height * width == 0:
         return np.empty((0, 3), dtype=np.float32)
-    dtype = _coordinate_dtype(msg)
     if row_step < width * point_step:
         raise MessageDecodeError(
             f"PointCloud2.row_step {row_step} is less than width {width} * point_step {point_step}"
         )
     data = np.asarray(msg.data, dtype=np.uint8)
     needed = (height - 1) * row_step + width * point_step
-    if data.size < needed:
+    if data.size < needed:  # checked first: a point_step past the data is past numpy's C int
         raise MessageDecodeError(
             f"PointCloud2.data has {data.size} bytes; {height}x{width} points need {needed}"
         )
+    dtype = _coordinate_dtype(msg)
     cloud = np.ndarray(
         shape=(height, width), dtype=dtype, buffer=data, strides=(row_step, point_step)
     )

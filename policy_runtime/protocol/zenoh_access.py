@@ -9,11 +9,20 @@ default-deny ``access_control`` list built here from one table, :func:`grants`. 
   ``sim/scenario``, and declares the ``navstudy/service`` token that runtimes watch;
 - ``runtime-<robot>``: that robot's policy runtime. Alone it serves the control plane and
   publishes ``cmd_vel``, the plan, ``status`` and ``events``;
-- ``robot-<robot>``: the robot's zenoh-bridge-ros2dds. It publishes the sensors and
+- ``robot-<robot>``: the robot: its zenoh-bridge-ros2dds or zenoh-bridge-ros1, or on rmw_zenoh
+  every ROS node of the robot (they share the login). It publishes the sensors and
   ``move_base/cmd_vel`` and hears ``cmd_vel`` and the plan;
 - ``sim-<robot>``: the simulator in its place, which also serves ``sim/scenario`` and publishes
   ``sim/metrics``;
 - ``observer``: subscribes to everything (a bag recorder, a dashboard), publishes nothing.
+
+A robot topic is granted as every key it can have on the robot's wire
+(:func:`~policy_runtime.protocol.ros_keys.topic_pattern`): on ROS 1 and rmw_zenoh the key also
+names the type and its md5 or hash, and a sample of another type on ``cmd_vel`` is refused all
+the same. The wires' discovery keys are granted to whoever takes part in it: rmw_zenoh's graph
+tokens (``@ros2_lv/<domain>/**``) to the runtime, the robot and the simulator (tokens name a
+session id no one knows in advance, so they cannot be tied to one identity: a graph token says
+who is there, never what moves the robot), zenoh-bridge-ros1's beacons to the robot.
 
 A key nobody is granted is refused to everyone. A new key gets its grant here in the change that
 adds it; tests check the table against the keys the code declares.
@@ -32,6 +41,14 @@ from typing import Any
 import yaml
 
 from policy_runtime.protocol import ROBOT_ID_PATTERN, SERVICE_TOKEN, Keys
+from policy_runtime.protocol.ros_keys import (
+    DEFAULT_WIRE,
+    MAX_DOMAIN_ID,
+    WIRE_NAMES,
+    WireName,
+    graph_patterns,
+    topic_pattern,
+)
 
 CONNECT_ATTEMPT_MS = 1000
 
@@ -48,7 +65,8 @@ DATA_TOPICS = {
     "cmd_vel": "cmd_vel",
     "plan": "navstudy/plan",
 }
-"""The robot's data-plane topics (zenoh keys of zenoh-bridge-ros2dds, before any namespace)."""
+"""The robot's data-plane topics (ROS names without the leading ``/``; on zenoh-bridge-ros2dds
+also their keys, before any namespace)."""
 
 DICTIONARY_FILE = "users.txt"
 
@@ -80,17 +98,24 @@ class Grant:
 
 @dataclass(frozen=True)
 class Robot:
-    """One robot of a lab: its id, the bridge namespace of its topics ("" for none) and the
-    topic names it uses where they are not :data:`DATA_TOPICS`' (a real Jackal's camera)."""
+    """One robot of a lab: its id, the bridge namespace of its topics ("" for none), the
+    topic names it uses where they are not :data:`DATA_TOPICS`' (a real Jackal's camera), its
+    wire and, on rmw_zenoh, its ROS domain."""
 
     robot_id: str
     namespace: str = ""
     topics: Mapping[str, str] = field(default_factory=dict)
+    ros: WireName = DEFAULT_WIRE
+    ros_domain: int = 0
 
     def topic(self, name: str) -> str:
+        """The key pattern of topic ``name`` on this robot's wire."""
         topic = self.topics.get(name, DATA_TOPICS[name])
-        prefix = self.namespace.strip("/")
-        return f"{prefix}/{topic}" if prefix else topic
+        return topic_pattern(self.ros, self.namespace.strip("/"), topic, self.ros_domain)
+
+    def graph(self) -> tuple[str, ...]:
+        """The discovery keys of this robot's wire (:func:`.ros_keys.graph_patterns`)."""
+        return graph_patterns(self.ros, self.ros_domain)
 
     def with_runtime_config(self, text: str) -> Robot:
         """This robot with the bridge namespace and topics of a runtime config (its YAML), so
@@ -113,8 +138,18 @@ class Robot:
                 f"robot {self.robot_id}: namespace {self.namespace!r}, but its runtime config "
                 f"says bridge_namespace {namespace!r}"
             )
+        ros = data.get("ros", DEFAULT_WIRE)
+        if ros not in WIRE_NAMES:
+            raise ValueError(f"runtime config: ros must be one of {', '.join(WIRE_NAMES)}")
+        domain = data.get("ros_domain", 0)
+        if type(domain) is not int or not 0 <= domain <= MAX_DOMAIN_ID:
+            raise ValueError(f"runtime config: ros_domain must be an integer, 0 to {MAX_DOMAIN_ID}")
         return Robot(
-            self.robot_id, namespace.strip("/"), {k: v.strip("/") for k, v in topics.items()}
+            self.robot_id,
+            namespace.strip("/"),
+            {k: v.strip("/") for k, v in topics.items()},
+            ros,
+            domain,
         )
 
 
@@ -143,6 +178,16 @@ def grants(robots: Sequence[Robot]) -> list[Grant]:
             Grant(sim, "serve", (k.sim_scenario,)),
             Grant(sim, "subscribe", (robot.topic("cmd_vel"), k.events)),
         ]
+        graph = robot.graph()
+        if robot.ros == "rmw_zenoh":  # every ROS node takes part in the graph
+            table += [
+                Grant(name, action, graph)
+                for name in (runtime, bridge, sim)
+                for action in ("declare_token", "watch_token")
+            ]
+        elif graph:  # zenoh-bridge-ros1's beacons: between bridges
+            table += [Grant(bridge, action, graph) for action in ("publish", "subscribe")]
+    rmw_graphs = sorted({g for r in robots if r.ros == "rmw_zenoh" for g in r.graph()})
     every = Keys("*")  # the service follows and controls every robot of the lab
     table += [
         Grant(SERVICE, "ask", (every.planner, every.trial, every.estop, every.sim_scenario)),
@@ -150,7 +195,7 @@ def grants(robots: Sequence[Robot]) -> list[Grant]:
         Grant(SERVICE, "watch_token", (every.runtime,)),
         Grant(SERVICE, "declare_token", (SERVICE_TOKEN,)),
         Grant(OBSERVER, "subscribe", ("**",)),
-        Grant(OBSERVER, "watch_token", ("navstudy/**",)),
+        Grant(OBSERVER, "watch_token", ("navstudy/**", *rmw_graphs)),
     ]
     return table
 
@@ -320,6 +365,20 @@ def write_demo_configs(folder: Path, robot: Robot, endpoint: str) -> dict[str, P
     }
 
 
+def bridge_plugins(robot: Robot) -> dict[str, Any]:
+    """The ``plugins`` section of a robot's login config that gives its bridge the robot's
+    namespace: zenoh-bridge-ros2dds reads ``plugins.ros2dds.namespace`` (``/ns``),
+    zenoh-bridge-ros1 ``plugins.ros1.bridge_namespace`` (``ns``; ``*`` when unset). rmw_zenoh
+    has no bridge: there the namespace is the ROS nodes' own."""
+    if not robot.namespace:
+        return {}
+    if robot.ros == "ros2dds":
+        return {"ros2dds": {"namespace": f"/{robot.namespace}"}}
+    if robot.ros == "ros1":
+        return {"ros1": {"bridge_namespace": robot.namespace}}
+    return {}
+
+
 def write_lab_configs(
     folder: Path,
     robots: Sequence[Robot],
@@ -341,11 +400,12 @@ def write_lab_configs(
             "Made by 'navstudy zenoh credentials'; run it again to add a robot.",
         )
     ]
-    namespaces = {identity("robot", robot.robot_id): robot.namespace for robot in robots}
+    bridges = {identity("robot", robot.robot_id): robot for robot in robots}
     for name in names:
         config = client_config(name, passwords[name], [router_endpoint])
-        if namespaces.get(name):  # zenoh-bridge-ros2dds reads its namespace from here
-            config["plugins"] = {"ros2dds": {"namespace": f"/{namespaces[name]}"}}
+        plugins = bridge_plugins(bridges[name]) if name in bridges else {}
+        if plugins:
+            config["plugins"] = plugins
         written.append(
             write_config(
                 folder / f"{name}.json5",

@@ -1,7 +1,9 @@
 """``navstudy sim``: a simulated Jackal (walkway, people, LiDAR, camera, odometry) on zenoh.
 
-It speaks the keys and CDR bytes of a Jackal behind zenoh-bridge-ros2dds (``velodyne_points``,
-``image_raw/compressed``, ``odom`` out; ``cmd_vel`` in; all under ``--namespace`` if given), and
+It speaks the robot wire of ``--ros`` as a Jackal on it does (``velodyne_points``,
+``image_raw/compressed``, ``odom`` out; ``cmd_vel`` in; all under ``--namespace`` if given): by
+default the keys and CDR bytes of zenoh-bridge-ros2dds, with ``--ros ros1`` those of
+zenoh-bridge-ros1, with ``--ros rmw_zenoh`` a ROS 2 node on rmw_zenoh in ``--ros-domain``; and
 the study's simulator keys ``navstudy/<robot>/sim/scenario`` (load a scenario, reset the world)
 and ``navstudy/<robot>/sim/metrics`` (ground truth of each trial, measured between the runtime's
 ``trial_started`` and ``trial_ended`` events). Stop it with Ctrl-C or SIGTERM.
@@ -23,6 +25,7 @@ from policy_runtime.protocol.local_only import (
     ZenohConfigError,
     zenoh_source,
 )
+from policy_runtime.protocol.ros_keys import add_wire_arguments
 
 POLL_S = 0.2
 
@@ -64,8 +67,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="EP",
         help=f"zenoh endpoint to connect to (with --local: default {LOCAL_LISTEN})",
     )
+    add_wire_arguments(parser)
     parser.add_argument(
-        "--namespace", default="", help="bridge namespace prefixed to the robot topics (e.g. bot1)"
+        "--namespace",
+        default="",
+        help="bridge namespace (rmw_zenoh: ROS namespace) of the robot topics (e.g. bot1)",
     )
     parser.add_argument(
         "--seed",
@@ -87,6 +93,7 @@ def run(args: argparse.Namespace) -> int:
     from policy_runtime.protocol.zenoh_config import load_config, open_session
     from policy_runtime.sim.node import SimNode
     from policy_runtime.sim.simulation import Simulation
+    from policy_runtime.wires import wire
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s sim %(levelname)s %(message)s")
     try:
@@ -117,11 +124,13 @@ def run(args: argparse.Namespace) -> int:
                 session,
                 args.robot,
                 Simulation(base_seed=args.seed),
-                namespace=args.namespace,
+                ros=wire(args.ros, namespace=args.namespace, domain=args.ros_domain),
                 realtime_factor=args.realtime_factor,
             )
             node.start()
-            print(f"sim {args.robot} ready: {', '.join(vars(node.topics).values())}", flush=True)
+            print(
+                f"sim {args.robot} ready: {', '.join(node.keys_of_topics().values())}", flush=True
+            )
             try:
                 while not stop.wait(POLL_S) and not node.stopped.is_set():
                     pass

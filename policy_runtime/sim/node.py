@@ -1,4 +1,8 @@
-"""The simulator on the wire: a Jackal behind zenoh-bridge-ros2dds, plus the study's sim keys.
+"""The simulator on the wire: a Jackal on any robot wire, plus the study's sim keys.
+
+It speaks the robot wire it is given (:mod:`policy_runtime.wires`; zenoh-bridge-ros2dds by
+default) exactly as a real robot on that wire does, as one ROS node (:data:`NODE_NAME`), so that
+the runtime has one code path for both.
 
 One thread steps the :class:`Simulation` on monotonic deadlines (fixed dt, scaled by the
 real-time factor) and, between two steps, serves everything that changes the world: scenario
@@ -43,6 +47,7 @@ from policy_runtime.protocol.supervised import Supervisor
 from policy_runtime.protocol.zenoh_access import DATA_TOPICS
 from policy_runtime.sim.metrics import TrialRecorder
 from policy_runtime.sim.simulation import Simulation
+from policy_runtime.wires import Wire, WireNode, wire
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +64,7 @@ that the two renderings never fall into the same step."""
 MAX_LAG_S = 0.25
 """Further behind its deadlines than this, the loop restarts its clock instead of racing."""
 
+NODE_NAME = "navstudy_sim"
 LIDAR_FRAME = "velodyne"
 CAMERA_FRAME = "camera"
 
@@ -80,24 +86,13 @@ def _payload(payload: zenoh.ZBytes | None, limit: int, what: str) -> bytes:
 
 @dataclass(frozen=True)
 class SimTopics:
-    """The robot data-plane keys the simulator speaks (those of a Jackal behind
-    zenoh-bridge-ros2dds), prefixed by the bridge namespace when there is one; the runtime's side
-    of them is :class:`policy_runtime.node.config.Topics`."""
+    """The robot topics the simulator speaks (those of a Jackal, :data:`DATA_TOPICS`); the
+    runtime's side of them is :class:`policy_runtime.node.config.Topics`."""
 
-    lidar: str
-    camera: str
-    odom: str
-    cmd_vel: str
-
-    @classmethod
-    def under(cls, namespace: str = "") -> SimTopics:
-        prefix = f"{namespace.strip('/')}/" if namespace.strip("/") else ""
-        return cls(
-            lidar=prefix + DATA_TOPICS["lidar"],
-            camera=prefix + DATA_TOPICS["image"],
-            odom=prefix + DATA_TOPICS["odom"],
-            cmd_vel=prefix + DATA_TOPICS["cmd_vel"],
-        )
+    lidar: str = DATA_TOPICS["lidar"]
+    camera: str = DATA_TOPICS["image"]
+    odom: str = DATA_TOPICS["odom"]
+    cmd_vel: str = DATA_TOPICS["cmd_vel"]
 
 
 class SimNode:
@@ -112,14 +107,17 @@ class SimNode:
         robot_id: str,
         sim: Simulation | None = None,
         *,
-        namespace: str = "",
+        ros: Wire | None = None,
         realtime_factor: float = 1.0,
     ) -> None:
+        """``ros`` is the robot wire (with its namespace), zenoh-bridge-ros2dds when None."""
         if realtime_factor <= 0.0:
             raise ValueError(f"realtime_factor: must be > 0, got {realtime_factor}")
         self.session = session
         self.keys = Keys(robot_id)
-        self.topics = SimTopics.under(namespace)
+        self.topics = SimTopics()
+        self.wire = ros or wire()
+        self.codec = self.wire.codec
         self.sim = sim or Simulation()
         self.realtime_factor = realtime_factor
         self.malformed = {"cmd_vel": 0, "events": 0, "scenario": 0}
@@ -137,19 +135,21 @@ class SimNode:
         after any Exception, so only e.g. SystemExit)."""
         self._thread: threading.Thread | None = None
         self._declared: list[Any] = []
+        self._ros: WireNode | None = None
 
     # --- lifecycle ---------------------------------------------------------------------------
 
     def start(self) -> None:
-        s = self.session
-        self._odom = s.declare_publisher(self.topics.odom)
-        self._lidar = s.declare_publisher(self.topics.lidar)
-        self._camera = s.declare_publisher(self.topics.camera)
+        s, topics = self.session, self.topics
+        self._ros = ros = self.wire.open(s, NODE_NAME)
+        self._odom = ros.publisher(topics.odom, rosmsg.ODOMETRY)
+        self._lidar = ros.publisher(topics.lidar, rosmsg.POINTCLOUD2)
+        self._camera = ros.publisher(topics.camera, rosmsg.COMPRESSED_IMAGE)
+        self._cmd_sub = ros.subscriber(
+            topics.cmd_vel, rosmsg.TWIST, zenoh.handlers.RingChannel(CMD_RING)
+        )
         self._metrics = s.declare_publisher(
             self.keys.sim_metrics, congestion_control=zenoh.CongestionControl.BLOCK
-        )
-        self._cmd_sub = s.declare_subscriber(
-            self.topics.cmd_vel, zenoh.handlers.RingChannel(CMD_RING)
         )
         self._events = s.declare_subscriber(
             self.keys.events, zenoh.handlers.RingChannel(EVENT_RING)
@@ -157,18 +157,22 @@ class SimNode:
         self._scenario = s.declare_queryable(
             self.keys.sim_scenario, zenoh.handlers.RingChannel(SCENARIO_RING)
         )
-        self._declared = [
-            self._cmd_sub,
-            self._events,
-            self._scenario,
-            self._odom,
-            self._lidar,
-            self._camera,
-            self._metrics,
-        ]
+        self._declared = [self._events, self._scenario, self._metrics]
         self._thread = threading.Thread(target=self._loop, name="sim-step", daemon=True)
         self._thread.start()
-        log.info("simulator up: robot %s, topics %s", self.keys.robot_id, self.topics)
+        log.info("simulator up: robot %s on %s", self.keys.robot_id, self.wire)
+
+    def keys_of_topics(self) -> dict[str, str]:
+        """The zenoh key of each robot topic on this simulator's wire."""
+        types = {
+            "lidar": rosmsg.POINTCLOUD2,
+            "camera": rosmsg.COMPRESSED_IMAGE,
+            "odom": rosmsg.ODOMETRY,
+            "cmd_vel": rosmsg.TWIST,
+        }
+        return {
+            name: self.wire.key(topic, types[name]) for name, topic in vars(self.topics).items()
+        }
 
     def close(self) -> None:
         """Stop stepping and undeclare everything (the session itself stays open)."""
@@ -179,6 +183,9 @@ class SimNode:
         for entity in self._declared:
             entity.undeclare()
         self._declared = []
+        if self._ros is not None:
+            self._ros.close()
+            self._ros = None
 
     # --- inputs ------------------------------------------------------------------------------
 
@@ -191,7 +198,7 @@ class SimNode:
         while (sample := self._cmd_sub.try_recv()) is not None:
             try:
                 rosmsg.check_size(len(sample.payload), rosmsg.TWIST)
-                v, omega = rosmsg.decode_twist(sample.payload.to_bytes())
+                v, omega = self.codec.decode_twist(sample.payload.to_bytes())
             except Exception as exc:  # rosmsg raises MessageDecodeError; anything else is a bug
                 self.malformed["cmd_vel"] += 1
                 count = self.malformed["cmd_vel"]
@@ -282,13 +289,14 @@ class SimNode:
         stamp = time.time()
         if step % ODOM_EVERY == 0:
             r = sim.robot
-            self._odom.put(rosmsg.encode_odometry(stamp, r.x, r.y, r.yaw, r.v, r.omega))
+            self._odom.put(self.codec.encode_odometry(stamp, r.x, r.y, r.yaw, r.v, r.omega))
             self.published["odom"] += 1
         if step % LIDAR_EVERY == 0:
-            self._lidar.put(rosmsg.encode_pointcloud2(sim.lidar_points(), stamp, LIDAR_FRAME))
+            self._lidar.put(self.codec.encode_pointcloud2(sim.lidar_points(), stamp, LIDAR_FRAME))
             self.published["lidar"] += 1
         if step % CAMERA_EVERY == CAMERA_PHASE:
-            self._camera.put(rosmsg.encode_compressed_image(sim.camera_jpeg(), stamp, CAMERA_FRAME))
+            jpeg = sim.camera_jpeg()
+            self._camera.put(self.codec.encode_compressed_image(jpeg, stamp, CAMERA_FRAME))
             self.published["camera"] += 1
 
     def _loop(self) -> None:

@@ -140,3 +140,32 @@ def test_the_encoder_process_ends_with_the_runtime_even_mid_encode(
         if process.poll() is None:
             process.kill()
         process.communicate()
+
+
+def test_ros_options_pick_the_wire_over_the_config_file(
+    zenoh_endpoint: str, tmp_path: Path
+) -> None:
+    """``--ros`` and ``--ros-domain`` win over the file's ``ros``: the file says ros1, the
+    command line rmw_zenoh in domain 6, and a peer on that wire hears the zero Twists."""
+    refused = subprocess.run(
+        [sys.executable, "-m", "policy_runtime", "runtime", "--robot", "r1", "--ros-domain", "233"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert refused.returncode == 2 and "--ros-domain: 0 to 232, got '233'" in refused.stderr
+    process = start_configured(
+        zenoh_endpoint, tmp_path, "ros: ros1\n", "--ros", "rmw_zenoh", "--ros-domain", "6"
+    )
+    try:
+        wait_ready(process)
+        with RobotPeer(zenoh_endpoint, ros="rmw_zenoh", ros_domain=6) as robot:
+            first = robot.wait_command(lambda c: True, timeout=10.0)
+            assert (first.v, first.omega) == (0.0, 0.0)
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(timeout=15.0) == 0
+    finally:
+        if process.poll() is None:
+            process.kill()
+        process.communicate()

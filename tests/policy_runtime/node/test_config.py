@@ -15,6 +15,7 @@ from policy_runtime.node.config import (
     RuntimeConfig,
     load_config,
     parse_config,
+    with_wire,
 )
 
 EXAMPLE = """
@@ -110,6 +111,8 @@ def test_example_file_overrides_and_renames(tmp_path: Path) -> None:
             {"safety": {"obstacle_min_height_m": 1.0, "obstacle_max_height_m": 0.5}},
             "obstacle_max_height_m must be greater",
         ),
+        ({"ros": "ros3"}, "ros: Input should be 'ros2dds', 'rmw_zenoh' or 'ros1'"),
+        ({"ros_domain": 233}, "ros_domain: Input should be less than or equal to 232"),
     ],
 )
 def test_errors_name_the_field(data: dict, message: str) -> None:
@@ -132,11 +135,24 @@ def test_unreadable_and_invalid_files(tmp_path: Path) -> None:
         load_config(listed)
 
 
+def test_the_wire_comes_from_the_file_and_the_command_line_wins() -> None:
+    assert (RuntimeConfig().ros, RuntimeConfig().ros_domain) == ("ros2dds", 0)
+    config = parse_config({"ros": "rmw_zenoh", "ros_domain": 5, "bridge_namespace": "/bot1"})
+    on = config.wire()
+    assert (on.name, on.domain, on.namespace) == ("rmw_zenoh", 5, "bot1")
+    assert on.key("cmd_vel", "geometry_msgs/msg/Twist").startswith("5/bot1/cmd_vel/")
+    assert with_wire(config, None, None) is config
+    overridden = with_wire(config, "ros1", None)
+    assert (overridden.ros, overridden.ros_domain) == ("ros1", 5)
+    assert with_wire(config, None, 9).wire().domain == 9
+
+
 def test_the_shipped_example_is_valid_and_shows_the_defaults() -> None:
     path = Path(__file__).resolve().parents[3] / "policy_runtime/node/runtime.example.yaml"
     config = load_config(path)
     defaults = RuntimeConfig()
-    for section in ("topics", "safety", "lidar", "control_rate_hz", "status_rate_hz"):
+    sections = ("ros", "ros_domain", "topics", "safety", "lidar", "control_rate_hz")
+    for section in (*sections, "status_rate_hz"):
         assert getattr(config, section) == getattr(defaults, section), section
     assert list(config.planners) == ["multimodal", "lidar", "move_base", "external", "idle"]
     assert config.planners["lidar"].checkpoint == path.parent / "checkpoints/lidar.pt"

@@ -1,7 +1,10 @@
 """The runtime node on real zenoh sessions (unix socket loopback) against a scripted robot peer.
 
 The runtime runs in-process on its own threads and listens; the robot peer connects, publishes
-real CDR sensor streams and records every Twist on cmd_vel. Nothing here sleeps to wait: every
+real sensor streams and records every Twist on cmd_vel. The tests marked :data:`EVERY_WIRE` run
+on each robot wire (zenoh-bridge-ros2dds, rmw_zenoh, zenoh-bridge-ros1: sensors in, cmd_vel out
+at the control rate, the e-stop, a trial to the goal, malformed samples, namespaces); the others
+on the default wire, since nothing they check depends on it. Nothing here sleeps to wait: every
 wait is for a condition, with a deadline.
 """
 
@@ -18,25 +21,34 @@ import numpy as np
 import pytest
 import zenoh
 
-from policy_runtime import rosmsg
 from policy_runtime.node.config import parse_config
 from policy_runtime.node.node import RuntimeNode
 from policy_runtime.node.planners.base import Observation, Plan
 from policy_runtime.protocol import SERVICE_TOKEN
 from policy_runtime.protocol.zenoh_config import loopback_config
+from policy_runtime.wires import DEFAULT_WIRE, WIRE_NAMES, WireName
 from testkit.robot_peer import RobotPeer, person_points, wall_points
 
 FAST = {"control_rate_hz": 20, "safety": {"event_interval_s": 0.0}}
 RELAYED = 0.42  # the external planner's distinctive speed
+EVERY_WIRE = pytest.mark.parametrize("ros", WIRE_NAMES, indirect=True)
+"""Run a test once per robot wire (the runtime's config and the peer both speak it)."""
 
 
 @pytest.fixture
-def start_runtime(zenoh_endpoint: str) -> Iterator[Callable[..., RuntimeNode]]:
+def ros(request: pytest.FixtureRequest) -> WireName:
+    """The robot wire of the test: :data:`EVERY_WIRE`'s parameter, else the default."""
+    return getattr(request, "param", DEFAULT_WIRE)
+
+
+@pytest.fixture
+def start_runtime(zenoh_endpoint: str, ros: WireName) -> Iterator[Callable[..., RuntimeNode]]:
     nodes: list[RuntimeNode] = []
 
     def start(config: dict | None = None, **kwargs: object) -> RuntimeNode:
         zenoh_config = zenoh.Config.from_json5(loopback_config(listen=[zenoh_endpoint]))
-        node = RuntimeNode("jackal1", parse_config(config or FAST), zenoh_config, **kwargs)
+        runtime_config = parse_config({"ros": ros, **(config or FAST)})
+        node = RuntimeNode("jackal1", runtime_config, zenoh_config, **kwargs)
         nodes.append(node)
         return node
 
@@ -46,11 +58,13 @@ def start_runtime(zenoh_endpoint: str) -> Iterator[Callable[..., RuntimeNode]]:
 
 
 @pytest.fixture
-def robot(start_runtime: Callable[..., RuntimeNode], zenoh_endpoint: str) -> Iterator[RobotPeer]:
+def robot(
+    start_runtime: Callable[..., RuntimeNode], zenoh_endpoint: str, ros: WireName
+) -> Iterator[RobotPeer]:
     """A peer connected to a runtime started with the FAST config (tests needing another config
     start their own runtime and peer)."""
     start_runtime()
-    with RobotPeer(zenoh_endpoint) as peer:
+    with RobotPeer(zenoh_endpoint, ros=ros) as peer:
         peer.wait_until(peer.runtime_alive, 5.0, "runtime liveliness")
         yield peer
 
@@ -68,6 +82,7 @@ def relaying(robot: RobotPeer, v: float = RELAYED, omega: float = 0.0) -> None:
     robot.wait_command(lambda c: c.v == pytest.approx(v), timeout=5.0)
 
 
+@EVERY_WIRE
 def test_idle_runtime_streams_zero_twists_at_the_control_rate(robot: RobotPeer) -> None:
     first = robot.wait_command(lambda c: True)
     robot.wait_commands(21, since=first.at)
@@ -131,6 +146,7 @@ def test_switching_is_refused_while_a_trial_runs(robot: RobotPeer) -> None:
     assert robot.switch("idle")["ok"]
 
 
+@EVERY_WIRE
 def test_estop_acts_at_once_and_latches_until_released(robot: RobotPeer) -> None:
     sensors_up(robot)
     relaying(robot)
@@ -204,13 +220,14 @@ def test_speed_and_acceleration_limits(robot: RobotPeer) -> None:
     assert max(c.v for c in later) <= 1.0 and min(c.omega for c in later) >= -1.5
 
 
+@EVERY_WIRE
 def test_goal_reached_ends_the_trial_with_telemetry(
-    start_runtime: Callable[..., RuntimeNode], zenoh_endpoint: str
+    start_runtime: Callable[..., RuntimeNode], zenoh_endpoint: str, ros: WireName
 ) -> None:
     start_runtime(
         {**FAST, "planners": {"move_base": {"kind": "classical"}, "idle": {"kind": "idle"}}}
     )
-    with RobotPeer(zenoh_endpoint) as robot:
+    with RobotPeer(zenoh_endpoint, ros=ros) as robot:
         robot.set_pose(yaw=0.3)
         robot.stream_odom(rate_hz=50, follow_commands=True)
         sensors_up(robot, world=np.concatenate((wall_points(), person_points(4.0, 2.5))))
@@ -278,13 +295,16 @@ def test_a_planner_that_raises_is_faulted_and_the_robot_gets_zero(
         assert robot.switch("idle")["ok"]
 
 
+@EVERY_WIRE
 def test_malformed_payloads_on_every_topic_are_dropped_and_counted(robot: RobotPeer) -> None:
-    no_z = rosmsg.encode_pointcloud2(np.zeros((4, 3)), 0.0).replace(b"z\x00", b"q\x00", 1)
+    codec = robot.codec
+    # the field name "z" after its length: renamed "q", on every wire's string encoding
+    no_z = codec.encode_pointcloud2(np.zeros((4, 3)), 0.0).replace(b"\x00z", b"\x00q", 1)
     bad = {
         "lidar": [b"", b"\x00\x01\x00\x00garbage", no_z],
-        "image": [b"\xff" * 7, rosmsg.encode_twist(1.0, 0.0)],
-        "odom": [b"{}", rosmsg.encode_odometry(0.0, float("nan"), 0.0, 0.0, 0.0, 0.0)],
-        "external_cmd": [b"\x00\x01\x00\x00", rosmsg.encode_twist(float("inf"), 0.0)],
+        "image": [b"\xff" * 7, codec.encode_twist(1.0, 0.0)],
+        "odom": [b"{}", codec.encode_odometry(0.0, float("nan"), 0.0, 0.0, 0.0, 0.0)],
+        "external_cmd": [b"\x00\x01\x00\x00", codec.encode_twist(float("inf"), 0.0)],
     }
     for role, payloads in bad.items():
         for count, payload in enumerate(payloads, start=1):
@@ -324,11 +344,13 @@ def test_status_reports_state_sensors_and_rates(robot: RobotPeer) -> None:
     assert 3.0 < 5 / (rates[-1] - rates[0]) < 7.5  # about 5 Hz
 
 
+@EVERY_WIRE
 def test_bridge_namespace_prefixes_every_robot_key(
-    start_runtime: Callable[..., RuntimeNode], zenoh_endpoint: str
+    start_runtime: Callable[..., RuntimeNode], zenoh_endpoint: str, ros: WireName
 ) -> None:
     start_runtime({**FAST, "bridge_namespace": "bot1"})
-    with RobotPeer(zenoh_endpoint, namespace="bot1") as robot:
+    with RobotPeer(zenoh_endpoint, namespace="bot1", ros=ros) as robot:
+        assert "bot1" in robot.robot_key("cmd_vel").split("/")
         sensors_up(robot)
         relaying(robot)
         assert robot.commands()[-1].v == pytest.approx(RELAYED)

@@ -5,8 +5,10 @@ The compose topology on loopback: a session in ``router`` mode opened from the r
 path of its password file changed), and client sessions that log in with the passwords the same
 call made, one identity each: the service, the observer and, for robot ``jackal1``, its runtime,
 its robot bridge and its simulator; plus the runtime of a second robot, ``jackal2``, whose topics
-carry the bridge namespace ``jackal2``. (Compose runs the router as zenohd; login checks and
-access control are the same zenoh code in both.)
+carry the bridge namespace ``jackal2``; and the runtime and robot of ``jackal3``, a ROS 2 robot on
+rmw_zenoh in domain 7, and of ``jackal4``, a ROS 1 robot behind zenoh-bridge-ros1 with the bridge
+namespace ``jackal4``, whose keys carry the type and its hash or md5. (Compose runs the router as
+zenohd; login checks and access control are the same zenoh code in both.)
 
 A "reaches nobody" passes just as well on a network that delivers nothing, so every such check
 comes with a positive control on the same key from the identity that may send it, and runs in an
@@ -46,16 +48,19 @@ from typing import Any
 import pytest
 import zenoh
 
+from policy_runtime import rosmsg
 from policy_runtime.protocol import SERVICE_TOKEN, Keys
 from policy_runtime.protocol.zenoh_access import (
     DICTIONARY_FILE,
     OBSERVER,
     SERVICE,
+    Robot,
     client_config,
     identity,
     parse_robot,
     write_lab_configs,
 )
+from policy_runtime.wires import wire
 from testkit.processes import free_port
 
 TIMEOUT_S = 10.0
@@ -64,8 +69,26 @@ TIMEOUT_S = 10.0
 JACKAL1, JACKAL2 = Keys("jackal1"), Keys("jackal2")
 RUNTIME, BRIDGE, SIM = (identity(role, "jackal1") for role in ("runtime", "robot", "sim"))
 RUNTIME2 = identity("runtime", "jackal2")
-IDENTITIES = (SERVICE, RUNTIME, SIM, BRIDGE, OBSERVER, RUNTIME2)
-"""Who is connected: every identity of jackal1, and jackal2's runtime."""
+RMW_ZENOH = Robot("jackal3", ros="rmw_zenoh", ros_domain=7)
+ROS1 = Robot("jackal4", namespace="jackal4", ros="ros1")
+RUNTIME3, BRIDGE3 = (identity(role, RMW_ZENOH.robot_id) for role in ("runtime", "robot"))
+RUNTIME4, BRIDGE4 = (identity(role, ROS1.robot_id) for role in ("runtime", "robot"))
+IDENTITIES = (
+    SERVICE,
+    RUNTIME,
+    SIM,
+    BRIDGE,
+    OBSERVER,
+    RUNTIME2,
+    RUNTIME3,
+    BRIDGE3,
+    RUNTIME4,
+    BRIDGE4,
+)
+"""Who is connected: every identity of jackal1, jackal2's runtime, and the runtime and the
+robot (its rmw_zenoh nodes, its ROS 1 bridge) of jackal3 and jackal4."""
+RMW_WIRE = wire(RMW_ZENOH.ros, domain=RMW_ZENOH.ros_domain)
+ROS1_WIRE = wire(ROS1.ros, namespace=ROS1.namespace)
 
 BARRIER_KEY = "navstudy/acl-test/barrier"
 """Nobody serves it and nobody may query it: the router answers at once with the final reply."""
@@ -99,7 +122,7 @@ def lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Lab]:
     # writes (see docker/compose.yaml).
     write_lab_configs(
         folder,
-        [parse_robot("jackal1"), parse_robot("jackal2=jackal2")],
+        [parse_robot("jackal1"), parse_robot("jackal2=jackal2"), RMW_ZENOH, ROS1],
         router_listen=["tcp/0.0.0.0:7447"],
         router_endpoint="tcp/zenoh-router:7447",
         dictionary_path="/etc/navstudy/zenoh/users.txt",
@@ -341,6 +364,19 @@ PUBLICATIONS: dict[str, tuple[tuple[str, ...], frozenset[str]]] = {
     JACKAL1.sim_metrics: ((SIM,), frozenset({SERVICE, OBSERVER})),
     # The second robot's commands, under its bridge namespace (its bridge is not connected).
     "jackal2/cmd_vel": ((RUNTIME2,), frozenset({OBSERVER})),
+    # rmw_zenoh: the robot's own nodes read cmd_vel and no one but the runtime may write it, in
+    # its own type or another (an attacker need not match the hash).
+    RMW_WIRE.key("cmd_vel", rosmsg.TWIST): ((RUNTIME3,), frozenset({BRIDGE3, OBSERVER})),
+    RMW_WIRE.key("cmd_vel", rosmsg.ODOMETRY): ((RUNTIME3,), frozenset({BRIDGE3, OBSERVER})),
+    RMW_WIRE.key("navstudy/plan", rosmsg.PATH): ((RUNTIME3,), frozenset({BRIDGE3, OBSERVER})),
+    RMW_WIRE.key("velodyne_points", rosmsg.POINTCLOUD2): (
+        (BRIDGE3,),
+        frozenset({RUNTIME3, OBSERVER}),
+    ),
+    # zenoh-bridge-ros1, under its namespace: the same rules on its keys.
+    ROS1_WIRE.key("cmd_vel", rosmsg.TWIST): ((RUNTIME4,), frozenset({BRIDGE4, OBSERVER})),
+    ROS1_WIRE.key("cmd_vel", rosmsg.PATH): ((RUNTIME4,), frozenset({BRIDGE4, OBSERVER})),
+    ROS1_WIRE.key("odom", rosmsg.ODOMETRY): ((BRIDGE4,), frozenset({RUNTIME4, OBSERVER})),
 }
 
 
@@ -505,3 +541,53 @@ def test_only_the_service_can_say_that_it_is_up(lab: Lab) -> None:
         watchers={RUNTIME: SERVICE_TOKEN, RUNTIME2: SERVICE_TOKEN, OBSERVER: "navstudy/**"},
         blind=(SIM, BRIDGE),
     )
+
+
+def test_only_the_rmw_zenoh_robots_nodes_and_runtime_join_its_ros_graph(lab: Lab) -> None:
+    """rmw_zenoh's graph tokens (``@ros2_lv/<domain>/...``, what ``ros2 node list`` reads) are
+    declared by the robot's nodes and its runtime, and seen by them and the observer; a token
+    that any other identity declares there is seen by no one."""
+    graph = f"@ros2_lv/{RMW_ZENOH.ros_domain}"
+
+    def token(name: str) -> str:
+        return f"{graph}/{nonce(name).decode()}/0/0/NN/%/%/{name.replace('-', '_')}"
+
+    members, watchers = (RUNTIME3, BRIDGE3), (RUNTIME3, BRIDGE3, OBSERVER)
+    keys = {name: token(name) for name in IDENTITIES if name != OBSERVER}
+    with contextlib.ExitStack() as stack:
+        for name, key in keys.items():
+            declared = lab.senders[name].liveliness().declare_token(key)
+            stack.callback(declared.undeclare)
+            settle(lab.senders[name])
+        expected = {keys[name] for name in members}
+        for name in watchers:
+            session = lab.sessions[name]
+            until(lambda s=session: expected <= set(alive(s, f"{graph}/**")), f"{name}'s graph")
+            settle(session)
+            seen = set(alive(session, f"{graph}/**")) & set(keys.values())
+            assert seen == expected, f"{name} sees {sorted(seen - expected)} in the ROS graph"
+
+
+def test_each_bridge_login_carries_the_namespace_in_its_own_plugins_words(lab: Lab) -> None:
+    def plugins(name: str) -> Any:
+        text = (lab.folder / f"{name}.json5").read_text().splitlines(keepends=True)
+        config = json.loads("".join(line for line in text if not line.lstrip().startswith("//")))
+        return config.get("plugins")
+
+    assert plugins(identity("robot", "jackal2")) == {"ros2dds": {"namespace": "/jackal2"}}
+    assert plugins(BRIDGE4) == {"ros1": {"bridge_namespace": "jackal4"}}
+    assert plugins(BRIDGE3) is None and plugins(BRIDGE) is None
+
+
+def test_a_runtime_config_gives_the_access_list_its_wire_and_domain() -> None:
+    text = "ros: rmw_zenoh\nros_domain: 7\nbridge_namespace: bot1\ntopics: {odom: odometry}\n"
+    robot = parse_robot("jackal3").with_runtime_config(text)
+    assert (robot.ros, robot.ros_domain, robot.namespace) == ("rmw_zenoh", 7, "bot1")
+    assert robot.topic("odom") == "7/bot1/odometry/*/*"
+    assert robot.graph() == ("@ros2_lv/7/**",)
+    ros1 = parse_robot("jackal4").with_runtime_config("ros: ros1\n")
+    assert (ros1.topic("cmd_vel"), ros1.graph()) == ("*/*/*/cmd_vel", ("ros1_discovery_info/**",))
+    assert parse_robot("jackal1").with_runtime_config("").topic("cmd_vel") == "cmd_vel"
+    for bad, why in (("ros: ros3", "ros must be one of"), ("ros_domain: 300", "ros_domain must")):
+        with pytest.raises(ValueError, match=why):
+            parse_robot("jackal1").with_runtime_config(bad)

@@ -1,4 +1,7 @@
-"""The simulator node end to end on a real zenoh loopback: sensors, cmd_vel, scenarios, metrics."""
+"""The simulator node end to end on a real zenoh loopback: sensors, cmd_vel, scenarios, metrics.
+
+The tests marked :data:`EVERY_WIRE` run on each robot wire: the test's client reads and writes
+the keys and bytes of that wire (:mod:`policy_runtime.wires`) as the runtime would."""
 
 from __future__ import annotations
 
@@ -34,11 +37,13 @@ from policy_runtime.protocol import (
 )
 from policy_runtime.protocol.zenoh_config import loopback_config
 from policy_runtime.sim.node import SimNode, SimTopics
+from policy_runtime.wires import DEFAULT_WIRE, WIRE_NAMES, Wire, WireName, wire
 
 ROBOT = "simtest"
 NAMESPACE = "bot1"
 KEYS = Keys(ROBOT)
-TOPICS = SimTopics.under(NAMESPACE)
+TOPICS = SimTopics()
+EVERY_WIRE = pytest.mark.parametrize("ros", WIRE_NAMES, indirect=True)
 
 
 def wait_for(condition: Callable[[], bool], timeout: float = 5.0, what: str = "condition") -> None:
@@ -57,6 +62,7 @@ class Robot:
 
     node: SimNode
     client: zenoh.Session
+    wire: Wire
     odom: list[rosmsg.Odom] = field(default_factory=list)
     clouds: list[object] = field(default_factory=list)
     images: list[rosmsg.Image] = field(default_factory=list)
@@ -68,6 +74,9 @@ class Robot:
         assert len(replies) == 1 and replies[0].ok is not None
         return decode(replies[0].ok.payload.to_bytes(), ScenarioReply | ErrorReply)
 
+    def put_cmd_vel(self, payload: bytes) -> None:
+        self.client.put(self.wire.key(TOPICS.cmd_vel, rosmsg.TWIST), payload)
+
     def next_odom(self) -> rosmsg.Odom:
         count = len(self.odom)
         wait_for(lambda: len(self.odom) > count, what="odometry")
@@ -77,29 +86,38 @@ class Robot:
         """Send one cmd_vel per odometry message (no sleeps) until ``condition`` holds."""
         deadline = time.monotonic() + 10.0
         while time.monotonic() < deadline:
-            self.client.put(TOPICS.cmd_vel, rosmsg.encode_twist(v, 0.0))
+            self.put_cmd_vel(self.wire.codec.encode_twist(v, 0.0))
             if condition(self.next_odom()):
                 return
         pytest.fail("the robot never met the condition")
 
 
 @pytest.fixture
-def robot(zenoh_endpoint: str) -> Iterator[Robot]:
+def ros(request: pytest.FixtureRequest) -> WireName:
+    """The robot wire of the test: :data:`EVERY_WIRE`'s parameter, else the default."""
+    return getattr(request, "param", DEFAULT_WIRE)
+
+
+@pytest.fixture
+def robot(zenoh_endpoint: str, ros: WireName) -> Iterator[Robot]:
     node_config = zenoh.Config.from_json5(loopback_config(listen=[zenoh_endpoint]))
     client_config = zenoh.Config.from_json5(loopback_config(connect=[zenoh_endpoint]))
+    on = wire(ros, namespace=NAMESPACE)
+    codec = on.codec
     with zenoh.open(node_config) as node_session, zenoh.open(client_config) as client:
-        node = SimNode(node_session, ROBOT, namespace=NAMESPACE)
-        robot = Robot(node, client)
+        node = SimNode(node_session, ROBOT, ros=on)
+        robot = Robot(node, client, on)
         client.declare_subscriber(
-            TOPICS.odom, lambda s: robot.odom.append(rosmsg.decode_odometry(s.payload.to_bytes()))
+            on.key(TOPICS.odom, rosmsg.ODOMETRY),
+            lambda s: robot.odom.append(codec.decode_odometry(s.payload.to_bytes())),
         )
         client.declare_subscriber(
-            TOPICS.lidar,
-            lambda s: robot.clouds.append(rosmsg.decode_pointcloud2(s.payload.to_bytes())),
+            on.key(TOPICS.lidar, rosmsg.POINTCLOUD2),
+            lambda s: robot.clouds.append(codec.decode_pointcloud2(s.payload.to_bytes())),
         )
         client.declare_subscriber(
-            TOPICS.camera,
-            lambda s: robot.images.append(rosmsg.decode_compressed_image(s.payload.to_bytes())),
+            on.key(TOPICS.camera, rosmsg.COMPRESSED_IMAGE),
+            lambda s: robot.images.append(codec.decode_compressed_image(s.payload.to_bytes())),
         )
         client.declare_subscriber(
             KEYS.sim_metrics,
@@ -114,13 +132,17 @@ def robot(zenoh_endpoint: str) -> Iterator[Robot]:
     assert node.failure is None and node.restarts() == {"sim-step": 0}
 
 
-def test_topics_follow_the_bridge_namespace():
-    assert SimTopics.under("") == SimTopics(
-        "velodyne_points", "image_raw/compressed", "odom", "cmd_vel"
-    )
-    assert SimTopics.under("/bot1/").odom == "bot1/odom"
+def test_keys_follow_the_bridge_namespace(robot: Robot):
+    assert SimTopics() == SimTopics("velodyne_points", "image_raw/compressed", "odom", "cmd_vel")
+    assert robot.node.keys_of_topics() == {
+        "lidar": "bot1/velodyne_points",
+        "camera": "bot1/image_raw/compressed",
+        "odom": "bot1/odom",
+        "cmd_vel": "bot1/cmd_vel",
+    }
 
 
+@EVERY_WIRE
 def test_sensors_arrive_as_ros_messages_at_their_rates(robot: Robot):
     odom0, images0 = len(robot.odom), len(robot.images)
     clouds0, started = len(robot.clouds), time.monotonic()
@@ -139,16 +161,18 @@ def test_sensors_arrive_as_ros_messages_at_their_rates(robot: Robot):
     assert abs(odom.stamp - time.time()) < 2.0
 
 
+@EVERY_WIRE
 def test_cmd_vel_drives_the_robot_and_silence_stops_it(robot: Robot):
     robot.drive_until(1.0, lambda odom: odom.x > 0.5)
     assert robot.odom[-1].v > 0.3 and abs(robot.odom[-1].y) < 1e-6
     wait_for(lambda: robot.odom[-1].v == 0.0, timeout=3.0, what="the cmd_vel timeout to stop it")
 
 
+@EVERY_WIRE
 def test_malformed_cmd_vel_is_counted_and_survived(robot: Robot):
-    robot.client.put(TOPICS.cmd_vel, b"\x00\x01\x00\x00garbage")
-    robot.client.put(TOPICS.cmd_vel, b"")
-    robot.client.put(TOPICS.cmd_vel, rosmsg.encode_twist(math.nan, 0.0))
+    robot.put_cmd_vel(b"\x00\x01\x00\x00garbage")
+    robot.put_cmd_vel(b"")
+    robot.put_cmd_vel(robot.wire.codec.encode_twist(math.nan, 0.0))
     wait_for(lambda: robot.node.malformed["cmd_vel"] == 3, what="three malformed commands")
     robot.drive_until(0.8, lambda odom: odom.x > 0.2)
     assert robot.node.failure is None
@@ -215,12 +239,15 @@ def test_metrics_are_published_for_the_trial_between_its_events(robot: Robot):
     assert robot.metrics.empty()  # the unknown trial got no metrics
 
 
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
-def test_the_command_exits_cleanly_on_a_stop_signal(zenoh_endpoint: str, signum: int):
-    config = zenoh.Config.from_json5(loopback_config(listen=[zenoh_endpoint]))
+def run_command(
+    endpoint: str, odom_key: str, extra: list[str], signum: int = signal.SIGTERM
+) -> tuple[str, str]:
+    """Run ``navstudy sim`` with ``extra`` arguments until its odometry arrives on
+    ``odom_key``, stop it with ``signum``; its stdout and stderr (it must exit with 0)."""
+    config = zenoh.Config.from_json5(loopback_config(listen=[endpoint]))
     with zenoh.open(config) as client:
         arrived = threading.Event()
-        client.declare_subscriber("odom", lambda _sample: arrived.set())
+        client.declare_subscriber(odom_key, lambda _sample: arrived.set())
         script = (
             "import argparse, sys\n"
             "from policy_runtime.sim import command\n"
@@ -228,17 +255,10 @@ def test_the_command_exits_cleanly_on_a_stop_signal(zenoh_endpoint: str, signum:
             "command.configure(parser)\n"
             "sys.exit(command.run(parser.parse_args(sys.argv[1:])))\n"
         )
-        argv = [
-            sys.executable,
-            "-c",
-            script,
-            "--robot",
-            ROBOT,
-            "--local",
-            "--connect",
-            zenoh_endpoint,
-        ]
-        process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        argv = [sys.executable, "-c", script, "--robot", ROBOT, "--local", "--connect", endpoint]
+        process = subprocess.Popen(
+            [*argv, *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
         try:
             assert arrived.wait(30.0), "the simulator never published odometry"
             process.send_signal(signum)
@@ -248,8 +268,26 @@ def test_the_command_exits_cleanly_on_a_stop_signal(zenoh_endpoint: str, signum:
                 process.kill()
                 process.wait()
     assert process.returncode == 0, stderr
+    return stdout, stderr
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_the_command_exits_cleanly_on_a_stop_signal(zenoh_endpoint: str, signum: int):
+    stdout, stderr = run_command(zenoh_endpoint, "odom", [], signum)
     assert stdout.startswith(f"sim {ROBOT} ready: velodyne_points, image_raw/compressed, odom")
     assert f"signal {int(signum)}: shutting down" in stderr
+
+
+@pytest.mark.parametrize(
+    ("ros", "namespace", "domain"), [("ros1", "bot1", 0), ("rmw_zenoh", "", 3)]
+)
+def test_the_command_speaks_the_wire_it_is_given(
+    zenoh_endpoint: str, ros: WireName, namespace: str, domain: int
+):
+    on = wire(ros, namespace=namespace, domain=domain)
+    extra = ["--ros", ros, "--namespace", namespace, "--ros-domain", str(domain)]
+    stdout, _ = run_command(zenoh_endpoint, on.key(TOPICS.odom, rosmsg.ODOMETRY), extra)
+    assert on.key(TOPICS.cmd_vel, rosmsg.TWIST) in stdout
 
 
 def test_a_load_during_a_trial_restarts_its_measurement(robot: Robot):
