@@ -163,6 +163,13 @@ def test_logins_without_the_right_credentials_are_refused_and_logged(demo: Demo)
     )
 
 
+def _put(session: zenoh.Session, key: str, payload: bytes | str) -> None:
+    """Put that waits rather than drops under congestion (data's default is to drop): a
+    forged sample lost on a loaded machine would make a refusal pass without being tested, and
+    the positive control wait for a sample that never left."""
+    session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+
+
 def test_wrong_roles_have_no_effect_and_every_refusal_is_logged(demo: Demo) -> None:
     http, network = demo.http, demo.network
     study = next(s for s in ok(http.get("/api/studies")) if s["robot_id"] == ROBOT)
@@ -207,20 +214,20 @@ def test_wrong_roles_have_no_effect_and_every_refusal_is_logged(demo: Demo) -> N
                     "mean_abs_jerk": 0.0,
                     "goal_reached": True,
                 }
-                session.put(KEYS.status, json.dumps(forged_status))
-                session.put(KEYS.events, json.dumps(forged_end))
-                session.put("navstudy/otherbot/sim/metrics", json.dumps(metrics))
-                session.put("cmd_vel", rosmsg.encode_twist(1.0, 0.5))
+                _put(session, KEYS.status, json.dumps(forged_status))
+                _put(session, KEYS.events, json.dumps(forged_end))
+                _put(session, "navstudy/otherbot/sim/metrics", json.dumps(metrics))
+                _put(session, "cmd_vel", rosmsg.encode_twist(1.0, 0.5))
             for session in (attackers["observer"], service):
-                session.put("velodyne_points", garbage_cloud)
-                session.put("cmd_vel", rosmsg.encode_twist(1.0, 0.5))
-                session.put(KEYS.status, json.dumps({**before, "estop": False}))
+                _put(session, "velodyne_points", garbage_cloud)
+                _put(session, "cmd_vel", rosmsg.encode_twist(1.0, 0.5))
+                _put(session, KEYS.status, json.dumps({**before, "estop": False}))
             # The simulator may publish its metrics, but only for a trial that ran (the service
             # refuses the rest): the scheduled second trial gets none.
-            attackers["sim-jackal1"].put(KEYS.sim_metrics, json.dumps(metrics))
+            _put(attackers["sim-jackal1"], KEYS.sim_metrics, json.dumps(metrics))
             # Positive control for the sensor keys: the robot's own identity does reach the
             # runtime, which counts the garbage.
-            attackers["sim-jackal1"].put("velodyne_points", garbage_cloud)
+            _put(attackers["sim-jackal1"], "velodyne_points", garbage_cloud)
             after = wait_for(
                 lambda: next(
                     (s for s in observer.wait_statuses(1) if s["malformed"]["lidar"] > 0), None

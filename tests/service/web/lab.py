@@ -29,6 +29,9 @@ if TYPE_CHECKING:
     from testkit.robot_peer import RobotPeer
 
 WAIT_MS = 10_000
+ANALYSIS_MS = 60_000
+"""An analysis page's first load runs the analysis (figures included): on two loaded cores that
+takes far longer than a page."""
 TABLET = {"viewport": {"width": 820, "height": 1180}, "has_touch": True, "is_mobile": True}
 """A tablet's size and touch, for the tablet's pages."""
 ACTION_BODIES = {"abort": {"reason": "emergency stop pressed"}}

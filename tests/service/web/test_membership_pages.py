@@ -11,7 +11,14 @@ import re
 
 from playwright.sync_api import Browser, Page, expect
 
-from tests.service.web.lab import Lab, api_client, csv_rows, log_in_page, new_context
+from tests.service.web.lab import (
+    ANALYSIS_MS,
+    Lab,
+    api_client,
+    csv_rows,
+    log_in_page,
+    new_context,
+)
 from tests.service.web.seed import answered_participants
 
 
@@ -61,7 +68,7 @@ def test_admin_manages_members_on_the_study_page(browser: Browser, offline_lab: 
         log_in_page(ana, "ana")
         expect(ana.get_by_role("link", name=re.compile("Frontal approach"))).to_have_count(1)
         expect(ana.locator("#members")).to_have_count(0)  # analysts do not manage members
-        ana.goto(f"/studies/{study_id}/analysis")
+        ana.goto(f"/studies/{study_id}/analysis", timeout=ANALYSIS_MS)
         expect(ana.get_by_text(f"{sheets} questionnaire responses in all")).to_be_visible()
 
         admin.get_by_role("button", name="Remove ana").click()

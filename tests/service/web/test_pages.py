@@ -15,7 +15,14 @@ from pathlib import Path
 import httpx
 from playwright.sync_api import Browser, BrowserContext, Page, expect
 
-from tests.service.web.lab import Lab, api_client, csv_rows, log_in_page, new_context
+from tests.service.web.lab import (
+    ANALYSIS_MS,
+    Lab,
+    api_client,
+    csv_rows,
+    log_in_page,
+    new_context,
+)
 from tests.service.web.seed import answered_participants
 
 PROTOCOL = """\
@@ -225,7 +232,7 @@ def analyst_page(
     try:
         page = context.new_page()
         log_in_page(page, "ana")
-        page.goto(f"/studies/{study_id}/analysis")
+        page.goto(f"/studies/{study_id}/analysis", timeout=ANALYSIS_MS)
         expect(page.get_by_text("57 questionnaire responses in all")).to_be_visible()
         figure = page.locator("#per-question-figure")
         expect(figure).to_be_visible()

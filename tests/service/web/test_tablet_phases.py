@@ -29,6 +29,7 @@ from testkit.study_http import ok
 from testkit.study_steps import CONSENT
 from tests.service.test_phases import DEMOGRAPHICS, PHASED, POST_STUDY_COMMENT
 from tests.service.web.lab import (
+    ANALYSIS_MS,
     TABLET,
     WAIT_MS,
     Lab,
@@ -494,11 +495,6 @@ def pair_from_the_runner(console: Page, code: str, tablet: Page) -> None:
     tablet.get_by_label("Pairing code").fill(pairing_code.inner_text())
     tablet.get_by_role("button", name="Connect").click()
     expect(tablet.locator("#pair-screen")).to_be_hidden()
-
-
-ANALYSIS_MS = 60_000
-"""An analysis page's first load runs the analysis (figures included): on two loaded cores that
-takes far longer than a page."""
 
 
 def downloads(analyst: Page, study_id: int) -> dict[str, str]:
