@@ -9,13 +9,14 @@ import os
 from collections.abc import Iterator
 from pathlib import Path
 
+import httpx
 import pytest
-from playwright.sync_api import Browser, sync_playwright
+from playwright.sync_api import Browser, BrowserContext, sync_playwright
 
 from policy_runtime.node.config import RuntimeConfig
 from service.settings import Settings
 from testkit.api_client import create_accounts
-from tests.service.web.lab import Lab, robot_lab
+from tests.service.web.lab import TABLET, Lab, api_client, new_context, robot_lab
 from tests.service.web.live import serve
 
 CHROMIUM = Path(os.environ.get("NAVSTUDY_CHROMIUM", "/usr/bin/chromium"))
@@ -44,6 +45,23 @@ def browser() -> Iterator[Browser]:
 def screenshots() -> Path:
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     return ARTIFACTS
+
+
+@pytest.fixture
+def exp(offline_lab: Lab) -> Iterator[httpx.Client]:
+    """The experimenter's API client on the offline lab."""
+    with api_client(offline_lab.url, "exp") as client:
+        yield client
+
+
+@pytest.fixture
+def tablet_context(browser: Browser, offline_lab: Lab) -> Iterator[BrowserContext]:
+    """A browser context the size of a tablet, with touch, on the offline lab."""
+    context = new_context(browser, offline_lab, **TABLET)
+    try:
+        yield context
+    finally:
+        context.close()
 
 
 @pytest.fixture

@@ -10,20 +10,16 @@ what is asserted is what a participant or a passer-by sees.
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
-import pytest
 from playwright.sync_api import Browser, BrowserContext, Page, expect
 
 from testkit.study_http import ok
 from testkit.study_steps import ANSWERS, CONSENT
 from tests.service.web.lab import (
-    TABLET,
     WAIT_MS,
     Lab,
-    api_client,
     labelled_study,
     log_in_page,
     new_context,
@@ -33,21 +29,6 @@ from tests.service.web.lab import (
 )
 
 WAITING = "Thank you for taking part"
-
-
-@pytest.fixture
-def exp(offline_lab: Lab) -> Iterator[httpx.Client]:
-    with api_client(offline_lab.url, "exp") as client:
-        yield client
-
-
-@pytest.fixture
-def tablet_context(browser: Browser, offline_lab: Lab) -> Iterator[BrowserContext]:
-    context = new_context(browser, offline_lab, **TABLET)
-    try:
-        yield context
-    finally:
-        context.close()
 
 
 def answer_sheet(tablet: Page, submit: str = "Submit answers") -> None:

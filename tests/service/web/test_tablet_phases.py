@@ -15,12 +15,10 @@ from __future__ import annotations
 
 import json
 import re
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import httpx
-import pytest
 from playwright.sync_api import BrowserContext, Locator, Page, Route, expect
 
 from questionnaires import Instrument, available_instruments, load_instrument, parse_instrument
@@ -30,7 +28,6 @@ from testkit.study_steps import CONSENT
 from tests.service.test_phases import DEMOGRAPHICS, PHASED, POST_STUDY_COMMENT
 from tests.service.web.lab import (
     ANALYSIS_MS,
-    TABLET,
     WAIT_MS,
     Lab,
     api_client,
@@ -59,21 +56,6 @@ FORMS_CSV = [
 
 def form_rows(rows: list[dict[str, str]]) -> list[tuple[str, ...]]:
     return [(r["phase"], r["item"], r["kind"], r["raw"], r["choice"]) for r in rows]
-
-
-@pytest.fixture
-def exp(offline_lab: Lab) -> Iterator[httpx.Client]:
-    with api_client(offline_lab.url, "exp") as client:
-        yield client
-
-
-@pytest.fixture
-def tablet_context(browser: Any, offline_lab: Lab) -> Iterator[BrowserContext]:
-    context = new_context(browser, offline_lab, **TABLET)
-    try:
-        yield context
-    finally:
-        context.close()
 
 
 def sitting(exp: httpx.Client, protocol: dict[str, Any], **enrolment: Any) -> tuple[dict, int]:
