@@ -1,6 +1,7 @@
 # Lab deployment of navstudy: a zenoh router, PostgreSQL, the service and the policy runtime.
 # The simulator joins with the `sim` profile; a lab with a real Jackal leaves it out and lets the
-# robot's zenoh-bridge-ros2dds join the router. See docker/README.md.
+# robot join the router (its zenoh-bridge-ros2dds or zenoh-bridge-ros1, or on rmw_zenoh the
+# robot's own zenoh router). The robot's wire is the runtime config's `ros`. See docker/README.md.
 #
 # Every container logs in to the router with its own identity, and the router lets each say only
 # what policy_runtime/protocol/zenoh_access.py grants it. Make the logins once (into
@@ -135,7 +136,9 @@ services:
     shm_size: 512m
     # NAVSTUDY_RUNTIME_FLAGS adds runtime flags: --allow-untrained runs learned planners without
     # their checkpoints (random weights), for trying the stack in simulation, never on a robot
-    # with people; --device cuda insists on the GPU.
+    # with people; --device cuda insists on the GPU. The robot's wire is not a flag here but the
+    # runtime config's `ros` and `ros_domain`, which the logins are made from as well: a `--ros`
+    # over the file would speak keys the access list does not grant.
     command: >-
       runtime --robot ${NAVSTUDY_ROBOT_ID:-jackal1}
       --zenoh-config /etc/navstudy/zenoh-client.json5
@@ -151,9 +154,14 @@ services:
   sim:
     <<: *runtime
     profiles: ["sim"]
+    # The simulated robot's wire (docker/README.md, "The robot's wire"): NAVSTUDY_ROS is ros2dds,
+    # rmw_zenoh or ros1, NAVSTUDY_ROS_DOMAIN rmw_zenoh's domain id. They must say what the runtime
+    # config's `ros` and `ros_domain` say: the runtime and the logins read the wire from that file
+    # (so the access list grants the keys the runtime speaks); the simulator has no such file.
     command: >-
       sim --robot ${NAVSTUDY_ROBOT_ID:-jackal1}
       --zenoh-config /etc/navstudy/zenoh-client.json5
+      --ros ${NAVSTUDY_ROS:-ros2dds} --ros-domain ${NAVSTUDY_ROS_DOMAIN:-0}
     volumes:
       - <<: *secret
         source: ./zenoh/secrets/sim-${NAVSTUDY_ROBOT_ID:-jackal1}.json5

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 import uvicorn
 
 from policy_runtime.protocol.commands import ROBOT_COMMANDS
+from policy_runtime.protocol.ros_keys import add_wire_arguments
 from service.settings import Settings
 
 if TYPE_CHECKING:  # imported where used: each command loads only what it needs
@@ -283,7 +284,9 @@ def cmd_zenoh_credentials(args: argparse.Namespace) -> int:
 def cmd_demo(args: argparse.Namespace) -> int:
     from service.demo import run_demo
 
-    return run_demo(args.port, args.data_dir, host=args.host)
+    return run_demo(
+        args.port, args.data_dir, host=args.host, ros=args.ros, ros_domain=args.ros_domain
+    )
 
 
 def _add_db_options(parser: argparse.ArgumentParser) -> None:
@@ -336,6 +339,7 @@ def _add_demo(sub: Commands[argparse.ArgumentParser]) -> None:
     demo.add_argument("--port", type=int, default=8000)
     demo.add_argument("--host", default="127.0.0.1")
     demo.add_argument("--data-dir", type=Path, default=Path("data/demo"))
+    add_wire_arguments(demo)  # the simulated robot's wire, as the runtime and the sim take it
     demo.set_defaults(_run=cmd_demo)
 
 

@@ -3,7 +3,11 @@
 The three run as separate processes, exactly as in a lab (the runtime would run on the robot):
 the runtime listens on a loopback zenoh endpoint, the simulator and the service connect to it,
 each logging in with its own identity (passwords made on the first start, kept in
-``<data-dir>/zenoh/users.txt``, 0600), and the runtime enforces the access-control list.
+``<data-dir>/zenoh/users.txt``, 0600), and the runtime enforces the access-control list. The
+simulated robot speaks the wire of ``--ros`` (and ``--ros-domain``), which the demo hands to the
+runtime and the simulator alike and the access list grants, so that a lab can see its own robot's
+wire (ROS 1, ROS 2 with rmw_zenoh, or behind zenoh-bridge-ros2dds) drive a trial before a robot
+is there.
 Children get their own process groups, so Ctrl-C reaches only this process, which stops them
 all and waits for them (a second Ctrl-C kills them at once). A child that exits by itself (a
 runtime that crashed, say) is restarted, and the others go on: the service and the simulator
@@ -28,6 +32,7 @@ from typing import IO, cast
 import yaml
 from sqlmodel import Session, col, select
 
+from policy_runtime.protocol.ros_keys import DEFAULT_WIRE, WireName
 from policy_runtime.protocol.zenoh_access import Robot, write_demo_configs
 from service.db.engine import make_engine, upgrade
 from service.db.models import Study, User
@@ -140,11 +145,12 @@ def shown_path(path: Path) -> str:
     return str(path.relative_to(Path.cwd()) if path.is_relative_to(Path.cwd()) else path)
 
 
-def banner(url: str, slug: str, untrained: list[str], data_dir: Path) -> str:
+def banner(url: str, slug: str, untrained: list[str], data_dir: Path, ros: WireName) -> str:
     """What a user needs once the demo is up: printed last, and again on Enter."""
     untrained_note = f"untrained (no checkpoint): {', '.join(untrained)}\n" if untrained else ""
     return (
-        f"\nnavstudy demo is up: {url}/  (study '{slug}', robot '{ROBOT_ID}' simulated)\n"
+        f"\nnavstudy demo is up: {url}/  (study '{slug}', robot '{ROBOT_ID}' simulated on "
+        f"{ros})\n"
         f"log in as {DEMO_USER} / {DEMO_PASSWORD}\n"
         f"{untrained_note}"
         f"another account: navstudy user add NAME --role analyst --data-dir "
@@ -327,8 +333,32 @@ def _reads_terminal_safely() -> bool:
         return False
 
 
-def run_demo(port: int, data_dir: Path, host: str = "127.0.0.1") -> int:
-    """Run the demo until a signal; the exit status (1: it could not go on, 130: forced)."""
+def robot_commands(
+    robot: Robot, zenoh: dict[str, Path], config: Path, untrained: list[str]
+) -> tuple[list[str], list[str]]:
+    """The runtime's and the simulator's command lines: each with its login and both on the
+    robot's wire, the one the access list of ``zenoh`` grants (a process on another wire would
+    hear nothing)."""
+    wire = ["--ros", robot.ros, "--ros-domain", str(robot.ros_domain)]
+    python = [sys.executable, "-m", "policy_runtime"]
+    runtime = [*python, "runtime", "--robot", robot.robot_id, *wire]
+    runtime += ["--zenoh-config", str(zenoh["runtime"]), "--config", str(config)]
+    runtime += ["--log-level", "WARNING"]
+    if untrained:
+        runtime.append("--allow-untrained")
+    sim = [*python, "sim", "--robot", robot.robot_id, *wire, "--zenoh-config", str(zenoh["sim"])]
+    return runtime, sim
+
+
+def run_demo(
+    port: int,
+    data_dir: Path,
+    host: str = "127.0.0.1",
+    ros: WireName = DEFAULT_WIRE,
+    ros_domain: int = 0,
+) -> int:
+    """Run the demo until a signal, its robot on wire ``ros`` (``ros_domain``: rmw_zenoh's
+    domain id); the exit status (1: it could not go on, 130: forced)."""
     from service.cli import FORCED_EXIT
 
     data_dir = data_dir.resolve()
@@ -337,17 +367,12 @@ def run_demo(port: int, data_dir: Path, host: str = "127.0.0.1") -> int:
     slug = prepare_database(database_url)
     config, untrained = runtime_config(data_dir)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    zenoh = write_demo_configs(data_dir / "zenoh", Robot(ROBOT_ID), endpoint)
-    python = [sys.executable, "-m"]
+    robot = Robot(ROBOT_ID, ros=ros, ros_domain=ros_domain)
+    zenoh = write_demo_configs(data_dir / "zenoh", robot, endpoint)
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    runtime_cmd = [*python, "policy_runtime", "runtime", "--robot", ROBOT_ID]
-    runtime_cmd += ["--zenoh-config", str(zenoh["runtime"]), "--config", str(config)]
-    runtime_cmd += ["--log-level", "WARNING"]
-    if untrained:
-        runtime_cmd.append("--allow-untrained")
-    sim_cmd = [*python, "policy_runtime", "sim", "--robot", ROBOT_ID]
-    sim_cmd += ["--zenoh-config", str(zenoh["sim"])]
-    service_cmd = [*python, "service.cli", "serve", "--host", host, "--port", str(port)]
+    runtime_cmd, sim_cmd = robot_commands(robot, zenoh, config, untrained)
+    service_cmd = [sys.executable, "-m", "service.cli", "serve"]
+    service_cmd += ["--host", host, "--port", str(port)]
     service_env = {
         **env,
         "NAVSTUDY_DATABASE_URL": database_url,
@@ -362,7 +387,7 @@ def run_demo(port: int, data_dir: Path, host: str = "127.0.0.1") -> int:
         Child("service", service_cmd, service_env, b"Uvicorn running on"),
     ]
     url = f"http://{host}:{port}"
-    shown = banner(url, slug, untrained, data_dir)
+    shown = banner(url, slug, untrained, data_dir, ros)
     with Supervisor([runtime, *others]) as supervisor:
         code = 0
         try:

@@ -371,6 +371,20 @@ def test_runtime_and_simulator_commands_name_mounted_files() -> None:
             assert "--allow-untrained" not in args, "untrained planners only by explicit choice"
 
 
+def test_the_simulator_speaks_the_runtime_configs_wire() -> None:
+    """The runtime and the logins take the robot's wire from the runtime config, the simulator
+    from NAVSTUDY_ROS and NAVSTUDY_ROS_DOMAIN: with the defaults they agree, and the runtime's
+    command names no wire that would override its file (and the access list made from it)."""
+    from policy_runtime.cli import build_parser as robot_parser
+
+    sim = robot_parser().parse_args(command_args(SERVICES["sim"]))
+    config = load_runtime_config(mount_source("runtime", "/etc/navstudy/runtime.yaml"))
+    assert (sim.ros, sim.ros_domain) == (config.ros, config.ros_domain)
+    assert not {"--ros", "--ros-domain"} & set(command_args(SERVICES["runtime"]))
+    sim_command = SERVICES["sim"]["command"]
+    assert "${NAVSTUDY_ROS:-" in sim_command and "${NAVSTUDY_ROS_DOMAIN:-" in sim_command
+
+
 def dockerfile_command(path: Path) -> list[str]:
     """ENTRYPOINT and CMD of a Dockerfile in exec form, joined: what the container runs."""
     instructions = dict(dockerfile_instructions(path))

@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 
 from policy_runtime.protocol.commands import COMMANDS, GROUPS
+from policy_runtime.protocol.ros_keys import WIRE_NAMES
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("service", "policy_runtime", "analysis", "questionnaires")
@@ -53,12 +54,24 @@ RUNTIME_RULES: list[tuple[str, list[str]]] = [
     ("questionnaires", ["service", "analysis", "policy_runtime", "torch"]),
     ("policy_runtime.protocol", ["torch", "service"]),
     ("policy_runtime.protocol.commands", ["torch", "zenoh"]),
+    # the key layouts the service's access list is built from: strings only, no ROS types
+    ("policy_runtime.protocol.ros_keys", ["torch", "zenoh", "rosbags", "policy_runtime.wires"]),
     ("policy_runtime.cli", ["torch", "zenoh"]),
     ("policy_runtime.training", ["torch", "zenoh"]),
     *((module, ["torch", "zenoh"]) for module in TRAINING_COMMANDS),
     ("policy_runtime.perception", ["torch"]),
     ("policy_runtime.perception.pointcloud", ["torch", "zenoh"]),
     ("policy_runtime.rosmsg", ["torch", "zenoh"]),
+    # training reads the runtime config, which names a wire: neither may load zenoh, and a wire's
+    # module (the ROS 1 typestore, rmw_zenoh's zenoh) loads only when that wire is asked for
+    ("policy_runtime.node.config", ["torch", "zenoh"]),
+    (
+        "policy_runtime.wires",
+        ["torch", "zenoh", *(f"policy_runtime.wires.{w}" for w in WIRE_NAMES)],
+    ),
+    ("policy_runtime.wires.ros2dds", ["torch", "zenoh"]),
+    ("policy_runtime.wires.ros1", ["torch", "zenoh"]),
+    ("policy_runtime.wires.rmw_zenoh", ["torch"]),
     ("policy_runtime.node.obstacles", ["torch", "zenoh"]),
     ("policy_runtime.node.sensors", ["torch"]),
     ("policy_runtime.node.encoders", ["torch"]),
@@ -244,6 +257,32 @@ def test_each_part_imports_only_what_the_design_allows(part: str) -> None:
     assert wrong == []
 
 
+LAYERS = {
+    "policy_runtime.protocol": ("policy_runtime.protocol",),
+    "policy_runtime.wires": (
+        "policy_runtime.wires",
+        "policy_runtime.protocol",
+        "policy_runtime.rosmsg",
+    ),
+}
+"""Inside ``policy_runtime``: the protocol, which the service may import, imports nothing else of
+the runtime (its key layouts, ``ros_keys``, included: the access list must not pull in a wire);
+the wires stand on the protocol's key layouts and the ROS codec, under the node and the
+simulator that use them, and never the other way round."""
+
+
+@pytest.mark.parametrize("layer", sorted(LAYERS))
+def test_runtime_layers_import_only_the_layers_below(layer: str) -> None:
+    wrong = sorted(
+        f"{module} imports {i.target}"
+        for module in MODULES
+        if module == layer or module.startswith(f"{layer}.")
+        for i in imports_of(module)
+        if not _allowed(i.target, LAYERS[layer])
+    )
+    assert wrong == []
+
+
 def test_the_rules_refuse_what_the_design_forbids() -> None:
     assert _allowed("policy_runtime.protocol.commands", ALLOWED["service"])
     assert _allowed("policy_runtime", ALLOWED["service"])
@@ -251,3 +290,7 @@ def test_the_rules_refuse_what_the_design_forbids() -> None:
     assert not _allowed("policy_runtime.protocolx", ALLOWED["service"])
     assert not _allowed("service", ALLOWED["analysis"])
     assert not _allowed("questionnaires", ALLOWED["policy_runtime"])
+    assert _allowed("policy_runtime.protocol.ros_keys", ALLOWED["service"])
+    assert not _allowed("policy_runtime.wires", ALLOWED["service"])
+    assert not _allowed("policy_runtime.wires", LAYERS["policy_runtime.protocol"])
+    assert not _allowed("policy_runtime.node.config", LAYERS["policy_runtime.wires"])

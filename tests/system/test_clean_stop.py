@@ -22,6 +22,7 @@ import pytest
 from testkit.api_client import PASSWORD, create_accounts, token_of
 from testkit.processes import Processes, free_port, wait_for, wait_for_http
 from testkit.study_http import BENCH_PROTOCOL, ok
+from tests.system.demo_run import Demo, gone
 
 pytestmark = pytest.mark.slow
 
@@ -133,37 +134,6 @@ def test_make_demo_takes_a_port() -> None:
     assert re.search(r"navstudy demo --port 8123$", dry.stdout, re.MULTILINE), dry.stdout
 
 
-class Demo:
-    """``navstudy demo`` as a user starts it, its output in a file; killed if a test fails."""
-
-    def __init__(self, folder: Path) -> None:
-        self.port = free_port()
-        self.base = f"http://127.0.0.1:{self.port}"
-        self.data = folder / "data"
-        self.log = folder / "demo.log"
-        command = ["service.cli", "demo", "--port", str(self.port), "--data-dir", str(self.data)]
-        with self.log.open("wb") as out:
-            self.process = subprocess.Popen(
-                [sys.executable, "-m", *command],
-                stdout=out,
-                stderr=subprocess.STDOUT,
-                stdin=subprocess.PIPE,
-                env={**os.environ, "PYTHONUNBUFFERED": "1"},
-            )
-        wait_for(lambda: "navstudy demo is up" in self.text(), 180, "the demo banner")
-
-    def text(self) -> str:
-        return self.log.read_text(errors="replace")
-
-    def pids(self) -> list[int]:
-        return [int(pid) for pid in re.findall(r"demo: \w+ started \(pid (\d+)\)", self.text())]
-
-    def close(self) -> None:
-        if self.process.poll() is None:
-            self.process.kill()
-            self.process.wait()
-
-
 @pytest.fixture
 def demo(tmp_path: Path) -> Iterator[Demo]:
     running = Demo(tmp_path)
@@ -171,11 +141,6 @@ def demo(tmp_path: Path) -> Iterator[Demo]:
         yield running
     finally:
         running.close()
-
-
-def gone(pid: int) -> bool:
-    status = Path(f"/proc/{pid}/status")
-    return not status.exists() or "zombie" in status.read_text().lower()
 
 
 def test_demo_restarts_its_runtime_adds_accounts_and_stops_at_once(demo: Demo) -> None:

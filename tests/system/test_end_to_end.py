@@ -3,6 +3,13 @@
 2 participants x 2 planners (the classical planner, and a LiDAR policy running untrained) x
 2 scenarios; every trial must end on the runtime, carry the simulator's ground-truth metrics,
 and every questionnaire must appear in the tidy export.
+
+The runtime and the simulator speak each robot wire in turn (``--ros``; issue #18), with the
+logins and the access list of that wire. The whole study runs on the default wire; on the other
+two, one participant's trials of the one-person scenario (one per planner): the study logic does
+not depend on the wire, and what a wire can break (sensors in, ``cmd_vel`` and the plan out,
+refused keys) shows in one trial per planner. Measured on 2 shared cores: 67 s a wire for the
+whole study (setup included), 18 s for the short one.
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ import httpx
 import pytest
 import yaml
 
+from policy_runtime.protocol.ros_keys import DEFAULT_WIRE, WIRE_NAMES, WireName
 from testkit.api_client import create_accounts, token_of
 from testkit.processes import Network, Processes, free_port, wait_for
 from testkit.study_http import new_participant_schedule, ok
@@ -39,6 +47,8 @@ PROTOCOL = {
         {"name": "two_person", "approaches": ["diverge"]},
     ],
 }
+SHORT_PROTOCOL = {**PROTOCOL, "scenarios": PROTOCOL["scenarios"][:1]}
+"""The other wires' study: the one-person scenario alone."""
 RUNTIME_CONFIG = {
     "planners": {
         "lidar": {"kind": "learned", "modality": "lidar"},
@@ -48,12 +58,19 @@ RUNTIME_CONFIG = {
 }
 
 
+@pytest.fixture(params=WIRE_NAMES)
+def ros(request: pytest.FixtureRequest) -> WireName:
+    """The robot wire of the runtime and the simulator: each in turn."""
+    wire: WireName = request.param
+    return wire
+
+
 @pytest.fixture
-def stack(tmp_path: Path) -> Iterator[httpx.Client]:
+def stack(tmp_path: Path, ros: WireName) -> Iterator[httpx.Client]:
     url = f"sqlite:///{tmp_path / 'navstudy.db'}"
     create_accounts(url)
     network = Network.with_logins(
-        tmp_path / "zenoh", f"tcp/127.0.0.1:{free_port()}", robot_id="simbot"
+        tmp_path / "zenoh", f"tcp/127.0.0.1:{free_port()}", robot_id="simbot", ros=ros
     )
     config = tmp_path / "runtime.yaml"
     config.write_text(yaml.safe_dump(RUNTIME_CONFIG))
@@ -93,11 +110,12 @@ def stack(tmp_path: Path) -> Iterator[httpx.Client]:
         processes.close()
 
 
-def test_small_study_through_the_http_api(stack: httpx.Client) -> None:
+def test_small_study_through_the_http_api(stack: httpx.Client, ros: WireName) -> None:
     http = stack
-    study = ok(http.post("/api/studies", json={"protocol": PROTOCOL}), 201)
+    protocol, participants = (PROTOCOL, 2) if ros == DEFAULT_WIRE else (SHORT_PROTOCOL, 1)
+    study = ok(http.post("/api/studies", json={"protocol": protocol}), 201)
     answered = []
-    schedules = [new_participant_schedule(http, study["id"]) for _ in range(2)]
+    schedules = [new_participant_schedule(http, study["id"]) for _ in range(participants)]
     for schedule, others in zip(schedules, reversed(schedules), strict=True):
         partner = others[0]["participant"]  # walks beside them in the two-person trials
         for trial in schedule:
@@ -135,13 +153,14 @@ def test_small_study_through_the_http_api(stack: httpx.Client) -> None:
                 201,
             )
             answered.append(trial["id"])
-    assert len(answered) == 8
+    trials = participants * len(protocol["planners"]) * len(protocol["scenarios"])
+    assert len(answered) == trials
     classical = [
         t for t in ok(http.get(f"/api/studies/{study['id']}/trials")) if t["planner"] == "classical"
     ]
     assert any(t["end_reason"] == "goal_reached" for t in classical)
     export = http.get(f"/api/studies/{study['id']}/export.csv").text
     rows = list(csv.DictReader(io.StringIO(export)))
-    assert len(rows) == 8 * 5
+    assert len(rows) == trials * 5
     assert sorted({int(r["trial"]) for r in rows}) == sorted(answered)
     assert {r["coded"] for r in rows if r["item"] == "q2"} == {"4"}
