@@ -49,15 +49,21 @@ def average_ranks(values: np.ndarray) -> np.ndarray:
     return ranks
 
 
+def _row_ranks(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Average ranks within each row, and how many values of its row each value ties with
+    (itself included): by comparing every pair of a row's k values, which for the handful of
+    planners a study compares is far quicker than sorting row by row."""
+    less = (values[:, :, None] > values[:, None, :]).sum(axis=2)
+    equal = (values[:, :, None] == values[:, None, :]).sum(axis=2)
+    return less + 0.5 * (equal + 1), equal
+
+
 def friedman_chi2(values: np.ndarray) -> tuple[float, float]:
     """Friedman's tie-corrected chi-squared over the columns (treatments) of ``values`` (rows:
     blocks) and its p-value, computed as scipy's ``friedmanchisquare`` does."""
     n, k = values.shape
-    ranks = np.vstack([average_ranks(row) for row in values])
-    ties = 0.0
-    for row in values:
-        _, counts = np.unique(row, return_counts=True)
-        ties += float(np.sum(counts * (counts * counts - 1.0)))
+    ranks, equal = _row_ranks(values)
+    ties = float(np.sum(equal * equal - 1))  # each tie group of t adds t (t^2 - 1)
     correction = 1 - ties / (k * (k * k - 1) * n)
     rank_sums = np.sum(ranks.sum(axis=0) ** 2)
     chi2 = (12.0 / (k * n * (k + 1)) * rank_sums - 3 * n * (k + 1)) / correction
