@@ -26,8 +26,9 @@ test: $(STAMP)
 
 # The edit-and-check loop (under a minute on 2 cores, on two pytest-xdist workers): the domain
 # logic and the service's API on SQLite; no browser, no PostgreSQL, no zenoh network of
-# processes, no fuzzers. `make test` runs everything, in one process.
-FAST_TESTS := tests/test_import_boundaries.py tests/test_code_shape.py tests/questionnaires tests/policy_runtime/perception \
+# processes, no fuzzers, and not the import-boundary checks (a fresh interpreter per module:
+# about 30 s of CPU). `make test` runs everything, in one process.
+FAST_TESTS := tests/test_code_shape.py tests/questionnaires tests/policy_runtime/perception \
 	tests/analysis/test_loading.py tests/analysis/test_stats.py \
 	tests/policy_runtime/protocol/test_bounds.py tests/policy_runtime/protocol/test_zenoh_log.py \
 	tests/policy_runtime/sim/test_physics.py tests/policy_runtime/sim/test_people.py \
