@@ -22,7 +22,6 @@ from service.responses import (
     SheetKey,
     StoredResponse,
     record_once,
-    refuse_a_second_sheet,
     stored_responses,
     write_response,
 )
@@ -72,16 +71,7 @@ def _store(
             f"participant {participant.code} has trials to walk or answer: the post-study "
             "forms come after the last trial"
         )
-    refuse_a_second_sheet(db, sheet)
-    stored = write_response(
-        db,
-        sheet,
-        instrument,
-        checked,
-        language=participant.language,
-        study_id=participant.study_id,
-        actor=actor,
-    )
+    stored = write_response(db, sheet, instrument, checked, participant, actor)
     db.commit()
     return stored
 

@@ -31,13 +31,13 @@ from service.db.models import (
     ItemResponse,
     Participant,
     QuestionnaireResponse,
-    Study,
     Trial,
 )
 from service.db.models import TrialState as S
 from service.db.rows import stored_id
 from service.errors import Conflict, FieldError
 from service.phases import PER_TRIAL
+from service.studies import get_study
 from service.study_forms import checked_answers, phase_instruments
 from service.trials import get_trial, mark_responded
 
@@ -188,7 +188,7 @@ def _replay_or_refuse(
     raise refusal
 
 
-def refuse_a_second_sheet(db: Session, sheet: SheetKey) -> None:
+def _refuse_a_second_sheet(db: Session, sheet: SheetKey) -> None:
     """409 naming the stored response when the respondent has answered the sheet already."""
     query = select(QuestionnaireResponse.id).where(
         QuestionnaireResponse.participant_id == sheet.respondent_id,
@@ -209,18 +209,19 @@ def write_response(
     sheet: SheetKey,
     instrument: Instrument,
     checked: Response,
-    *,
-    language: str,
-    study_id: int,
+    respondent: Participant,
     actor: str,
 ) -> StoredResponse:
     """Add the response with its ratings (``item_response``), its other answers
-    (``item_answer``; a blank optional item has no row) and its audit event; not committed."""
+    (``item_answer``; a blank optional item has no row) and its audit event, in the
+    respondent's language and study; not committed. 409 naming the stored response when the
+    respondent has answered this sheet already."""
+    _refuse_a_second_sheet(db, sheet)
     response = QuestionnaireResponse(
         trial_id=sheet.trial_id,
         participant_id=sheet.respondent_id,
         phase=sheet.phase,
-        language=language,
+        language=respondent.language,
         instrument_id=instrument.id,
         instrument_version=instrument.version,
         idempotency_key=sheet.key,
@@ -237,7 +238,7 @@ def write_response(
         "response.recorded",
         "questionnaire_response",
         response.id,
-        study_id=study_id,
+        study_id=respondent.study_id,
         trial_id=sheet.trial_id,
         phase=sheet.phase,
         instrument=instrument.id,
@@ -328,19 +329,9 @@ def _store(
             state=trial.state,
             trial_id=trial.id,
         )
-    study = db.get(Study, trial.study_id)
-    assert study is not None, "a trial's study exists"
+    study = get_study(db, trial.study_id)
     instrument, checked = checked_answers(db, study, PER_TRIAL, instrument_id, answers)
-    refuse_a_second_sheet(db, sheet)
-    stored = write_response(
-        db,
-        sheet,
-        instrument,
-        checked,
-        language=respondent.language,
-        study_id=trial.study_id,
-        actor=actor,
-    )
+    stored = write_response(db, sheet, instrument, checked, respondent, actor)
     _respond_when_all_answered(db, trial, phase_instruments(study, PER_TRIAL), actor)
     db.commit()
     return stored
