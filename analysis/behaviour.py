@@ -29,9 +29,10 @@ import pandas as pd
 from analysis.behaviour_plots import write_figures
 from analysis.behaviour_stats import rm_corr
 from analysis.behaviour_trials import COLUMNS, OBJECTIVE, load_trials
+from analysis.choices import ERROR_BARS, check_error_bar
 from analysis.comparisons import holm
 from analysis.loading import TidyDataError
-from analysis.plotting import ERROR_BARS, FORMATS, score_label
+from analysis.plotting import FORMATS, score_label
 from analysis.report import markdown_table
 from analysis.summary import CELL, t_half_width, within_subject_intervals
 from analysis.summary import SUMMARY_COLUMNS as RATING_SUMMARY_COLUMNS
@@ -259,8 +260,7 @@ def write_behaviour(
     formats: Sequence[str] = FORMATS,
 ) -> BehaviourResult:
     """The tables and figures of :func:`behaviour_analysis` from a :func:`joined_trials`."""
-    if error_bar not in ERROR_BARS:
-        raise ValueError(f"error_bar must be one of {', '.join(ERROR_BARS)}, got {error_bar!r}")
+    check_error_bar(error_bar)
     joined, warnings = joined_trials
     measures, absent = measured(joined)
     scenarios = display_order(_order(data.scenarios, joined["scenario"]))

@@ -21,16 +21,15 @@ from typing import TYPE_CHECKING
 import pandas as pd
 
 from analysis.behaviour_trials import OBJECTIVE
+from analysis.choices import ERROR_BARS
 from analysis.plotting import (
-    DPI,
-    ERROR_BARS,
     INK,
-    SAVE_METADATA,
     PlotInput,
     draw_group,
     draw_legend,
     planner_colours,
     resolve_points,
+    save_formats,
     style_axis,
 )
 from analysis.tidy import scenario_display_name
@@ -181,9 +180,5 @@ def write_figures(
     }
     written = []
     for name, figure in figures.items():
-        for fmt in formats:
-            path = out / f"{name}.{fmt}"
-            figure.savefig(path, format=fmt, dpi=DPI, metadata=SAVE_METADATA[fmt])
-            written.append(path)
-            figure.set_layout_engine("none")  # as analysis.plotting.plot: the layout is fixed
+        written += save_formats(figure, out / name, formats)
     return written

@@ -3,6 +3,9 @@
 ``configure`` and ``run`` let the ``navstudy`` console script mount this as a sub-command;
 ``main`` makes ``python -m analysis`` the same command on a laptop without the service. Bad input
 ends with one line on stderr and exit status 2, never a traceback.
+
+The module imports only the analysis's vocabulary and its figure process at load: ``run`` starts
+that process first, so that its imports (pandas, matplotlib) run beside this one's.
 """
 
 from __future__ import annotations
@@ -10,15 +13,15 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from contextlib import nullcontext
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import pandas as pd
+from analysis.choices import DEFAULT_WILCOXON, ERROR_BARS, WILCOXON_VARIANTS
+from analysis.figure_process import FigureProcess, cores
 
-from analysis.comparisons import DEFAULT_WILCOXON, WILCOXON_VARIANTS
-from analysis.loading import TidyDataError
-from analysis.pipeline import Options, run_each
-from analysis.plotting import ERROR_BARS
-from questionnaires import Instrument, InstrumentError, load_instrument_file
+if TYPE_CHECKING:
+    from questionnaires import Instrument
 
 EXIT_BAD_INPUT = 2
 
@@ -65,6 +68,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="TRIALS.csv",
         help="the study's trial export: joins the robot's behaviour with the ratings",
     )
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        choices=(1, 2),
+        default=min(2, cores()),
+        help="2: draw the figures in a second process, beside the statistics; 1: all in this "
+        "one (default: 2 where this machine has a second core)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -73,6 +84,8 @@ def instrument_of(value: str | None) -> str | Instrument | None:
     .yml). Files are read here, on the analyst's command, never by the library's ``load``: the
     service passes it ids only."""
     if value is not None and value.endswith((".yaml", ".yml")):
+        from questionnaires import load_instrument_file
+
         return load_instrument_file(value)
     return value
 
@@ -83,25 +96,35 @@ def run(args: argparse.Namespace) -> int:
     Every file written goes to stdout, one path a line (for scripts and for the analyst who
     looks for the results), the warnings and a count of the files to stderr.
     """
-    try:
-        result = run_each(
-            args.export,
-            args.out,
-            Options(args.error_bar, args.points, args.wilcoxon, args.trials),
-            instrument=instrument_of(args.instrument),
-            planners=args.planners,
-            progress=not args.quiet,
+    with FigureProcess() if args.jobs == 2 else nullcontext() as helper:
+        # Imported once the helper runs, so that both processes import at the same time.
+        import pandas as pd
+
+        from analysis.loading import TidyDataError
+        from analysis.pipeline import Options, run_each
+        from questionnaires import InstrumentError
+
+        bad_input = (
+            TidyDataError,
+            InstrumentError,
+            pd.errors.ParserError,
+            UnicodeDecodeError,
+            OSError,
         )
-    except (
-        TidyDataError,
-        InstrumentError,
-        pd.errors.ParserError,
-        UnicodeDecodeError,
-        OSError,
-    ) as exc:
-        source = getattr(exc, "source", None) or args.export
-        print(f"navstudy analyze: error: {source}: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        try:
+            result = run_each(
+                args.export,
+                args.out,
+                Options(args.error_bar, args.points, args.wilcoxon, args.trials),
+                instrument=instrument_of(args.instrument),
+                planners=args.planners,
+                progress=not args.quiet,
+                helper=helper,
+            )
+        except bad_input as exc:
+            source = getattr(exc, "source", None) or args.export
+            print(f"navstudy analyze: error: {source}: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
     for warning in result.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     for path in result.files:

@@ -23,6 +23,7 @@ from itertools import combinations
 import numpy as np
 import pandas as pd
 
+from analysis.choices import DEFAULT_WILCOXON, check_wilcoxon
 from analysis.distributions import average_ranks, friedman_chi2, normal_sf
 from analysis.tidy import TidyData
 
@@ -45,21 +46,6 @@ TESTS_COLUMNS = [
 MIN_PAIRS = 2
 """Fewer paired participants than this cannot give a signed-rank p-value below 1."""
 
-WILCOXON_VARIANTS: dict[str, str] = {
-    "r-default": (
-        "R's wilcox.test(paired = TRUE) default: exact below 50 non-zero differences when no "
-        "|difference| is tied and none is zero, else normal-corrected"
-    ),
-    "exact": (
-        "the exact distribution of V over all sign flips of the observed ranks (conditional on "
-        "ties; R's psignrank when there are none)"
-    ),
-    "normal": "the normal approximation with tie-corrected variance, no continuity correction",
-    "normal-corrected": "the normal approximation with a continuity correction of 1/2",
-}
-"""``--wilcoxon``: how the signed-rank p-value is taken. Every variant drops zero differences
-(Wilcoxon's rule, R's and scipy's default) and ranks |d| with average ranks for ties."""
-DEFAULT_WILCOXON = "r-default"
 R_EXACT_BELOW = 50
 """R's ``wilcox.test`` is exact for fewer non-zero differences than this (and no ties, no zeros)."""
 EXACT_MAX_PAIRS = 200
@@ -255,13 +241,6 @@ def friedman_row(scenario: str, item: str, wide: pd.DataFrame) -> dict:
     chi2, p = friedman_chi2(values)
     row.update(statistic=chi2, p=p, effect_size=kendalls_w(chi2, len(complete), k))
     return row
-
-
-def check_wilcoxon(wilcoxon: str) -> None:
-    """Refuse an unknown variant with the parameter's name and the allowed values."""
-    if wilcoxon not in WILCOXON_VARIANTS:
-        allowed = ", ".join(WILCOXON_VARIANTS)
-        raise ValueError(f"wilcoxon must be one of {allowed}, got {wilcoxon!r}")
 
 
 def compare(data: TidyData, wilcoxon: str = DEFAULT_WILCOXON) -> pd.DataFrame:

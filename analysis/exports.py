@@ -8,7 +8,6 @@ and the data itself so that they cannot drift from what was exported.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 from typing import Any
@@ -115,14 +114,8 @@ def codebook(
     return written
 
 
-def parquet_available() -> bool:
-    return importlib.util.find_spec("pyarrow") is not None
-
-
-def write_parquet(data: TidyData, out_dir: str | Path) -> Path | None:
-    """``tidy.parquet`` when pyarrow is installed; None (and nothing written) otherwise."""
-    if not parquet_available():
-        return None
+def write_parquet(data: TidyData, out_dir: str | Path) -> Path:
+    """``tidy.parquet``: the tidy data with the types the analysis gave it."""
     path = Path(out_dir) / "tidy.parquet"
     data.frame.to_parquet(path, index=False)
     return path

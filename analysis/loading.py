@@ -5,8 +5,10 @@ contradicts the contract or the instrument is refused with the line (CSV) or row
 the column at fault, and gaps that the analysis can live with (a participant without data for a
 scenario or a planner, an incomplete response) become warnings that the report prints.
 
-The CSV path is the fast one: pandas' C parser with explicit dtypes (categories for ids, int64 for
-values). Only when that parse fails does a second, slower read as text find the cell to blame.
+The CSV path is the fast one: pyarrow's multi-threaded reader with explicit types (dictionaries of
+text for ids, int64 for values). Only when that parse fails does a second, slower read of every
+column as text (pandas) find the cell to blame. Both readers keep each id's exact text ("007" is not
+"7") and take only an empty cell as blank.
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.csv as pa_csv
 
 from analysis.tidy import COLUMNS, TidyData, display_order
 from questionnaires import Instrument, InstrumentError, load_instrument
@@ -33,21 +37,9 @@ ID_COLUMNS = (
     "submitted_at",
 )
 INTEGER_COLUMNS = ("repetition", "raw", "coded")
-EXACT_TEXT_COLUMNS = (
-    "study",
-    "participant",
-    "scenario",
-    "approach",
-    "planner",
-    "instrument",
-    "item",
-)
-"""Ids the analysis groups or labels by: their text must survive exactly ("007" is not "7").
-
-pandas turns category columns whose every value looks numeric into numbers; for these columns
-such a file is re-read as text. Trial and session ids only tell answers apart, so there the
-numeric reading is kept (two texts of one number would be refused as a duplicate, not merged).
-"""
+BLANK = ""
+"""The one text that reads as a missing value: "NA" or "None" may be someone's id, and a value
+column that holds them is refused with the text, not as empty."""
 _TRUE = frozenset({"true", "t", "1", "yes"})
 _FALSE = frozenset({"false", "f", "0", "no"})
 _MAX_EXAMPLES = 8
@@ -185,25 +177,53 @@ def _read_csv(path: Path) -> pd.DataFrame:
     except pd.errors.EmptyDataError as exc:
         raise TidyDataError(f"{path} is empty: expected a header line") from exc
     _require_columns(list(header.columns), str(path))
-    dtypes: dict[str, str] = {c: "category" for c in (*ID_COLUMNS, "reversed")}
     try:
+        frame = _read_typed(path)
+    except pa.ArrowException:
+        # A blank or non-integer value, a short line, bad UTF-8: read every column as text so that
+        # _coerce (or pandas' parser) can say where.
         frame = pd.read_csv(
-            path,
-            usecols=list(COLUMNS),
-            dtype={**dtypes, **dict.fromkeys(INTEGER_COLUMNS, "int64")},
-            low_memory=False,  # one pass: no per-chunk categories to merge
+            path, usecols=list(COLUMNS), dtype=str, keep_default_na=False, na_values=[BLANK]
         )
-    except (ValueError, OverflowError):
-        # A blank or non-integer value: read those columns as text so that _coerce can say where.
-        frame = pd.read_csv(
-            path, usecols=list(COLUMNS), dtype={**dtypes, **dict.fromkeys(INTEGER_COLUMNS, str)}
-        )
-    numeric = [c for c in EXACT_TEXT_COLUMNS if not _text_categories(frame[c])]
-    if numeric:
-        text = pd.read_csv(path, usecols=numeric, dtype=str, low_memory=False)
-        for column in numeric:
-            frame[column] = text[column].astype("category")
     return _coerce(frame, csv_lines)
+
+
+def _read_typed(path: Path) -> pd.DataFrame:
+    """The export with its analysis types straight from pyarrow's reader; raises on the first
+    value that does not fit them. Categories are sorted, as the text path's are, so that every
+    table downstream comes out in the same order whichever reader ran."""
+    text = pa.dictionary(pa.int32(), pa.string())
+    types = dict.fromkeys((*ID_COLUMNS, "reversed"), text) | dict.fromkeys(
+        INTEGER_COLUMNS, pa.int64()
+    )
+    table = pa_csv.read_csv(
+        path,
+        parse_options=pa_csv.ParseOptions(newlines_in_values=True),
+        convert_options=pa_csv.ConvertOptions(
+            column_types=types,
+            include_columns=list(COLUMNS),
+            null_values=[BLANK],
+            strings_can_be_null=True,
+        ),
+    )
+    if any(table.column(c).null_count for c in INTEGER_COLUMNS):
+        raise pa.ArrowInvalid("a blank integer")
+    frame = table.to_pandas(split_blocks=True)
+    for column in (*ID_COLUMNS, "reversed"):
+        frame[column] = _sorted_categories(frame[column])
+    return frame
+
+
+def _sorted_categories(values: pd.Series) -> pd.Series:
+    """``values`` with its categories in sorted order: a permutation of the codes (one numpy
+    take), where reorder_categories would look every category up again."""
+    categories = values.cat.categories
+    order = categories.argsort()
+    rank = np.empty(len(order), dtype=np.int32)
+    rank[order] = np.arange(len(order), dtype=np.int32)
+    codes = values.cat.codes.to_numpy()
+    recoded = np.where(codes < 0, codes, rank[codes])
+    return pd.Series(pd.Categorical.from_codes(recoded, categories[order]), name=values.name)
 
 
 def _text_categories(values: pd.Series) -> bool:

@@ -15,13 +15,15 @@ import pandas as pd
 from tqdm import tqdm
 
 from analysis.behaviour import joined_trials, write_behaviour
-from analysis.comparisons import DEFAULT_WILCOXON, check_wilcoxon, compare
+from analysis.choices import DEFAULT_WILCOXON, check_error_bar, check_wilcoxon
+from analysis.comparisons import compare
 from analysis.exports import codebook, write_parquet
+from analysis.figure_process import FigureJob, FigureProcess
 from analysis.index_report import write_index
+from analysis.internal_consistency import reliability
 from analysis.loading import load, load_each
 from analysis.mixed_models import fit_models
-from analysis.plotting import ERROR_BARS, figure_warnings, plot
-from analysis.reliability import reliability
+from analysis.plotting import figure_warnings, plot_input
 from analysis.report import write_report
 from analysis.result import AnalysisResult, EachResult
 from analysis.summary import summarize
@@ -35,10 +37,10 @@ STAGES = (
     "tests",
     "reliability",
     "models",
+    "exports",
     "plots",
     "behaviour",
     "report",
-    "exports",
 )
 
 
@@ -53,10 +55,7 @@ class Options:
 
     def check(self) -> None:
         """Refuse an unknown error bar or Wilcoxon variant before anything is read."""
-        if self.error_bar not in ERROR_BARS:
-            raise ValueError(
-                f"error_bar must be one of {', '.join(ERROR_BARS)}, got {self.error_bar!r}"
-            )
+        check_error_bar(self.error_bar)
         check_wilcoxon(self.wilcoxon)
 
 
@@ -75,8 +74,8 @@ def run_analysis(
     and exports.
 
     Files: summary.csv, tests.csv, reliability.csv, models.csv, per_question.{png,svg,pdf},
-    composite.{png,svg,pdf}, report.md, codebook.json, dataset_description.json and, when
-    pyarrow is installed, tidy.parquet. ``progress`` shows a tqdm bar of the stages on stderr;
+    composite.{png,svg,pdf}, report.md, codebook.json, dataset_description.json and
+    tidy.parquet. ``progress`` shows a tqdm bar of the stages on stderr;
     ``wilcoxon`` is the signed-rank variant (:data:`analysis.comparisons.WILCOXON_VARIANTS`).
     With ``trials`` (the service's trials.csv, or its frame) the robot's objective behaviour is
     joined with the ratings (:func:`analysis.behaviour.behaviour_analysis`: behaviour*.csv and
@@ -97,44 +96,52 @@ def run_each(
     instrument: str | Instrument | None = None,
     planners: Sequence[str] | None = None,
     progress: bool = True,
+    helper: FigureProcess | None = None,
 ) -> EachResult:
     """:func:`run_analysis` for each instrument of the export (:func:`load_each`), what
     ``navstudy analyze`` runs: one instrument's files go to ``out_dir`` as they always have;
     several each get a folder named after the instrument, and ``out_dir/report.md`` lists them.
-    Every instrument is read and checked before any file is written."""
+    Every instrument is read and checked before any file is written.
+
+    With a ``helper`` (:class:`analysis.figure_process.FigureProcess`, best started before
+    anything is imported) the figures are drawn in that process: the same files, sooner where
+    there is a second core.
+    """
     options.check()
     datasets = load_each(source, instrument=instrument, planners=planners)
     out = Path(out_dir)
     total = len(STAGES) * len(datasets)
     with tqdm(total=total, desc="analysis", unit="stage", disable=not progress) as bar:
         if len(datasets) == 1:
-            return EachResult([_analysed(datasets[0], out, options, bar)])
-        results = [_analysed(data, out / data.instrument.id, options, bar) for data in datasets]
+            return EachResult([_analysed(datasets[0], out, options, bar, helper)])
+        results = [
+            _analysed(data, out / data.instrument.id, options, bar, helper) for data in datasets
+        ]
     return EachResult(results, write_index(out, results))
 
 
-def _analysed(data: TidyData, out: Path, options: Options, bar: tqdm) -> AnalysisResult:
+def _analysed(
+    data: TidyData, out: Path, options: Options, bar: tqdm, helper: FigureProcess | None = None
+) -> AnalysisResult:
     """Every stage after reading, into ``out``; the trial export is joined (and refused)
-    before a file is written."""
+    before a file is written. With a ``helper`` the figures are sent to it once the summary is
+    known and collected after every stage that does not need them."""
     behaviour_input = None if options.trials is None else joined_trials(data, options.trials)
     out.mkdir(parents=True, exist_ok=True)
     bar.update()
     summary = _stage(bar, "summary", lambda: summarize(data))
     result = AnalysisResult(data, summary, wilcoxon=options.wilcoxon)
     result.files.append(_write_csv(summary, out / "summary.csv"))
+    job = FigureJob(plot_input(data, summary=summary), out, options.error_bar, options.points)
+    drawn = job.draw if helper is None else helper.draw(job)
     result.tests = _stage(bar, "tests", lambda: compare(data, options.wilcoxon))
     result.files.append(_write_csv(result.tests, out / "tests.csv"))
     result.reliability = _stage(bar, "reliability", lambda: reliability(data))
     result.files.append(_write_csv(result.reliability, out / "reliability.csv"))
     result.models = _stage(bar, "models", lambda: fit_models(data))
     result.files.append(_write_csv(result.models, out / "models.csv"))
-    figures = _stage(
-        bar,
-        "plots",
-        lambda: plot(
-            data, out, error_bar=options.error_bar, points=options.points, summary=summary
-        ),
-    )
+    result.files += _stage(bar, "exports", lambda: _exports(data, out))
+    figures = _stage(bar, "plots", drawn)
     result.files += figures
     result.figure_warnings = figure_warnings(data, options.error_bar, summary=summary)
     if behaviour_input is not None:
@@ -150,7 +157,6 @@ def _analysed(data: TidyData, out: Path, options: Options, bar: tqdm) -> Analysi
         bar.update()
     report = _stage(bar, "report", lambda: write_report(out, result, options.error_bar, figures))
     result.files.append(report)
-    result.files += _stage(bar, "exports", lambda: _exports(data, out))
     return result
 
 
@@ -163,9 +169,7 @@ def _stage(bar: tqdm, name: str, work: Callable[[], T]) -> T:
 
 
 def _exports(data: TidyData, out: Path) -> list[Path]:
-    files = codebook(data, out)
-    parquet = write_parquet(data, out)
-    return files if parquet is None else [*files, parquet]
+    return [*codebook(data, out), write_parquet(data, out)]
 
 
 def _write_csv(table: pd.DataFrame, path: Path) -> Path:

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from analysis.choices import ERROR_BARS, check_error_bar
 from analysis.summary import SUMMARY_COLUMNS, summarize
 from analysis.tidy import COMPOSITE, TidyData, display_order, scenario_display_name, score_ids
 from questionnaires import Instrument
@@ -34,12 +35,6 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-ERROR_BARS: dict[str, str] = {
-    "sem": "±1 SEM",
-    "ci95": "95% CI (t)",
-    "within_ci95": "95% within-subject CI (Cousineau-Morey)",
-    "sd": "±1 SD",
-}
 FORMATS = ("png", "svg", "pdf")
 FIGURES = ("per_question", "composite")
 DPI = 150
@@ -420,7 +415,7 @@ def composite_figure(inp: PlotInput, error_bar: str = "ci95", points: bool | Non
         return _panels_figure(inp, inp.scores, inp.score_labels, SCORES_LEAD, error_bar, points)
     from matplotlib.figure import Figure
 
-    _check_error_bar(error_bar)
+    check_error_bar(error_bar)
     draw_points = resolve_points(inp, points)
     colours = planner_colours(inp.planners)
     figure = Figure(figsize=(1.6 * len(inp.scenarios) + 2.4, 4.0), layout="constrained")
@@ -451,7 +446,7 @@ def _panels_figure(
     """A panel per scenario (paper order), ``items`` on the x axis, a bar per planner."""
     from matplotlib.figure import Figure
 
-    _check_error_bar(error_bar)
+    check_error_bar(error_bar)
     draw_points = resolve_points(inp, points)
     colours = planner_colours(inp.planners)
     width = 4.3 * len(inp.scenarios) + 0.6
@@ -468,11 +463,6 @@ def _panels_figure(
         textwrap.fill(caption, width=int(width * 14), break_on_hyphens=False), fontsize=7.5
     )
     return figure
-
-
-def _check_error_bar(error_bar: str) -> None:
-    if error_bar not in ERROR_BARS:
-        raise ValueError(f"error_bar must be one of {', '.join(ERROR_BARS)}, got {error_bar!r}")
 
 
 def _build(inp: PlotInput, figure: str, error_bar: str, points: bool | None) -> Figure:
@@ -514,20 +504,39 @@ def plot(
     ``source`` is a TidyData (participant points available) or a summary table (give
     ``instrument`` for item texts and the scale). ``points=None`` draws points up to n = 60.
     """
+    return plot_files(plot_input(source, instrument, summary), out_dir, error_bar, points, formats)
+
+
+def plot_files(
+    inp: PlotInput,
+    out_dir: str | Path,
+    error_bar: str = "ci95",
+    points: bool | None = None,
+    formats: Sequence[str] = FORMATS,
+) -> list[Path]:
+    """:func:`plot` from a :class:`PlotInput`: what a figure process is sent."""
     bad = [f for f in formats if f not in FORMATS]
     if bad:
         raise ValueError(f"formats must be among {', '.join(FORMATS)}, got {bad[0]!r}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    inp = plot_input(source, instrument, summary)
     written = []
     for name in FIGURES:
-        drawn = _build(inp, name, error_bar, points)
-        for fmt in formats:
-            path = out / f"{name}.{fmt}"
-            drawn.savefig(path, format=fmt, dpi=DPI, metadata=SAVE_METADATA[fmt])
-            written.append(path)
-            # The constrained layout is fixed by the first save; recomputing it for every
-            # further format would repeat that work for the same positions.
-            drawn.set_layout_engine("none")
+        written += save_formats(_build(inp, name, error_bar, points), out / name, formats)
+    return written
+
+
+def save_formats(figure: Figure, stem: Path, formats: Sequence[str]) -> list[Path]:
+    """``figure`` as ``stem.<fmt>`` for each format; returns the files written.
+
+    The constrained layout is fixed by the first save. Dropping the engine afterwards (None, not
+    "none": a placeholder engine still costs savefig a layout draw before each real one) keeps
+    the positions and spares every further format that work.
+    """
+    written = []
+    for fmt in formats:
+        path = stem.with_name(f"{stem.name}.{fmt}")
+        figure.savefig(path, format=fmt, dpi=DPI, metadata=SAVE_METADATA[fmt])
+        written.append(path)
+        figure.set_layout_engine(None)
     return written

@@ -12,9 +12,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.comparisons import WILCOXON_VARIANTS
-from analysis.plotting import ERROR_BARS
-from analysis.reliability import UNIT
+from analysis.choices import ERROR_BARS, WILCOXON_VARIANTS
+from analysis.internal_consistency import UNIT
 from analysis.result import AnalysisResult
 from analysis.tidy import TidyData, scenario_display_name, score_descriptions
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.comparisons import DEFAULT_WILCOXON
+from analysis.choices import DEFAULT_WILCOXON
 from analysis.tidy import TidyData
 
 

@@ -1,7 +1,10 @@
 """Speed of the analysis on a generated export of about 1,000,000 item responses.
 
 Targets (issue 7): the CLI end to end (interpreter start, read CSV, validate, summary, tests,
-reliability, mixed models, six figure files, report, codebook) under 5 s; the summary alone
+reliability, mixed models, six figure files, report, codebook, Parquet) under 5 s, as it runs by
+default (``--jobs 2`` where there is a second core: the figures drawn in a second process); the
+same with ``--jobs 1`` (all in one process) is timed in the same rounds, alternating with it, for
+the ratio. The summary alone
 (participant means recomputed from the item responses, then the table) under 0.5 s. The mixed
 models are fitted on the participant means (10,002 rows per item here, whatever the number of
 repetitions), and timed again for a 40-participant study, a real study's size. Prints the median
@@ -25,6 +28,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import analysis
+from analysis.figure_process import cores
 from analysis.tidy import TidyData
 
 CLI_TARGET_S = 5.0
@@ -76,11 +80,30 @@ def main() -> int:
             f"({source.stat().st_size / 1e6:.0f} MB CSV)"
         )
         command = [sys.executable, "-m", "analysis", str(source), "--out", str(tmp / "cli")]
-
-        def cli() -> None:
-            subprocess.run([*command, "--quiet"], check=True, stdout=subprocess.DEVNULL)
-
-        rows = [("CLI end to end (subprocess)", *timed(cli, args.runs), CLI_TARGET_S)]
+        jobs = min(2, cores())
+        walls: dict[int, list[float]] = {jobs: [], 1: []}
+        cpus: dict[int, list[float]] = {jobs: [], 1: []}
+        for _ in range(args.runs):
+            for count in walls:
+                cpu, start = _cpu_seconds(), time.perf_counter()
+                subprocess.run(
+                    [*command, "--quiet", "--jobs", str(count)],
+                    check=True,
+                    stdout=subprocess.DEVNULL,
+                )
+                walls[count].append(time.perf_counter() - start)
+                cpus[count].append(_cpu_seconds() - cpu)
+        rows = [
+            (
+                f"CLI end to end, --jobs {count}",
+                statistics.median(walls[count]),
+                max(walls[count]),
+                statistics.median(cpus[count]),
+                CLI_TARGET_S if count == jobs else None,
+            )
+            for count in walls
+        ]
+        ratio = statistics.median(walls[jobs]) / statistics.median(walls[1])
         data = analysis.load(source)
         rows.append(("read + validate CSV", *timed(lambda: analysis.load(source), args.runs), None))
 
@@ -115,6 +138,7 @@ def main() -> int:
             failed |= not ok
             verdict = f"< {target:g} s {'ok' if ok else 'MISSED'}"
         print(f"{name:32} {median:9.3f} {worst:8.3f} {cpu:7.3f}  {verdict}")
+    print(f"CLI --jobs {jobs} / --jobs 1 (median wall): {ratio:.2f}")
     print(f"load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     return 1 if failed and args.strict else 0
 

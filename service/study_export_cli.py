@@ -96,15 +96,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _check_format(form: ExportFormat, name: ExportFile) -> None:
-    from analysis.exports import parquet_available
-
     if form == "parquet" and name != TIDY:
         raise Refused(
             "--format parquet",
             f"is for export.csv, whose types the analysis knows; {name} is written as CSV",
         )
-    if form == "parquet" and not parquet_available():
-        raise Refused("--format parquet", "needs pyarrow: pip install 'navstudy[parquet]'")
 
 
 def _progress(items: Iterable[T], **options: Any) -> Iterator[T]:

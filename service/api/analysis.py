@@ -89,7 +89,7 @@ def analysis_file(
     db: Session = Depends(get_db),
 ) -> FileResponse:
     """One file of the current analysis: any file ``navstudy analyze`` writes (tables, codebook,
-    report, figures in PNG/SVG/PDF, tidy.parquet where pyarrow is installed); the
+    report, figures in PNG/SVG/PDF, tidy.parquet); the
     ``X-Withdrawn-Left-Out`` header says how many withdrawn participants it leaves out."""
     study = visible_study(db, actor, study_id)
     found = read_analysis_file(

@@ -52,7 +52,8 @@ from analysis import (
     summarize,
     synthetic_export,
 )
-from analysis.comparisons import WILCOXON_VARIANTS, friedman_row, wilcoxon_row
+from analysis.choices import WILCOXON_VARIANTS
+from analysis.comparisons import friedman_row, wilcoxon_row
 from analysis.plotting import interval
 from tests.analysis.scipy_wilcoxon import r_default_method, scipy_wilcoxon
 

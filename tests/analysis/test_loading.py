@@ -70,7 +70,9 @@ def test_missing_column_is_named(tmp_path):
         ("raw", "abc", "must be an integer, got 'abc'"),
         ("raw", 3.5, "must be an integer, got '3.5'"),
         ("raw", None, "is empty"),
+        ("raw", "NA", "must be an integer, got 'NA'"),
         ("participant", None, "is empty"),
+        ("reversed", "NA", "must be true or false, got 'NA'"),
         ("reversed", "maybe", "must be true or false"),
     ],
 )
@@ -192,3 +194,28 @@ def test_numeric_looking_participant_codes_keep_their_text(tmp_path):
     data = load(_csv(tmp_path, frame))
     assert sorted(data.frame["participant"].unique()) == ["007", "07", "7"]
     assert (summarize(data)["n"] == 3).all()
+
+
+def test_ids_keep_their_exact_text_and_only_an_empty_cell_is_blank(tmp_path):
+    frame = _export()
+    frame["participant"] = frame["participant"].map({"P1": "NA", "P2": "None", "P3": "null"})
+    frame["trial"] = frame["trial"].astype(str).str.zfill(3)
+    frame.loc[frame["scenario"] == "two_person", "scenario"] = 'two\nperson, "quoted"'
+    data = load(_csv(tmp_path, frame))
+    assert sorted(data.frame["participant"].unique()) == ["NA", "None", "null"]
+    assert set(data.frame["trial"]) == set(frame["trial"])
+    assert data.scenarios == ("one_person", 'two\nperson, "quoted"')
+    assert (summarize(data)["n"] == 3).all()
+
+
+def test_the_typed_and_the_text_reader_give_the_same_frame(tmp_path):
+    """A value pyarrow's typed reader refuses (an integer in spaces) sends the file through the
+    text reader, which pandas accepts: both must hand the analysis the same frame."""
+    frame = _export()
+    typed = load(_csv(tmp_path, frame)).frame
+    spaced = frame.astype({"raw": object})
+    spaced.loc[4, "raw"] = f" {frame.loc[4, 'raw']} "
+    text = load(_csv(tmp_path, spaced)).frame
+    pd.testing.assert_frame_equal(text, typed)
+    for column in ("participant", "trial", "item", "submitted_at"):
+        assert list(typed[column].cat.categories) == sorted(typed[column].cat.categories)

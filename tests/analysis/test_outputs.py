@@ -27,7 +27,6 @@ from analysis import (
     synthetic_export,
 )
 from analysis.cli import main
-from analysis.exports import parquet_available
 from analysis.pipeline import STAGES
 from analysis.plotting import per_question_figure, planner_colours, plot_input
 from tests.analysis.figure_artists import artist
@@ -59,7 +58,7 @@ def test_every_file_is_written(result):
           for fmt in ("png", "svg", "pdf")),
     }  # fmt: skip
     assert expected <= names
-    assert "tidy.parquet" in names  # the dev extra installs pyarrow
+    assert "tidy.parquet" in names
     assert all(path.stat().st_size > 0 for path in result.files)
     written = pd.read_csv(_out(result) / "summary.csv")
     pd.testing.assert_frame_equal(written, result.summary, check_dtype=False)
@@ -89,7 +88,6 @@ def test_a_bad_wilcoxon_variant_is_refused_before_anything_is_written(export, tm
 
 
 def test_the_parquet_export_reads_back_as_the_tidy_data_with_its_types(export, result):
-    assert parquet_available()
     stored = pd.read_parquet(_out(result) / "tidy.parquet")
     expected = load(export).frame.reset_index(drop=True)
     pd.testing.assert_frame_equal(stored, expected)
