@@ -19,15 +19,24 @@ lint: $(STAMP)
 	$(VENV)/bin/hadolint docker/*.Dockerfile
 	$(VENV)/bin/mypy
 
+# The suite in two parts: the tests that keep to themselves on two pytest-xdist workers, with one
+# torch/BLAS thread each (two workers of two spinning OpenMP threads each would oversubscribe the
+# cores), then the `realtime` tests alone, whose deadlines must measure the code, not a neighbour.
+# `make test MARKS='not browser'` selects within both parts; with MARKS a part may find no test
+# (pytest's exit status 5), without, an empty part is a failure.
+MARKS ?=
+ALSO := $(if $(MARKS), and ($(MARKS)),)
+MAY_BE_EMPTY := $(if $(MARKS),|| [ $$? -eq 5 ],)
 test: $(STAMP)
 	./scripts/ensure-chromium
 	./scripts/ensure-r
-	$(PY) -m pytest $(PYTEST_ARGS)
+	OMP_NUM_THREADS=1 $(PY) -m pytest -n 2 -m "not realtime$(ALSO)" $(PYTEST_ARGS) $(MAY_BE_EMPTY)
+	$(PY) -m pytest -m "realtime$(ALSO)" $(PYTEST_ARGS) $(MAY_BE_EMPTY)
 
 # The edit-and-check loop (under a minute on 2 cores, on two pytest-xdist workers): the domain
 # logic and the service's API on SQLite; no browser, no PostgreSQL, no zenoh network of
 # processes, no fuzzers, and not the import-boundary checks (a fresh interpreter per module:
-# about 30 s of CPU). `make test` runs everything, in one process.
+# about 30 s of CPU). `make test` runs everything.
 FAST_TESTS := tests/test_code_shape.py tests/questionnaires tests/policy_runtime/perception \
 	tests/analysis/test_loading.py tests/analysis/test_stats.py \
 	tests/policy_runtime/protocol/test_bounds.py tests/policy_runtime/protocol/test_zenoh_log.py \

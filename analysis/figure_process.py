@@ -58,7 +58,7 @@ class FigureProcess:
     """A helper process for one analysis run; its jobs are drawn one at a time, in order.
 
     Use it as a context manager: leaving it closes the helper's input, so that it exits, and
-    kills it if it does not.
+    kills it if it does not; leaving it on an error (Ctrl-C included) kills it at once.
     """
 
     def __init__(self) -> None:
@@ -71,8 +71,11 @@ class FigureProcess:
     def __enter__(self) -> FigureProcess:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, kind: type[BaseException] | None, *_: object) -> None:
+        if kind is None:
+            self.close()
+        else:
+            self._stop()
 
     def draw(self, job: FigureJob) -> Callable[[], list[Path]]:
         """Send ``job`` now; the returned call waits for its files (jobs are answered in the

@@ -66,10 +66,30 @@ def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str
 # --- markers ---------------------------------------------------------------------------------
 
 
+REALTIME = (
+    "tests/system/",
+    "tests/policy_runtime/node/",
+    "tests/policy_runtime/wires/",
+    "tests/policy_runtime/sim/test_node.py",
+    "tests/policy_runtime/protocol/test_supervised.py",
+    "tests/policy_runtime/test_cli.py",
+    "tests/service/test_robot_link.py",
+    "tests/service/test_robot_link_integrity.py",
+    "tests/service/test_load_and_limits.py",
+)
+"""Tests that hold processes or threads to wall-clock deadlines (a 10 Hz control loop, link and
+heartbeat timeouts, a whole study's trials, a server under load): `make test` runs them alone,
+after the rest has run on two workers, so that a deadline measures the code, not a neighbour."""
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Mark each test by what it needs, read from its fixtures, so that `-m` selects truthfully:
-    a marker written by hand is forgotten on the next test that opens a browser or a database."""
+    """Mark each test by what it needs, read from its fixtures or its file, so that `-m` selects
+    truthfully: a marker written by hand is forgotten on the next test that opens a browser or a
+    database."""
+    root = Path(__file__).parent.parent
     for item in items:
+        if item.path.relative_to(root).as_posix().startswith(REALTIME):
+            item.add_marker(pytest.mark.realtime)
         fixtures = getattr(item, "fixturenames", ())
         if "browser" in fixtures:
             item.add_marker(pytest.mark.browser)

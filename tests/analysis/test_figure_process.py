@@ -50,13 +50,15 @@ def test_a_figure_that_fails_in_the_helper_raises_its_error_here(data, tmp_path)
         assert {p.name for p in helper.draw(_job(data, tmp_path))()} >= {"per_question.png"}
 
 
-def test_a_helper_that_dies_leaves_its_jobs_to_be_drawn_here(data, tmp_path):
+@pytest.mark.parametrize("sent_first", [False, True], ids=["before-its-job", "while-drawing"])
+def test_a_helper_that_dies_leaves_its_jobs_to_be_drawn_here(data, tmp_path, sent_first):
     with FigureProcess() as helper:
         child = helper._child
         assert child is not None
+        pending = helper.draw(_job(data, tmp_path / "first")) if sent_first else None
         child.kill()
         child.wait(timeout=10)
-        first = helper.draw(_job(data, tmp_path / "first"))()
+        first = (pending or helper.draw(_job(data, tmp_path / "first")))()
         second = helper.draw(_job(data, tmp_path / "second"))()
     assert [p.name for p in first] == [p.name for p in second]
     assert all(p.stat().st_size > 0 for p in [*first, *second])
