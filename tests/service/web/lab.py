@@ -32,6 +32,16 @@ WAIT_MS = 10_000
 ANALYSIS_MS = 60_000
 """An analysis page's first load runs the analysis (figures included): on two loaded cores that
 takes far longer than a page."""
+WATCH_SCREENS = """() => {
+    window.shownScreens = [];
+    const watch = new MutationObserver((records) => {
+        for (const { target } of records) if (!target.hidden) window.shownScreens.push(target.id);
+    });
+    for (const screen of document.querySelectorAll(".screen")) {
+        watch.observe(screen, { attributes: true, attributeFilter: ["hidden"] });
+    }
+}"""
+"""Record, from now on, the id of every screen the tablet page shows, in ``shownScreens``."""
 TABLET = {"viewport": {"width": 820, "height": 1180}, "has_touch": True, "is_mobile": True}
 """A tablet's size and touch, for the tablet's pages."""
 ACTION_BODIES = {"abort": {"reason": "emergency stop pressed"}}
@@ -141,6 +151,22 @@ def paired_tablet(
     if waiting is not None:
         expect(tablet.get_by_role("heading", name=waiting)).to_be_visible()
     return tablet
+
+
+@contextmanager
+def thanked(tablet: Page, title: str) -> Iterator[None]:
+    """The block sends a sheet; after it the tablet must have shown its thanks, under ``title``.
+
+    The thanks gives way to the waiting screen after four seconds (``THANKS_MS`` in tablet.js):
+    a test starved of CPU for that long would look too late, so the page records the screens it
+    shows and the test reads that record.
+    """
+    tablet.evaluate(WATCH_SCREENS)
+    yield
+    expect(tablet.locator("#thanks-title")).to_have_text(title)
+    tablet.wait_for_function(
+        "() => window.shownScreens.includes('thanks-screen')", polling=100, timeout=WAIT_MS
+    )
 
 
 def trial_of(exp: httpx.Client, participant: dict, approach: str) -> dict:

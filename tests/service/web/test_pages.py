@@ -22,6 +22,7 @@ from tests.service.web.lab import (
     csv_rows,
     log_in_page,
     new_context,
+    thanked,
 )
 from tests.service.web.seed import answered_participants
 
@@ -183,11 +184,11 @@ def submit_offline_then_online(
     context: BrowserContext, tablet: Page, api: httpx.Client, trial_id: int
 ) -> None:
     context.set_offline(True)
-    tablet.get_by_role("button", name="Submit answers").dblclick()  # a double tap, offline
-    expect(tablet.locator("#sheet-status")).to_contain_text("saved on this tablet")
-    assert api.get(f"/api/trials/{trial_id}/responses").json() == []
-    context.set_offline(False)
-    expect(tablet.get_by_role("heading", name="Thank you!")).to_be_visible()
+    with thanked(tablet, "Thank you!"):
+        tablet.get_by_role("button", name="Submit answers").dblclick()  # a double tap, offline
+        expect(tablet.locator("#sheet-status")).to_contain_text("saved on this tablet")
+        assert api.get(f"/api/trials/{trial_id}/responses").json() == []
+        context.set_offline(False)
     stored = api.get(f"/api/trials/{trial_id}/responses").json()
     assert len(stored) == 1 and stored[0]["idempotency_key"].startswith("tab-")
     assert tablet.evaluate("localStorage.getItem('navstudy.tablet.sheet')") is None

@@ -25,6 +25,7 @@ from tests.service.web.lab import (
     new_context,
     paired_tablet,
     run,
+    thanked,
     trial_of,
 )
 
@@ -74,8 +75,8 @@ def test_a_two_person_trial_hands_the_tablet_over_by_label(
     expect(whose).to_have_text("This sheet is for Person in blue")
     expect(whose).to_be_in_viewport()
     assert tablet.locator('#items input[type="radio"]:checked').count() == 0  # a fresh sheet
-    answer_sheet(tablet)
-    expect(tablet.get_by_role("heading", name="Thank you!")).to_be_visible()
+    with thanked(tablet, "Thank you!"):
+        answer_sheet(tablet)
 
     stored = ok(exp.get(f"/api/trials/{trial['id']}/responses"))
     assert sorted(r["participant"] for r in stored) == sorted([anna["code"], blue["code"]])
@@ -121,8 +122,8 @@ def test_a_german_pair_is_handed_over_in_german(
     )
     tablet.get_by_role("button", name="Ich bin Person 2: meine Fragen zeigen").tap()
     expect(tablet.locator("#sheet-who")).to_have_text("Dieser Bogen ist für Person 2")
-    answer_sheet(tablet, "Antworten absenden")
-    expect(tablet.get_by_role("heading", name="Vielen Dank!")).to_be_visible()
+    with thanked(tablet, "Vielen Dank!"):
+        answer_sheet(tablet, "Antworten absenden")
 
 
 def test_participants_without_labels_are_named_by_their_place_in_the_trial(
@@ -167,14 +168,14 @@ def test_the_offline_message_is_in_view_where_submit_was_tapped(
         tablet.locator(f'input[name="{item}"][value="{value}"]').tap()
     tablet.evaluate("window.scrollTo(0, document.documentElement.scrollHeight)")
     tablet_context.set_offline(True)
-    tablet.get_by_role("button", name="Submit answers").tap()
-    status = tablet.locator("#sheet-status")
-    expect(status).to_contain_text("saved on this tablet")
-    expect(status).to_be_in_viewport()
-    tablet.evaluate("window.scrollTo(0, 0)")  # wherever the participant scrolls
-    expect(status).to_be_in_viewport()
-    tablet_context.set_offline(False)
-    expect(tablet.get_by_role("heading", name="Thank you!")).to_be_visible()
+    with thanked(tablet, "Thank you!"):
+        tablet.get_by_role("button", name="Submit answers").tap()
+        status = tablet.locator("#sheet-status")
+        expect(status).to_contain_text("saved on this tablet")
+        expect(status).to_be_in_viewport()
+        tablet.evaluate("window.scrollTo(0, 0)")  # wherever the participant scrolls
+        expect(status).to_be_in_viewport()
+        tablet_context.set_offline(False)
 
 
 def test_after_logout_back_shows_nothing_of_a_participant(

@@ -36,6 +36,7 @@ from tests.service.web.lab import (
     new_context,
     paired_tablet,
     run,
+    thanked,
 )
 
 COMFORT = "Wie wohl haben Sie sich insgesamt gefühlt, als Sie in der Nähe des Roboters gingen?"
@@ -104,8 +105,8 @@ def answer_the_demographics_in_german(tablet: Page) -> None:
     expect(described).to_have_value(DEMOGRAPHICS["gender-self-description"])
     tablet.get_by_role("radio", name="Ein- oder wenige Male").check()
     expect(tablet.locator("#sheet-hint")).to_contain_text("Alles beantwortet")
-    submit(tablet, "Antworten absenden")
-    expect(tablet.get_by_role("heading", name="Vielen Dank!")).to_be_visible()
+    with thanked(tablet, "Vielen Dank!"):
+        submit(tablet, "Antworten absenden")
     waiting = tablet.get_by_role("heading", name="Vielen Dank für Ihre Teilnahme")
     expect(waiting).to_be_visible(timeout=WAIT_MS)  # after the thanks
 
