@@ -129,6 +129,7 @@ them), and waits for them to tap; every such sheet then says in large type whose
   let sheet = null;
   let handover = null; // the next form, waiting for its respondent to take the tablet
   let polling = false;
+  let sends = 0; // sheets sent so far: a poll answered across a send is stale
   let language = "en";
 
   const t = () => TEXT[language] || TEXT.en;
@@ -225,7 +226,8 @@ them), and waits for them to tap; every such sheet then says in large type whose
 
   /* One loop for the page's lifetime; it acts only while waiting, thanking, handing over,
      showing a sheet or done (a walk run again after the last form brings its sheets): not
-     while pairing or sending. */
+     while pairing or sending. An answer to a question asked before a sheet was sent is
+     dropped: it may still offer that sheet, or say "waiting" over the thanks. */
   function startPolling() {
     if (polling) return;
     polling = true;
@@ -234,6 +236,7 @@ them), and waits for them to tap; every such sheet then says in large type whose
 
   async function poll() {
     if (["wait", "thanks", "handover", "sheet", "done"].includes(mode)) {
+      const asked = sends;
       try {
         const reply = await call("GET", "/api/tablet/forms/next");
         if (reply.status === 401) {
@@ -242,7 +245,7 @@ them), and waits for them to tap; every such sheet then says in large type whose
           return;
         }
         $("wait-note").textContent = "";
-        if (reply.status === 200) showNext(reply.data);
+        if (reply.status === 200 && asked === sends) showNext(reply.data);
       } catch (error) {
         $("wait-note").textContent = t().waitOffline;
       }
@@ -639,6 +642,7 @@ them), and waits for them to tap; every such sheet then says in large type whose
   }
 
   async function send() {
+    sends += 1;
     show("sending");
     updateSubmit();
     $("sheet-status").textContent = t().sending;

@@ -13,7 +13,7 @@ import re
 from pathlib import Path
 
 import httpx
-from playwright.sync_api import Browser, BrowserContext, Page, expect
+from playwright.sync_api import Browser, BrowserContext, Page, Route, expect
 
 from testkit.study_http import ok
 from testkit.study_steps import ANSWERS, CONSENT
@@ -176,6 +176,42 @@ def test_the_offline_message_is_in_view_where_submit_was_tapped(
         tablet.evaluate("window.scrollTo(0, 0)")  # wherever the participant scrolls
         expect(status).to_be_in_viewport()
         tablet_context.set_offline(False)
+
+
+def test_a_poll_answered_across_a_send_is_dropped_and_the_thanks_shown(
+    exp: httpx.Client, tablet_context: BrowserContext
+) -> None:
+    """A poll asked while the sheet is shown and answered once the sheet is stored says
+    "waiting": taken as current, it put the waiting screen over the send and the participant was
+    never thanked (seen in CI on two loaded cores). The network is timed here so that the stale
+    answer arrives before the send's own."""
+    _, (owner,), session_id = labelled_study(exp, None)
+    tablet = paired_tablet(tablet_context, exp, session_id, WAITING)
+    trial = trial_of(exp, owner, "frontal")
+    run(exp, trial, None, "start", "complete")
+    expect(tablet.locator("#sheet-screen")).to_be_visible()
+    held: list[Route] = []
+
+    def hold_the_first_poll(route: Route) -> None:
+        if held:
+            route.continue_()
+        else:
+            held.append(route)
+
+    def answer_the_poll_first(route: Route) -> None:
+        stored = route.fetch()  # the sheet is stored now
+        stale = held[0]
+        stale.fulfill(response=stale.fetch())  # asked before the send: "waiting"
+        route.fulfill(response=stored)
+
+    tablet.route("**/api/tablet/forms/next", hold_the_first_poll)
+    with tablet.expect_request("**/api/tablet/forms/next"):
+        pass  # the next poll, asked while the sheet is shown, is held
+    tablet.route("**/api/trials/*/responses", answer_the_poll_first)
+    with thanked(tablet, "Thank you!"):
+        answer_sheet(tablet)
+    expect(tablet.get_by_role("heading", name=WAITING)).to_be_visible(timeout=WAIT_MS)
+    assert len(ok(exp.get(f"/api/trials/{trial['id']}/responses"))) == 1
 
 
 def test_after_logout_back_shows_nothing_of_a_participant(
