@@ -100,10 +100,14 @@ const navstudy = (() => {
 
   /* The robot's safety state, read from the runtime's status through the service on every page
      (never remembered by a page: a latched e-stop still shows after a reload), as a banner with
-     the action it needs. Pages that need more (the runner) follow it with onSafety. */
+     the action it needs. Pages that need more (the runner) follow it with onSafety. Reads may
+     be answered out of order (a slow one, then the e-stop button's own): an answer older than
+     the one shown is dropped, so a status from before an e-stop never shows after it. */
   const SAFETY_POLL_MS = 700;
   const safetyListeners = [];
   let safety = null;
+  let safetyAsked = 0;
+  let safetyShown = 0;
 
   function onSafety(listener) {
     safetyListeners.push(listener);
@@ -128,16 +132,20 @@ const navstudy = (() => {
   async function readSafety() {
     const banner = document.getElementById("safety");
     if (!banner) return;
+    const asked = ++safetyAsked;
+    let next;
     try {
-      const status = await api("GET", `/api/robots/${banner.dataset.robot}/status`);
-      showSafety(status.safety);
+      next = (await api("GET", `/api/robots/${banner.dataset.robot}/status`)).safety;
     } catch (error) {
-      showSafety({
+      next = {
         state: "lost",
         headline: "The robot's state is unknown.",
         action: `${error.message} In danger, use the robot's hardware stop.`,
-      });
+      };
     }
+    if (asked < safetyShown) return;
+    safetyShown = asked;
+    showSafety(next);
   }
 
   function watchSafety() {

@@ -16,9 +16,10 @@ from pathlib import Path
 from zoneinfo import ZoneInfo
 
 import pytest
-from playwright.sync_api import Browser, Page, expect
+from playwright.sync_api import Browser, Page, Route, expect
 
 from policy_runtime.node.config import parse_config
+from testkit.processes import wait_for
 from tests.service.web.lab import Lab, api_client, log_in_page, new_context, robot_lab
 from tests.service.web.seed import answered_participants
 
@@ -87,6 +88,53 @@ def study_with(lab: Lab, protocol: str, people: int) -> tuple[dict, list[dict]]:
 
 def csrf_of(page: Page) -> dict[str, str]:
     return {"X-CSRF-Token": page.locator('meta[name="csrf-token"]').get_attribute("content")}
+
+
+RECORD_STATES = """() => {
+    const banner = document.getElementById("safety");
+    window.safetyStates = [];
+    new MutationObserver(() => window.safetyStates.push(banner.dataset.state)).observe(
+        banner, { attributes: true, attributeFilter: ["data-state"] });
+}"""
+"""Record, from now on, every safety state the banner takes, in ``safetyStates``."""
+
+
+def test_a_status_read_before_the_estop_never_shows_after_it(browser: Browser, lab: Lab) -> None:
+    """The banner reads the robot's status every 0.7 s, and the e-stop button reads it once
+    more: a read asked before the e-stop and answered after that one (a slow service) must not
+    put the state from before the e-stop back over the latch, not even until the next read."""
+    _, (person,) = study_with(lab, ONE_PERSON, 1)
+    context = new_context(browser, lab, viewport={"width": 1440, "height": 1000})
+    page = context.new_page()
+    try:
+        log_in_page(page, "exp")
+        page.goto(f"/participants/{person['id']}/run")
+        expect(page.locator("#robot-alive")).to_have_text("Runtime alive")
+        held: list[Route] = []
+
+        def hold_the_first_read(route: Route) -> None:
+            if held:
+                route.continue_()
+            else:
+                held.append(route)
+
+        page.route("**/api/robots/*/status", hold_the_first_read)
+        # each evaluate lets playwright hand the page's requests to the route
+        stale = wait_for(lambda: held or page.evaluate("0"), 10, "a status read to hold")[0]
+        before = stale.fetch()  # the service's answer from before the e-stop
+        assert before.json()["safety"]["state"] != "estop"
+        page.get_by_role("button", name="Emergency stop").click()
+        banner = page.locator("#safety")
+        expect(banner).to_contain_text("E-stop latched")
+        page.evaluate(RECORD_STATES)
+        with page.expect_response(lambda response: response.request == stale.request):
+            stale.fulfill(response=before)
+        with page.expect_response("**/api/robots/*/status"):
+            pass  # a later read has come back too: the stale one was handled before it
+        assert set(page.evaluate("window.safetyStates")) <= {"estop"}
+        expect(banner).to_contain_text("E-stop latched")
+    finally:
+        context.close()
 
 
 def test_a_latched_estop_shows_everywhere_until_released_and_its_trial_runs_again(
