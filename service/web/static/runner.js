@@ -16,6 +16,8 @@ document.addEventListener("DOMContentLoaded", () => {
   /* Arm and Start make the robot act: off while the runtime reports its e-stop latched. */
   const HELD_BY_ESTOP = ["arm", "start"];
   let view = null;
+  let viewsAsked = 0; // views are fetched from several places at once: the newest asked wins
+  let viewShown = 0;
   let busy = false;
   let lastSeen = "";
   let safety = null;
@@ -201,13 +203,21 @@ document.addEventListener("DOMContentLoaded", () => {
     $("pair-button").textContent = view.tablet_paired ? "Pair another tablet" : "Pair a tablet";
   }
 
+  /* The schedule and the current trial, fetched again after an action, a change the robot
+     reports, or a pairing; an answer older than the one shown (a slow fetch overtaken by a later
+     one) is dropped, so the card never goes back to a trial's earlier state. */
   async function refresh() {
+    const asked = ++viewsAsked;
+    let next;
     try {
-      view = await navstudy.api("GET", `/web/participants/${participant}/runner`);
+      next = await navstudy.api("GET", `/web/participants/${participant}/runner`);
     } catch (error) {
-      showMessage(error.message);
+      if (asked >= viewShown) showMessage(error.message);
       return;
     }
+    if (asked < viewShown) return;
+    viewShown = asked;
+    view = next;
     renderCard();
     renderSchedule();
     renderTablet();

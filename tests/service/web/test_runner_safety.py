@@ -137,6 +137,51 @@ def test_a_status_read_before_the_estop_never_shows_after_it(browser: Browser, l
         context.close()
 
 
+RECORD_TRIAL_STATES = """() => {
+    const shown = document.getElementById("trial-state");
+    window.trialStates = [];
+    new MutationObserver(() => window.trialStates.push(shown.textContent)).observe(
+        shown, { childList: true, characterData: true, subtree: true });
+}"""
+"""Record, from now on, every text the trial card's state takes, in ``trialStates``."""
+
+
+def test_a_runner_view_fetched_before_an_action_never_shows_after_it(
+    browser: Browser, lab: Lab
+) -> None:
+    """Pairing a tablet fetches the runner's view, and so does Arm: the pairing's fetch, answered
+    last, must not put the trial back to before it was armed (with Arm enabled again)."""
+    _, (person,) = study_with(lab, ONE_PERSON, 1)
+    context = new_context(browser, lab, viewport={"width": 1440, "height": 1000})
+    page = context.new_page()
+    try:
+        log_in_page(page, "exp")
+        page.goto(f"/participants/{person['id']}/run")
+        card = page.locator("#trial-card")
+        expect(card.get_by_role("button", name="Arm")).to_be_enabled()
+        held: list[Route] = []
+
+        def hold_the_first_view(route: Route) -> None:
+            if held:
+                route.continue_()
+            else:
+                held.append(route)
+
+        page.route("**/web/participants/*/runner", hold_the_first_view)
+        page.get_by_role("button", name="Pair a tablet").click()
+        stale = wait_for(lambda: held or page.evaluate("0"), 10, "a runner view to hold")[0]
+        before = stale.fetch()  # the view from before Arm
+        card.get_by_role("button", name="Arm").click()
+        expect(card.locator("#trial-state")).to_have_text("Armed")
+        page.evaluate(RECORD_TRIAL_STATES)
+        with page.expect_request(lambda request: "/pairing" in request.url):
+            stale.fulfill(response=before)  # the pairing polls once its (stale) fetch is handled
+        assert set(page.evaluate("window.trialStates")) <= {"Armed"}
+        expect(card.get_by_role("button", name="Arm")).to_be_disabled()
+    finally:
+        context.close()
+
+
 def test_a_latched_estop_shows_everywhere_until_released_and_its_trial_runs_again(
     browser: Browser, lab: Lab, screenshots: Path
 ) -> None:
