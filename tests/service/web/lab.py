@@ -7,7 +7,7 @@ from __future__ import annotations
 import csv
 import io
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,10 +15,11 @@ from typing import TYPE_CHECKING
 
 import httpx
 import zenoh
-from playwright.sync_api import Browser, BrowserContext, Page, expect
+from playwright.sync_api import Browser, BrowserContext, Page, Route, expect
 
 from service.settings import Settings
 from testkit.api_client import PASSWORD, token_of
+from testkit.processes import wait_for
 from testkit.study_http import ok
 from testkit.study_steps import CONSENT, TEMPLATE_STUDY
 from tests.service.web.live import serve
@@ -167,6 +168,23 @@ def thanked(tablet: Page, title: str) -> Iterator[None]:
     tablet.wait_for_function(
         "() => window.shownScreens.includes('thanks-screen')", polling=100, timeout=WAIT_MS
     )
+
+
+def hold_first(page: Page, url: str) -> Callable[[], Route]:
+    """Hold the page's next request to ``url`` (later ones pass): a test answers it when it
+    chooses, to deliver an old answer after a newer one. The returned call waits until the
+    request is held and gives its route."""
+    held: list[Route] = []
+
+    def route(request: Route) -> None:
+        if held:
+            request.continue_()
+        else:
+            held.append(request)
+
+    page.route(url, route)
+    # each evaluate lets playwright hand the page's requests to the route
+    return lambda: wait_for(lambda: held or page.evaluate("0"), WAIT_MS / 1000, url)[0]
 
 
 def trial_of(exp: httpx.Client, participant: dict, approach: str) -> dict:

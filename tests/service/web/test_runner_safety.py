@@ -16,11 +16,10 @@ from pathlib import Path
 from zoneinfo import ZoneInfo
 
 import pytest
-from playwright.sync_api import Browser, Page, Route, expect
+from playwright.sync_api import Browser, Page, expect
 
 from policy_runtime.node.config import parse_config
-from testkit.processes import wait_for
-from tests.service.web.lab import Lab, api_client, log_in_page, new_context, robot_lab
+from tests.service.web.lab import Lab, api_client, hold_first, log_in_page, new_context, robot_lab
 from tests.service.web.seed import answered_participants
 
 HEADER = """\
@@ -110,17 +109,7 @@ def test_a_status_read_before_the_estop_never_shows_after_it(browser: Browser, l
         log_in_page(page, "exp")
         page.goto(f"/participants/{person['id']}/run")
         expect(page.locator("#robot-alive")).to_have_text("Runtime alive")
-        held: list[Route] = []
-
-        def hold_the_first_read(route: Route) -> None:
-            if held:
-                route.continue_()
-            else:
-                held.append(route)
-
-        page.route("**/api/robots/*/status", hold_the_first_read)
-        # each evaluate lets playwright hand the page's requests to the route
-        stale = wait_for(lambda: held or page.evaluate("0"), 10, "a status read to hold")[0]
+        stale = hold_first(page, "**/api/robots/*/status")()
         before = stale.fetch()  # the service's answer from before the e-stop
         assert before.json()["safety"]["state"] != "estop"
         page.get_by_role("button", name="Emergency stop").click()
@@ -159,17 +148,9 @@ def test_a_runner_view_fetched_before_an_action_never_shows_after_it(
         page.goto(f"/participants/{person['id']}/run")
         card = page.locator("#trial-card")
         expect(card.get_by_role("button", name="Arm")).to_be_enabled()
-        held: list[Route] = []
-
-        def hold_the_first_view(route: Route) -> None:
-            if held:
-                route.continue_()
-            else:
-                held.append(route)
-
-        page.route("**/web/participants/*/runner", hold_the_first_view)
+        held = hold_first(page, "**/web/participants/*/runner")
         page.get_by_role("button", name="Pair a tablet").click()
-        stale = wait_for(lambda: held or page.evaluate("0"), 10, "a runner view to hold")[0]
+        stale = held()
         before = stale.fetch()  # the view from before Arm
         card.get_by_role("button", name="Arm").click()
         expect(card.locator("#trial-state")).to_have_text("Armed")

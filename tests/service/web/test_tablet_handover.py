@@ -20,6 +20,7 @@ from testkit.study_steps import ANSWERS, CONSENT
 from tests.service.web.lab import (
     WAIT_MS,
     Lab,
+    hold_first,
     labelled_study,
     log_in_page,
     new_context,
@@ -190,23 +191,14 @@ def test_a_poll_answered_across_a_send_is_dropped_and_the_thanks_shown(
     trial = trial_of(exp, owner, "frontal")
     run(exp, trial, None, "start", "complete")
     expect(tablet.locator("#sheet-screen")).to_be_visible()
-    held: list[Route] = []
-
-    def hold_the_first_poll(route: Route) -> None:
-        if held:
-            route.continue_()
-        else:
-            held.append(route)
+    held = hold_first(tablet, "**/api/tablet/forms/next")
+    stale = held()  # the next poll, asked while the sheet is shown
 
     def answer_the_poll_first(route: Route) -> None:
         stored = route.fetch()  # the sheet is stored now
-        stale = held[0]
         stale.fulfill(response=stale.fetch())  # asked before the send: "waiting"
         route.fulfill(response=stored)
 
-    tablet.route("**/api/tablet/forms/next", hold_the_first_poll)
-    with tablet.expect_request("**/api/tablet/forms/next"):
-        pass  # the next poll, asked while the sheet is shown, is held
     tablet.route("**/api/trials/*/responses", answer_the_poll_first)
     with thanked(tablet, "Thank you!"):
         answer_sheet(tablet)
