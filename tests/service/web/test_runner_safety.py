@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator
+from contextlib import contextmanager
 from datetime import datetime
 from pathlib import Path
 from zoneinfo import ZoneInfo
@@ -85,6 +86,20 @@ def study_with(lab: Lab, protocol: str, people: int) -> tuple[dict, list[dict]]:
     return study, enrolled
 
 
+@contextmanager
+def runner_page(browser: Browser, lab: Lab, person: dict) -> Iterator[Page]:
+    """The runner of ``person``'s session, the experimenter logged in, in a desktop window that
+    is closed after the block."""
+    context = new_context(browser, lab, viewport={"width": 1440, "height": 1000})
+    try:
+        page = context.new_page()
+        log_in_page(page, "exp")
+        page.goto(f"/participants/{person['id']}/run")
+        yield page
+    finally:
+        context.close()
+
+
 def csrf_of(page: Page) -> dict[str, str]:
     return {"X-CSRF-Token": page.locator('meta[name="csrf-token"]').get_attribute("content")}
 
@@ -103,11 +118,7 @@ def test_a_status_read_before_the_estop_never_shows_after_it(browser: Browser, l
     more: a read asked before the e-stop and answered after that one (a slow service) must not
     put the state from before the e-stop back over the latch, not even until the next read."""
     _, (person,) = study_with(lab, ONE_PERSON, 1)
-    context = new_context(browser, lab, viewport={"width": 1440, "height": 1000})
-    page = context.new_page()
-    try:
-        log_in_page(page, "exp")
-        page.goto(f"/participants/{person['id']}/run")
+    with runner_page(browser, lab, person) as page:
         expect(page.locator("#robot-alive")).to_have_text("Runtime alive")
         stale = hold_first(page, "**/api/robots/*/status")()
         before = stale.fetch()  # the service's answer from before the e-stop
@@ -122,8 +133,6 @@ def test_a_status_read_before_the_estop_never_shows_after_it(browser: Browser, l
             pass  # a later read has come back too: the stale one was handled before it
         assert set(page.evaluate("window.safetyStates")) <= {"estop"}
         expect(banner).to_contain_text("E-stop latched")
-    finally:
-        context.close()
 
 
 RECORD_TRIAL_STATES = """() => {
@@ -141,11 +150,7 @@ def test_a_runner_view_fetched_before_an_action_never_shows_after_it(
     """Pairing a tablet fetches the runner's view, and so does Arm: the pairing's fetch, answered
     last, must not put the trial back to before it was armed (with Arm enabled again)."""
     _, (person,) = study_with(lab, ONE_PERSON, 1)
-    context = new_context(browser, lab, viewport={"width": 1440, "height": 1000})
-    page = context.new_page()
-    try:
-        log_in_page(page, "exp")
-        page.goto(f"/participants/{person['id']}/run")
+    with runner_page(browser, lab, person) as page:
         card = page.locator("#trial-card")
         expect(card.get_by_role("button", name="Arm")).to_be_enabled()
         held = hold_first(page, "**/web/participants/*/runner")
@@ -159,19 +164,13 @@ def test_a_runner_view_fetched_before_an_action_never_shows_after_it(
             stale.fulfill(response=before)  # the pairing polls once its (stale) fetch is handled
         assert set(page.evaluate("window.trialStates")) <= {"Armed"}
         expect(card.get_by_role("button", name="Arm")).to_be_disabled()
-    finally:
-        context.close()
 
 
 def test_a_latched_estop_shows_everywhere_until_released_and_its_trial_runs_again(
     browser: Browser, lab: Lab, screenshots: Path
 ) -> None:
     study, (person,) = study_with(lab, ONE_PERSON, 1)
-    context = new_context(browser, lab, viewport={"width": 1440, "height": 1000})
-    page = context.new_page()
-    try:
-        log_in_page(page, "exp")
-        page.goto(f"/participants/{person['id']}/run")
+    with runner_page(browser, lab, person) as page:
         expect(page.locator("#robot-alive")).to_have_text("Runtime alive")
         card, banner = page.locator("#trial-card"), page.locator("#safety")
         expect(banner).to_be_hidden()
@@ -245,8 +244,6 @@ def test_a_latched_estop_shows_everywhere_until_released_and_its_trial_runs_agai
 
         lab.runtime.close()
         expect(banner).to_contain_text("Runtime lost", timeout=2000)
-    finally:
-        context.close()
 
 
 @pytest.fixture
@@ -332,11 +329,7 @@ def test_a_two_person_trial_arms_only_with_its_partner_who_is_never_carried_over
 ) -> None:
     lab = offline_lab
     study, (person, partner, finished) = study_with(lab, TWO_PERSON, 3)
-    context = new_context(browser, lab, viewport={"width": 1440, "height": 1000})
-    page = context.new_page()
-    try:
-        log_in_page(page, "exp")
-        page.goto(f"/participants/{person['id']}/run")
+    with runner_page(browser, lab, person) as page:
         card = page.locator("#trial-card")
         expect(card.locator("#trial-heading")).to_have_text("Trial 1 of 2")
         expect(card.get_by_label("Second participant")).to_be_visible()
@@ -369,5 +362,3 @@ def test_a_two_person_trial_arms_only_with_its_partner_who_is_never_carried_over
         expect(done.get_by_role("button", name="Run session")).to_have_count(0)
         waiting = rows.filter(has_text=finished["code"])
         expect(waiting.get_by_role("button", name="Run session")).to_be_visible()
-    finally:
-        context.close()
