@@ -143,7 +143,7 @@ def _analysed(
     result.files += _stage(bar, "exports", lambda: _exports(data, out))
     figures = _stage(bar, "plots", drawn)
     result.files += figures
-    result.figure_warnings = figure_warnings(data, options.error_bar, summary=summary)
+    result.figure_warnings = figure_warnings(job.inp, options.error_bar)
     if behaviour_input is not None:
         behaviour = _stage(
             bar,

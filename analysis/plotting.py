@@ -372,14 +372,8 @@ def interval_warnings(
     return warnings
 
 
-def figure_warnings(
-    source: TidyData | pd.DataFrame,
-    error_bar: str,
-    instrument: Instrument | None = None,
-    summary: pd.DataFrame | None = None,
-) -> list[str]:
+def figure_warnings(inp: PlotInput, error_bar: str) -> list[str]:
     """The warnings in the captions of both figures: what the report and the page repeat."""
-    inp = plot_input(source, instrument, summary)
     return [
         *interval_warnings(inp.summary, error_bar, inp.scale, inp.items),
         *interval_warnings(inp.summary, error_bar, inp.scale, inp.scores, _score_scope(inp)),
