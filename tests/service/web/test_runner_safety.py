@@ -10,7 +10,7 @@ real one (classical, or a tiny learned checkpoint) over zenoh on a per-test unix
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from datetime import datetime
 from pathlib import Path
@@ -104,13 +104,22 @@ def csrf_of(page: Page) -> dict[str, str]:
     return {"X-CSRF-Token": page.locator('meta[name="csrf-token"]').get_attribute("content")}
 
 
-RECORD_STATES = """() => {
-    const banner = document.getElementById("safety");
-    window.safetyStates = [];
-    new MutationObserver(() => window.safetyStates.push(banner.dataset.state)).observe(
-        banner, { attributes: true, attributeFilter: ["data-state"] });
+RECORD = """([selector, attribute]) => {
+    const node = document.querySelector(selector);
+    window.recorded = [];
+    const read = () => (attribute ? node.getAttribute(attribute) : node.textContent);
+    const what = attribute
+        ? { attributes: true, attributeFilter: [attribute] }
+        : { childList: true, characterData: true, subtree: true };
+    new MutationObserver(() => window.recorded.push(read())).observe(node, what);
 }"""
-"""Record, from now on, every safety state the banner takes, in ``safetyStates``."""
+
+
+def record(page: Page, selector: str, attribute: str | None = None) -> Callable[[], set[str]]:
+    """Record, from now on, every value the element takes (``attribute``, or its text); the
+    returned call gives the values taken so far."""
+    page.evaluate(RECORD, [selector, attribute])
+    return lambda: set(page.evaluate("window.recorded"))
 
 
 def test_a_status_read_before_the_estop_never_shows_after_it(browser: Browser, lab: Lab) -> None:
@@ -126,22 +135,13 @@ def test_a_status_read_before_the_estop_never_shows_after_it(browser: Browser, l
         page.get_by_role("button", name="Emergency stop").click()
         banner = page.locator("#safety")
         expect(banner).to_contain_text("E-stop latched")
-        page.evaluate(RECORD_STATES)
+        states = record(page, "#safety", "data-state")
         with page.expect_response(lambda response: response.request == stale.request):
             stale.fulfill(response=before)
         with page.expect_response("**/api/robots/*/status"):
             pass  # a later read has come back too: the stale one was handled before it
-        assert set(page.evaluate("window.safetyStates")) <= {"estop"}
+        assert states() <= {"estop"}
         expect(banner).to_contain_text("E-stop latched")
-
-
-RECORD_TRIAL_STATES = """() => {
-    const shown = document.getElementById("trial-state");
-    window.trialStates = [];
-    new MutationObserver(() => window.trialStates.push(shown.textContent)).observe(
-        shown, { childList: true, characterData: true, subtree: true });
-}"""
-"""Record, from now on, every text the trial card's state takes, in ``trialStates``."""
 
 
 def test_a_runner_view_fetched_before_an_action_never_shows_after_it(
@@ -159,10 +159,10 @@ def test_a_runner_view_fetched_before_an_action_never_shows_after_it(
         before = stale.fetch()  # the view from before Arm
         card.get_by_role("button", name="Arm").click()
         expect(card.locator("#trial-state")).to_have_text("Armed")
-        page.evaluate(RECORD_TRIAL_STATES)
+        states = record(page, "#trial-state")
         with page.expect_request(lambda request: "/pairing" in request.url):
             stale.fulfill(response=before)  # the pairing polls once its (stale) fetch is handled
-        assert set(page.evaluate("window.trialStates")) <= {"Armed"}
+        assert states() <= {"Armed"}
         expect(card.get_by_role("button", name="Arm")).to_be_disabled()
 
 
